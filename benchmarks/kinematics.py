@@ -39,8 +39,9 @@ def _pinocchio(robot: qpik.Robot) -> Callable[[np.ndarray], None] | None:
 
     q = robot.q_neutral
     T, J = fk_jacobian(q)
-    assert np.allclose(T, robot.fk(q), atol=1e-9) and np.allclose(J, robot.jacobian(q), atol=1e-9), \
+    assert np.allclose(T, robot.fk(q), atol=1e-9) and np.allclose(J, robot.jacobian(q), atol=1e-9), (
         "Pinocchio disagrees with qpik on the exported model"
+    )
     return fk_jacobian
 
 

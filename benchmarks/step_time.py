@@ -38,8 +38,9 @@ def _circle(T0: np.ndarray, k: int) -> np.ndarray:
 def qpik_stepper(robot: qpik.Robot, solver: str, hierarchy: bool = False) -> Stepper:
     track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.5)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3, priority=1 if hierarchy else 0)
-    controller = qpik.Controller(robot, [track, posture],
-                                 [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver)
+    controller = qpik.Controller(
+        robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver
+    )
     q = robot.q_neutral.copy()
     T0 = robot.fk(robot.q_neutral)
 
@@ -64,8 +65,7 @@ def pink_stepper(robot: qpik.Robot) -> Stepper | None:
     track = pink.tasks.FrameTask(robot.tip, position_cost=1.0, orientation_cost=0.5)
     posture = pink.tasks.PostureTask(cost=1e-3)
     posture.set_target(robot.q_neutral.copy())
-    limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=1.0),
-              pink.limits.VelocityLimit(model)]
+    limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=1.0), pink.limits.VelocityLimit(model)]
     T0 = robot.fk(robot.q_neutral)
 
     def step(k: int) -> float:
@@ -85,7 +85,8 @@ def mink_stepper(robot: qpik.Robot) -> Stepper | None:
     except ImportError:
         return None
     urdf = robot.to_urdf().replace(
-        "<link", '<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>\n  <link', 1)
+        "<link", '<mujoco><compiler fusestatic="false" discardvisual="true"/></mujoco>\n  <link', 1
+    )
     model = mujoco.MjModel.from_xml_string(urdf)
     configuration = mink.Configuration(model, robot.q_neutral.copy())
     track = mink.FrameTask(robot.tip, "body", position_cost=1.0, orientation_cost=0.5)
@@ -110,8 +111,7 @@ def measure(steppers: dict[str, Stepper], steps: int) -> dict[str, tuple[float, 
     for k in range(steps):
         for name, step in steppers.items():
             times[name].append(step(k))
-    return {name: (float(np.median(t)) * 1e6, float(np.percentile(t, 99)) * 1e6)
-            for name, t in times.items()}
+    return {name: (float(np.median(t)) * 1e6, float(np.percentile(t, 99)) * 1e6) for name, t in times.items()}
 
 
 def scenario(robot: qpik.Robot, hierarchy: bool, solvers: list[str], others: bool) -> dict[str, Stepper]:
@@ -133,8 +133,10 @@ def _table(title: str, groups: list[tuple[str, str, dict[str, Stepper]]], steps:
         results = measure(steppers, steps)
         base = next(iter(results.values()))[0]
         for name, (median, p99) in results.items():
-            print(f"| {robot_name:<17} | {problem:<9} | {name:<23} | {median:>7.1f} | {p99:>7.1f} | "
-                  f"{median / base:>7.2f}× |")
+            print(
+                f"| {robot_name:<17} | {problem:<9} | {name:<23} | {median:>7.1f} | {p99:>7.1f} | "
+                f"{median / base:>7.2f}× |"
+            )
     print()
 
 
@@ -143,19 +145,29 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     args = parser.parse_args()
     backends = ["daqp", "proxsuite", "osqp", "qpsolvers:quadprog"]
-    arms = [("ur5e", qpik.robots.ur5e()), ("panda", qpik.robots.panda()),
-            ("planar_chain(20)", qpik.robots.planar_chain(20))]
-    _table("A. µs per step + integrate, all libraries interleaved (one step each in turn)",
-           [(name, "weighted", scenario(robot, False, backends if robot.n < 20 else ["daqp"], True))
-            for name, robot in arms], args.steps)
+    arms = [
+        ("ur5e", qpik.robots.ur5e()),
+        ("panda", qpik.robots.panda()),
+        ("planar_chain(20)", qpik.robots.planar_chain(20)),
+    ]
+    _table(
+        "A. µs per step + integrate, all libraries interleaved (one step each in turn)",
+        [
+            (name, "weighted", scenario(robot, False, backends if robot.n < 20 else ["daqp"], True))
+            for name, robot in arms
+        ],
+        args.steps,
+    )
     print("B. µs per step + integrate, qpik+daqp alone in the loop")
     print(f"| {'robot':<17} | {'weighted':>17} | {'2 levels':>17} | 2 levels / weighted |")
     print("|" + "|".join("-" * w for w in (19, 19, 19, 21)) + "|")
     for name, robot in arms:
         flat = measure({"w": qpik_stepper(robot, "daqp")}, args.steps)["w"]
         levels = measure({"h": qpik_stepper(robot, "daqp", hierarchy=True)}, args.steps)["h"]
-        print(f"| {name:<17} | {flat[0]:>7.1f} ({flat[1]:>6.1f}) | {levels[0]:>7.1f} ({levels[1]:>6.1f}) | "
-              f"{levels[0] / flat[0]:>18.2f}× |")
+        print(
+            f"| {name:<17} | {flat[0]:>7.1f} ({flat[1]:>6.1f}) | {levels[0]:>7.1f} ({levels[1]:>6.1f}) | "
+            f"{levels[0] / flat[0]:>18.2f}× |"
+        )
 
 
 if __name__ == "__main__":

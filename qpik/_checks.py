@@ -92,9 +92,12 @@ def _transform_checker() -> CompiledFunction:
     flat = ca.SX.sym("T", 16)
     T = ca.reshape(flat, 4, 4).T
     R = T[:3, :3]
-    err = (ca.sumsqr(R @ R.T - ca.DM.eye(3)) + ca.sumsqr(T[3, :] - ca.DM([[0, 0, 0, 1]]))
-           + ca.if_else(ca.det(R) < 0, 1.0, 0.0))
-    return CompiledFunction(dense_function("qpik_rigid_check", [flat], [err, ca.sum1(flat)]))
+    err = (
+        ca.sumsqr(R @ R.T - ca.DM.eye(3))
+        + ca.sumsqr(T[3, :] - ca.DM([[0, 0, 0, 1]]))
+        + ca.if_else(ca.det(R) < 0, 1.0, 0.0)
+    )
+    return CompiledFunction(dense_function("qpik_rigid_check", [flat], {"error": err, "sum": ca.sum1(flat)}))
 
 
 def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
@@ -107,10 +110,11 @@ def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
     check = _transform_checker()
     check.inputs[0][...] = T.reshape(-1)
     check.trigger()
-    if check.outputs[0].item() <= tol * tol and math.isfinite(check.outputs[1].item()):
+    if check.outputs["error"].item() <= tol * tol and math.isfinite(check.outputs["sum"].item()):
         return T
     finite_array(T, name)
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=tol):
         raise InvalidInputError(f"{name} must have last row [0, 0, 0, 1], got {T[3]}")
-    raise InvalidInputError(f"{name} rotation block is not a rotation matrix (orthonormal, det +1):\n"
-                            f"{T[:3, :3]}")
+    raise InvalidInputError(
+        f"{name} rotation block is not a rotation matrix (orthonormal, det +1):\n{T[:3, :3]}"
+    )

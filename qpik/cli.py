@@ -29,18 +29,23 @@ def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -
     q = robot.q_neutral if q is None else q
     lines = [f"{robot.name}: {robot.n} joints, frames {', '.join(robot.frame_names)}"]
     if table and robot.dh is not None:
-        lines += [f"{robot.convention} DH table (m, deg) and limits (deg, deg/s):",
-                  f"  {'joint':<8}{'a':>9}{'alpha':>8}{'d':>9}{'theta':>8}  {'q_min':>7}{'q_max':>7}"
-                  f"{'v_max':>7}"]
+        lines += [
+            f"{robot.convention} DH table (m, deg) and limits (deg, deg/s):",
+            f"  {'joint':<8}{'a':>9}{'alpha':>8}{'d':>9}{'theta':>8}  {'q_min':>7}{'q_max':>7}{'v_max':>7}",
+        ]
         for joint, row in zip(robot.joints, robot.dh, strict=True):
-            lines.append(f"  {joint.name:<8}{row.a:>9.4f}{math.degrees(row.alpha):>8.1f}{row.d:>9.4f}"
-                         f"{math.degrees(row.theta):>8.1f}  {math.degrees(row.q_min):>7.1f}"
-                         f"{math.degrees(row.q_max):>7.1f}{math.degrees(row.v_max):>7.1f}")
+            lines.append(
+                f"  {joint.name:<8}{row.a:>9.4f}{math.degrees(row.alpha):>8.1f}{row.d:>9.4f}"
+                f"{math.degrees(row.theta):>8.1f}  {math.degrees(row.q_min):>7.1f}"
+                f"{math.degrees(row.q_max):>7.1f}{math.degrees(row.v_max):>7.1f}"
+            )
     T, J = robot.fk_jacobian(q)
     rpy = np.degrees(qpik.spatial.matrix_to_rpy(T[:3, :3]))
-    lines += [f"at q = {np.array2string(q, precision=3)} rad:",
-              f"  {robot.tip} position {np.array2string(T[:3, 3], precision=4)} m, "
-              f"rpy {np.array2string(rpy, precision=1)} deg"]
+    lines += [
+        f"at q = {np.array2string(q, precision=3)} rad:",
+        f"  {robot.tip} position {np.array2string(T[:3, 3], precision=4)} m, "
+        f"rpy {np.array2string(rpy, precision=1)} deg",
+    ]
     for kind in ("yoshikawa", "inverse_condition", "min_singular_value"):
         lines.append(f"  manipulability ({kind}): {qpik.manipulability(J, kind):.4g}")
     directions = qpik.singular_directions(J, tol=1e-6)

@@ -22,7 +22,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -43,7 +43,8 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qpik"
 
 
-def _compiler() -> str | None:
+def compiler() -> str | None:
+    """The C compiler qpik will use, or None (none found, or ``QPIK_JIT=0``)."""
     if os.environ.get("QPIK_JIT", "1") == "0":
         return None
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
@@ -51,8 +52,8 @@ def _compiler() -> str | None:
 
 def _compile(function: ca.Function) -> ca.Function | None:
     """The function compiled to C and loaded back, or None when that is not possible."""
-    compiler = _compiler()
-    if compiler is None:
+    compiler_path = compiler()
+    if compiler_path is None:
         return None
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
         name = f"{function.name()}.c"
@@ -66,15 +67,18 @@ def _compile(function: ca.Function) -> ca.Function | None:
             try:
                 library.parent.mkdir(parents=True, exist_ok=True)
                 partial = Path(tmp, "lib.so")
-                subprocess.run([compiler, *_FLAGS, "-o", str(partial), str(Path(tmp, name))],
-                               check=True, capture_output=True, timeout=300)
+                subprocess.run(
+                    [compiler_path, *_FLAGS, "-o", str(partial), str(Path(tmp, name))],
+                    check=True,
+                    capture_output=True,
+                    timeout=300,
+                )
                 # copy then rename, so a concurrent reader never loads a half-written file
                 staged = library.with_suffix(f".{os.getpid()}.tmp")
                 shutil.copyfile(partial, staged)
                 os.replace(staged, library)
             except (OSError, subprocess.SubprocessError) as exc:
-                log.debug("compiling %s failed, using CasADi's virtual machine: %s",
-                          function.name(), exc)
+                log.debug("compiling %s failed, using CasADi's virtual machine: %s", function.name(), exc)
                 return None
     try:
         return ca.external(function.name(), str(library))
@@ -83,8 +87,9 @@ def _compile(function: ca.Function) -> ca.Function | None:
         return None
 
 
-def dense_function(name: str, inputs: list[ca.SX], outputs: Sequence[ca.SX | ca.DM]) -> ca.Function:
-    """A CasADi function ready for :class:`CompiledFunction`: column-vector inputs, dense outputs.
+def dense_function(name: str, inputs: list[ca.SX], outputs: Mapping[str, ca.SX | ca.DM]) -> ca.Function:
+    """A CasADi function ready for :class:`CompiledFunction`: column-vector inputs, named
+    dense outputs.
 
     Matrix outputs are stored transposed, so that CasADi's column-major result is
     the row-major (C-ordered) matrix numpy uses: reading or copying it costs no
@@ -94,13 +99,19 @@ def dense_function(name: str, inputs: list[ca.SX], outputs: Sequence[ca.SX | ca.
         if not x.is_column():
             raise ValueError(f"inputs of {name!r} must be column vectors, got shape {x.shape}")
     identifier = re.sub(r"\W", "_", name)  # the name becomes a C symbol
-    return ca.Function(identifier, inputs, [ca.densify(out).T for out in outputs])
+    return ca.Function(
+        identifier,
+        inputs,
+        [ca.densify(out).T for out in outputs.values()],
+        [f"i{i}" for i in range(len(inputs))],
+        list(outputs),
+    )
 
 
 class CompiledFunction:
     """A CasADi function with numpy buffers bound to all its inputs and outputs.
 
-    Built from :func:`dense_function`: ``inputs[i]`` are 1-D arrays, ``outputs[i]``
+    Built from :func:`dense_function`: ``inputs[i]`` are 1-D arrays, ``outputs[name]``
     C-ordered 2-D arrays shaped like the original outputs (a column is (rows, 1);
     take ``out[:, 0]`` for a 1-D view). Fill the inputs in place (``x[...] = value``),
     call the object (or its ``trigger``), read the outputs in place.
@@ -110,20 +121,25 @@ class CompiledFunction:
     Bound arrays must stay alive and in place as long as this object.
     """
 
-    def __init__(self, function: ca.Function, jit: bool = True,
-                 inputs: list[np.ndarray | None] | None = None) -> None:
+    def __init__(
+        self, function: ca.Function, jit: bool = True, inputs: list[np.ndarray | None] | None = None
+    ) -> None:
         self.function = function
         compiled = _compile(function) if jit else None
         self.mode: Mode = "compiled" if compiled is not None else "vm"
         runner = compiled if compiled is not None else function
         given = inputs or [None] * function.n_in()
-        self.inputs = [np.zeros(function.numel_in(i)) if array is None
-                       else _bindable(array, function.numel_in(i)) for i, array in enumerate(given)]
-        self.outputs = [_row_major(function.sparsity_out(i)) for i in range(function.n_out())]
+        self.inputs = [
+            np.zeros(function.numel_in(i)) if array is None else _bindable(array, function.numel_in(i))
+            for i, array in enumerate(given)
+        ]
+        self.outputs = {
+            function.name_out(i): _row_major(function.sparsity_out(i)) for i in range(function.n_out())
+        }
         self._buffer, self.trigger = runner.buffer()
         for i, array in enumerate(self.inputs):
             self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
-        for i, array in enumerate(self.outputs):
+        for i, array in enumerate(self.outputs.values()):
             self._buffer.set_res(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
 
     def __call__(self) -> None:

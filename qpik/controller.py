@@ -2,11 +2,13 @@ r"""Step phase: ``Controller.step(q, dt)`` → joint rates, one compiled call an
 
 Strict priorities are solved as a cascade of QPs (lexicographic optimisation): level
 0 is solved alone; level k is then solved with the extra equality rows
-:math:`S_j \dot q = S_j \dot q^*` for every higher level j, where :math:`\dot q^*` is the
-previous level's solution and :math:`S_j = W_j^{1/2}A_j`. Those rows keep every
-higher level's least-squares residual exactly at its optimum, so a lower level
-acts only in what the higher ones leave free (their null space, within the
-constraints). With one priority level this is a single weighted QP.
+:math:`R_k \dot q = R_k \dot q^*`, where :math:`\dot q^*` is the previous level's solution
+and :math:`R_k` the dependency-free factor of the higher levels' weighted rows
+:math:`S_j = W_j^{1/2}A_j` (see :mod:`qpik.problem`). Those rows keep every higher
+level's least-squares residual at its optimum, so a lower level acts only in what the
+higher ones leave free (their null space, within the constraints). When they leave
+nothing free (six independent rows on a six-joint arm), the level is not solved at
+all. With one priority level this is a single weighted QP.
 
 Infeasibility: the bounds of all constraints are intersected; if some joint's
 interval is empty, ``on_infeasible="raise"`` (default) raises
@@ -18,16 +20,17 @@ joint, every bound that would empty the interval. A returned q̇ always satisfie
 the bounds it was solved with: a backend's tolerance-sized overshoot is projected
 back onto them.
 
-A lower level's QP is feasible by construction (the higher level's q̇* satisfies it).
-When the higher levels and the active bounds pin q̇ down completely the problem is
-degenerate, and a backend may still call it infeasible; the controller then keeps
-q̇* for that level and the ones below, and says so in ``last.status``.
+Backend failures: whatever a backend raises or returns arrives as
+:class:`~qpik.SolverError` or :class:`~qpik.InfeasibleError`, and the backend's
+workspace is rebuilt at the next step. A lower level's QP is feasible by
+construction (the higher level's q̇* satisfies it), so a failure there is the
+backend tripping on degeneracy: the controller keeps q̇* for that level and the ones
+below, and says so in ``last.status``. A failure at the top level is raised.
 """
 
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -39,7 +42,7 @@ from qpik._checks import joint_vector, positive, vector_fast
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
-from qpik.problem import Problem
+from qpik.problem import Level, Problem
 from qpik.robot import Robot
 from qpik.solvers import make_solver
 from qpik.tasks.base import Task
@@ -69,9 +72,15 @@ class StepInfo:
 class Controller:
     """Joint-rate controller: tasks and constraints → one QP (or a cascade) per step."""
 
-    def __init__(self, robot: Robot, tasks: Iterable[Task], constraints: Iterable[Constraint] = (),
-                 solver: str = "daqp", on_infeasible: OnInfeasible = "raise",
-                 regularization: float = 1e-9) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        tasks: Iterable[Task],
+        constraints: Iterable[Constraint] = (),
+        solver: str = "daqp",
+        on_infeasible: OnInfeasible = "raise",
+        regularization: float = 1e-9,
+    ) -> None:
         if on_infeasible not in ("raise", "relax"):
             raise InvalidInputError(f"on_infeasible must be 'raise' or 'relax', got {on_infeasible!r}")
         self.robot = robot
@@ -98,8 +107,8 @@ class Controller:
         self._compose([*self._tasks, task], self._constraints)
 
     def remove_task(self, task: Task) -> None:
-        """Remove a task (rebuilds the problem); the task is free for another controller."""
-        self._compose(_without(self._tasks, task), self._constraints, released=task)
+        """Remove a task (rebuilds the problem); other controllers using it are unaffected."""
+        self._compose(_without(self._tasks, task), self._constraints)
 
     def add_constraint(self, constraint: Constraint) -> None:
         """Add a constraint (rebuilds the problem)."""
@@ -107,10 +116,9 @@ class Controller:
 
     def remove_constraint(self, constraint: Constraint) -> None:
         """Remove a constraint (rebuilds the problem)."""
-        self._compose(self._tasks, _without(self._constraints, constraint), released=constraint)
+        self._compose(self._tasks, _without(self._constraints, constraint))
 
-    def _compose(self, tasks: list[Task], constraints: list[Constraint],
-                 released: Task | Constraint | None = None) -> None:
+    def _compose(self, tasks: list[Task], constraints: list[Constraint]) -> None:
         """Rebuild with new lists; on failure the controller keeps its old problem."""
         previous = self._tasks, self._constraints
         self._tasks, self._constraints = tasks, constraints
@@ -119,8 +127,6 @@ class Controller:
         except Exception:
             self._tasks, self._constraints = previous
             raise
-        if released is not None:
-            released._controller = None
 
     @property
     def solver(self) -> str:
@@ -130,10 +136,8 @@ class Controller:
     def solver(self, name: str) -> None:
         """Swap the backend; the problem is kept, fresh workspaces are made."""
         solvers = [make_solver(name) for _ in self.problem.levels]
-        # per level: its QP buffers, its backend, and the views the cascade writes into
-        self._plan = [(level.H, level.g, level.C, level.l, level.u, solver,
-                       level.C[level.frozen:], level.l[level.frozen:], level.u[level.frozen:])
-                      for level, solver in zip(self.problem.levels, solvers, strict=True)]
+        for level, solver in zip(self.problem.levels, solvers, strict=True):
+            level.solver = solver
         self._solver_name = name
 
     def reset(self) -> None:
@@ -141,19 +145,8 @@ class Controller:
         self.problem.qd_prev[...] = 0.0
 
     def _rebuild(self) -> None:
-        # a task's targets live in its controller's buffers: a second controller would silently
-        # take them over, so everything with parameters serves one controller at a time
-        items = [item for item in (*self._tasks, *self._constraints) if getattr(item, "_params", None)]
-        for item in items:
-            link = item._controller
-            owner = link() if link is not None else None
-            if owner is not None and owner is not self:
-                raise InvalidInputError(f"{item!r} already belongs to another Controller; make one "
-                                        "per controller (or remove it from the other first)")
         previous = getattr(self, "problem", None)
         self.problem = Problem(self.robot, self._tasks, self._constraints, self.regularization)
-        for item in items:
-            item._controller = weakref.ref(self)
         if previous is not None:  # the last command is the problem's qd_prev input buffer
             self.problem.qd_prev[...] = previous.qd_prev
         self.solver = self._solver_name
@@ -161,7 +154,8 @@ class Controller:
         self._unready = [t for t in self._tasks if not t.ready]
         self.last = StepInfo(errors=self.problem.errors, tasks=tuple(self.problem.error_tasks))
         self._projector = _projector(self.problem)
-        self._projected = self._projector.outputs[0][:, 0]
+        self._projected = self._projector.outputs["inside"][:, 0]
+        self._moved = self._projector.outputs["moved"]
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -191,44 +185,43 @@ class Controller:
             qd = self._solve()
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             suspects = [*problem.row_owners, *problem.bounding]
-            raise InfeasibleError(f"{exc}; rows from {problem.row_owners}, bounds from "
-                                  f"{problem.bounding}", conflicts=map(repr, suspects)) from None
+            raise InfeasibleError(
+                f"{exc}; rows from {problem.row_owners}, bounds from {problem.bounding}",
+                conflicts=map(repr, suspects),
+            ) from None
         problem.qd_prev[...] = qd
         self.last.relaxed = relaxed
         return qd
 
     def _solve(self) -> np.ndarray:
         last = self.last
-        problem = self.problem
-        lb, ub = problem.lb, problem.ub
-        if len(self._plan) == 1:  # one weighted QP
-            H, g, C, l, u, solver, _, _, _ = self._plan[0]
-            qd = self._checked(solver.solve(H, g, lb, ub, C, l, u))
-            last.status, last.iterations, last.solve_time = (solver.status, solver.iterations,
-                                                             solver.solve_time)
-            last.levels = 1
-            return qd
-        iterations, solve_time = 0, 0.0
-        qd = np.zeros(0)
-        for k, (H, g, C, l, u, solver, frozen, l_tail, u_tail) in enumerate(self._plan):
-            if k:  # freeze the higher levels at q̇*: S_j q̇ = S_j q̇*
-                np.matmul(frozen, qd, out=l_tail)
-                u_tail[...] = l_tail
+        levels = self.problem.levels
+        top = levels[0]
+        assert top.solver is not None
+        qd = self._checked(top.solver.solve(top.qp))
+        last.status, last.iterations, last.solve_time = (
+            top.solver.status,
+            top.solver.iterations,
+            top.solver.solve_time,
+        )
+        last.levels = len(levels)
+        for k in range(1, len(levels)):
+            level = levels[k]
+            if not _freeze(level, qd):
+                last.status = f"{last.status}; level {k} has no freedom left"
+                break
+            assert level.solver is not None
             try:
                 # projected, so that the rows frozen for the next level hold exactly in the box
-                qd = self._checked(solver.solve(H, g, lb, ub, C, l, u))
-            except (InfeasibleError, SolverError):
-                if k == 0:
-                    raise
+                qd = self._checked(level.solver.solve(level.qp))
+            except (InfeasibleError, SolverError) as exc:
                 # q̇* satisfies this level's constraints, so a failure here is the backend
-                # tripping on degeneracy (frozen rows and active bounds leave no freedom):
-                # the higher levels' rates stand
-                last.status = f"{solver.status}; level {k} kept the rates of level {k - 1}"
+                # tripping on degeneracy: the higher levels' rates stand
+                last.status = f"{exc}; level {k} kept the rates of level {k - 1}"
                 break
-            last.status = solver.status
-            iterations += solver.iterations
-            solve_time += solver.solve_time
-        last.iterations, last.solve_time, last.levels = iterations, solve_time, len(self._plan)
+            last.status = level.solver.status
+            last.iterations += level.solver.iterations
+            last.solve_time += level.solver.solve_time
         return qd
 
     def _checked(self, qd: np.ndarray) -> np.ndarray:
@@ -237,11 +230,12 @@ class Controller:
         project = self._projector
         project.inputs[0][...] = qd
         project.trigger()
-        if not project.outputs[1].item() <= _BOUND_TOL * _BOUND_TOL:  # also catches NaN
+        if not self._moved.item() <= _BOUND_TOL * _BOUND_TOL:  # also catches NaN
             if not np.all(np.isfinite(qd)):
                 raise SolverError(f"{self._solver_name} returned a non-finite q̇: {qd}")
-            raise SolverError(f"{self._solver_name} returned q̇ outside its bounds by "
-                              f"{np.sqrt(project.outputs[1].item()):.3g}")
+            raise SolverError(
+                f"{self._solver_name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
+            )
         return self._projected.copy()
 
     def _relax_bounds(self) -> None:
@@ -258,12 +252,13 @@ class Controller:
                 f"no joint velocity satisfies the constraints: on {names[j]}, {a!r} needs "
                 f"q̇ >= {LB[j, lo]:.4g} but {b!r} needs q̇ <= {UB[j, hi]:.4g}"
                 + (f" (and {len(empty) - 1} more joints)" if len(empty) > 1 else ""),
-                conflicts=(f"{a!r} lower bound on {names[j]}", f"{b!r} upper bound on {names[j]}"))
+                conflicts=(f"{a!r} lower bound on {names[j]}", f"{b!r} upper bound on {names[j]}"),
+            )
         lb = np.full(self.robot.n, -np.inf)
         ub = np.full(self.robot.n, np.inf)
         hard_first = sorted(range(LB.shape[1]), key=lambda c: not problem.bounding[c].hard)
         for c in hard_first:
-            keep = (np.maximum(lb, LB[:, c]) <= np.minimum(ub, UB[:, c]))
+            keep = np.maximum(lb, LB[:, c]) <= np.minimum(ub, UB[:, c])
             lb = np.where(keep, np.maximum(lb, LB[:, c]), lb)
             ub = np.where(keep, np.minimum(ub, UB[:, c]), ub)
         problem.lb[...], problem.ub[...] = lb, ub
@@ -271,8 +266,10 @@ class Controller:
     def __repr__(self) -> str:
         tasks = ", ".join(map(repr, self._tasks))
         constraints = ", ".join(map(repr, self._constraints))
-        return (f"Controller({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], "
-                f"solver={self._solver_name!r})")
+        return (
+            f"Controller({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], "
+            f"solver={self._solver_name!r})"
+        )
 
 
 def _without(items: list[Any], item: object) -> list[Any]:
@@ -287,5 +284,23 @@ def _projector(problem: Problem) -> CompiledFunction:
     n = problem.robot.n
     qd, lb, ub = ca.SX.sym("qd", n), ca.SX.sym("lb", n), ca.SX.sym("ub", n)
     inside = ca.fmin(ca.fmax(qd, lb), ub)
-    function = dense_function(f"qpik_project_{n}", [qd, lb, ub], [inside, ca.sumsqr(qd - inside)])
+    function = dense_function(
+        f"qpik_project_{n}", [qd, lb, ub], {"inside": inside, "moved": ca.sumsqr(qd - inside)}
+    )
     return CompiledFunction(function, jit=problem.robot.jit, inputs=[None, problem.lb, problem.ub])
+
+
+def _freeze(level: Level, qd: np.ndarray) -> bool:
+    r"""Write the frozen rows :math:`R_k \dot q = R_k \dot q^*` of ``level`` into its QP; False
+    when they pin every joint (nothing is left for the level to do)."""
+    assert level.frozen is not None and level.keep is not None
+    if not np.array_equal(level.keep, level.kept):  # rank changed: new rows, new workspace size
+        level.kept = level.keep.copy()
+        level.index = np.flatnonzero(level.keep)
+        level.qp.A = np.empty((level.index.size, level.keep.size))
+        level.qp.b = np.empty(level.index.size)
+    if level.index.size == level.keep.size:
+        return False
+    np.take(level.frozen, level.index, axis=0, out=level.qp.A)
+    np.matmul(level.qp.A, qd, out=level.qp.b)
+    return True

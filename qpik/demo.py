@@ -46,17 +46,26 @@ def circle(center: np.ndarray, radius: float, period: float, t: float) -> tuple[
     return p, v
 
 
-def run_circle(robot: Robot, solver: str = "daqp", steps: int = 1000, dt: float = 0.01,
-               radius: float = 0.1, period: float = 4.0, gain: float = 20.0) -> CircleRun:
+def run_circle(
+    robot: Robot,
+    solver: str = "daqp",
+    steps: int = 1000,
+    dt: float = 0.01,
+    radius: float = 0.1,
+    period: float = 4.0,
+    gain: float = 20.0,
+) -> CircleRun:
     """Run the demo and record everything the report and the plot need."""
     q = robot.q_neutral.copy()
     center = robot.fk(q)[:3, 3] - np.array([radius, 0.0, 0.0])
     track = PositionTask(gain=gain)
     posture = PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
-    controller = Controller(robot, [track, posture], [JointPositionLimits(), JointVelocityLimits()],
-                            solver=solver)
-    rows: dict[str, list[Any]] = {k: [] for k in ("q", "qd", "error", "manipulability", "step_time",
-                                                   "solve_time")}
+    controller = Controller(
+        robot, [track, posture], [JointPositionLimits(), JointVelocityLimits()], solver=solver
+    )
+    rows: dict[str, list[Any]] = {
+        k: [] for k in ("q", "qd", "error", "manipulability", "step_time", "solve_time")
+    }
     for k in range(steps):
         p, v = circle(center, radius, period, k * dt)
         track.set_target(p, v)

@@ -72,7 +72,8 @@ def dh_row(row: DHRow | Mapping[str, Any] | Sequence[Any], index: int) -> DHRow:
         if not 3 <= len(row) <= 9:
             raise InvalidInputError(
                 f"{where}: expected (a, alpha, d, theta[, joint[, q_min, q_max[, v_max[, a_max]]]]), "
-                f"got {len(row)} values")
+                f"got {len(row)} values"
+            )
         values = dict(zip(_FIELDS, row, strict=False))
     else:
         raise InvalidInputError(f"{where}: expected a DHRow, a mapping or a tuple, got {row!r}")
@@ -84,9 +85,12 @@ def dh_row(row: DHRow | Mapping[str, Any] | Sequence[Any], index: int) -> DHRow:
     return checked
 
 
-def dh_chain(rows: Iterable[Any], convention: Convention = "standard",
-             tool: np.ndarray | None = None, base: np.ndarray | None = None
-             ) -> tuple[list[Joint], list[Step], tuple[DHRow, ...]]:
+def dh_chain(
+    rows: Iterable[Any],
+    convention: Convention = "standard",
+    tool: np.ndarray | None = None,
+    base: np.ndarray | None = None,
+) -> tuple[list[Joint], list[Step], tuple[DHRow, ...]]:
     """Joints and chain steps of a DH table; frames ``base``, ``link1``…``linkN``, ``tool``."""
     if convention not in ("standard", "modified"):
         raise InvalidInputError(f"convention must be 'standard' or 'modified', got {convention!r}")
@@ -100,12 +104,23 @@ def dh_chain(rows: Iterable[Any], convention: Convention = "standard",
     joints: list[Joint] = []
     for i, row in enumerate(table):
         revolute = row.joint == "revolute"
-        joints.append(Joint(name=row.name or f"joint{i + 1}", kind=row.joint,
-                            offset=row.theta if revolute else row.d,
-                            q_min=row.q_min, q_max=row.q_max, v_max=row.v_max, a_max=row.a_max))
+        joints.append(
+            Joint(
+                name=row.name or f"joint{i + 1}",
+                kind=row.joint,
+                offset=row.theta if revolute else row.d,
+                q_min=row.q_min,
+                q_max=row.q_max,
+                v_max=row.v_max,
+                a_max=row.a_max,
+            )
+        )
         # the joint's own constant (d for revolute, theta for prismatic) commutes with its motion
-        constant = spatial.translation([0.0, 0.0, row.d]) if revolute else spatial.transform(
-            spatial.rot_z(row.theta))
+        constant = (
+            spatial.translation([0.0, 0.0, row.d])
+            if revolute
+            else spatial.transform(spatial.rot_z(row.theta))
+        )
         link = spatial.translation([row.a, 0.0, 0.0]) @ spatial.transform(spatial.rot_x(row.alpha))
         if convention == "standard":
             steps += [Move(i), Fixed(constant @ link)]

@@ -1,97 +1,33 @@
-r"""Symbolic forward kinematics and geometric Jacobians of a chain, as CasADi SX.
+"""Numeric kinematics: one compiled ``q -> (pose, Jacobian)`` evaluator per frame.
 
-Walking the chain (see :mod:`qpik.chain`) gives, for every named frame, its pose
-:math:`{}^0T_f(q)`. The geometric Jacobian of a point :math:`p` attached to frame
-``f`` is assembled column by column from the joints that precede ``f``:
-
-.. math::
-   J_j = \begin{bmatrix} \hat z_j \times (p - o_j) \\ \hat z_j \end{bmatrix}
-   \ \text{(revolute)}, \qquad
-   J_j = \begin{bmatrix} \hat z_j \\ 0 \end{bmatrix} \ \text{(prismatic)},
-
-where :math:`\hat z_j` is joint j's axis and :math:`o_j` a point on it, both in
-the world frame. Rows are ``[linear; angular]``, world-aligned; columns of joints
-after ``f`` are zero.
+``Robot.fk`` and ``Robot.jacobian`` run these: the frame's symbolic pose and
+Jacobian (:mod:`qpik.symbolic_chain`) compiled once, called through bound buffers
+(:mod:`qpik.compiled`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-
 import casadi as ca
-import numpy as np
 
-from qpik import spatial
-from qpik.chain import Fixed, Joint, Move, Step
-from qpik.exceptions import FrameNotFoundError
+from qpik.compiled import CompiledFunction, dense_function
+from qpik.symbolic_chain import SymbolicChain
 
 
-@dataclass(frozen=True)
-class _JointPlacement:
-    axis: ca.SX  # world axis, 3×1
-    origin: ca.SX  # world point on the axis, 3×1
-    revolute: bool
+class FrameEvaluator:
+    """Compiled ``q -> (pose, jacobian, sum(q))`` for one frame, with bound buffers:
+    write ``q`` in place, call ``trigger()``, read ``pose`` (4×4), ``jac`` (6×n) and
+    ``check`` (sum of q: not finite iff some q is NaN or inf)."""
 
-
-class SymbolicChain:
-    """The symbolic kinematics of one chain: ``pose(frame)``, ``jacobian(frame, point)``.
-
-    ``q`` is the SX joint vector every expression depends on; use it to build
-    CasADi functions, or substitute your own symbol with :meth:`pose_of` /
-    :meth:`jacobian_of` style helpers via ``ca.substitute``.
-    """
-
-    def __init__(self, joints: Sequence[Joint], steps: Sequence[Step]) -> None:
-        self.q = ca.SX.sym("q", len(joints))
-        self._poses: dict[str, ca.SX] = {}
-        self._before: dict[str, int] = {}  # frame -> number of placements preceding it
-        self._placements: list[tuple[int, _JointPlacement]] = []
-        T = ca.SX.eye(4)
-        for step in steps:
-            if isinstance(step, Fixed):
-                T = T @ ca.DM(step.transform)
-            elif isinstance(step, Move):
-                joint = joints[step.joint]
-                axis = np.asarray(joint.axis, dtype=float)
-                value = self.q[step.joint] + joint.offset
-                world_axis = T[:3, :3] @ ca.DM(axis)
-                self._placements.append(
-                    (step.joint, _JointPlacement(world_axis, T[:3, 3], joint.kind == "revolute")))
-                if joint.kind == "revolute":
-                    motion = spatial.transform(spatial.rotation_about(axis, value))
-                else:
-                    motion = spatial.translation(value * ca.DM(axis))
-                T = T @ motion
-            else:
-                self._poses[step.name] = T
-                self._before[step.name] = len(self._placements)
-
-    @property
-    def frame_names(self) -> tuple[str, ...]:
-        return tuple(self._poses)
-
-    def pose(self, frame: str) -> ca.SX:
-        """4×4 SX pose of ``frame`` in the world frame."""
-        if frame not in self._poses:
-            raise FrameNotFoundError(frame, self._poses)
-        return self._poses[frame]
-
-    def point(self, frame: str, offset: Sequence[float] | ca.SX | None = None) -> ca.SX:
-        """World position of a point given in ``frame``'s coordinates (default its origin)."""
-        T = self.pose(frame)
-        if offset is None:
-            return T[:3, 3]
-        return T[:3, 3] + T[:3, :3] @ (offset if isinstance(offset, ca.SX) else ca.DM(offset))
-
-    def jacobian(self, frame: str, offset: Sequence[float] | ca.SX | None = None) -> ca.SX:
-        """6×n SX geometric Jacobian ``[linear; angular]`` of a point on ``frame``."""
-        p = self.point(frame, offset)
-        J = ca.SX.zeros(6, self.q.numel())
-        for joint, place in self._placements[: self._before[frame]]:
-            if place.revolute:
-                J[:3, joint] += ca.cross(place.axis, p - place.origin)
-                J[3:, joint] += place.axis
-            else:
-                J[:3, joint] += place.axis
-        return J
+    def __init__(self, chain: SymbolicChain, frame: str, jit: bool) -> None:
+        q = chain.q
+        function = dense_function(
+            f"kin_{frame}",
+            [q],
+            {"pose": chain.pose(frame), "jacobian": chain.jacobian(frame), "check": ca.sum1(q)},
+        )
+        self.run = CompiledFunction(function, jit=jit)
+        self.trigger = self.run.trigger
+        self.q = self.run.inputs[0]
+        self.pose = self.run.outputs["pose"]
+        self.jac = self.run.outputs["jacobian"]
+        self.check = self.run.outputs["check"]

@@ -66,8 +66,7 @@ def nullspace(J: Any, rcond: float = 1e-10) -> np.ndarray:
     return scipy.linalg.null_space(J, rcond=positive(rcond, "rcond"))
 
 
-def pinv(J: Any, method: PinvMethod = "damped", damping: float = 1e-4,
-         rcond: float = 1e-6) -> np.ndarray:
+def pinv(J: Any, method: PinvMethod = "damped", damping: float = 1e-4, rcond: float = 1e-6) -> np.ndarray:
     r"""A pseudo-inverse of ``J`` (n×m), the three of the notes (§4.3):
 
     - ``"moore-penrose"``: :math:`J^T (J J^T)^{-1}` for a wide J
@@ -88,7 +87,8 @@ def pinv(J: Any, method: PinvMethod = "damped", damping: float = 1e-4,
         if np.linalg.cond(gram) > 1e12:
             raise InvalidInputError(
                 "J is singular (rank-deficient), so its Moore-Penrose formula has no inverse; "
-                "use method='damped' or 'svd'")
+                "use method='damped' or 'svd'"
+            )
         return J.T @ np.linalg.inv(gram) if wide else np.linalg.inv(gram) @ J.T
     if method == "damped":
         lam = positive(damping, "damping")

@@ -1,72 +1,95 @@
-"""Named numeric parameters that a compiled problem reads from one flat buffer.
+"""Named numeric parameters owned by a task or constraint, read by compiled problems in place.
 
-Tasks and constraints keep their targets, weights and gains as named 1-D arrays.
-When a :class:`~qpik.problem.Problem` is built it lays all of them end to end in
-the parameter input buffer of its compiled function and re-points every owner's
-arrays to views of that buffer: from then on ``set_target`` writes straight into
-the memory the compiled function reads, and a step copies nothing.
+Every task and constraint keeps its targets, weights and gains in ONE flat float64
+array of its own; each named parameter is a view of a slice of it. A compiled
+problem binds that array as one of its inputs (one input per owner), so writing a
+parameter in place (``set_target``, ``task.weight = ...``) reaches every problem
+that uses the owner at once, and a step copies nothing. That is what lets one task
+serve several controllers (and an MPC) at the same time.
+
+Declare parameters in ``__init__`` with :meth:`Parametrized.parameter`; read their
+symbols while building with ``ctx.params[name]``. Once a problem has bound the
+owner, its layout is fixed: declaring a new parameter then raises.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from qpik._checks import non_negative
+from qpik._checks import finite_array, non_negative
+from qpik.exceptions import InvalidInputError
 
 
 class Parametrized:
     """Base of everything that owns problem parameters (tasks, constraints)."""
 
     def __init__(self) -> None:
-        self._params: dict[str, np.ndarray] = {}
-        self._controller: Callable[[], object] | None = None  # weak reference to its user
+        self._values = np.zeros(0)  # the flat array compiled problems read
+        self._slices: dict[str, slice] = {}
+        self._views: dict[str, np.ndarray] = {}
+        self._bound = False
 
-    def _declare(self, name: str, value: Any) -> None:
-        self._params[name] = np.array(value, dtype=float).reshape(-1)
+    def parameter(self, name: str, value: Any) -> np.ndarray:
+        """Declare the parameter ``name`` with its initial ``value`` (a number or an array of
+        any shape, stored flat) and return its live 1-D view. Write it in place, or with
+        :meth:`set_parameter`; the value reaches every compiled problem using this object."""
+        if not isinstance(name, str) or not name.isidentifier():
+            raise InvalidInputError(f"a parameter name must be an identifier, got {name!r}")
+        if name in self._slices:
+            raise InvalidInputError(f"{type(self).__name__} already has a parameter {name!r}")
+        if self._bound:
+            raise InvalidInputError(
+                f"{type(self).__name__} is already used by a compiled problem: declare {name!r} in __init__"
+            )
+        flat = finite_array(value, name).reshape(-1)
+        start = self._values.size
+        self._values = np.concatenate((self._values, flat))
+        self._slices[name] = slice(start, start + flat.size)
+        self._views = {key: self._values[s] for key, s in self._slices.items()}
+        return self._views[name]
 
-    def _write(self, name: str, value: Any) -> None:
-        self._params[name][...] = np.asarray(value, dtype=float).reshape(-1)
+    def set_parameter(self, name: str, value: Any) -> None:
+        """Write ``value`` (same number of entries as declared, finite) into parameter ``name``."""
+        view = self._view(name)
+        array = finite_array(value, name).reshape(-1)
+        if array.size != view.size:
+            raise InvalidInputError(f"{name} needs {view.size} values, got {array.size}")
+        view[...] = array
 
-    def _value(self, name: str) -> np.ndarray:
-        return self._params[name]
+    @property
+    def parameters(self) -> Mapping[str, np.ndarray]:
+        """Name → live 1-D view of each declared parameter (read-only mapping)."""
+        return MappingProxyType(self._views)
 
+    def _view(self, name: str) -> np.ndarray:
+        try:
+            return self._views[name]
+        except KeyError:
+            raise InvalidInputError(
+                f"{type(self).__name__} has no parameter {name!r}; it has {', '.join(self._views) or 'none'}"
+            ) from None
 
-class ParameterLayout:
-    """Offsets of every owner's parameters in one flat vector, with its SX symbol."""
+    def parameter_symbols(self, prefix: str = "p") -> tuple[ca.SX, dict[str, ca.SX]]:
+        """A fresh SX symbol of the flat array and its named slices, for building."""
+        symbol = ca.SX.sym(prefix, self._values.size)
+        return symbol, {name: symbol[s] for name, s in self._slices.items()}
 
-    def __init__(self, owners: list[Parametrized]) -> None:
-        self._slots: list[tuple[Parametrized, str, int, int]] = []
-        size = 0
-        for owner in owners:
-            for name, value in owner._params.items():
-                self._slots.append((owner, name, size, value.size))
-                size += value.size
-        self.size = size
-        self.symbol = ca.SX.sym("p", size)
-
-    def symbols(self, owner: Parametrized) -> dict[str, ca.SX]:
-        """The SX slices of ``owner``'s parameters, by name."""
-        return {name: self.symbol[start:start + length]
-                for o, name, start, length in self._slots if o is owner}
-
-    def bind(self, buffer: np.ndarray) -> None:
-        """Copy every owner's current values into ``buffer`` and make the owner use views of it."""
-        for owner, name, start, length in self._slots:
-            view = buffer[start:start + length]
-            view[...] = owner._params[name]
-            owner._params[name] = view
+    def bind(self) -> np.ndarray:
+        """The flat array for a compiled input; from now on the layout is fixed."""
+        self._bound = True
+        return self._values
 
 
 class ScalarParameter:
     """A public attribute stored as a one-value parameter, checked on every write.
 
-    ``weight = ScalarParameter("weight")`` on a :class:`Parametrized` class reads and
-    writes ``self._params["weight"]`` (so writes reach a built problem directly); the
-    owner declares the parameter in ``__init__``.
+    ``lm_damping = ScalarParameter("lm")`` on a :class:`Parametrized` class reads and
+    writes ``self.parameters["lm"]``; the owner declares the parameter in ``__init__``.
     """
 
     def __init__(self, key: str, check: Callable[[Any, str], float] = non_negative) -> None:
@@ -80,10 +103,10 @@ class ScalarParameter:
     def __get__(self, obj: Parametrized | None, owner: type) -> Any:
         if obj is None:
             return self
-        return float(obj._params[self.key][0])
+        return float(obj._view(self.key)[0])
 
     def __set__(self, obj: Parametrized, value: Any) -> None:
-        obj._params[self.key][...] = self.check(value, self.attribute)
+        obj._view(self.key)[0] = self.check(value, self.attribute)
 
 
 class GainParameter(ScalarParameter):
@@ -95,3 +118,8 @@ class GainParameter(ScalarParameter):
     def __get__(self, obj: Parametrized | None, owner: type) -> Any:
         value = super().__get__(obj, owner)
         return value if obj is None or value >= 0 else None
+
+
+def gain_symbol(gain: ca.SX, dt: ca.SX) -> ca.SX:
+    """The gain parameter's value, where a negative value stands for ``None`` (= 1/dt)."""
+    return ca.if_else(gain < 0, 1.0 / dt, gain)

@@ -13,28 +13,15 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from qpik._checks import joint_vector, positive, rigid_transform, vector_fast
 from qpik.chain import Fixed, Frame, Joint, Move, Step, merge_fixed
-from qpik.compiled import CompiledFunction, dense_function
 from qpik.dh import Convention, DHRow, dh_chain
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
-from qpik.kinematics import SymbolicChain
-
-
-class _FrameEvaluator:
-    """Compiled ``q -> (pose, jacobian, sum(q))`` for one frame, with bound buffers."""
-
-    def __init__(self, chain: SymbolicChain, frame: str, jit: bool) -> None:
-        q = chain.q
-        function = dense_function(f"kin_{frame}", [q],
-                                  [chain.pose(frame), chain.jacobian(frame), ca.sum1(q)])
-        self.run = CompiledFunction(function, jit=jit)
-        self.trigger = self.run.trigger
-        self.q = self.run.inputs[0]
-        self.pose, self.jac, self.check = self.run.outputs
+from qpik.kinematics import FrameEvaluator
+from qpik.symbolic_chain import SymbolicChain
+from qpik.urdf import parse_urdf, write_urdf
 
 
 class Robot:
@@ -51,10 +38,17 @@ class Robot:
     problems) in CasADi's virtual machine.
     """
 
-    def __init__(self, joints: Sequence[Joint], steps: Sequence[Step], tip: str | None = None,
-                 name: str = "robot", q_neutral: Sequence[float] | None = None,
-                 dh: tuple[DHRow, ...] | None = None, convention: Convention | None = None,
-                 jit: bool = True) -> None:
+    def __init__(
+        self,
+        joints: Sequence[Joint],
+        steps: Sequence[Step],
+        tip: str | None = None,
+        name: str = "robot",
+        q_neutral: Sequence[float] | None = None,
+        dh: tuple[DHRow, ...] | None = None,
+        convention: Convention | None = None,
+        jit: bool = True,
+    ) -> None:
         self.joints = tuple(joints)
         self.steps = tuple(merge_fixed(list(steps)))
         self.name = name
@@ -83,14 +77,20 @@ class Robot:
                 raise InvalidInputError(f"q_neutral {self.q_neutral} is outside the joint limits")
         self._shape = (self.n,)
         self._symbolic: SymbolicChain | None = None
-        self._evaluators: dict[str | None, _FrameEvaluator] = {}
+        self._evaluators: dict[str | None, FrameEvaluator] = {}
 
     # -- construction -------------------------------------------------------------------------
 
     @classmethod
-    def from_dh(cls, rows: Iterable[Any], convention: Convention = "standard",
-                tool: Any = None, base: Any = None, name: str = "dh_robot",
-                q_neutral: Sequence[float] | None = None) -> Robot:
+    def from_dh(
+        cls,
+        rows: Iterable[Any],
+        convention: Convention = "standard",
+        tool: Any = None,
+        base: Any = None,
+        name: str = "dh_robot",
+        q_neutral: Sequence[float] | None = None,
+    ) -> Robot:
         """A robot from a DH table (see :mod:`qpik.dh` for the row format and conventions).
 
         ``tool`` is a 4×4 transform from the last DH frame to the ``tool`` frame;
@@ -99,24 +99,20 @@ class Robot:
         tool_T = None if tool is None else rigid_transform(tool, "tool")
         base_T = None if base is None else rigid_transform(base, "base")
         joints, steps, table = dh_chain(rows, convention, tool_T, base_T)
-        return cls(joints, steps, tip="tool", name=name, q_neutral=q_neutral, dh=table,
-                   convention=convention)
+        return cls(joints, steps, tip="tool", name=name, q_neutral=q_neutral, dh=table, convention=convention)
 
     @classmethod
-    def from_urdf(cls, source: str | Path, base: str | None = None, tip: str | None = None,
-                  name: str | None = None) -> Robot:
+    def from_urdf(
+        cls, source: str | Path, base: str | None = None, tip: str | None = None, name: str | None = None
+    ) -> Robot:
         """A robot from a URDF file path or XML string: the chain from ``base`` (default the
         root link) to ``tip`` (required when the tree branches). See :mod:`qpik.urdf`."""
-        from qpik.urdf import parse_urdf
-
         model = parse_urdf(source, base=base, tip=tip)
         return cls(model.joints, model.steps, tip=model.tip, name=name or model.name)
 
     def to_urdf(self) -> str:
         """The model as URDF text, loadable by Pinocchio, MuJoCo or :meth:`from_urdf`."""
-        from qpik.urdf import write_urdf
-
-        return write_urdf(self)
+        return write_urdf(self.name, self.joints, self.steps)
 
     # -- kinematics ---------------------------------------------------------------------------
 
@@ -127,7 +123,7 @@ class Robot:
             self._symbolic = SymbolicChain(self.joints, self.steps)
         return self._symbolic
 
-    def _evaluate(self, q: Any, frame: str | None) -> _FrameEvaluator:
+    def _evaluate(self, q: Any, frame: str | None) -> FrameEvaluator:
         evaluator = self._evaluators.get(frame)  # None is the tip's key too
         if evaluator is None:
             evaluator = self._build_evaluator(frame)
@@ -138,11 +134,11 @@ class Robot:
             joint_vector(q, self.n)
         return evaluator
 
-    def _build_evaluator(self, frame: str | None) -> _FrameEvaluator:
+    def _build_evaluator(self, frame: str | None) -> FrameEvaluator:
         name = self.tip if frame is None else frame
         if name not in self.frame_names:
             raise FrameNotFoundError(name, self.frame_names)
-        evaluator = self._evaluators.get(name) or _FrameEvaluator(self.symbolic, name, self.jit)
+        evaluator = self._evaluators.get(name) or FrameEvaluator(self.symbolic, name, self.jit)
         self._evaluators[name] = self._evaluators[frame] = evaluator
         return evaluator
 

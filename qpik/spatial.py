@@ -132,8 +132,7 @@ def quat_to_rotvec(quat: Any) -> Any:
         w, v = sign * w, sign * v
         n2 = ca.dot(v, v)
         n = ca.sqrt(n2 + _SMALL * _SMALL)
-        factor = ca.if_else(n2 < _SMALL, 2.0 / w * (1.0 - n2 / (3.0 * w * w)),
-                            2.0 * ca.atan2(n, w) / n)
+        factor = ca.if_else(n2 < _SMALL, 2.0 / w * (1.0 - n2 / (3.0 * w * w)), 2.0 * ca.atan2(n, w) / n)
         return factor * v
     if w < 0:
         w, v = -w, -v
@@ -178,8 +177,9 @@ def _jacobian_inverse(omega: Any, half: float) -> Any:
     if is_symbolic(omega):
         t2 = ca.dot(omega, omega)
         t = ca.sqrt(t2 + _SMALL * _SMALL)
-        c = ca.if_else(t2 < 1e-6, 1.0 / 12.0 + t2 / 720.0,
-                       1.0 / (t * t) - ca.cos(0.5 * t) / (2.0 * t * ca.sin(0.5 * t)))
+        c = ca.if_else(
+            t2 < 1e-6, 1.0 / 12.0 + t2 / 720.0, 1.0 / (t * t) - ca.cos(0.5 * t) / (2.0 * t * ca.sin(0.5 * t))
+        )
         return ca.DM.eye(3) + half * K + c * (K @ K)
     t2 = float(np.dot(omega, omega))
     if t2 < 1e-6:
@@ -199,20 +199,27 @@ def quat_from_matrix(R: Any) -> Any:
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     candidates = [
         # (largest-term indicator, quaternion built from it)
-        (tr, lambda s: [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s,
-                        (R[1, 0] - R[0, 1]) / s]),
-        (R[0, 0], lambda s: [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s,
-                             (R[0, 2] + R[2, 0]) / s]),
-        (R[1, 1], lambda s: [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s,
-                             (R[1, 2] + R[2, 1]) / s]),
-        (R[2, 2], lambda s: [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s,
-                             (R[1, 2] + R[2, 1]) / s, 0.25 * s]),
+        (tr, lambda s: [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]),
+        (
+            R[0, 0],
+            lambda s: [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s],
+        ),
+        (
+            R[1, 1],
+            lambda s: [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s],
+        ),
+        (
+            R[2, 2],
+            lambda s: [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s],
+        ),
     ]
     # 4·(component)² for w, x, y, z respectively
     squares = [1.0 + tr, 1.0 + 2.0 * R[0, 0] - tr, 1.0 + 2.0 * R[1, 1] - tr, 1.0 + 2.0 * R[2, 2] - tr]
     if is_symbolic(R):
-        quats = [ca.vertcat(*build(2.0 * ca.sqrt(ca.fmax(sq, _SMALL))))
-                 for (_, build), sq in zip(candidates, squares, strict=True)]
+        quats = [
+            ca.vertcat(*build(2.0 * ca.sqrt(ca.fmax(sq, _SMALL))))
+            for (_, build), sq in zip(candidates, squares, strict=True)
+        ]
         result = quats[3]
         best = squares[3]
         for k in (2, 1, 0):
@@ -229,11 +236,14 @@ def matrix_from_quat(quat: Any) -> Any:
     symbolic = is_symbolic(quat)
     norm = ca.norm_2(quat) if symbolic else np.linalg.norm(quat)
     w, x, y, z = (quat[i] / norm for i in range(4))
-    return _matrix([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ], symbolic)
+    return _matrix(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ],
+        symbolic,
+    )
 
 
 def quat_multiply(a: Any, b: Any) -> Any:
@@ -276,7 +286,8 @@ def _parse_sequence(sequence: str) -> tuple[str, bool]:
     if len(axes) != 3 or set(axes) != {"x", "y", "z"} or not (sequence.isupper() or sequence.islower()):
         raise InvalidInputError(
             f"sequence must be three distinct axes, all upper case (Euler, intrinsic) or all "
-            f"lower case (fixed, extrinsic), e.g. 'ZYX' or 'xyz'; got {sequence!r}")
+            f"lower case (fixed, extrinsic), e.g. 'ZYX' or 'xyz'; got {sequence!r}"
+        )
     return axes, sequence.isupper()
 
 

@@ -18,18 +18,15 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qpik import spatial
 from qpik.chain import Fixed, Frame, Joint, Move, Step
 from qpik.exceptions import InvalidInputError
-
-if TYPE_CHECKING:
-    from qpik.robot import Robot
 
 _MOVING = {"revolute", "continuous", "prismatic"}
 _KNOWN = _MOVING | {"fixed", "floating", "planar"}
@@ -107,16 +104,25 @@ def _joint(element: ET.Element, links: set[str]) -> _UrdfJoint:
     xyz = _floats(None if origin is None else origin.get("xyz"), 3, 0.0, f"{where} origin xyz")
     rpy = _floats(None if origin is None else origin.get("rpy"), 3, 0.0, f"{where} origin rpy")
     axis_node = element.find("axis")
-    axis = np.array(_floats(None if axis_node is None else axis_node.get("xyz"), 3, 0.0,
-                            f"{where} axis") if axis_node is not None else [1.0, 0.0, 0.0])
+    axis = np.array(
+        _floats(None if axis_node is None else axis_node.get("xyz"), 3, 0.0, f"{where} axis")
+        if axis_node is not None
+        else [1.0, 0.0, 0.0]
+    )
     if kind in _MOVING:
         norm = float(np.linalg.norm(axis))
         if norm < 1e-12:
             raise InvalidInputError(f"URDF {where}: axis is zero")
         axis = axis / norm
-    return _UrdfJoint(name, kind, ends[0], ends[1],
-                      spatial.transform(spatial.rpy_to_matrix(np.array(rpy)), xyz),
-                      (float(axis[0]), float(axis[1]), float(axis[2])), _limits(element, kind, where))
+    return _UrdfJoint(
+        name,
+        kind,
+        ends[0],
+        ends[1],
+        spatial.transform(spatial.rpy_to_matrix(np.array(rpy)), xyz),
+        (float(axis[0]), float(axis[1]), float(axis[2])),
+        _limits(element, kind, where),
+    )
 
 
 def _limits(element: ET.Element, kind: str, where: str) -> tuple[float, float, float]:
@@ -149,8 +155,9 @@ def parse_urdf(source: str | Path, base: str | None = None, tip: str | None = No
     children: dict[str, list[_UrdfJoint]] = {name: [] for name in names}
     for j in joints:
         if j.child in parent_of:
-            raise InvalidInputError(f"URDF link {j.child!r} has two parents "
-                                    f"({parent_of[j.child].name!r} and {j.name!r})")
+            raise InvalidInputError(
+                f"URDF link {j.child!r} has two parents ({parent_of[j.child].name!r} and {j.name!r})"
+            )
         parent_of[j.child] = j
         children[j.parent].append(j)
     _reject_cycles(parent_of)
@@ -165,8 +172,10 @@ def parse_urdf(source: str | Path, base: str | None = None, tip: str | None = No
     mimics = {element.get("name") for element in root.findall("joint") if element.find("mimic") is not None}
     for j in path:
         if j.name in mimics and j.kind in _MOVING:
-            raise InvalidInputError(f"URDF joint {j.name!r} on the chain mimics another joint; "
-                                    "coupled joints are not supported in a serial chain")
+            raise InvalidInputError(
+                f"URDF joint {j.name!r} on the chain mimics another joint; "
+                "coupled joints are not supported in a serial chain"
+            )
     chain: list[Step] = [Frame(base)]
     moving: list[Joint] = []
     for j in path:
@@ -174,12 +183,22 @@ def parse_urdf(source: str | Path, base: str | None = None, tip: str | None = No
         if j.kind in _MOVING:
             lower, upper, velocity = j.limits
             chain.append(Move(len(moving)))
-            moving.append(Joint(j.name, "prismatic" if j.kind == "prismatic" else "revolute",
-                                j.axis, 0.0, lower, upper, velocity))
+            moving.append(
+                Joint(
+                    j.name,
+                    "prismatic" if j.kind == "prismatic" else "revolute",
+                    j.axis,
+                    0.0,
+                    lower,
+                    upper,
+                    velocity,
+                )
+            )
         chain.append(Frame(j.child))
     if not moving:
-        raise InvalidInputError(f"the chain from {base!r} to {path[-1].child if path else base!r} "
-                                "has no moving joint")
+        raise InvalidInputError(
+            f"the chain from {base!r} to {path[-1].child if path else base!r} has no moving joint"
+        )
     return UrdfChain(root.get("name", "urdf_robot"), moving, chain, path[-1].child)
 
 
@@ -194,8 +213,13 @@ def _reject_cycles(parent_of: dict[str, _UrdfJoint]) -> None:
             seen.add(link)
 
 
-def _path(base: str, tip: str | None, names: set[str], parent_of: dict[str, _UrdfJoint],
-          children: dict[str, list[_UrdfJoint]]) -> list[_UrdfJoint]:
+def _path(
+    base: str,
+    tip: str | None,
+    names: set[str],
+    parent_of: dict[str, _UrdfJoint],
+    children: dict[str, list[_UrdfJoint]],
+) -> list[_UrdfJoint]:
     if tip is None:
         path, link = [], base
         while children[link]:
@@ -216,12 +240,12 @@ def _path(base: str, tip: str | None, names: set[str], parent_of: dict[str, _Urd
     return path[::-1]
 
 
-def write_urdf(robot: Robot) -> str:
-    """URDF text of a robot's chain. DH offsets are folded into the joint origins, so joint
-    values mean the same in both models; every link carries a small placeholder inertia so
-    that physics-based tools (MuJoCo) accept the file."""
-    root = ET.Element("robot", name=robot.name)
-    steps = list(robot.steps)
+def write_urdf(name: str, joints: Sequence[Joint], chain: Sequence[Step]) -> str:
+    """URDF text of a chain (its joints and steps, :mod:`qpik.chain`). DH offsets are folded
+    into the joint origins, so joint values mean the same in both models; every link carries
+    a small placeholder inertia so that physics-based tools (MuJoCo) accept the file."""
+    root = ET.Element("robot", name=name)
+    steps = list(chain)
     current = steps[0].name if isinstance(steps[0], Frame) else "world"
     if not isinstance(steps[0], Frame):
         steps.insert(0, Frame("world"))
@@ -237,14 +261,20 @@ def write_urdf(robot: Robot) -> str:
             _joint_element(root, f"{current}_to_{step.name}", "fixed", current, step.name, pending)
             current, pending = step.name, np.eye(4)
         else:
-            joint = robot.joints[step.joint]
+            joint = joints[step.joint]
             revolute = joint.kind == "revolute"
-            offset = (spatial.transform(spatial.rotation_about(np.array(joint.axis), joint.offset))
-                      if revolute else spatial.translation(joint.offset * np.array(joint.axis)))
+            offset = (
+                spatial.transform(spatial.rotation_about(np.array(joint.axis), joint.offset))
+                if revolute
+                else spatial.translation(joint.offset * np.array(joint.axis))
+            )
             follows = steps[index + 1] if index + 1 < len(steps) else None
             child = follows.name if isinstance(follows, Frame) else f"{joint.name}_output"
-            kind = "prismatic" if not revolute else (
-                "continuous" if math.isinf(joint.q_min) and math.isinf(joint.q_max) else "revolute")
+            kind = (
+                "prismatic"
+                if not revolute
+                else ("continuous" if math.isinf(joint.q_min) and math.isinf(joint.q_max) else "revolute")
+            )
             element = _joint_element(root, joint.name, kind, current, child, pending @ offset)
             ET.SubElement(element, "axis", xyz=_text(joint.axis))
             limit = {"effort": "0", "velocity": repr(joint.v_max)}
@@ -268,17 +298,18 @@ def _link(root: ET.Element, name: str, inertia: bool = True) -> None:
     if inertia:
         inertial = ET.SubElement(link, "inertial")
         ET.SubElement(inertial, "mass", value="0.01")
-        ET.SubElement(inertial, "inertia", ixx="1e-5", iyy="1e-5", izz="1e-5",
-                      ixy="0", ixz="0", iyz="0")
+        ET.SubElement(inertial, "inertia", ixx="1e-5", iyy="1e-5", izz="1e-5", ixy="0", ixz="0", iyz="0")
 
 
-def _joint_element(root: ET.Element, name: str, kind: str, parent: str, child: str,
-                   origin: np.ndarray) -> ET.Element:
+def _joint_element(
+    root: ET.Element, name: str, kind: str, parent: str, child: str, origin: np.ndarray
+) -> ET.Element:
     if kind == "fixed":
         _link(root, child)
     element = ET.SubElement(root, "joint", name=name, type=kind)
-    ET.SubElement(element, "origin", xyz=_text(origin[:3, 3]),
-                  rpy=_text(spatial.matrix_to_rpy(origin[:3, :3])))
+    ET.SubElement(
+        element, "origin", xyz=_text(origin[:3, 3]), rpy=_text(spatial.matrix_to_rpy(origin[:3, :3]))
+    )
     ET.SubElement(element, "parent", link=parent)
     ET.SubElement(element, "child", link=child)
     return element

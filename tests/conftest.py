@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 
 import qpik
+from qpik.compiled import compiler
+
+requires_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler: CasADi's VM is used")
 
 BUILTIN_NAMES = [*qpik.robots.BUILTIN, "planar_chain"]
 

@@ -10,44 +10,48 @@ import pytest
 
 import qpik
 from qpik.compiled import CompiledFunction, dense_function
+from tests.conftest import requires_compiler
 
 
 def _function() -> ca.Function:
     x = ca.SX.sym("x", 3)
-    return dense_function("demo", [x], [ca.vertcat(ca.horzcat(x[0], x[1]), ca.horzcat(x[2], 1.0)),
-                                        ca.sin(x)])
+    return dense_function(
+        "demo", [x], {"matrix": ca.vertcat(ca.horzcat(x[0], x[1]), ca.horzcat(x[2], 1.0)), "sine": ca.sin(x)}
+    )
 
 
 def test_buffers_hold_row_major_outputs() -> None:
     f = CompiledFunction(_function(), jit=False)
     f.inputs[0][...] = [1.0, 2.0, 3.0]
     f()
-    np.testing.assert_array_equal(f.outputs[0], [[1.0, 2.0], [3.0, 1.0]])
-    np.testing.assert_allclose(f.outputs[1][:, 0], np.sin([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(f.outputs["matrix"], [[1.0, 2.0], [3.0, 1.0]])
+    np.testing.assert_allclose(f.outputs["sine"][:, 0], np.sin([1.0, 2.0, 3.0]))
 
 
+@requires_compiler
 def test_compiled_and_vm_agree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("QPIK_CACHE_DIR", str(tmp_path))
     chain = qpik.robots.panda().symbolic
-    function = dense_function("panda_tool", [chain.q], [chain.pose("tool"), chain.jacobian("tool")])
+    function = dense_function(
+        "panda_tool", [chain.q], {"pose": chain.pose("tool"), "jacobian": chain.jacobian("tool")}
+    )
     vm, compiled = CompiledFunction(function, jit=False), CompiledFunction(function, jit=True)
     assert vm.mode == "vm"
-    assert compiled.mode == "compiled"  # the CI machine has a C compiler
+    assert compiled.mode == "compiled"
     assert len(list(tmp_path.glob("panda_tool_*.so"))) == 1
     for q in np.random.default_rng(0).uniform(-2, 2, (10, 7)):
         vm.inputs[0][...] = q
         compiled.inputs[0][...] = q
         vm()
         compiled()
-        np.testing.assert_allclose(compiled.outputs[0], vm.outputs[0], atol=1e-14)
-        np.testing.assert_allclose(compiled.outputs[1], vm.outputs[1], atol=1e-14)
+        for name in ("pose", "jacobian"):
+            np.testing.assert_allclose(compiled.outputs[name], vm.outputs[name], atol=1e-14)
     again = CompiledFunction(function, jit=True)  # loads the cached library
     assert again.mode == "compiled"
     assert len(list(tmp_path.glob("panda_tool_*.so"))) == 1
 
 
-def test_without_a_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch,
-                                                 tmp_path: Path) -> None:
+def test_without_a_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("QPIK_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setenv("PATH", str(tmp_path))
@@ -56,8 +60,7 @@ def test_without_a_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch
     assert CompiledFunction(_function()).mode == "vm"
 
 
-def test_a_failing_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch,
-                                                 tmp_path: Path) -> None:
+def test_a_failing_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     fake = tmp_path / "cc"
     fake.write_text("#!/bin/sh\nexit 1\n")
     fake.chmod(0o755)
@@ -67,7 +70,7 @@ def test_a_failing_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch
     assert f.mode == "vm"
     f.inputs[0][...] = 0.5
     f()
-    np.testing.assert_allclose(f.outputs[1][:, 0], np.sin([0.5] * 3))
+    np.testing.assert_allclose(f.outputs["sine"][:, 0], np.sin([0.5] * 3))
 
 
 def test_robot_without_jit_gives_the_same_numbers() -> None:

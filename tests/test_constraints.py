@@ -56,8 +56,9 @@ def test_a_start_past_a_limit_returns_inside_without_error() -> None:
     q[3] = robot.q_max[3] + 0.1
     q[5] = robot.q_min[5] - 0.1
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0)
-    controller = qpik.Controller(robot, [posture], [qc.JointPositionLimits(), qc.JointVelocityLimits(),
-                                                    qc.JointAccelerationLimits()])
+    controller = qpik.Controller(
+        robot, [posture], [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
+    )
     distance = []
     for _ in range(300):
         qd = controller.step(q, DT)
@@ -80,8 +81,9 @@ def test_velocity_and_acceleration_limits_hold() -> None:
     robot = qpik.robots.panda()
     rng = np.random.default_rng(1)
     task = qpik.tasks.FrameTask(gain=50.0)
-    controller = qpik.Controller(robot, [task], [qc.JointPositionLimits(), qc.JointVelocityLimits(),
-                                                 qc.JointAccelerationLimits()])
+    controller = qpik.Controller(
+        robot, [task], [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
+    )
     q = robot.q_neutral.copy()
     previous = np.zeros(robot.n)
     saturated = 0
@@ -100,8 +102,9 @@ def test_velocity_and_acceleration_limits_hold() -> None:
 def test_braking_keeps_position_and_acceleration_limits_feasible_together() -> None:
     robot = qpik.robots.panda()
     posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0)  # drive every joint into its limit
-    controller = qpik.Controller(robot, [posture], [qc.JointPositionLimits(margin=0.05),
-                                                    qc.JointAccelerationLimits(margin=0.05)])
+    controller = qpik.Controller(
+        robot, [posture], [qc.JointPositionLimits(margin=0.05), qc.JointAccelerationLimits(margin=0.05)]
+    )
     q = robot.q_neutral.copy()
     for _ in range(600):
         q = robot.integrate(q, controller.step(q, DT), DT)
@@ -112,8 +115,9 @@ def test_braking_keeps_position_and_acceleration_limits_feasible_together() -> N
 def test_custom_velocity_limits_and_reset() -> None:
     robot = qpik.robots.ur5e()
     posture = qpik.tasks.PostureTask(robot.q_neutral + 1.0, weight=1.0)
-    controller = qpik.Controller(robot, [posture], [qc.JointVelocityLimits(0.2),
-                                                    qc.JointAccelerationLimits(5.0)])
+    controller = qpik.Controller(
+        robot, [posture], [qc.JointVelocityLimits(0.2), qc.JointAccelerationLimits(5.0)]
+    )
     qd = controller.step(robot.q_neutral, DT)
     np.testing.assert_allclose(qd, 0.05)  # acceleration-limited from rest: 5 * 0.01
     for _ in range(10):
@@ -125,8 +129,9 @@ def test_custom_velocity_limits_and_reset() -> None:
 
 def _fast_toward_limit(robot: qpik.Robot) -> tuple[qpik.Controller, np.ndarray]:
     posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0)
-    controller = qpik.Controller(robot, [posture], [qc.JointPositionLimits(),
-                                                    qc.JointAccelerationLimits(1.0, braking=False)])
+    controller = qpik.Controller(
+        robot, [posture], [qc.JointPositionLimits(), qc.JointAccelerationLimits(1.0, braking=False)]
+    )
     q = robot.q_neutral.copy()
     for _ in range(20):  # build up speed
         q = robot.integrate(q, controller.step(q, DT), DT)
@@ -150,8 +155,9 @@ def test_relax_policy_never_relaxes_position_limits(position_first: bool) -> Non
     robot = qpik.robots.ur5e()
     posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0)
     limits = [qc.JointPositionLimits(), qc.JointAccelerationLimits(1.0, braking=False)]
-    controller = qpik.Controller(robot, [posture], limits if position_first else limits[::-1],
-                                 on_infeasible="relax")
+    controller = qpik.Controller(
+        robot, [posture], limits if position_first else limits[::-1], on_infeasible="relax"
+    )
     q = robot.q_neutral.copy()
     for _ in range(20):  # build up speed towards the limits
         q = robot.integrate(q, controller.step(q, DT), DT)
@@ -169,12 +175,12 @@ def test_numeric_rows_from_a_custom_constraint() -> None:
         def __init__(self, height: float) -> None:
             super().__init__()
             self.height = height
-            self._declare("clearance", 0.0)
+            self.parameter("clearance", 0.0)
             self.calls = 0
 
         def update(self, q: np.ndarray) -> None:
             self.calls += 1
-            self._write("clearance", robot.fk(q)[2, 3] - self.height)
+            self.set_parameter("clearance", robot.fk(q)[2, 3] - self.height)
 
         def build(self, ctx):
             J = ctx.chain.jacobian("tool")

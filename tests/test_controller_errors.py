@@ -36,8 +36,13 @@ def test_target_must_be_a_rigid_transform(setup) -> None:
     scaled, last_row = T.copy(), T.copy()
     scaled[:3, :3] *= 2.0
     last_row[3, 3] = 1.5
-    for bad, message in [(scaled, "rotation"), (np.eye(3), "shape"), (np.full((4, 4), np.nan), "NaN"),
-                         (np.diag([1.0, 1.0, -1.0, 1.0]), "rotation"), (last_row, "last row")]:
+    for bad, message in [
+        (scaled, "rotation"),
+        (np.eye(3), "shape"),
+        (np.full((4, 4), np.nan), "NaN"),
+        (np.diag([1.0, 1.0, -1.0, 1.0]), "rotation"),
+        (last_row, "last row"),
+    ]:
         with pytest.raises(qpik.InvalidInputError, match=message):
             task.set_target(bad)
     with pytest.raises(qpik.InvalidInputError, match="twist"):
@@ -52,25 +57,28 @@ def test_unknown_frame_is_named_when_the_controller_is_built() -> None:
         qpik.Controller(robot, [qpik.tasks.FrameTask("tool0")])
 
 
-@pytest.mark.parametrize("make", [
-    lambda: qpik.tasks.FrameTask(position_weight=-1.0),
-    lambda: qpik.tasks.FrameTask(orientation_weight=np.nan),
-    lambda: qpik.tasks.FrameTask(gain=-2.0),
-    lambda: qpik.tasks.FrameTask(lm_damping=-1.0),
-    lambda: qpik.tasks.FrameTask(orientation="euler"),
-    lambda: qpik.tasks.FrameTask(priority=-1),
-    lambda: qpik.tasks.FrameTask(priority=1.5),
-    lambda: qpik.tasks.PostureTask(np.zeros(6), weight=-1e-3),
-    lambda: qpik.tasks.PostureTask(np.zeros(6), weight=np.ones(5)),
-    lambda: qpik.tasks.PostureTask(np.full(6, np.nan)),
-    lambda: qpik.tasks.DampingTask(weight=-1.0),
-    lambda: qpik.tasks.DriftCorrectionTask(weight=-1.0),
-    lambda: qpik.tasks.ManipulabilityTask(gain=0.0),
-    lambda: qc.JointPositionLimits(margin=-0.1),
-    lambda: qc.JointVelocityLimits(v_max=0.0),
-    lambda: qc.JointVelocityLimits(v_max=np.nan),
-    lambda: qc.JointAccelerationLimits(a_max=-1.0),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: qpik.tasks.FrameTask(position_weight=-1.0),
+        lambda: qpik.tasks.FrameTask(orientation_weight=np.nan),
+        lambda: qpik.tasks.FrameTask(gain=-2.0),
+        lambda: qpik.tasks.FrameTask(lm_damping=-1.0),
+        lambda: qpik.tasks.FrameTask(orientation="euler"),
+        lambda: qpik.tasks.FrameTask(priority=-1),
+        lambda: qpik.tasks.FrameTask(priority=1.5),
+        lambda: qpik.tasks.PostureTask(np.zeros(6), weight=-1e-3),
+        lambda: qpik.tasks.PostureTask(np.zeros(6), weight=np.ones(5)),
+        lambda: qpik.tasks.PostureTask(np.full(6, np.nan)),
+        lambda: qpik.tasks.DampingTask(weight=-1.0),
+        lambda: qpik.tasks.DriftCorrectionTask(weight=-1.0),
+        lambda: qpik.tasks.ManipulabilityTask(gain=0.0),
+        lambda: qc.JointPositionLimits(margin=-0.1),
+        lambda: qc.JointVelocityLimits(v_max=0.0),
+        lambda: qc.JointVelocityLimits(v_max=np.nan),
+        lambda: qc.JointAccelerationLimits(a_max=-1.0),
+    ],
+)
 def test_bad_parameters_raise_invalid_input(make) -> None:
     with pytest.raises(qpik.InvalidInputError):
         make()
@@ -155,17 +163,6 @@ def _holding_task(robot: qpik.Robot) -> qpik.tasks.FrameTask:
     return task
 
 
-def test_a_task_serves_one_controller_at_a_time() -> None:
-    robot = qpik.robots.ur5e()
-    task = _holding_task(robot)
-    first = qpik.Controller(robot, [task, qpik.tasks.DampingTask()])
-    with pytest.raises(qpik.InvalidInputError, match="already belongs to another Controller"):
-        qpik.Controller(robot, [task])
-    first.remove_task(task)
-    second = qpik.Controller(robot, [task])  # free again
-    np.testing.assert_allclose(second.step(robot.q_neutral, 0.01), 0.0, atol=1e-12)
-
-
 def test_a_failed_add_keeps_the_working_controller() -> None:
     robot = qpik.robots.ur5e()
     controller = qpik.Controller(robot, [_holding_task(robot)])
@@ -184,6 +181,9 @@ def test_limits_of_the_wrong_kind_or_length_are_named() -> None:
     robot = qpik.robots.ur5e()
     with pytest.raises(qpik.InvalidInputError, match="a_max must be a scalar or have 6 values"):
         qpik.Controller(robot, [qpik.tasks.DampingTask()], [qc.JointAccelerationLimits(np.ones(5))])
-    controller = qpik.Controller(robot, [qpik.tasks.PostureTask(robot.q_neutral + 1.0, weight=1.0)],
-                                 [qc.JointVelocityLimits(np.linspace(0.1, 0.6, 6))])
+    controller = qpik.Controller(
+        robot,
+        [qpik.tasks.PostureTask(robot.q_neutral + 1.0, weight=1.0)],
+        [qc.JointVelocityLimits(np.linspace(0.1, 0.6, 6))],
+    )
     np.testing.assert_allclose(controller.step(robot.q_neutral, 0.01), np.linspace(0.1, 0.6, 6))

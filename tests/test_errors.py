@@ -13,10 +13,19 @@ def robot() -> qpik.Robot:
     return qpik.robots.ur5e()
 
 
-@pytest.mark.parametrize("q", [
-    np.full(6, np.nan), np.array([0, 0, np.inf, 0, 0, 0]), np.zeros(5), np.zeros((6, 1)),
-    [0, 0, 0], "abc", None, [0, 0, 0, 0, 0, -np.inf],
-])
+@pytest.mark.parametrize(
+    "q",
+    [
+        np.full(6, np.nan),
+        np.array([0, 0, np.inf, 0, 0, 0]),
+        np.zeros(5),
+        np.zeros((6, 1)),
+        [0, 0, 0],
+        "abc",
+        None,
+        [0, 0, 0, 0, 0, -np.inf],
+    ],
+)
 def test_bad_joint_vectors_raise(robot: qpik.Robot, q: object) -> None:
     for call in (robot.fk, robot.jacobian, robot.fk_jacobian):
         with pytest.raises(qpik.InvalidInputError, match="q"):

@@ -20,8 +20,13 @@ def test_demo_prints_the_table_and_saves_the_plot(tmp_path: Path, capsys: pytest
     plot = tmp_path / "demo.png"
     assert main(["demo", "--steps", "150", "--plot", str(plot)]) == 0
     out = capsys.readouterr().out
-    for line in ("tracking error RMS", "tracking error max", "peak joint speed / its limit",
-                 "closest approach to a joint limit", "step time median / p99"):
+    for line in (
+        "tracking error RMS",
+        "tracking error max",
+        "peak joint speed / its limit",
+        "closest approach to a joint limit",
+        "step time median / p99",
+    ):
         assert line in out
     assert plot.stat().st_size > 10_000
 
@@ -54,7 +59,12 @@ def test_info_reports_dh_table_and_singular_directions(capsys: pytest.CaptureFix
 
 
 def test_example_script_runs() -> None:
-    result = subprocess.run([sys.executable, str(ROOT / "examples" / "track_circle.py")],
-                            capture_output=True, text=True, timeout=300, check=True)
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "track_circle.py")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     assert "tracking error: RMS" in result.stdout
     assert "2 priority levels" in result.stdout

@@ -13,14 +13,12 @@ def _dh_matrix(a: float, alpha: float, d: float, theta: float, modified: bool) -
     """The DH link transform written out entry by entry (Spong / Craig)."""
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
     if modified:
-        return np.array([[ct, -st, 0, a],
-                         [st * ca, ct * ca, -sa, -sa * d],
-                         [st * sa, ct * sa, ca, ca * d],
-                         [0, 0, 0, 1]])
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0, sa, ca, d],
-                     [0, 0, 0, 1]])
+        return np.array(
+            [[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]]
+        )
+    return np.array(
+        [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+    )
 
 
 def hand_dh(robot: qpik.Robot, q: np.ndarray, tool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,12 +71,12 @@ def test_to_urdf_reloads_to_the_same_kinematics(builtin_robot: qpik.Robot) -> No
         q = random_q(builtin_robot, rng)
         for frame in builtin_robot.frame_names:
             np.testing.assert_allclose(reloaded.fk(q, frame), builtin_robot.fk(q, frame), atol=1e-10)
-            np.testing.assert_allclose(reloaded.jacobian(q, frame), builtin_robot.jacobian(q, frame),
-                                       atol=1e-10)
+            np.testing.assert_allclose(
+                reloaded.jacobian(q, frame), builtin_robot.jacobian(q, frame), atol=1e-10
+            )
 
 
-def finite_difference_jacobian(robot: qpik.Robot, q: np.ndarray, frame: str,
-                               h: float = 1e-6) -> np.ndarray:
+def finite_difference_jacobian(robot: qpik.Robot, q: np.ndarray, frame: str, h: float = 1e-6) -> np.ndarray:
     """Central differences of fk: linear part from positions, angular from log(T+ T-ᵀ)."""
     J = np.zeros((6, robot.n))
     for i in range(robot.n):
@@ -95,8 +93,11 @@ def test_jacobian_matches_finite_differences_on_every_frame(builtin_robot: qpik.
     for _ in range(5):
         q = random_q(builtin_robot, rng)
         for frame in builtin_robot.frame_names:
-            np.testing.assert_allclose(builtin_robot.jacobian(q, frame),
-                                       finite_difference_jacobian(builtin_robot, q, frame), atol=1e-6)
+            np.testing.assert_allclose(
+                builtin_robot.jacobian(q, frame),
+                finite_difference_jacobian(builtin_robot, q, frame),
+                atol=1e-6,
+            )
 
 
 MIXED_URDF = """
@@ -137,8 +138,9 @@ def test_urdf_with_prismatic_continuous_and_fixed_joints_matches_finite_differen
     for _ in range(10):
         q = rng.uniform(-0.5, 0.5, 3)
         for frame in robot.frame_names:
-            np.testing.assert_allclose(robot.jacobian(q, frame),
-                                       finite_difference_jacobian(robot, q, frame), atol=1e-6)
+            np.testing.assert_allclose(
+                robot.jacobian(q, frame), finite_difference_jacobian(robot, q, frame), atol=1e-6
+            )
 
 
 def test_prismatic_joint_translates_along_its_axis() -> None:
@@ -202,8 +204,11 @@ def test_symbolic_point_jacobian_matches_finite_differences() -> None:
 
 def test_to_urdf_keeps_a_base_transform_and_prismatic_offsets() -> None:
     base = qpik.spatial.transform(qpik.spatial.rot_z(0.3), [0.1, 0.2, 0.5])
-    robot = qpik.Robot.from_dh([(0.3, 0.5, 0.1, 0.2), (0.2, -0.4, 0.05, 0.1, "prismatic", -0.1, 0.3)],
-                               base=base, tool=qpik.spatial.translation([0, 0, 0.05]))
+    robot = qpik.Robot.from_dh(
+        [(0.3, 0.5, 0.1, 0.2), (0.2, -0.4, 0.05, 0.1, "prismatic", -0.1, 0.3)],
+        base=base,
+        tool=qpik.spatial.translation([0, 0, 0.05]),
+    )
     reloaded = qpik.Robot.from_urdf(robot.to_urdf(), tip="tool")
     assert reloaded.frame_names[0] == "world"
     q = np.array([0.4, 0.1])

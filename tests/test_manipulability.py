@@ -25,8 +25,9 @@ def test_planar_2link_determinant_is_l1_l2_sin_theta2() -> None:
 def test_planar_2link_is_singular_exactly_at_0_and_pi() -> None:
     robot = qpik.robots.planar_2link()
     grid = np.linspace(-np.pi, np.pi, 721)
-    sigma = np.array([qpik.manipulability(_xy_jacobian(robot, np.array([0.3, t])),
-                                          "min_singular_value") for t in grid])
+    sigma = np.array(
+        [qpik.manipulability(_xy_jacobian(robot, np.array([0.3, t])), "min_singular_value") for t in grid]
+    )
     singular = grid[sigma < 1e-9]
     assert np.allclose(np.sort(np.abs(singular)), [0.0, np.pi, np.pi])
     J = _xy_jacobian(robot, np.array([0.3, 0.0]))

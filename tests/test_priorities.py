@@ -7,6 +7,7 @@ import pytest
 
 import qpik
 from qpik import constraints as qc
+from tests.conftest import requires_compiler
 
 DT = 0.01
 
@@ -57,15 +58,13 @@ def test_equal_priorities_trade_off_as_the_weights_say() -> None:
     controller = qpik.Controller(robot, [track, posture])  # no constraints: closed form exists
     qd = controller.step(q, DT)
     # closed form: (Σ Aᵀ W A + ε I) q̇ = Σ Aᵀ W b
-    from tests.task_rows import task_rows
-
     H = controller.regularization * np.eye(robot.n)
     rhs = np.zeros(robot.n)
     for task in (track, posture):
-        rows = task_rows(robot, task, q, DT)
-        WA = rows["weight"][:, None] * rows["A"]
-        H += rows["A"].T @ WA
-        rhs += WA.T @ rows["b"]
+        rows = task.evaluate(robot, q, DT)
+        WA = rows.weight[:, None] * rows.A
+        H += rows.A.T @ WA
+        rhs += WA.T @ rows.b
     np.testing.assert_allclose(qd, np.linalg.solve(H, rhs), atol=1e-9)
     # a heavier posture weight moves the answer toward the posture rates
     posture.weight = 100.0
@@ -87,8 +86,13 @@ def test_three_levels_each_acts_in_what_the_higher_leave_free() -> None:
     controller = qpik.Controller(robot, [position, elbow, posture])
     alone = qpik.Controller(robot, [qpik.tasks.PositionTask(gain=10.0)])
     alone.tasks[0].set_target(T)
-    two = qpik.Controller(robot, [qpik.tasks.PositionTask(gain=10.0),
-                                  qpik.tasks.PositionTask("link3", weight=1.0, gain=10.0, priority=1)])
+    two = qpik.Controller(
+        robot,
+        [
+            qpik.tasks.PositionTask(gain=10.0),
+            qpik.tasks.PositionTask("link3", weight=1.0, gain=10.0, priority=1),
+        ],
+    )
     two.tasks[0].set_target(T)
     two.tasks[1].set_target(elbow_target)
     qd3, qd1, qd2 = controller.step(q, DT), alone.step(q, DT), two.step(q, DT)
@@ -99,6 +103,7 @@ def test_three_levels_each_acts_in_what_the_higher_leave_free() -> None:
     assert controller.last.levels == 3
 
 
+@requires_compiler
 def test_problem_groups_tasks_by_level_and_is_compiled() -> None:
     robot = qpik.robots.ur5e()
     track = qpik.tasks.FrameTask()
@@ -108,5 +113,5 @@ def test_problem_groups_tasks_by_level_and_is_compiled() -> None:
     problem = qpik.Controller(robot, [posture, track, damping]).problem
     assert [level.priority for level in problem.levels] == [0, 3]
     assert problem.levels[0].tasks == [track] and problem.levels[1].tasks == [posture, damping]
-    assert problem.levels[1].C.shape == (6, robot.n)  # the frozen rows of level 0
-    assert problem.mode == "compiled"  # the test machines have a C compiler
+    assert problem.levels[1].frozen.shape == (robot.n, robot.n)  # the frozen rows of level 0
+    assert problem.mode == "compiled"

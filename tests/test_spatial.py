@@ -65,10 +65,10 @@ def test_quaternion_matrix_round_trip_and_product() -> None:
         qa, qb = spatial.quat_from_matrix(A), spatial.quat_from_matrix(B)
         assert np.linalg.norm(qa) == pytest.approx(1.0)
         np.testing.assert_allclose(spatial.matrix_from_quat(qa), A, atol=1e-12)
-        np.testing.assert_allclose(spatial.matrix_from_quat(spatial.quat_multiply(qa, qb)), A @ B,
-                                   atol=1e-12)
-        np.testing.assert_allclose(spatial.quat_multiply(qa, spatial.quat_inverse(qa)),
-                                   [1, 0, 0, 0], atol=1e-12)
+        np.testing.assert_allclose(spatial.matrix_from_quat(spatial.quat_multiply(qa, qb)), A @ B, atol=1e-12)
+        np.testing.assert_allclose(
+            spatial.quat_multiply(qa, spatial.quat_inverse(qa)), [1, 0, 0, 0], atol=1e-12
+        )
 
 
 def test_quaternion_product_written_out() -> None:
@@ -94,8 +94,8 @@ def test_quaternion_difference_agrees_with_matrix_difference() -> None:
         np.testing.assert_allclose(spatial.matrix_from_quat(dq), R @ R0.T, atol=1e-12)
         # Δq * q0 = q, the defining relation of the notes
         np.testing.assert_allclose(
-            spatial.matrix_from_quat(spatial.quat_multiply(dq, spatial.quat_from_matrix(R0))), R,
-            atol=1e-12)
+            spatial.matrix_from_quat(spatial.quat_multiply(dq, spatial.quat_from_matrix(R0))), R, atol=1e-12
+        )
         np.testing.assert_allclose(spatial.quat_to_rotvec(dq), spatial.so3_log(R @ R0.T), atol=1e-9)
 
 
@@ -115,16 +115,19 @@ def test_euler_round_trip(sequence: str) -> None:
 
 def test_euler_zyx_is_the_notes_321_set_and_rpy_is_fixed_xyz() -> None:
     a, b, c = 0.3, -0.4, 1.1
-    np.testing.assert_allclose(spatial.euler_to_matrix([a, b, c], "ZYX"),
-                               spatial.rot_z(a) @ spatial.rot_y(b) @ spatial.rot_x(c))
-    np.testing.assert_allclose(spatial.rpy_to_matrix([a, b, c]),
-                               spatial.rot_z(c) @ spatial.rot_y(b) @ spatial.rot_x(a))
+    np.testing.assert_allclose(
+        spatial.euler_to_matrix([a, b, c], "ZYX"), spatial.rot_z(a) @ spatial.rot_y(b) @ spatial.rot_x(c)
+    )
+    np.testing.assert_allclose(
+        spatial.rpy_to_matrix([a, b, c]), spatial.rot_z(c) @ spatial.rot_y(b) @ spatial.rot_x(a)
+    )
 
 
 def test_euler_gimbal_lock_still_reproduces_the_matrix() -> None:
     R = spatial.euler_to_matrix([0.7, np.pi / 2, -0.2], "ZYX")
-    np.testing.assert_allclose(spatial.euler_to_matrix(spatial.matrix_to_euler(R, "ZYX"), "ZYX"), R,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        spatial.euler_to_matrix(spatial.matrix_to_euler(R, "ZYX"), "ZYX"), R, atol=1e-12
+    )
 
 
 def test_small_quaternion_vector_is_half_the_321_euler_angles() -> None:
@@ -144,13 +147,15 @@ def test_transform_inverse_and_pose_error() -> None:
     np.testing.assert_allclose(spatial.so3_exp(e[3:]) @ T[:3, :3], Td[:3, :3], atol=1e-12)
     assert np.allclose(spatial.pose_error(T, T), 0.0)
     small = spatial.transform(spatial.so3_exp([1e-4, 2e-4, -1e-4])) @ T
-    np.testing.assert_allclose(spatial.pose_error(T, small, "quaternion"), spatial.pose_error(T, small),
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        spatial.pose_error(T, small, "quaternion"), spatial.pose_error(T, small), atol=1e-10
+    )
 
 
 def _numpy_and_casadi(function, *args):
-    symbols = [ca.SX.sym(f"x{i}", *np.shape(a)) if np.ndim(a) else ca.SX.sym(f"x{i}")
-               for i, a in enumerate(args)]
+    symbols = [
+        ca.SX.sym(f"x{i}", *np.shape(a)) if np.ndim(a) else ca.SX.sym(f"x{i}") for i, a in enumerate(args)
+    ]
     f = ca.Function("f", symbols, [function(*symbols)])
     return np.asarray(function(*args), dtype=float), np.array(f(*args), dtype=float)
 
@@ -161,12 +166,18 @@ def test_numpy_and_casadi_give_the_same_numbers() -> None:
     w = rng.normal(size=3)
     quat = spatial.quat_from_matrix(R)
     cases = [
-        (spatial.so3_exp, w), (spatial.so3_exp, np.array([1e-9, 0, 0])),
-        (spatial.so3_log, R), (spatial.so3_log, np.eye(3)),
+        (spatial.so3_exp, w),
+        (spatial.so3_exp, np.array([1e-9, 0, 0])),
+        (spatial.so3_log, R),
+        (spatial.so3_log, np.eye(3)),
         (spatial.so3_log, spatial.so3_exp(np.array([0, np.pi, 0]))),
-        (spatial.quat_from_matrix, R), (spatial.quat_from_matrix, np.diag([-1.0, 1, -1])),
-        (spatial.matrix_from_quat, quat), (spatial.quat_to_rotvec, quat),
-        (spatial.rotvec_to_quat, w), (spatial.skew, w), (spatial.vee, R),
+        (spatial.quat_from_matrix, R),
+        (spatial.quat_from_matrix, np.diag([-1.0, 1, -1])),
+        (spatial.matrix_from_quat, quat),
+        (spatial.quat_to_rotvec, quat),
+        (spatial.rotvec_to_quat, w),
+        (spatial.skew, w),
+        (spatial.vee, R),
         (lambda a: spatial.matrix_to_euler(a, "ZYX"), R),
         (lambda a: spatial.euler_to_matrix(a, "xyz"), w),
         (lambda a, b: spatial.quat_difference(a, b), quat, spatial.quat_from_matrix(R0)),
@@ -174,12 +185,18 @@ def test_numpy_and_casadi_give_the_same_numbers() -> None:
         (lambda a, b: spatial.orientation_error(a, b, "quaternion"), R, R0),
         (lambda a, b: spatial.pose_error(a, b), spatial.transform(R, w), spatial.transform(R0)),
         (spatial.transform_inverse, spatial.transform(R, w)),
-        (spatial.rot_x, 0.4), (spatial.rot_y, 0.4), (spatial.rot_z, 0.4),
+        (spatial.rot_x, 0.4),
+        (spatial.rot_y, 0.4),
+        (spatial.rot_z, 0.4),
     ]
     for function, *args in cases:
         expected, symbolic = _numpy_and_casadi(function, *args)
-        np.testing.assert_allclose(symbolic.reshape(expected.shape), expected, atol=1e-12,
-                                   err_msg=getattr(function, "__name__", "lambda"))
+        np.testing.assert_allclose(
+            symbolic.reshape(expected.shape),
+            expected,
+            atol=1e-12,
+            err_msg=getattr(function, "__name__", "lambda"),
+        )
 
 
 def test_bad_sequences_and_kinds_raise() -> None:

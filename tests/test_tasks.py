@@ -7,7 +7,6 @@ import pytest
 
 import qpik
 from qpik import spatial
-from tests.task_rows import minus_error_derivative, rows_function, task_rows
 
 ROBOTS = ["ur5e", "panda", "iiwa14", "puma560"]
 
@@ -38,11 +37,14 @@ def test_task_matrix_is_minus_the_error_derivative(name: str) -> None:
     robot = qpik.robots.BUILTIN[name]()
     rng = np.random.default_rng(0)
     for task in _error_tasks(robot, rng):
-        evaluate = rows_function(robot, task)
         for _ in range(3):
             q = robot.q_neutral + rng.normal(size=robot.n) * 0.3
-            np.testing.assert_allclose(evaluate(q)["A"], minus_error_derivative(evaluate, q), atol=1e-6,
-                                       err_msg=repr(task))
+            np.testing.assert_allclose(
+                task.evaluate(robot, q).A,
+                minus_error_derivative(robot, task, q),
+                atol=1e-6,
+                err_msg=repr(task),
+            )
 
 
 def test_orientation_rows_are_exact_even_near_a_half_turn() -> None:
@@ -52,9 +54,8 @@ def test_orientation_rows_are_exact_even_near_a_half_turn() -> None:
     T[:3, :3] = spatial.rot_z(3.1) @ T[:3, :3]
     task = qpik.tasks.OrientationTask()
     task.set_target(T)
-    evaluate = rows_function(robot, task)
-    assert np.linalg.norm(evaluate(q)["error"]) == pytest.approx(3.1)
-    np.testing.assert_allclose(evaluate(q)["A"], minus_error_derivative(evaluate, q), atol=1e-6)
+    assert np.linalg.norm(task.evaluate(robot, q).error) == pytest.approx(3.1)
+    np.testing.assert_allclose(task.evaluate(robot, q).A, minus_error_derivative(robot, task, q), atol=1e-6)
 
 
 def test_frame_task_rows_follow_the_notes_near_the_target() -> None:
@@ -64,10 +65,10 @@ def test_frame_task_rows_follow_the_notes_near_the_target() -> None:
     task = qpik.tasks.FrameTask(gain=5.0)
     twist = np.array([0.1, -0.2, 0.05, 0.3, 0.1, -0.4])
     task.set_target(robot.fk(q), twist)
-    rows = task_rows(robot, task, q)
-    np.testing.assert_allclose(rows["A"], robot.jacobian(q), atol=1e-12)
-    np.testing.assert_allclose(rows["b"], twist, atol=1e-12)
-    np.testing.assert_allclose(rows["error"], 0.0, atol=1e-12)
+    rows = task.evaluate(robot, q)
+    np.testing.assert_allclose(rows.A, robot.jacobian(q), atol=1e-12)
+    np.testing.assert_allclose(rows.b, twist, atol=1e-12)
+    np.testing.assert_allclose(rows.error, 0.0, atol=1e-12)
 
 
 def test_gain_none_means_one_over_dt() -> None:
@@ -77,9 +78,9 @@ def test_gain_none_means_one_over_dt() -> None:
     T = robot.fk(q)
     T[:3, 3] += [0.01, 0.0, 0.0]
     task.set_target(T)
-    np.testing.assert_allclose(task_rows(robot, task, q, dt=0.02)["b"], [0.5, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(task.evaluate(robot, q, dt=0.02).b, [0.5, 0.0, 0.0], atol=1e-12)
     task.gain = 2.0
-    np.testing.assert_allclose(task_rows(robot, task, q, dt=0.02)["b"], [0.02, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(task.evaluate(robot, q, dt=0.02).b, [0.02, 0.0, 0.0], atol=1e-12)
 
 
 def test_lm_damping_is_proportional_to_the_weighted_squared_error() -> None:
@@ -89,29 +90,46 @@ def test_lm_damping_is_proportional_to_the_weighted_squared_error() -> None:
     T = robot.fk(q)
     T[:3, 3] += [0.3, 0.0, 0.4]
     task.set_target(T)
-    assert task_rows(robot, task, q)["damping"] == pytest.approx(0.5 * 2.0 * 0.25)
+    assert task.evaluate(robot, q).damping == pytest.approx(0.5 * 2.0 * 0.25)
 
 
 def test_manipulability_gradient_matches_finite_differences() -> None:
     for robot in (qpik.robots.ur5e(), qpik.robots.iiwa14()):
-        evaluate = rows_function(robot, qpik.tasks.ManipulabilityTask(gain=1.0))
+        task = qpik.tasks.ManipulabilityTask(gain=1.0)
         rng = np.random.default_rng(1)
         for _ in range(3):
             q = robot.q_neutral + rng.normal(size=robot.n) * 0.3
-            grad = evaluate(q)["b"]
+            grad = task.evaluate(robot, q).b
             h = 1e-6
             fd = np.zeros(robot.n)
             for i in range(robot.n):
                 step = np.zeros(robot.n)
                 step[i] = h
-                fd[i] = (qpik.manipulability(robot.jacobian(q + step))
-                         - qpik.manipulability(robot.jacobian(q - step))) / (2 * h)
+                fd[i] = (
+                    qpik.manipulability(robot.jacobian(q + step))
+                    - qpik.manipulability(robot.jacobian(q - step))
+                ) / (2 * h)
             np.testing.assert_allclose(grad, fd, atol=1e-7)
 
 
+def minus_error_derivative(
+    robot: qpik.Robot, task: qpik.tasks.Task, q: np.ndarray, h: float = 1e-6
+) -> np.ndarray:
+    """Central differences of ``-error(q)``, column by column, through the public ``evaluate``."""
+    columns = []
+    for i in range(q.size):
+        step = np.zeros(q.size)
+        step[i] = h
+        columns.append(
+            -(task.evaluate(robot, q + step).error - task.evaluate(robot, q - step).error) / (2 * h)
+        )
+    return np.column_stack(columns)
+
+
 def _controller(robot: qpik.Robot, *tasks: qpik.tasks.Task) -> qpik.Controller:
-    return qpik.Controller(robot, list(tasks), [qpik.constraints.JointPositionLimits(),
-                                                qpik.constraints.JointVelocityLimits()])
+    return qpik.Controller(
+        robot, list(tasks), [qpik.constraints.JointPositionLimits(), qpik.constraints.JointVelocityLimits()]
+    )
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -120,8 +138,12 @@ def test_tasks_at_their_target_give_zero_rates(name: str) -> None:
     q = robot.q_neutral
     frame = qpik.tasks.FrameTask()
     frame.set_target(robot.fk(q))
-    for tasks in ([frame], [frame, qpik.tasks.PostureTask(q, priority=1)],
-                  [qpik.tasks.PostureTask(q, weight=1.0)], [frame, qpik.tasks.DampingTask()]):
+    for tasks in (
+        [frame],
+        [frame, qpik.tasks.PostureTask(q, priority=1)],
+        [qpik.tasks.PostureTask(q, weight=1.0)],
+        [frame, qpik.tasks.DampingTask()],
+    ):
         qd = _controller(robot, *tasks).step(q, 0.01)
         np.testing.assert_allclose(qd, 0.0, atol=1e-12)
 

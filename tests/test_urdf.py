@@ -74,33 +74,68 @@ def _chain(joint: str, links: str = '<link name="a"/><link name="b"/>') -> str:
     return f'<robot name="r">{links}{joint}</robot>'
 
 
-HINGE = ('<joint name="j" type="revolute"><parent link="a"/><child link="{child}"/>'
-         '<limit lower="-1" upper="1" velocity="1"/></joint>')
+HINGE = (
+    '<joint name="j" type="revolute"><parent link="a"/><child link="{child}"/>'
+    '<limit lower="-1" upper="1" velocity="1"/></joint>'
+)
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("<robot", "well-formed"),
-    ("<model/>", "root element"),
-    (_chain(HINGE.format(child="c")), "child link 'c' is not defined"),
-    (_chain('<joint name="j" type="screw"><parent link="a"/><child link="b"/></joint>'),
-     "unknown joint type 'screw'"),
-    (_chain('<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint>'),
-     "floating joints are not supported"),
-    (_chain('<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint>'),
-     "needs a <limit"),
-    (_chain('<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
-            '<limit lower="1" upper="-1"/></joint>'), "lower 1.0 > upper -1.0"),
-    (_chain('<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
-            '<origin xyz="0 nan 0"/><limit lower="-1" upper="1"/></joint>'), "finite numbers"),
-    (_chain('<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
-            '<axis xyz="0 0 0"/><limit lower="-1" upper="1"/></joint>'), "axis is zero"),
-    (_chain('<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint>'),
-     "no moving joint"),
-    (_chain(HINGE.format(child="b") + HINGE.replace('name="j"', 'name="k"').format(child="b")),
-     "two parents"),
-    (_chain(HINGE.format(child="b") + '<joint name="k" type="fixed"><parent link="b"/>'
-            '<child link="a"/></joint>'), "cycle"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("<robot", "well-formed"),
+        ("<model/>", "root element"),
+        (_chain(HINGE.format(child="c")), "child link 'c' is not defined"),
+        (
+            _chain('<joint name="j" type="screw"><parent link="a"/><child link="b"/></joint>'),
+            "unknown joint type 'screw'",
+        ),
+        (
+            _chain('<joint name="j" type="floating"><parent link="a"/><child link="b"/></joint>'),
+            "floating joints are not supported",
+        ),
+        (
+            _chain('<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint>'),
+            "needs a <limit",
+        ),
+        (
+            _chain(
+                '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+                '<limit lower="1" upper="-1"/></joint>'
+            ),
+            "lower 1.0 > upper -1.0",
+        ),
+        (
+            _chain(
+                '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+                '<origin xyz="0 nan 0"/><limit lower="-1" upper="1"/></joint>'
+            ),
+            "finite numbers",
+        ),
+        (
+            _chain(
+                '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+                '<axis xyz="0 0 0"/><limit lower="-1" upper="1"/></joint>'
+            ),
+            "axis is zero",
+        ),
+        (
+            _chain('<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint>'),
+            "no moving joint",
+        ),
+        (
+            _chain(HINGE.format(child="b") + HINGE.replace('name="j"', 'name="k"').format(child="b")),
+            "two parents",
+        ),
+        (
+            _chain(
+                HINGE.format(child="b") + '<joint name="k" type="fixed"><parent link="b"/>'
+                '<child link="a"/></joint>'
+            ),
+            "cycle",
+        ),
+    ],
+)
 def test_malformed_files_raise_invalid_input(text: str, message: str) -> None:
     with pytest.raises(qpik.InvalidInputError, match=message):
         qpik.Robot.from_urdf(text)
@@ -117,8 +152,11 @@ def test_chain_selection_errors() -> None:
         qpik.Robot.from_urdf(ARM, base="floor", tip="tool0")
     with pytest.raises(qpik.InvalidInputError, match="not found"):
         qpik.Robot.from_urdf("/nonexistent/arm.urdf")
-    two_roots = '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>' + \
-        HINGE.format(child="b") + "</robot>"
+    two_roots = (
+        '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+        + HINGE.format(child="b")
+        + "</robot>"
+    )
     with pytest.raises(qpik.InvalidInputError, match="2 root links"):
         qpik.Robot.from_urdf(two_roots)
 
@@ -135,8 +173,10 @@ def test_export_keeps_continuous_and_prismatic_joints() -> None:
 
 
 def test_mimic_joint_on_the_chain_is_rejected_but_allowed_elsewhere() -> None:
-    text = ARM.replace('<joint name="elbow" type="revolute">',
-                       '<joint name="elbow" type="revolute"><mimic joint="shoulder"/>')
+    text = ARM.replace(
+        '<joint name="elbow" type="revolute">',
+        '<joint name="elbow" type="revolute"><mimic joint="shoulder"/>',
+    )
     with pytest.raises(qpik.InvalidInputError, match="'elbow' on the chain mimics"):
         qpik.Robot.from_urdf(text, tip="tool0")
     assert qpik.Robot.from_urdf(text, tip="camera").n == 1  # elbow is not on this chain

@@ -5,5 +5,10 @@ from qpik.constraints.joint_acceleration_limits import JointAccelerationLimits
 from qpik.constraints.joint_position_limits import JointPositionLimits
 from qpik.constraints.joint_velocity_limits import JointVelocityLimits
 
-__all__ = ["Constraint", "ConstraintRows", "JointAccelerationLimits", "JointPositionLimits",
-           "JointVelocityLimits"]
+__all__ = [
+    "Constraint",
+    "ConstraintRows",
+    "JointAccelerationLimits",
+    "JointPositionLimits",
+    "JointVelocityLimits",
+]

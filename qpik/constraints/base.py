@@ -5,7 +5,8 @@ it does not bound a joint) and/or rows :math:`l \le C\dot q \le u`, as CasADi SX
 expressions in ``ctx.q``, ``ctx.dt``, ``ctx.qd_prev`` and its parameters.
 
 Numeric rows: a constraint whose data cannot be written symbolically (a collision
-distance from python-fcl, say) declares parameters for it and overrides
+distance from python-fcl, say) declares parameters for it (``self.parameter(name,
+value)`` in ``__init__``) and overrides
 :meth:`Constraint.update`, which the controller calls with the current ``q``
 before every step; ``update`` writes the numbers (distances, witness points) into
 the parameters, and :meth:`Constraint.build` uses them symbolically (e.g. a row
@@ -65,6 +66,5 @@ class Constraint(Parametrized, ABC):
         if override.ndim == 0:
             return np.full(n, float(override))
         if override.shape != (n,):
-            raise InvalidInputError(f"{name} must be a scalar or have {n} values, got shape "
-                                    f"{override.shape}")
+            raise InvalidInputError(f"{name} must be a scalar or have {n} values, got shape {override.shape}")
         return override

@@ -31,8 +31,7 @@ class JointPositionLimits(Constraint):
     def build(self, ctx: BuildContext) -> ConstraintRows:
         lo = ca.DM(self._joint_limits(ctx, "q_min") + self.margin)
         hi = ca.DM(self._joint_limits(ctx, "q_max") - self.margin)
-        return ConstraintRows(lb=ca.fmin(0.0, (lo - ctx.q) / ctx.dt),
-                              ub=ca.fmax(0.0, (hi - ctx.q) / ctx.dt))
+        return ConstraintRows(lb=ca.fmin(0.0, (lo - ctx.q) / ctx.dt), ub=ca.fmax(0.0, (hi - ctx.q) / ctx.dt))
 
     def __repr__(self) -> str:
         return f"JointPositionLimits(margin={self.margin:g})"

@@ -23,6 +23,8 @@ def iiwa14() -> Robot:
     Seven joints for six task dimensions: the arm has a one-dimensional self-motion (the
     notes' §3.0.1). ``q_neutral`` is a bent pose ``[0, 0.5, 0, -1.5, 0, 1.0, 0]``.
     """
-    rows = [DHRow(a=0.0, alpha=alpha, d=d, q_min=-r * _DEG, q_max=r * _DEG, v_max=v * _DEG)
-            for d, alpha, r, v in zip(_D, _ALPHA, _RANGE_DEG, _SPEED_DEG, strict=True)]
+    rows = [
+        DHRow(a=0.0, alpha=alpha, d=d, q_min=-r * _DEG, q_max=r * _DEG, v_max=v * _DEG)
+        for d, alpha, r, v in zip(_D, _ALPHA, _RANGE_DEG, _SPEED_DEG, strict=True)
+    ]
     return Robot.from_dh(rows, name="iiwa14", q_neutral=[0.0, 0.5, 0.0, -1.5, 0.0, 1.0, 0.0])

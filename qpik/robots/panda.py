@@ -34,10 +34,16 @@ def panda() -> Robot:
     ``tool`` is the flange, 0.107 m along z7. ``q_neutral`` is Franka's ready pose
     ``[0, -π/4, 0, -3π/4, 0, π/2, π/4]``.
     """
-    rows = [DHRow(a=a, alpha=alpha, d=d, q_min=lo, q_max=hi, v_max=v, a_max=acc)
-            for (a, d, alpha), lo, hi, v, acc in zip(_TABLE, _Q_MIN, _Q_MAX, _V_MAX, _A_MAX,
-                                                      strict=True)]
+    rows = [
+        DHRow(a=a, alpha=alpha, d=d, q_min=lo, q_max=hi, v_max=v, a_max=acc)
+        for (a, d, alpha), lo, hi, v, acc in zip(_TABLE, _Q_MIN, _Q_MAX, _V_MAX, _A_MAX, strict=True)
+    ]
     tool = spatial.translation(np.array([0.0, 0.0, FLANGE]))
     quarter = math.pi / 4
-    return Robot.from_dh(rows, convention="modified", tool=tool, name="panda",
-                         q_neutral=[0.0, -quarter, 0.0, -3 * quarter, 0.0, 2 * quarter, quarter])
+    return Robot.from_dh(
+        rows,
+        convention="modified",
+        tool=tool,
+        name="panda",
+        q_neutral=[0.0, -quarter, 0.0, -3 * quarter, 0.0, 2 * quarter, quarter],
+    )

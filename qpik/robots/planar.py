@@ -17,8 +17,10 @@ def planar_2link(l1: float = 1.0, l2: float = 1.0, v_max: float = math.pi) -> Ro
     determinant of the x–y Jacobian is :math:`l_1 l_2 \sin\theta_2`, singular at
     :math:`\theta_2 = 0, \pi`. Joint ranges ±π; ``v_max`` (rad/s) is a modelling choice.
     """
-    rows = [DHRow(a=positive(length, name), alpha=0.0, d=0.0, v_max=v_max)
-            for length, name in ((l1, "l1"), (l2, "l2"))]
+    rows = [
+        DHRow(a=positive(length, name), alpha=0.0, d=0.0, v_max=v_max)
+        for length, name in ((l1, "l1"), (l2, "l2"))
+    ]
     return Robot.from_dh(rows, name="planar_2link")
 
 

@@ -29,7 +29,8 @@ def puma560() -> Robot:
     sources give no per-joint rate limits, so ``v_max`` is an assumed 1 rad/s on every
     joint. ``q_neutral`` is the toolbox's nominal pose ``[0, π/4, -π, 0, π/4, 0]``.
     """
-    rows = [DHRow(a=a, alpha=alpha, d=d, q_min=lo * _DEG, q_max=hi * _DEG, v_max=_V_MAX)
-            for a, alpha, d, (lo, hi) in _TABLE]
-    return Robot.from_dh(rows, name="puma560",
-                         q_neutral=[0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0])
+    rows = [
+        DHRow(a=a, alpha=alpha, d=d, q_min=lo * _DEG, q_max=hi * _DEG, v_max=_V_MAX)
+        for a, alpha, d, (lo, hi) in _TABLE
+    ]
+    return Robot.from_dh(rows, name="puma560", q_neutral=[0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0])

@@ -21,7 +21,9 @@ def ur5e() -> Robot:
     ``q_neutral`` is an elbow-up pose ``[0, -π/2, π/2, -π/2, -π/2, 0]`` away from the
     shoulder, elbow and wrist singularities.
     """
-    rows = [DHRow(a=a, alpha=alpha, d=d, q_min=-2 * math.pi, q_max=2 * math.pi, v_max=math.pi)
-            for a, alpha, d in zip(_A, _ALPHA, _D, strict=True)]
+    rows = [
+        DHRow(a=a, alpha=alpha, d=d, q_min=-2 * math.pi, q_max=2 * math.pi, v_max=math.pi)
+        for a, alpha, d in zip(_A, _ALPHA, _D, strict=True)
+    ]
     half = math.pi / 2
     return Robot.from_dh(rows, name="ur5e", q_neutral=[0.0, -half, half, -half, -half, 0.0])

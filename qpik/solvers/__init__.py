@@ -1,16 +1,36 @@
 """QP backends behind one interface: ``"daqp"`` (default), ``"proxsuite"``, ``"osqp"``,
-``"qpsolvers:<name>"``."""
+``"qpsolvers:<name>"``, and any backend registered with :func:`register_backend`.
+
+A backend's module is imported when it is first asked for, so ``import qpik``
+loads none of them.
+"""
 
 from __future__ import annotations
 
-from qpik.exceptions import InvalidInputError
-from qpik.solvers.base import QPSolver
-from qpik.solvers.daqp_solver import DaqpSolver
-from qpik.solvers.osqp_solver import OsqpSolver
-from qpik.solvers.proxsuite_solver import ProxsuiteSolver
-from qpik.solvers.qpsolvers_solver import QpsolversSolver
+import importlib
+from collections.abc import Callable
 
-BACKENDS = {"daqp": DaqpSolver, "proxsuite": ProxsuiteSolver, "osqp": OsqpSolver}
+from qpik.exceptions import InvalidInputError
+from qpik.solvers.base import QP, BackendError, QPSolver
+
+_BUILTIN = {
+    "daqp": ("qpik.solvers.daqp_solver", "DaqpSolver"),
+    "proxsuite": ("qpik.solvers.proxsuite_solver", "ProxsuiteSolver"),
+    "osqp": ("qpik.solvers.osqp_solver", "OsqpSolver"),
+}
+_REGISTERED: dict[str, Callable[[], QPSolver]] = {}
+BACKENDS = tuple(_BUILTIN)
+"""The backends qpik drives directly (besides ``"qpsolvers:<name>"``)."""
+
+
+def register_backend(name: str, factory: Callable[[], QPSolver]) -> None:
+    """Make ``solver=name`` create a workspace with ``factory()`` (a :class:`QPSolver`
+    subclass, say): a custom backend, or a wrapper that injects faults in tests."""
+    if not isinstance(name, str) or not name or name in _BUILTIN or name.startswith("qpsolvers:"):
+        raise InvalidInputError(f"cannot register a backend named {name!r}")
+    if not callable(factory):
+        raise InvalidInputError(f"factory must be callable, got {factory!r}")
+    _REGISTERED[name] = factory
 
 
 def make_solver(name: str) -> QPSolver:
@@ -18,12 +38,16 @@ def make_solver(name: str) -> QPSolver:
     if not isinstance(name, str):
         raise InvalidInputError(f"solver must be a name, got {name!r}")
     if name.startswith("qpsolvers:"):
+        from qpik.solvers.qpsolvers_solver import QpsolversSolver
+
         return QpsolversSolver(name.partition(":")[2])
-    if name not in BACKENDS:
-        raise InvalidInputError(f"unknown solver {name!r}; choose one of {', '.join(BACKENDS)} "
-                                "or 'qpsolvers:<name>'")
-    return BACKENDS[name]()
+    if name in _REGISTERED:
+        return _REGISTERED[name]()
+    if name not in _BUILTIN:
+        known = ", ".join([*_BUILTIN, *_REGISTERED])
+        raise InvalidInputError(f"unknown solver {name!r}; choose one of {known} or 'qpsolvers:<name>'")
+    module, cls = _BUILTIN[name]
+    return getattr(importlib.import_module(module), cls)()  # type: ignore[no-any-return]
 
 
-__all__ = ["BACKENDS", "DaqpSolver", "OsqpSolver", "ProxsuiteSolver", "QPSolver", "QpsolversSolver",
-           "make_solver"]
+__all__ = ["BACKENDS", "QP", "BackendError", "QPSolver", "make_solver", "register_backend"]

@@ -2,20 +2,57 @@ r"""The QP backend interface.
 
 Every backend solves, with a persistent workspace reused from step to step,
 
-.. math:: \min_x \tfrac12 x^T H x + g^T x \quad\text{s.t.}\quad lb \le x \le ub,\ \ l \le C x \le u
+.. math:: \min_x \tfrac12 x^T H x + g^T x \quad\text{s.t.}\quad lb \le x \le ub,\ \
+          l \le C x \le u,\ \ A x = b
 
-where rows with :math:`l_i = u_i` are equalities and ±inf marks a missing bound.
-The problem's size (n, rows) is fixed for a backend instance; the controller keeps
-one instance per priority level.
+with ±inf marking a missing bound. The caller says which rows are equalities (``A``,
+``b``); nothing is guessed from ``l == u``. A workspace is set up for the sizes
+(n, rows of C, rows of A) of the first problem it sees and rebuilt whenever they
+change.
+
+Failure is never fatal: whatever a backend raises or returns (an exception, a
+failed setup, an exit flag, NaN) becomes :class:`~qpik.SolverError` or
+:class:`~qpik.InfeasibleError` with the backend's words, the workspace is dropped,
+and the next :meth:`QPSolver.solve` sets it up from scratch.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 import numpy as np
 
-from qpik.exceptions import InfeasibleError, SolverError
+from qpik.exceptions import InfeasibleError, QpikError, SolverError
+
+
+@dataclass
+class QP:
+    """The data of one QP (numpy arrays, usually views of a compiled problem's outputs)."""
+
+    H: np.ndarray  # n×n, symmetric positive definite
+    g: np.ndarray  # n
+    lb: np.ndarray  # n
+    ub: np.ndarray  # n
+    C: np.ndarray  # r×n inequality rows
+    l: np.ndarray  # r
+    u: np.ndarray  # r
+    A: np.ndarray  # e×n equality rows
+    b: np.ndarray  # e
+
+    @property
+    def sizes(self) -> tuple[int, int, int]:
+        return self.g.size, self.l.size, self.b.size
+
+
+class BackendError(Exception):
+    """Raised inside a backend's :meth:`QPSolver._solve` with the backend's own status."""
+
+    def __init__(self, status: str, infeasible: bool = False) -> None:
+        super().__init__(status)
+        self.status = status
+        self.infeasible = infeasible
 
 
 class QPSolver(ABC):
@@ -27,17 +64,44 @@ class QPSolver(ABC):
         self.status = "not run"
         self.iterations = 0
         self.solve_time = 0.0
+        self._sizes: tuple[int, int, int] | None = None
+
+    def solve(self, qp: QP) -> np.ndarray:
+        """The minimiser; raises :class:`~qpik.InfeasibleError` or :class:`~qpik.SolverError`
+        (never a backend's own exception), after which the workspace starts afresh."""
+        fresh = qp.sizes != self._sizes
+        if fresh:
+            self.reset()
+        try:
+            x = self._solve(qp, fresh)
+        except BackendError as failure:
+            self.status = failure.status
+            self.reset()
+            message = f"{self.name} reports {failure.status}"
+            if failure.infeasible:
+                raise InfeasibleError(message + ": the constraints admit no joint velocity") from None
+            raise SolverError(message) from None
+        except QpikError:
+            self.reset()
+            raise
+        except Exception as exc:  # anything a backend raises: reported, and the next solve starts afresh
+            self.status = f"raised {type(exc).__name__}"
+            self.reset()
+            raise SolverError(f"{self.name} raised {type(exc).__name__}: {exc}") from exc
+        self._sizes = qp.sizes
+        if x is None or np.shape(x) != (qp.g.size,) or not math.isfinite(float(np.dot(x, x))):
+            self.reset()
+            raise SolverError(f"{self.name} returned no finite solution ({self.status}): {x}")
+        return x
 
     @abstractmethod
-    def solve(self, H: np.ndarray, g: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-              C: np.ndarray, l: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The minimiser; raises :class:`~qpik.InfeasibleError` or :class:`~qpik.SolverError`."""
+    def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
+        """Set the workspace up (``fresh``) or update it, solve, set ``status``,
+        ``iterations`` and ``solve_time``; raise :class:`BackendError` on a failed verdict."""
 
-    def _fail(self, infeasible: bool) -> None:
-        message = f"{self.name} reports {self.status}"
-        if infeasible:
-            raise InfeasibleError(message + ": the constraints admit no joint velocity")
-        raise SolverError(message)
+    def reset(self) -> None:
+        """Drop the workspace: the next solve sets it up from scratch."""
+        self._sizes = None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"

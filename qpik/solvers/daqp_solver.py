@@ -5,47 +5,67 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
-from qpik.solvers.base import QPSolver
+from qpik.solvers.base import QP, BackendError, QPSolver
 
-_EQUALITY = 5  # DAQP's sense flag for an equality row
-_STATUS = {1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
-           -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial active set"}
+_EQUALITY = 5  # DAQP's sense flags: ACTIVE | IMMUTABLE
+_STATUS = {
+    1: "optimal",
+    2: "soft optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+}
+
+
+def _status(exitflag: int) -> str:
+    return _STATUS.get(exitflag) or f"exit flag {exitflag}"
 
 
 class DaqpSolver(QPSolver):
-    """DAQP backend (the default). Bounds go in as DAQP's simple bounds."""
+    """DAQP backend (the default). Bounds go in as DAQP's simple bounds, then the
+    inequality rows, then the equality rows (sense ``ACTIVE | IMMUTABLE``)."""
 
     name = "daqp"
 
     def __init__(self) -> None:
         super().__init__()
         self._model: daqp.Model | None = None
-        self._upper = np.empty(0)
-        self._lower = np.empty(0)
 
-    def solve(self, H: np.ndarray, g: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-              C: np.ndarray, l: np.ndarray, u: np.ndarray) -> np.ndarray:
-        n = g.size
-        if l.size:  # DAQP takes the simple bounds first, then the rows
-            if self._upper.size != n + l.size:
-                self._upper, self._lower = np.empty(n + l.size), np.empty(n + l.size)
-            self._upper[:n], self._upper[n:] = ub, u
-            self._lower[:n], self._lower[n:] = lb, l
-            upper, lower = self._upper, self._lower
+    def reset(self) -> None:
+        super().reset()
+        self._model = None
+
+    def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
+        n, r, e = qp.sizes
+        if fresh:
+            self._rows = np.empty((r + e, n))
+            self._upper, self._lower = np.empty(n + r + e), np.empty(n + r + e)
+        rows, upper, lower = self._rows, self._upper, self._lower
+        rows[:r], rows[r:] = qp.C, qp.A
+        upper[:n], upper[n : n + r], upper[n + r :] = qp.ub, qp.u, qp.b
+        lower[:n], lower[n : n + r], lower[n + r :] = qp.lb, qp.l, qp.b
+        if fresh:
+            sense = np.zeros(n + r + e, dtype=np.int32)
+            sense[n + r :] = _EQUALITY
+            model = daqp.Model()
+            exitflag, _ = model.setup(qp.H, qp.g, rows, upper, lower, sense)
+            if exitflag < 0:
+                raise BackendError(f"setup: {_status(exitflag)}", infeasible=exitflag == -1)
+            self._model = model
         else:
-            upper, lower = ub, lb
-        if self._model is None:
-            sense = np.zeros(n + l.size, dtype=np.int32)
-            sense[n:][l == u] = _EQUALITY
-            self._model = daqp.Model()
-            self._model.setup(H, g, C, upper, lower, sense)
-        else:
-            self._model.update(H=H, f=g, A=C if l.size else None, bupper=upper, blower=lower)
+            assert self._model is not None
+            exitflag = self._model.update(
+                H=qp.H, f=qp.g, A=rows if r + e else None, bupper=upper, blower=lower
+            )
+            if exitflag < 0:
+                raise BackendError(f"update: {_status(exitflag)}")
         x, _, exitflag, info = self._model.solve()
-        self.status = _STATUS.get(exitflag) or f"exit flag {exitflag}"
+        self.status = _status(exitflag)
         self.iterations = info["iterations"]
         self.solve_time = info["solve_time"]
         if exitflag < 1:
-            self._model = None  # start the next solve from scratch
-            self._fail(infeasible=exitflag == -1)
+            raise BackendError(self.status, infeasible=exitflag == -1)
         return x

@@ -6,18 +6,21 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from qpik.solvers.base import QPSolver
+from qpik.solvers.base import QP, BackendError, QPSolver
 
 _OK = {osqp.SolverStatus.OSQP_SOLVED.value}
 _INACCURATE = osqp.SolverStatus.OSQP_SOLVED_INACCURATE.value
-_INFEASIBLE = {osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE.value,
-               osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE.value}
+_INFEASIBLE = {
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE.value,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE.value,
+}
 
 
 class OsqpSolver(QPSolver):
-    r"""OSQP backend. Bounds become identity rows: the constraint matrix is
-    :math:`[I; C]` with a dense pattern, so each step only rewrites its values
-    (``update(Px=..., Ax=...)``). Tolerances default to 1e-9 (polishing is off: it prints)."""
+    r"""OSQP backend. Bounds become identity rows and equalities rows with :math:`l = u`:
+    the constraint matrix is :math:`[I; C; A]` with a dense pattern, so each step only
+    rewrites its values (``update(Px=..., Ax=...)``). Tolerances default to 1e-9
+    (polishing is off: it prints)."""
 
     name = "osqp"
 
@@ -26,28 +29,46 @@ class OsqpSolver(QPSolver):
         self.eps = eps
         self._solver: osqp.OSQP | None = None
 
-    def solve(self, H: np.ndarray, g: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-              C: np.ndarray, l: np.ndarray, u: np.ndarray) -> np.ndarray:
-        n, r = g.size, l.size
-        if self._solver is None:
+    def reset(self) -> None:
+        super().reset()
+        self._solver = None
+
+    def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
+        n, r, e = qp.sizes
+        if fresh:
             rows, cols = np.triu_indices(n)
             order = np.lexsort((rows, cols))  # column-major: CSC order of the upper triangle
             self._upper = (rows[order], cols[order])
-            self._ax = np.ones((n, 1 + r))  # per column: the identity entry, then C's column
-            self._lu = (np.empty(n + r), np.empty(n + r))
-        Px = H[self._upper]
-        self._ax[:, 1:] = C.T
+            self._ax = np.ones((n, 1 + r + e))  # per column: the identity entry, then C's, then A's
+            self._lu = (np.empty(n + r + e), np.empty(n + r + e))
+        Px = qp.H[self._upper]
+        self._ax[:, 1 : 1 + r] = qp.C.T
+        self._ax[:, 1 + r :] = qp.A.T
         low, up = self._lu
-        low[:n], low[n:], up[:n], up[n:] = lb, l, ub, u
-        if self._solver is None:
+        low[:n], low[n : n + r], low[n + r :] = qp.lb, qp.l, qp.b
+        up[:n], up[n : n + r], up[n + r :] = qp.ub, qp.u, qp.b
+        if fresh:
             P = sp.csc_matrix((Px, self._upper), shape=(n, n))
-            pattern = sp.csc_matrix(np.vstack((np.eye(n), np.ones((r, n)))))
-            A = sp.csc_matrix((self._ax.ravel(), pattern.indices, pattern.indptr), shape=(n + r, n))
-            self._solver = osqp.OSQP()
-            self._solver.setup(P=P, q=g, A=A, l=low, u=up, verbose=False, eps_abs=self.eps,
-                               eps_rel=self.eps, polishing=False, max_iter=100000, warm_starting=True)
+            pattern = sp.csc_matrix(np.vstack((np.eye(n), np.ones((r + e, n)))))
+            M = sp.csc_matrix((self._ax.ravel(), pattern.indices, pattern.indptr), shape=(n + r + e, n))
+            solver = osqp.OSQP()
+            solver.setup(
+                P=P,
+                q=qp.g,
+                A=M,
+                l=low,
+                u=up,
+                verbose=False,
+                eps_abs=self.eps,
+                eps_rel=self.eps,
+                polishing=False,
+                max_iter=100000,
+                warm_starting=True,
+            )
+            self._solver = solver
         else:
-            self._solver.update(Px=Px, Ax=self._ax.ravel(), q=g, l=low, u=up)
+            assert self._solver is not None
+            self._solver.update(Px=Px, Ax=self._ax.ravel(), q=qp.g, l=low, u=up)
         result = self._solver.solve(raise_error=False)
         self.status = result.info.status
         self.iterations = int(result.info.iter)
@@ -56,7 +77,5 @@ class OsqpSolver(QPSolver):
         # over-determine q̇) end "inaccurate" with a tiny residual: that answer is good
         accurate = result.info.status_val == _INACCURATE and result.info.prim_res < 1e-7
         if result.info.status_val not in _OK and not accurate:
-            infeasible = result.info.status_val in _INFEASIBLE
-            self._solver = None
-            self._fail(infeasible)
+            raise BackendError(self.status, infeasible=result.info.status_val in _INFEASIBLE)
         return np.asarray(result.x, dtype=float)

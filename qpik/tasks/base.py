@@ -1,78 +1,246 @@
-r"""The task interface: what a task contributes to the per-step QP.
+r"""The task contract: a task is its error; the base class turns it into a QP term.
 
-A task with error :math:`e(q)` (target minus current, so that moving by
-:math:`J\dot q` reduces it) contributes the weighted least-squares term
+A task defines its error :math:`e(q)` (target minus current, m values, a CasADi
+expression in ``ctx.q`` and its parameters) in :meth:`Task.error`. The base class
+makes of it the least-squares term of the per-step QP
 
-.. math:: \| W^{1/2} (A\,\dot q - b) \|^2 + \lambda \|\dot q\|^2
+.. math:: \| W^{1/2} (A\,\dot q - b) \|^2 + \lambda \|\dot q\|^2,
+   \qquad A = -\frac{\partial e}{\partial q},\quad b = \dot x_{ff} + \gamma\, e,
+   \quad \lambda = \mu\, e^T W e
 
-with task matrix :math:`A = -\partial e/\partial q` (for tasks with an error),
-desired rate :math:`b = \dot x_{ff} + \gamma e`, non-negative weights :math:`W`
-and an optional Levenberg–Marquardt damping :math:`\lambda \ge 0`. The gain
-:math:`\gamma` (1/s) is the notes' drift-correction gain (§4.4.2); ``None`` means
-:math:`1/\Delta t`, removing the whole error in one step.
+for every task alike: :math:`W` = ``weight`` (one value, or one per error row),
+:math:`\gamma` = ``gain`` in 1/s (the notes' drift-correction gain, §4.4.2; ``None``
+means :math:`1/\Delta t`, removing the whole error in one step), :math:`\mu` =
+``lm_damping`` (Levenberg–Marquardt: keeps rates small while the error is large,
+e.g. when the target is out of reach) and :math:`\dot x_{ff}` the optional
+feed-forward rate of the error (:meth:`Task.feedforward`, default 0).
 
-A subclass declares its parameters in ``__init__`` (``self._declare``) and
-implements :meth:`Task.build`, which returns :class:`TaskRows` of CasADi SX
-expressions in ``ctx.q``, ``ctx.dt`` and its parameters.
+:math:`A` comes from CasADi's automatic differentiation unless the task gives an
+exact one in :meth:`Task.jacobian` (``FrameTask`` does: it is a few times cheaper).
+The MPC evaluates the same ``error`` at every stage of its horizon.
+
+A new task is ten lines::
+
+    class Upright(qpik.tasks.Task):
+        \"\"\"Keep the tool's z-axis vertical: e = e_z - R(q) e_z.\"\"\"
+        def error(self, ctx):
+            return ca.DM([0, 0, 1]) - ctx.chain.pose(ctx.robot.tip)[:3, 2]
+
+Parameters (targets, extra weights) are declared in ``__init__`` with
+``self.parameter(name, value)`` and read while building as ``ctx.params[name]``;
+:meth:`Task.evaluate` gives the numeric A, b, weight and error at any q, to debug a task.
+
+Terms that are not the error of a configuration (minimum-norm rates, a gradient
+to climb) derive from :class:`RateTask`: they give A and b directly, have no gain
+and no error, and the MPC applies them to every stage's joint rates.
 """
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
+import numpy as np
 
+from qpik._checks import finite_array, joint_vector, positive
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
-from qpik.parameters import GainParameter, Parametrized
+from qpik.parameters import GainParameter, Parametrized, ScalarParameter, gain_symbol
+
+if TYPE_CHECKING:
+    from qpik.robot import Robot
 
 
 @dataclass(frozen=True)
-class TaskRows:
-    """A task's contribution: ``A`` (m×n), ``b`` (m), ``weight`` (m), ``damping`` (scalar),
-    and ``error`` (the vector reported in ``controller.last``, or None)."""
+class TaskObjective:
+    """A task's symbolic QP term: ``A`` (m×n), ``b`` (m), ``weight`` (m), ``damping``
+    (scalar) and ``error`` (m, or None for a :class:`RateTask`)."""
 
     A: ca.SX
     b: ca.SX
     weight: ca.SX
-    damping: ca.SX | float = 0.0
-    error: ca.SX | None = None
+    damping: ca.SX
+    error: ca.SX | None
 
 
-def gain_symbol(gain: ca.SX, dt: ca.SX) -> ca.SX:
-    """The gain parameter, where a negative value stands for ``None`` (= 1/dt)."""
-    return ca.if_else(gain < 0, 1.0 / dt, gain)
+@dataclass(frozen=True)
+class TaskEvaluation:
+    """:class:`TaskObjective` evaluated at one configuration (numpy arrays; ``error`` is
+    empty for a :class:`RateTask`)."""
+
+    A: np.ndarray
+    b: np.ndarray
+    weight: np.ndarray
+    damping: float
+    error: np.ndarray
 
 
 class Task(Parametrized, ABC):
-    """Base class of all tasks. ``priority`` 0 is the highest; it is fixed at construction."""
+    """Base class of all tasks; ``priority`` 0 is the highest and is fixed at construction.
 
-    gain = GainParameter()  # for the tasks that declare a "gain" parameter
+    ``weight`` is a scalar or one value per error row (the row count is checked when the
+    task is built); ``gain`` in 1/s or ``None`` (= 1/dt); ``lm_damping`` ≥ 0.
+    """
 
-    def __init__(self, priority: int = 0) -> None:
-        super().__init__()
+    gain = GainParameter()
+    lm_damping = ScalarParameter("lm")
+
+    def __init__(
+        self, weight: Any = 1.0, gain: float | None = None, lm_damping: float = 0.0, priority: int = 0
+    ) -> None:
+        self._common(weight, priority)
+        self.parameter("gain", Task.gain.check(gain, "gain"))
+        self.parameter("lm", Task.lm_damping.check(lm_damping, "lm_damping"))
+
+    def _common(self, weight: Any, priority: int) -> None:
+        Parametrized.__init__(self)
         if not isinstance(priority, int) or isinstance(priority, bool) or priority < 0:
             raise InvalidInputError(f"priority must be an integer >= 0, got {priority!r}")
         self._priority = priority
+        self.parameter("weight", _weights(weight, None))
+        self._evaluators: weakref.WeakKeyDictionary[Robot, ca.Function] = weakref.WeakKeyDictionary()
 
-    def _declare_gain(self, gain: float | None) -> None:
-        self._declare("gain", 0.0)
-        self.gain = gain
+    # -- parameters -------------------------------------------------------------------------
 
     @property
     def priority(self) -> int:
         return self._priority
 
     @property
+    def weight(self) -> Any:
+        """The weight: a float, or an array with one value per error row."""
+        w = self._view("weight")
+        return float(w[0]) if w.size == 1 else w.copy()
+
+    @weight.setter
+    def weight(self, value: Any) -> None:
+        self._view("weight")[...] = _weights(value, self._view("weight").size)
+
+    @property
     def ready(self) -> bool:
         """False while a target the task needs has not been set."""
         return True
 
+    # -- the contract -------------------------------------------------------------------------
+
     @abstractmethod
-    def build(self, ctx: BuildContext) -> TaskRows:
-        """The symbolic rows of this task."""
+    def error(self, ctx: BuildContext) -> ca.SX:
+        """The symbolic error e(q): target minus current, a column of m values."""
+
+    def jacobian(self, ctx: BuildContext, error: ca.SX) -> ca.SX:
+        """The task matrix :math:`A = -\\partial e/\\partial q` (m×n); by default CasADi
+        differentiates ``error``. Override it with an exact, cheaper expression."""
+        return -ca.jacobian(error, ctx.q)
+
+    def feedforward(self, ctx: BuildContext, error: ca.SX) -> ca.SX | float:
+        """The feed-forward rate :math:`\\dot x_{ff}` of the error's rows (default 0)."""
+        return 0.0
+
+    def weights(self, ctx: BuildContext, rows: int) -> ca.SX:
+        """The per-row weights W of the QP term (the ``weight`` parameter, broadcast)."""
+        return _broadcast(self, ctx.params["weight"], rows)
+
+    def objective(self, ctx: BuildContext) -> TaskObjective:
+        """The QP term of the module docstring, built from :meth:`error`."""
+        e = _column(self, self.error(ctx), "error")
+        m, n = e.numel(), ctx.q.numel()
+        A = _matrix(self, self.jacobian(ctx, e), m, n)
+        b = self.feedforward(ctx, e) + gain_symbol(ctx.params["gain"], ctx.dt) * e
+        W = self.weights(ctx, m)
+        return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm"] * ca.dot(W * e, e), e)
+
+    # -- debugging ----------------------------------------------------------------------------
+
+    def evaluate(self, robot: Robot, q: Any, dt: float = 0.01, qd_prev: Any = None) -> TaskEvaluation:
+        """The task's numeric A, b, weight, damping and error at ``q`` (current parameters),
+        for a step of ``dt`` seconds after the command ``qd_prev`` (default zero)."""
+        q = joint_vector(q, robot.n)
+        qd_prev = np.zeros(robot.n) if qd_prev is None else joint_vector(qd_prev, robot.n, "qd_prev")
+        function = self._evaluators.get(robot)
+        if function is None:
+            ctx, symbol = BuildContext.for_owner(robot, self)
+            term = self.objective(ctx)
+            error = term.error if term.error is not None else ca.SX(0, 1)
+            function = ca.Function(
+                "evaluate",
+                [ctx.q, ctx.dt, ctx.qd_prev, symbol],
+                [term.A, term.b, term.weight, term.damping, error],
+            )
+            self._evaluators[robot] = function
+        A, b, w, damping, e = (
+            np.array(v, dtype=float) for v in function(q, positive(dt, "dt"), qd_prev, self._values)
+        )
+        return TaskEvaluation(A.reshape(-1, robot.n), b.ravel(), w.ravel(), damping.item(), e.ravel())
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(priority={self.priority})"
 
+
+class RateTask(Task):
+    r"""A term on the joint rates that is not the error of a configuration:
+    :math:`w\,\|A\dot q - b\|^2` with A and b given by :meth:`rates` (no gain, no error,
+    no Levenberg–Marquardt damping). The MPC applies it to every stage's rates."""
+
+    def __init__(self, weight: Any = 1.0, priority: int = 0) -> None:
+        self._common(weight, priority)
+
+    @property  # type: ignore[override]
+    def gain(self) -> float | None:
+        raise AttributeError(f"{type(self).__name__} is a rate task: it has no error, so no gain")
+
+    @property  # type: ignore[override]
+    def lm_damping(self) -> float:
+        raise AttributeError(f"{type(self).__name__} is a rate task: it has no lm_damping")
+
+    def error(self, ctx: BuildContext) -> ca.SX:
+        raise TypeError(f"{type(self).__name__} is a rate task: it has no error")
+
+    @abstractmethod
+    def rates(self, ctx: BuildContext) -> tuple[ca.SX, ca.SX]:
+        """``(A, b)``: the rows and the desired value of :math:`A\\dot q`."""
+
+    def objective(self, ctx: BuildContext) -> TaskObjective:
+        A, b = self.rates(ctx)
+        m, n = A.shape[0], ctx.q.numel()
+        return TaskObjective(
+            _matrix(self, A, m, n), _column(self, b, "b", m), self.weights(ctx, m), ca.SX(0.0), None
+        )
+
+
+def _weights(value: Any, size: int | None) -> np.ndarray:
+    w = finite_array(value, "weight").reshape(-1)
+    if w.size == 0 or (size is not None and w.size not in (1, size)):
+        raise InvalidInputError(
+            f"weight must be a scalar{'' if size is None else f' or {size} values'}"
+            f", got shape {np.shape(value)}"
+        )
+    if np.any(w < 0):
+        raise InvalidInputError(f"weight must be >= 0, got {value!r}")
+    return np.broadcast_to(w, (size,)) if size is not None else w
+
+
+def _broadcast(task: Task, weight: ca.SX, rows: int) -> ca.SX:
+    if weight.numel() == 1:
+        return ca.repmat(weight, rows, 1)
+    if weight.numel() != rows:
+        raise InvalidInputError(f"{task!r} has {weight.numel()} weights for {rows} error rows")
+    return weight
+
+
+def _column(task: Task, value: Any, what: str, rows: int | None = None) -> ca.SX:
+    column = value if isinstance(value, ca.SX) else ca.SX(value)
+    if not column.is_column() or (rows is not None and column.numel() != rows):
+        raise InvalidInputError(
+            f"{task!r}: {what} must be a column of {rows or 'm'} values, got shape {column.shape}"
+        )
+    return column
+
+
+def _matrix(task: Task, value: Any, rows: int, cols: int) -> ca.SX:
+    matrix = value if isinstance(value, ca.SX) else ca.SX(value)
+    if matrix.shape != (rows, cols):
+        raise InvalidInputError(f"{task!r}: A must be {rows}×{cols}, got {matrix.shape}")
+    return matrix

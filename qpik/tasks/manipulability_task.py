@@ -5,8 +5,9 @@ from __future__ import annotations
 import casadi as ca
 
 from qpik._checks import positive
+from qpik.context import BuildContext
 from qpik.parameters import ScalarParameter
-from qpik.tasks.base import BuildContext, Task, TaskRows
+from qpik.tasks.base import RateTask
 
 
 def yoshikawa_symbolic(J: ca.SX) -> ca.SX:
@@ -15,49 +16,41 @@ def yoshikawa_symbolic(J: ca.SX) -> ca.SX:
     :math:`\sqrt{\det(J J^T)}` when m ≤ n, and CasADi differentiates it without a
     symbolic determinant."""
     _, R = ca.qr(J.T if J.size1() <= J.size2() else J)
-    return ca.fabs(_product(ca.diag(R)))
+    diagonal = ca.diag(R)
+    product = diagonal[0]
+    for i in range(1, diagonal.numel()):
+        product = product * diagonal[i]
+    return ca.fabs(product)
 
 
-def _product(values: ca.SX) -> ca.SX:
-    result = values[0]
-    for i in range(1, values.numel()):
-        result = result * values[i]
-    return result
-
-
-class ManipulabilityTask(Task):
+class ManipulabilityTask(RateTask):
     r"""Raise the manipulability :math:`m(q) = \sqrt{\det(J J^T)}` of ``frame``:
 
     .. math:: w\,\|\dot q - k\,\nabla_q m(q)\|^2
 
-    (rows :math:`A = I`, :math:`b = k\nabla m`, gain :math:`k` in 1/s per unit of m). At a
-    lower priority than tracking it chooses the self-motion :math:`\dot q_1` that improves
-    manipulability, as the notes suggest (§4.3). It has no error.
+    (a rate task: :math:`A = I`, :math:`b = k\nabla m`, gain :math:`k` in 1/s per unit of m).
+    At a lower priority than tracking it chooses the self-motion :math:`\dot q_1` that
+    improves manipulability, as the notes suggest (§4.3). It has no error.
     """
 
-    weight = ScalarParameter("weight")
     gain = ScalarParameter("gain", positive)  # type: ignore[assignment]
 
-    def __init__(self, frame: str | None = None, weight: float = 1e-2, gain: float = 1.0,
-                 priority: int = 0) -> None:
-        super().__init__(priority)
+    def __init__(
+        self, frame: str | None = None, weight: float = 1e-2, gain: float = 1.0, priority: int = 0
+    ) -> None:
+        super().__init__(weight, priority)
         self.frame = frame
-        self._declare("weight", 0.0)
-        self.weight = weight
-        self._declare("gain", 0.0)
+        self.parameter("gain", 0.0)
         self.gain = gain
 
     @staticmethod
     def gradient(ctx: BuildContext, frame: str) -> ca.SX:
         """Symbolic :math:`\\nabla_q m(q)` of the frame's full 6×n Jacobian."""
-        J = ctx.chain.jacobian(frame)
-        return ca.gradient(yoshikawa_symbolic(J), ctx.q)
+        return ca.gradient(yoshikawa_symbolic(ctx.chain.jacobian(frame)), ctx.q)
 
-    def build(self, ctx: BuildContext) -> TaskRows:
+    def rates(self, ctx: BuildContext) -> tuple[ca.SX, ca.SX]:
         frame = ctx.robot.tip if self.frame is None else self.frame
-        n = ctx.q.numel()
-        return TaskRows(A=ca.SX.eye(n), b=ctx.params["gain"] * self.gradient(ctx, frame),
-                        weight=ca.repmat(ctx.params["weight"], n, 1))
+        return ca.SX.eye(ctx.q.numel()), ctx.params["gain"] * self.gradient(ctx, frame)
 
     def __repr__(self) -> str:
         frame = "tip" if self.frame is None else repr(self.frame)

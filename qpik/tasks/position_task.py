@@ -1,4 +1,4 @@
-"""Track a point: the position rows of :class:`~qpik.tasks.FrameTask` alone."""
+"""Track a point: the position rows of a frame task alone."""
 
 from __future__ import annotations
 
@@ -8,19 +8,25 @@ import numpy as np
 
 from qpik import spatial
 from qpik._checks import finite_array
-from qpik.tasks.frame_task import FrameTask
+from qpik.tasks.pose_task import PoseTask
 
 
-class PositionTask(FrameTask):
-    r"""Move a frame's origin to :math:`p_d`: error :math:`p_d - p`, rows
-    :math:`A = J_v`, :math:`b = v_d + \gamma (p_d - p)`; orientation is free."""
+class PositionTask(PoseTask):
+    r"""Move a frame's origin to :math:`p_d`: error :math:`e = p_d - p`, :math:`A = J_v`,
+    :math:`\dot x_{ff} = v_d`, term :math:`w\,\|J_v\dot q - v_d - \gamma e\|^2`; orientation
+    is free."""
 
-    _rows: ClassVar[tuple[int, ...]] = (0, 1, 2)
+    has_orientation: ClassVar[bool] = False
 
-    def __init__(self, frame: str | None = None, weight: float = 1.0, gain: float | None = None,
-                 lm_damping: float = 0.0, priority: int = 0) -> None:
-        super().__init__(frame, position_weight=weight, orientation_weight=0.0, gain=gain,
-                         lm_damping=lm_damping, priority=priority)
+    def __init__(
+        self,
+        frame: str | None = None,
+        weight: float = 1.0,
+        gain: float | None = None,
+        lm_damping: float = 0.0,
+        priority: int = 0,
+    ) -> None:
+        super().__init__(frame, weight, gain, lm_damping, priority, "rotation_vector")
 
     def set_target(self, T: Any, twist: Any = None) -> None:
         """Target position: a 3-vector or a 4×4 pose (its rotation is ignored); ``twist`` is
@@ -32,6 +38,7 @@ class PositionTask(FrameTask):
         super().set_target(T, twist)
 
     def __repr__(self) -> str:
-        frame = "tip" if self.frame is None else repr(self.frame)
-        return f"PositionTask({frame}, weight={self.position_weight:g}, gain={self.gain}, " \
-               f"priority={self.priority})"
+        return (
+            f"PositionTask({self._describe()}, weight={self.weight:g}, gain={self.gain}, "
+            f"priority={self.priority})"
+        )
