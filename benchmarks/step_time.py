@@ -2,10 +2,14 @@
 
     python benchmarks/step_time.py [--steps N]
 
-Scenario, the same for every library: a frame task on the tip (position cost 1,
-orientation cost 0.5, the whole error removed in one step) following a circle, a
-posture task (cost 1e-3), joint position limits (no overshoot: gain 1) and joint
-velocity limits, dt = 10 ms. pink and mink (``pip install 'qpik[bench]'``) load the
+Scenario, the same for every library: a frame task on the tip (pink/mink position
+cost 1, orientation cost 0.5, the whole error removed in one step) following a
+circle, a posture task (cost 1e-3), joint position limits (no overshoot: gain 1) and
+joint velocity limits, dt = 10 ms. A pink/mink ``cost`` c multiplies the residual
+before it is squared, a qpik ``weight`` multiplies the squared residual, so qpik gets
+the weights c²: 1, 0.25 and 1e-6. Next to each time the table prints the library's
+mean tip position error (mm) over the run, measured with qpik's kinematics on each
+library's own joint vector: the same work done. pink and mink (``pip install 'qpik[bench]'``) load the
 same arm from ``robot.to_urdf()``. The libraries run interleaved, one step each in
 turn, so that machine noise hits them alike; each cell is the median (p99) of the
 per-step wall times of the solve and the integration (setting the target is not
@@ -26,7 +30,12 @@ import qpik
 from qpik import constraints as qc
 
 DT = 0.01
-Stepper = Callable[[int], float]  # step number -> seconds spent in step + integrate
+POSITION_COST, ORIENTATION_COST, POSTURE_COST = 1.0, 0.5, 1e-3  # pink/mink costs; qpik weight = cost²
+Stepper = Callable[[int], tuple[float, float]]  # step -> (seconds in step + integrate, tip error in m)
+
+
+def _tip_error(robot: qpik.Robot, q: np.ndarray, T: np.ndarray) -> float:
+    return float(np.linalg.norm(robot.fk(q)[:3, 3] - T[:3, 3]))
 
 
 def _circle(T0: np.ndarray, k: int) -> np.ndarray:
@@ -36,20 +45,21 @@ def _circle(T0: np.ndarray, k: int) -> np.ndarray:
 
 
 def qpik_stepper(robot: qpik.Robot, solver: str, hierarchy: bool = False) -> Stepper:
-    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.5)
-    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3, priority=1 if hierarchy else 0)
+    track = qpik.tasks.FrameTask(position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=POSTURE_COST**2, priority=1 if hierarchy else 0)
     controller = qpik.Controller(
         robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver
     )
     q = robot.q_neutral.copy()
     T0 = robot.fk(robot.q_neutral)
 
-    def step(k: int) -> float:
+    def step(k: int) -> tuple[float, float]:
         nonlocal q
-        track.set_target(_circle(T0, k))
+        T = _circle(T0, k)
+        track.set_target(T)
         start = time.perf_counter()
         q = robot.integrate(q, controller.step(q, DT), DT)
-        return time.perf_counter() - start
+        return time.perf_counter() - start, _tip_error(robot, q, T)
 
     return step
 
@@ -62,18 +72,19 @@ def pink_stepper(robot: qpik.Robot) -> Stepper | None:
         return None
     model = pin.buildModelFromXML(robot.to_urdf())
     configuration = pink.Configuration(model, model.createData(), robot.q_neutral.copy())
-    track = pink.tasks.FrameTask(robot.tip, position_cost=1.0, orientation_cost=0.5)
-    posture = pink.tasks.PostureTask(cost=1e-3)
+    track = pink.tasks.FrameTask(robot.tip, position_cost=POSITION_COST, orientation_cost=ORIENTATION_COST)
+    posture = pink.tasks.PostureTask(cost=POSTURE_COST)
     posture.set_target(robot.q_neutral.copy())
     limits = [pink.limits.ConfigurationLimit(model, config_limit_gain=1.0), pink.limits.VelocityLimit(model)]
     T0 = robot.fk(robot.q_neutral)
 
-    def step(k: int) -> float:
-        track.set_target(pin.SE3(_circle(T0, k)))
+    def step(k: int) -> tuple[float, float]:
+        T = _circle(T0, k)
+        track.set_target(pin.SE3(T))
         start = time.perf_counter()
         v = pink.solve_ik(configuration, [track, posture], DT, solver="daqp", limits=limits)
         configuration.integrate_inplace(v, DT)
-        return time.perf_counter() - start
+        return time.perf_counter() - start, _tip_error(robot, configuration.q, T)
 
     return step
 
@@ -89,29 +100,41 @@ def mink_stepper(robot: qpik.Robot) -> Stepper | None:
     )
     model = mujoco.MjModel.from_xml_string(urdf)
     configuration = mink.Configuration(model, robot.q_neutral.copy())
-    track = mink.FrameTask(robot.tip, "body", position_cost=1.0, orientation_cost=0.5)
-    posture = mink.PostureTask(model, cost=1e-3)
+    track = mink.FrameTask(robot.tip, "body", position_cost=POSITION_COST, orientation_cost=ORIENTATION_COST)
+    posture = mink.PostureTask(model, cost=POSTURE_COST)
     posture.set_target(robot.q_neutral.copy())
     velocities = dict(zip(robot.joint_names, robot.v_max, strict=True))
     limits = [mink.ConfigurationLimit(model, gain=1.0), mink.VelocityLimit(model, velocities)]
     T0 = robot.fk(robot.q_neutral)
 
-    def step(k: int) -> float:
-        track.set_target(mink.SE3.from_matrix(_circle(T0, k)))
+    def step(k: int) -> tuple[float, float]:
+        T = _circle(T0, k)
+        track.set_target(mink.SE3.from_matrix(T))
         start = time.perf_counter()
         v = mink.solve_ik(configuration, [track, posture], DT, solver="daqp", limits=limits)
         configuration.integrate_inplace(v, DT)
-        return time.perf_counter() - start
+        return time.perf_counter() - start, _tip_error(robot, configuration.q, T)
 
     return step
 
 
-def measure(steppers: dict[str, Stepper], steps: int) -> dict[str, tuple[float, float]]:
+def measure(steppers: dict[str, Stepper], steps: int) -> dict[str, tuple[float, float, float]]:
+    """Per library: median and p99 µs per step, and the mean tip error in mm."""
     times: dict[str, list[float]] = {name: [] for name in steppers}
+    errors: dict[str, list[float]] = {name: [] for name in steppers}
     for k in range(steps):
         for name, step in steppers.items():
-            times[name].append(step(k))
-    return {name: (float(np.median(t)) * 1e6, float(np.percentile(t, 99)) * 1e6) for name, t in times.items()}
+            seconds, error = step(k)
+            times[name].append(seconds)
+            errors[name].append(error)
+    return {
+        name: (
+            float(np.median(t)) * 1e6,
+            float(np.percentile(t, 99)) * 1e6,
+            float(np.mean(errors[name])) * 1e3,
+        )
+        for name, t in times.items()
+    }
 
 
 def scenario(robot: qpik.Robot, hierarchy: bool, solvers: list[str], others: bool) -> dict[str, Stepper]:
@@ -127,15 +150,18 @@ def scenario(robot: qpik.Robot, hierarchy: bool, solvers: list[str], others: boo
 def _table(title: str, groups: list[tuple[str, str, dict[str, Stepper]]], steps: int) -> None:
     """Print one interleaved measurement per group; ratios against the group's first row."""
     print(title)
-    print(f"| {'robot':<17} | {'problem':<9} | {'library':<23} | {'median':>7} | {'p99':>7} | vs first |")
-    print("|" + "|".join("-" * w for w in (19, 11, 25, 9, 9, 10)) + "|")
+    print(
+        f"| {'robot':<17} | {'problem':<9} | {'library':<23} | {'median':>7} | {'p99':>7} | vs first "
+        f"| tip error (mm) |"
+    )
+    print("|" + "|".join("-" * w for w in (19, 11, 25, 9, 9, 10, 16)) + "|")
     for robot_name, problem, steppers in groups:
         results = measure(steppers, steps)
         base = next(iter(results.values()))[0]
-        for name, (median, p99) in results.items():
+        for name, (median, p99, error) in results.items():
             print(
                 f"| {robot_name:<17} | {problem:<9} | {name:<23} | {median:>7.1f} | {p99:>7.1f} | "
-                f"{median / base:>7.2f}× |"
+                f"{median / base:>7.2f}× | {error:>14.4f} |"
             )
     print()
 

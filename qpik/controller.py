@@ -48,7 +48,7 @@ from qpik.solvers import make_solver
 from qpik.tasks.base import Task
 
 OnInfeasible = Literal["raise", "relax"]
-_BOUND_TOL = 1e-6  # largest backend overshoot of a bound that is projected back
+_BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 
 
 @dataclass
@@ -154,6 +154,8 @@ class Controller:
         self._unready = [t for t in self._tasks if not t.ready]
         self.last = StepInfo(errors=self.problem.errors, tasks=tuple(self.problem.error_tasks))
         self._projector = _projector(self.problem)
+        self._project = self._projector.trigger
+        self._unprojected = self._projector.inputs[0]
         self._projected = self._projector.outputs["inside"][:, 0]
         self._moved = self._projector.outputs["moved"]
 
@@ -197,8 +199,8 @@ class Controller:
         last = self.last
         levels = self.problem.levels
         top = levels[0]
+        qd = self._solve_level(top)
         assert top.solver is not None
-        qd = self._checked(top.solver.solve(top.qp))
         last.status, last.iterations, last.solve_time = (
             top.solver.status,
             top.solver.iterations,
@@ -210,31 +212,41 @@ class Controller:
             if not _freeze(level, qd):
                 last.status = f"{last.status}; level {k} has no freedom left"
                 break
-            assert level.solver is not None
             try:
                 # projected, so that the rows frozen for the next level hold exactly in the box
-                qd = self._checked(level.solver.solve(level.qp))
+                qd = self._solve_level(level)
             except (InfeasibleError, SolverError) as exc:
                 # q̇* satisfies this level's constraints, so a failure here is the backend
                 # tripping on degeneracy: the higher levels' rates stand
                 last.status = f"{exc}; level {k} kept the rates of level {k - 1}"
                 break
+            assert level.solver is not None
             last.status = level.solver.status
             last.iterations += level.solver.iterations
             last.solve_time += level.solver.solve_time
         return qd
 
-    def _checked(self, qd: np.ndarray) -> np.ndarray:
-        """``qd`` projected onto the bounds, after checking that it is finite and at most a
-        backend tolerance outside them (one compiled call reading the problem's bounds)."""
-        project = self._projector
-        project.inputs[0][...] = qd
-        project.trigger()
-        if not self._moved.item() <= _BOUND_TOL * _BOUND_TOL:  # also catches NaN
-            if not np.all(np.isfinite(qd)):
-                raise SolverError(f"{self._solver_name} returned a non-finite q̇: {qd}")
+    def _solve_level(self, level: Level) -> np.ndarray:
+        """The level's QP solved, checked to be finite and at most a backend tolerance outside
+        the bounds, and projected onto them (one compiled call reading the problem's bounds);
+        a bad answer is a SolverError and resets the backend."""
+        solver = level.solver
+        assert solver is not None
+        qd = solver.solve(level.qp)
+        try:
+            self._unprojected[...] = qd
+        except (TypeError, ValueError):
+            solver.reset()
             raise SolverError(
-                f"{self._solver_name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
+                f"{solver.name} returned no solution of {self.robot.n} values: {qd!r}"
+            ) from None
+        self._project()
+        if not self._moved.item() <= _BOUND_TOL2:  # also catches NaN
+            solver.reset()
+            if not np.all(np.isfinite(qd)):
+                raise SolverError(f"{solver.name} returned a non-finite q̇: {qd}")
+            raise SolverError(
+                f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
             )
         return self._projected.copy()
 
@@ -297,8 +309,9 @@ def _freeze(level: Level, qd: np.ndarray) -> bool:
     if not np.array_equal(level.keep, level.kept):  # rank changed: new rows, new workspace size
         level.kept = level.keep.copy()
         level.index = np.flatnonzero(level.keep)
-        level.qp.A = np.empty((level.index.size, level.keep.size))
-        level.qp.b = np.empty(level.index.size)
+        level.qp = level.qp.with_equalities(
+            np.empty((level.index.size, level.keep.size)), np.empty(level.index.size)
+        )
     if level.index.size == level.keep.size:
         return False
     np.take(level.frozen, level.index, axis=0, out=level.qp.A)

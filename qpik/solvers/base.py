@@ -11,25 +11,25 @@ with ±inf marking a missing bound. The caller says which rows are equalities (`
 change.
 
 Failure is never fatal: whatever a backend raises or returns (an exception, a
-failed setup, an exit flag, NaN) becomes :class:`~qpik.SolverError` or
+failed setup, an exit flag, no solution) becomes :class:`~qpik.SolverError` or
 :class:`~qpik.InfeasibleError` with the backend's words, the workspace is dropped,
 and the next :meth:`QPSolver.solve` sets it up from scratch.
 """
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from qpik.exceptions import InfeasibleError, QpikError, SolverError
 
 
-@dataclass
+@dataclass(slots=True)
 class QP:
-    """The data of one QP (numpy arrays, usually views of a compiled problem's outputs)."""
+    """The data of one QP (numpy arrays, usually views of a compiled problem's outputs,
+    written in place; make a new QP when a size changes)."""
 
     H: np.ndarray  # n×n, symmetric positive definite
     g: np.ndarray  # n
@@ -40,10 +40,14 @@ class QP:
     u: np.ndarray  # r
     A: np.ndarray  # e×n equality rows
     b: np.ndarray  # e
+    sizes: tuple[int, int, int] = field(init=False)  # (n, r, e)
 
-    @property
-    def sizes(self) -> tuple[int, int, int]:
-        return self.g.size, self.l.size, self.b.size
+    def __post_init__(self) -> None:
+        self.sizes = (self.g.size, self.l.size, self.b.size)
+
+    def with_equalities(self, A: np.ndarray, b: np.ndarray) -> QP:
+        """The same QP with other equality rows."""
+        return replace(self, A=A, b=b)
 
 
 class BackendError(Exception):
@@ -68,7 +72,9 @@ class QPSolver(ABC):
 
     def solve(self, qp: QP) -> np.ndarray:
         """The minimiser; raises :class:`~qpik.InfeasibleError` or :class:`~qpik.SolverError`
-        (never a backend's own exception), after which the workspace starts afresh."""
+        (never a backend's own exception), after which the workspace starts afresh. The
+        caller checks that the result has n finite values inside the bounds (the controller
+        does it in one compiled call) and calls :meth:`reset` when it has not."""
         fresh = qp.sizes != self._sizes
         if fresh:
             self.reset()
@@ -88,10 +94,8 @@ class QPSolver(ABC):
             self.status = f"raised {type(exc).__name__}"
             self.reset()
             raise SolverError(f"{self.name} raised {type(exc).__name__}: {exc}") from exc
-        self._sizes = qp.sizes
-        if x is None or np.shape(x) != (qp.g.size,) or not math.isfinite(float(np.dot(x, x))):
-            self.reset()
-            raise SolverError(f"{self.name} returned no finite solution ({self.status}): {x}")
+        if fresh:
+            self._sizes = qp.sizes
         return x
 
     @abstractmethod

@@ -40,13 +40,16 @@ class DaqpSolver(QPSolver):
 
     def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
         n, r, e = qp.sizes
-        if fresh:
-            self._rows = np.empty((r + e, n))
-            self._upper, self._lower = np.empty(n + r + e), np.empty(n + r + e)
-        rows, upper, lower = self._rows, self._upper, self._lower
-        rows[:r], rows[r:] = qp.C, qp.A
-        upper[:n], upper[n : n + r], upper[n + r :] = qp.ub, qp.u, qp.b
-        lower[:n], lower[n : n + r], lower[n + r :] = qp.lb, qp.l, qp.b
+        if r + e:  # DAQP takes one stack: simple bounds, inequality rows, equality rows
+            if fresh:
+                self._rows = np.empty((r + e, n))
+                self._upper, self._lower = np.empty(n + r + e), np.empty(n + r + e)
+            rows, upper, lower = self._rows, self._upper, self._lower
+            rows[:r], rows[r:] = qp.C, qp.A
+            upper[:n], upper[n : n + r], upper[n + r :] = qp.ub, qp.u, qp.b
+            lower[:n], lower[n : n + r], lower[n + r :] = qp.lb, qp.l, qp.b
+        else:  # bounds only: no copy
+            rows, upper, lower = qp.C, qp.ub, qp.lb
         if fresh:
             sense = np.zeros(n + r + e, dtype=np.int32)
             sense[n + r :] = _EQUALITY
@@ -63,7 +66,7 @@ class DaqpSolver(QPSolver):
             if exitflag < 0:
                 raise BackendError(f"update: {_status(exitflag)}")
         x, _, exitflag, info = self._model.solve()
-        self.status = _status(exitflag)
+        self.status = _STATUS.get(exitflag) or _status(exitflag)
         self.iterations = info["iterations"]
         self.solve_time = info["solve_time"]
         if exitflag < 1:

@@ -20,13 +20,19 @@ class OsqpSolver(QPSolver):
     r"""OSQP backend. Bounds become identity rows and equalities rows with :math:`l = u`:
     the constraint matrix is :math:`[I; C; A]` with a dense pattern, so each step only
     rewrites its values (``update(Px=..., Ax=...)``). Tolerances default to 1e-9
-    (polishing is off: it prints)."""
+    (polishing is off: it prints). ``max_iter`` caps a solve: most take a few hundred
+    iterations, a few near-degenerate ones tens of thousands. A QP with equality rows is
+    a lower priority level, which the controller can fall back from (keeping the higher
+    levels' rates), so it gets ``max_iter_frozen`` instead: ADMM may never converge on a
+    nearly dependent set of frozen rows, and waiting for it would cost milliseconds."""
 
     name = "osqp"
 
-    def __init__(self, eps: float = 1e-9) -> None:
+    def __init__(self, eps: float = 1e-9, max_iter: int = 100_000, max_iter_frozen: int = 4_000) -> None:
         super().__init__()
         self.eps = eps
+        self.max_iter = max_iter
+        self.max_iter_frozen = max_iter_frozen
         self._solver: osqp.OSQP | None = None
 
     def reset(self) -> None:
@@ -62,7 +68,7 @@ class OsqpSolver(QPSolver):
                 eps_abs=self.eps,
                 eps_rel=self.eps,
                 polishing=False,
-                max_iter=100000,
+                max_iter=self.max_iter if e == 0 else self.max_iter_frozen,
                 warm_starting=True,
             )
             self._solver = solver

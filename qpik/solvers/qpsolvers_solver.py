@@ -14,15 +14,19 @@ from qpik.solvers.base import QP, BackendError, QPSolver
 
 # tolerances tighter than the backends' defaults, so that every backend agrees to ~1e-6
 _TIGHT: dict[str, dict[str, Any]] = {
-    "clarabel": {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11},
+    "clarabel": {"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 100000, "polishing": False},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
 }
 
 
+_PINNED = 1e-10  # rad/s: a box narrower than this is a point
+
+
 class QpsolversSolver(QPSolver):
-    r"""Through ``qpsolvers.solve_problem``: the equality rows become :math:`A x = b`, the
-    inequality rows :math:`G x \le h` (finite sides only). ``options`` go to the backend
+    r"""Through ``qpsolvers.solve_problem``: the equality rows and the joints whose bounds are
+    a point become :math:`A x = b`; the inequality rows and the other bounds
+    :math:`G x \le h` (finite sides only). ``options`` go to the backend
     (defaults: tight tolerances where it has them)."""
 
     def __init__(self, backend: str, **options: Any) -> None:
@@ -38,20 +42,24 @@ class QpsolversSolver(QPSolver):
         self.options = {**_TIGHT.get(backend, {}), **options}
 
     def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
-        upper, lower = np.isfinite(qp.u), np.isfinite(qp.l)
-        G = np.vstack((qp.C[upper], -qp.C[lower]))
-        h = np.concatenate((qp.u[upper], -qp.l[lower]))
+        # bounds become rows here: a joint pinned to a point (braking at a limit: lb = ub, or
+        # within rounding) is an equality, which quadprog cannot take as two inequalities
+        n = qp.g.size
+        identity = np.eye(n)
+        pinned = qp.ub - qp.lb <= _PINNED
+        upper, lower = ~pinned & np.isfinite(qp.ub), ~pinned & np.isfinite(qp.lb)
+        G = np.vstack((qp.C[np.isfinite(qp.u)], -qp.C[np.isfinite(qp.l)], identity[upper], -identity[lower]))
+        h = np.concatenate((qp.u[np.isfinite(qp.u)], -qp.l[np.isfinite(qp.l)], qp.ub[upper], -qp.lb[lower]))
+        A = np.vstack((qp.A, identity[pinned]))
+        b = np.concatenate((qp.b, qp.lb[pinned]))
         convert = sp.csc_matrix if self._sparse else np.asarray
-        equal = qp.b.size > 0
         problem = qpsolvers.Problem(
             convert(qp.H),
             qp.g,
             convert(G) if h.size else None,
             h if h.size else None,
-            convert(qp.A) if equal else None,
-            qp.b if equal else None,
-            qp.lb,
-            qp.ub,
+            convert(A) if b.size else None,
+            b if b.size else None,
         )
         start = time.perf_counter()
         solution = qpsolvers.solve_problem(problem, solver=self.backend, **self.options)

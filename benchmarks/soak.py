@@ -1,0 +1,227 @@
+"""Soak: hostile targets on every built-in robot × backend × hierarchy × acceleration limits.
+
+    python benchmarks/soak.py [--steps N] [--jobs J] [--robots ur5e panda ...] [--backends daqp ...]
+
+Each combination runs N control steps (dt = 4 ms) of a tracking set-up against a
+target schedule meant to break it: segments of 50-400 steps, each one of
+
+- ``reachable``: the pose of a random in-limit configuration,
+- ``at limits``: the pose of a configuration with joints exactly at their limits
+  (the UR5e's ±2π wrist is a singular pose),
+- ``unreachable``: the current pose moved by a normal(0, 1 m) offset per axis,
+- ``far``: 20 m away,
+- ``held``: the current pose, held still,
+- ``jumping``: a new random reachable pose every step.
+
+Hierarchies: ``weighted`` (frame task and posture at priority 0), ``2 levels`` (the
+posture at priority 1), ``3 levels`` (position, then orientation, then posture).
+Constraints: position and velocity limits, plus acceleration limits (10 rad/s² where
+the robot has none) in the ``accel`` runs. Per combination the table gives the steps
+run, the exceptions by type (``raw`` counts any that is not a qpik error), how many
+exceptions were followed by another failing step, the worst excess over the position,
+velocity and acceleration limits, and the mean µs per step. All backends of one
+(robot, hierarchy, accel) share one controller, swapped with ``controller.solver``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import Counter
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import qpik
+from qpik import constraints as qc
+
+DT = 0.004
+ROBOTS = ("ur5e", "panda", "iiwa14", "puma560", "planar_2link", "planar_chain")
+BACKENDS = ("daqp", "proxsuite", "osqp", "qpsolvers:quadprog", "qpsolvers:clarabel")
+HIERARCHIES = ("weighted", "2 levels", "3 levels")
+MODES = ("reachable", "at limits", "unreachable", "far", "held", "jumping")
+
+
+@dataclass
+class Report:
+    """What one combination did."""
+
+    robot: str
+    backend: str
+    hierarchy: str
+    accel: bool
+    steps: int = 0
+    exceptions: Counter[str] = field(default_factory=Counter)
+    raw: int = 0  # exceptions that are not qpik errors
+    unrecovered: int = 0  # exceptions followed by another failing step
+    position: float = 0.0  # worst excess over the limits (rad or m)
+    velocity: float = 0.0  # rad/s
+    acceleration: float = 0.0  # rad/s²
+    seconds: float = 0.0  # in Controller.step
+
+
+def make_robot(name: str) -> qpik.Robot:
+    return qpik.robots.planar_chain(7) if name == "planar_chain" else qpik.robots.BUILTIN[name]()
+
+
+def _bounded(robot: qpik.Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The joint limits, ±π where a joint has none."""
+    return (
+        np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi),
+        np.where(np.isfinite(robot.q_max), robot.q_max, np.pi),
+    )
+
+
+def random_q(robot: qpik.Robot, rng: np.random.Generator, at_limits: bool = False) -> np.ndarray:
+    lo, hi = _bounded(robot)
+    q = rng.uniform(lo, hi)
+    if at_limits:  # each joint at its lower limit, its upper limit, or anywhere
+        choice = rng.integers(0, 3, robot.n)
+        q = np.where(choice == 0, lo, np.where(choice == 1, hi, q))
+    return q
+
+
+def acceleration_limit(robot: qpik.Robot) -> np.ndarray:
+    return np.where(np.isfinite(robot.a_max), robot.a_max, 10.0)
+
+
+def build(
+    robot: qpik.Robot, hierarchy: str, accel: bool
+) -> tuple[qpik.Controller, list[qpik.tasks.PoseTask]]:
+    """The controller of one combination and its tracking tasks (all get the same target)."""
+    posture_priority = {"weighted": 0, "2 levels": 1, "3 levels": 2}[hierarchy]
+    if hierarchy == "3 levels":
+        tracking: list[qpik.tasks.PoseTask] = [
+            qpik.tasks.PositionTask(lm_damping=1e-6),
+            qpik.tasks.OrientationTask(weight=0.3, lm_damping=1e-6, priority=1),
+        ]
+    else:
+        tracking = [qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.3, lm_damping=1e-6)]
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-4, priority=posture_priority)
+    limits: list[qpik.constraints.Constraint] = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    if accel:
+        limits.append(qc.JointAccelerationLimits(a_max=acceleration_limit(robot)))
+    return qpik.Controller(robot, [*tracking, posture], limits), tracking
+
+
+def hostile_targets(
+    robot: qpik.Robot, rng: np.random.Generator, steps: int, current: list[np.ndarray]
+) -> Iterator[np.ndarray | None]:
+    """Per step the new target, or None to keep the last one; ``current[0]`` is the live q."""
+    k = 0
+    while k < steps:
+        mode = MODES[rng.integers(len(MODES))]
+        length = int(rng.integers(50, 400))
+        for i in range(min(length, steps - k)):
+            if mode == "jumping" or i == 0:
+                yield _target(robot, rng, mode, current[0])
+            else:
+                yield None
+        k += length
+
+
+def _target(robot: qpik.Robot, rng: np.random.Generator, mode: str, q: np.ndarray) -> np.ndarray:
+    if mode in ("reachable", "jumping", "at limits"):
+        return robot.fk(random_q(robot, rng, at_limits=mode == "at limits"))
+    T = robot.fk(q)
+    if mode == "unreachable":
+        T[:3, 3] += rng.normal(0.0, 1.0, 3)
+    elif mode == "far":
+        direction = rng.normal(size=3)
+        T[:3, 3] += 20.0 * direction / np.linalg.norm(direction)
+    return T
+
+
+def soak(
+    controller: qpik.Controller, tracking: list[qpik.tasks.PoseTask], report: Report, steps: int, seed: int
+) -> Report:
+    """Run ``steps`` hostile steps with ``controller`` and fill ``report``."""
+    robot = controller.robot
+    rng = np.random.default_rng(seed)
+    controller.reset()
+    q = random_q(robot, rng, at_limits=True)
+    live = [q]
+    a_max = acceleration_limit(robot)
+    previous = np.zeros(robot.n)
+    failed = False
+    for T in hostile_targets(robot, rng, steps, live):
+        if T is not None:
+            for task in tracking:
+                task.set_target(T)
+        start = time.perf_counter()
+        try:
+            qd = controller.step(q, DT)
+        except Exception as exc:
+            report.seconds += time.perf_counter() - start
+            report.exceptions[type(exc).__name__] += 1
+            report.raw += not isinstance(exc, qpik.QpikError)
+            report.unrecovered += failed
+            failed = True
+            report.steps += 1
+            continue
+        report.seconds += time.perf_counter() - start
+        failed = False
+        q = robot.integrate(q, qd, DT)
+        report.position = max(report.position, float(np.max(q - robot.q_max)), float(np.max(robot.q_min - q)))
+        report.velocity = max(report.velocity, float(np.max(np.abs(qd) - robot.v_max)))
+        if report.accel:
+            report.acceleration = max(report.acceleration, float(np.max(np.abs(qd - previous) / DT - a_max)))
+        previous = qd
+        live[0] = q
+        report.steps += 1
+    return report
+
+
+def run(
+    robot_name: str, hierarchy: str, accel: bool, backends: tuple[str, ...], steps: int, seed: int = 0
+) -> list[Report]:
+    """Every backend on one (robot, hierarchy, accel) combination, the same targets for each."""
+    robot = make_robot(robot_name)
+    controller, tracking = build(robot, hierarchy, accel)
+    reports = []
+    for backend in backends:
+        controller.solver = backend
+        reports.append(soak(controller, tracking, Report(robot_name, backend, hierarchy, accel), steps, seed))
+    return reports
+
+
+def _row(r: Report) -> str:
+    exceptions = ", ".join(f"{name} {count}" for name, count in r.exceptions.most_common()) or "—"
+    mean = r.seconds / max(r.steps, 1) * 1e6
+    return (
+        f"| {r.robot:<12} | {r.backend:<18} | {r.hierarchy:<8} | {'yes' if r.accel else 'no':<5} | "
+        f"{r.steps:>7} | {exceptions:<28} | {r.raw:>3} | {r.unrecovered:>11} | {max(r.position, 0):>8.1e} | "
+        f"{max(r.velocity, 0):>8.1e} | {max(r.acceleration, 0):>8.1e} | {mean:>6.1f} |"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100_000)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
+    parser.add_argument("--backends", nargs="+", default=list(BACKENDS))
+    args = parser.parse_args()
+    print(f"Soak: {args.steps} steps per combination, dt = {DT * 1e3:g} ms\n")
+    print(
+        "| robot        | backend            | levels   | accel |   steps | exceptions                   "
+        "| raw | unrecovered | q excess | v excess | a excess | µs/step |"
+    )
+    print("|" + "|".join("-" * w for w in (14, 20, 10, 7, 9, 30, 5, 13, 10, 10, 10, 9)) + "|")
+    jobs = [
+        (name, hierarchy, accel)
+        for name in args.robots
+        for hierarchy in HIERARCHIES
+        for accel in (False, True)
+    ]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(run, *job, tuple(args.backends), args.steps) for job in jobs]
+        for future in futures:
+            for report in future.result():
+                print(_row(report), flush=True)
+
+
+if __name__ == "__main__":
+    main()
