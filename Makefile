@@ -21,9 +21,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/kinematics.py
 	$(PY) benchmarks/step_time.py
+	$(PY) benchmarks/soak.py --steps 10000
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check qpik tests examples benchmarks
+	$(VENV)/bin/ruff format --check qpik tests examples benchmarks
 	$(VENV)/bin/mypy qpik --ignore-missing-imports
 
 clean:

@@ -303,17 +303,22 @@ def _projector(problem: Problem) -> CompiledFunction:
 
 
 def _freeze(level: Level, qd: np.ndarray) -> bool:
-    r"""Write the frozen rows :math:`R_k \dot q = R_k \dot q^*` of ``level`` into its QP; False
+    r"""Write the frozen rows :math:`Z_k \dot q = Z_k \dot q^*` of ``level`` into its QP; False
     when they pin every joint (nothing is left for the level to do)."""
-    assert level.frozen is not None and level.keep is not None
-    if not np.array_equal(level.keep, level.kept):  # rank changed: new rows, new workspace size
-        level.kept = level.keep.copy()
-        level.index = np.flatnonzero(level.keep)
-        level.qp = level.qp.with_equalities(
-            np.empty((level.index.size, level.keep.size)), np.empty(level.index.size)
-        )
-    if level.index.size == level.keep.size:
+    frozen, keep, pattern = level.frozen, level.keep, level.pattern
+    assert frozen is not None and keep is not None and pattern is not None
+    changed = pattern[0] != level.kept  # the pattern is exact up to 52 rows
+    if changed or (keep.size > 52 and not np.array_equal(level.index, np.flatnonzero(keep))):
+        level.kept = float(pattern[0])  # rank changed: new rows, new workspace size
+        level.index = np.flatnonzero(keep)
+        rows = level.index.size
+        # all rows kept: the QP reads the compiled output itself; otherwise a copy of the kept ones
+        A = frozen if rows == keep.size else np.empty((rows, frozen.shape[1]))
+        level.qp = level.qp.with_equalities(A, np.empty(rows))
+    A = level.qp.A
+    if A.shape[0] == frozen.shape[1]:
         return False
-    np.take(level.frozen, level.index, axis=0, out=level.qp.A)
-    np.matmul(level.qp.A, qd, out=level.qp.b)
+    if A is not frozen:
+        np.take(frozen, level.index, axis=0, out=A)
+    np.matmul(A, qd, out=level.qp.b)
     return True

@@ -9,13 +9,14 @@ For tasks grouped by priority level :math:`k` the function returns
 (the QP :math:`\min \tfrac12\dot q^T H_k\dot q + g_k^T\dot q` is the sum of the tasks'
 least-squares terms, see :mod:`qpik.tasks.base`), and for every lower level
 :math:`k \ge 1` the rows that freeze the levels above it: with
-:math:`S_j = W_j^{1/2} A_j` and :math:`M_k = \sum_{j<k} S_j^T S_j / \operatorname{tr}(S_j^T S_j)`,
-the factor :math:`R_k` of :math:`M_k = R_k^T R_k` (a Cholesky factorisation that
-drops pivots below ``1e-10``: directions the higher levels do not constrain, to
-that precision). :math:`R_k \dot q = R_k \dot q^*` holds exactly when
-:math:`S_j \dot q = S_j \dot q^*` for all j < k, and its kept rows are linearly
-independent even where a task's Jacobian is singular, so a backend never sees an
-overdetermined set of equalities. ``keep{k}`` says which rows were kept (1 or 0).
+:math:`S_j = W_j^{1/2} A_j`, an orthonormal basis :math:`Z_k` of the row space of the
+stacked :math:`S_j, j < k` (modified Gram–Schmidt, dropping every row whose
+remainder is below ``1e-5`` of its own norm: a direction the rows before it already
+fix, to that precision). :math:`Z_k \dot q = Z_k \dot q^*` holds exactly when
+:math:`S_j \dot q = S_j \dot q^*` for all j < k, and its kept rows are orthonormal even
+where a task's Jacobian is singular, so a backend never sees a dependent (or badly
+conditioned) set of equalities. ``keep{k}`` marks the kept rows (1 or 0) and
+``pattern{k}`` sums :math:`2^i` over them, so a change of rank is one comparison.
 
 It also returns the bounds :math:`lb = \max_c lb_c`, :math:`ub = \min_c ub_c` over
 the constraints (an interval emptied by less than 1e-10 by rounding becomes the
@@ -48,23 +49,25 @@ from qpik.solvers.base import QP, QPSolver
 from qpik.tasks.base import Task, TaskObjective
 
 _ROUNDING = 1e-10  # rad/s: intervals emptied by less than this are rounding, not conflict
-_PIVOT = 1e-10  # relative pivot below which a frozen direction is taken as dependent
+_DEPENDENT = 1e-10  # squared relative remainder below which a frozen row is taken as dependent
 
 
 @dataclass
 class Level:
     """One priority level: its tasks, its QP (views of the problem's outputs) and, below
-    the top level, the frozen-row factor ``frozen`` (n×n) with ``keep`` (n: 1 for the rows
-    kept). ``solver`` is the level's backend workspace, set by the controller; ``kept``
-    and ``index`` remember which frozen rows the QP's ``A`` holds."""
+    the top level, the frozen rows ``frozen`` (m×n, orthonormal or zero) with ``keep``
+    (m: 1 for the rows kept) and ``pattern`` (1 value). ``solver`` is the level's backend
+    workspace, set by the controller; ``kept`` (the pattern seen last) and ``index`` (its
+    rows) say which frozen rows the QP's ``A`` holds."""
 
     priority: int
     tasks: list[Task]
     qp: QP
     frozen: np.ndarray | None = None
     keep: np.ndarray | None = None
+    pattern: np.ndarray | None = None
     solver: QPSolver | None = None
-    kept: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    kept: float = -1.0
     index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
 
@@ -148,15 +151,16 @@ class Problem:
         }
         if self.rows:
             outputs |= dict(zip(("C", "l", "u"), rows, strict=True))
-        gram = ca.SX.zeros(q.numel(), q.numel())  # M_k of the levels above
+        above: list[ca.SX] = []  # S_j of the levels above
         for k, priority in enumerate(self.priorities):
             level = [terms[id(t)] for t in self.tasks if t.priority == priority]
             H, g, S = _level_terms(level, q.numel(), regularization)
             outputs |= {f"H{k}": H, f"g{k}": g}
             if k:
-                outputs |= dict(zip((f"R{k}", f"keep{k}"), _dependent_free_factor(gram), strict=True))
-            StS = S.T @ S
-            gram = gram + StS / ca.fmax(ca.trace(StS), 1e-300)
+                Z, keep = orthonormal_rows(ca.vertcat(*above))
+                pattern = ca.dot(keep, ca.DM([2.0**i for i in range(keep.numel())]))
+                outputs |= {f"Z{k}": Z, f"keep{k}": keep, f"pattern{k}": pattern}
+            above.append(S)
         return outputs
 
     def _read_outputs(self) -> None:
@@ -185,9 +189,8 @@ class Problem:
                 b=np.zeros(0),
             )
             tasks = [t for t in self.tasks if t.priority == priority]
-            self.levels.append(
-                Level(priority, tasks, qp, frozen=out.get(f"R{k}"), keep=out[f"keep{k}"][:, 0] if k else None)
-            )
+            frozen = (out[f"Z{k}"], out[f"keep{k}"][:, 0], out[f"pattern{k}"][0]) if k else (None, None, None)
+            self.levels.append(Level(priority, tasks, qp, *frozen))
 
     @property
     def mode(self) -> str:
@@ -265,21 +268,22 @@ def _level_terms(terms: list[TaskObjective], n: int, regularization: float) -> t
     return H + damping * ca.SX.eye(n), g, ca.vertcat(*stacked)
 
 
-def _dependent_free_factor(M: ca.SX) -> tuple[ca.SX, ca.SX]:
-    r"""Upper-triangular R with :math:`R^T R = M` (M symmetric positive semi-definite), whose
-    rows for pivots below ``_PIVOT`` are zero, and the mask of the kept rows: a Cholesky
-    factorisation in which a vanishing pivot zeroes its column (for a PSD matrix a zero
-    pivot means a zero column of the remaining Schur complement)."""
-    n = M.shape[0]
-    L = ca.SX.zeros(n, n)
+def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX]:
+    r"""Rows Z (m×n) spanning the row space of S by modified Gram–Schmidt: each row either a
+    unit vector orthogonal to the kept rows before it, or zero when its remainder is below
+    :math:`10^{-5}` of its own norm; and the mask of the kept rows. Dropping rows that
+    nearly depend on the others bounds the condition number of the kept set by about
+    1e5, which keeps the orthogonality that modified Gram–Schmidt loses near 1e-11."""
+    m = S.shape[0]
+    rows: list[ca.SX] = []
     keep = []
-    for j in range(n):
-        pivot = M[j, j] - ca.sumsqr(L[j, :j]) if j else M[j, j]
-        kept = pivot > _PIVOT
-        root = ca.if_else(kept, ca.sqrt(ca.fmax(pivot, _PIVOT)), 1.0)
-        for i in range(j + 1, n):
-            value = M[i, j] - (ca.dot(L[i, :j].T, L[j, :j].T) if j else 0.0)
-            L[i, j] = ca.if_else(kept, value / root, 0.0)
-        L[j, j] = ca.if_else(kept, root, 0.0)
-        keep.append(ca.if_else(kept, 1.0, 0.0))
-    return L.T, ca.vertcat(*keep)
+    for i in range(m):
+        v = S[i, :]
+        for u in rows:
+            v = v - ca.dot(u, v) * u
+        remainder, size = ca.sumsqr(v), ca.sumsqr(S[i, :])
+        independent = remainder > _DEPENDENT * size
+        u = ca.if_else(independent, v / ca.sqrt(ca.fmax(remainder, 1e-300)), ca.SX.zeros(1, v.numel()))
+        rows.append(u)
+        keep.append(ca.if_else(independent, 1.0, 0.0))
+    return ca.vertcat(*rows), ca.vertcat(*keep)

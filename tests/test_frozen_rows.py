@@ -7,32 +7,35 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
-from qpik.problem import _dependent_free_factor
+from qpik.problem import orthonormal_rows
 
 
-def _factor(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    x = ca.SX.sym("M", *M.shape)
-    R, keep = _dependent_free_factor(x)
-    f = ca.Function("factor", [x], [R, keep])
-    R_num, keep_num = f(M)
-    return np.array(R_num), np.array(keep_num).ravel()
+def _rows(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    x = ca.SX.sym("S", *S.shape)
+    Z, keep = orthonormal_rows(x)
+    Z_num, keep_num = ca.Function("rows", [x], [Z, keep])(S)
+    return np.array(Z_num), np.array(keep_num).ravel()
 
 
-def test_factor_of_a_rank_deficient_matrix_keeps_its_null_space() -> None:
+def test_rows_of_a_rank_deficient_stack_span_its_row_space_orthonormally() -> None:
     rng = np.random.default_rng(0)
-    S = rng.normal(size=(4, 6))
-    S[3] = S[0] + 2 * S[1]  # rank 3
-    M = S.T @ S / np.trace(S.T @ S)
-    R, keep = _factor(M)
-    np.testing.assert_allclose(R.T @ R, M, atol=1e-12)
-    assert keep.sum() == 3
-    kept = R[keep == 1]
-    assert np.linalg.matrix_rank(kept) == 3  # independent rows only
+    S = rng.normal(size=(5, 6))
+    S[3] = S[0] + 2 * S[1]  # dependent
+    S[4] = 0.0  # a structurally zero row (a planar arm's z row)
+    S[1] *= 1e-4  # small but independent: kept
+    Z, keep = _rows(S)
+    np.testing.assert_array_equal(keep, [1, 1, 1, 0, 0])
+    kept = Z[keep == 1]
+    np.testing.assert_allclose(kept @ kept.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(Z[keep == 0], 0.0)
     null = np.linalg.svd(S)[2][3:]  # an independent computation of the null space
     np.testing.assert_allclose(kept @ null.T, 0.0, atol=1e-10)
-    full, keep_full = _factor(np.eye(6) + M)
+    # a nearly dependent row (remainder 1e-7 of its norm) is dropped
+    S[3] += 1e-7 * null[0] * np.linalg.norm(S[3])
+    assert _rows(S)[1][3] == 0.0
+    full, keep_full = _rows(rng.normal(size=(6, 6)))
     assert keep_full.sum() == 6
-    np.testing.assert_allclose(full.T @ full, np.eye(6) + M, atol=1e-12)
+    np.testing.assert_allclose(full @ full.T, np.eye(6), atol=1e-12)
 
 
 def test_a_singular_wrist_at_its_limit_keeps_both_levels_solvable() -> None:

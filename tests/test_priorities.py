@@ -113,5 +113,5 @@ def test_problem_groups_tasks_by_level_and_is_compiled() -> None:
     problem = qpik.Controller(robot, [posture, track, damping]).problem
     assert [level.priority for level in problem.levels] == [0, 3]
     assert problem.levels[0].tasks == [track] and problem.levels[1].tasks == [posture, damping]
-    assert problem.levels[1].frozen.shape == (robot.n, robot.n)  # the frozen rows of level 0
+    assert problem.levels[1].frozen.shape == (6, robot.n)  # the frozen rows of level 0
     assert problem.mode == "compiled"

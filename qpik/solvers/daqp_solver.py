@@ -33,6 +33,7 @@ class DaqpSolver(QPSolver):
     def __init__(self) -> None:
         super().__init__()
         self._model: daqp.Model | None = None
+        self._rows: np.ndarray | None = None
 
     def reset(self) -> None:
         super().reset()
@@ -42,12 +43,19 @@ class DaqpSolver(QPSolver):
         n, r, e = qp.sizes
         if r + e:  # DAQP takes one stack: simple bounds, inequality rows, equality rows
             if fresh:
-                self._rows = np.empty((r + e, n))
+                self._rows = np.empty((r + e, n)) if r and e else None
                 self._upper, self._lower = np.empty(n + r + e), np.empty(n + r + e)
-            rows, upper, lower = self._rows, self._upper, self._lower
-            rows[:r], rows[r:] = qp.C, qp.A
-            upper[:n], upper[n : n + r], upper[n + r :] = qp.ub, qp.u, qp.b
-            lower[:n], lower[n : n + r], lower[n + r :] = qp.lb, qp.l, qp.b
+            if self._rows is None:  # one kind of rows: no copy
+                rows = qp.C if r else qp.A
+            else:
+                rows = self._rows
+                rows[:r], rows[r:] = qp.C, qp.A
+            upper, lower = self._upper, self._lower
+            upper[:n], lower[:n] = qp.ub, qp.lb
+            if r:
+                upper[n : n + r], lower[n : n + r] = qp.u, qp.l
+            if e:
+                upper[n + r :], lower[n + r :] = qp.b, qp.b
         else:  # bounds only: no copy
             rows, upper, lower = qp.C, qp.ub, qp.lb
         if fresh:
