@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
 
 from qpik._checks import finite_array, non_negative, positive
 from qpik.exceptions import InvalidInputError
@@ -63,7 +62,10 @@ def nullspace(J: Any, rcond: float = 1e-10) -> np.ndarray:
     r"""Orthonormal basis (n×k) of the null space :math:`N(J)`: the joint rates that do not
     move the task (the notes' self-motion, §3.0.1). ``rcond`` is relative to :math:`\sigma_1`."""
     J = _matrix(J)
-    return scipy.linalg.null_space(J, rcond=positive(rcond, "rcond"))
+    rcond = positive(rcond, "rcond")
+    _, sigma, Vt = np.linalg.svd(J)
+    rank = int(np.count_nonzero(sigma > rcond * sigma[0])) if sigma.size else 0
+    return Vt[rank:].T.copy()
 
 
 def pinv(J: Any, method: PinvMethod = "damped", damping: float = 1e-4, rcond: float = 1e-6) -> np.ndarray:

@@ -108,3 +108,13 @@ def test_step_info_reports_the_solve() -> None:
     errors = last.task_errors
     assert set(errors) == set(controller.tasks)
     assert errors[track] > 0.1
+
+
+def test_import_loads_no_backend() -> None:
+    import subprocess
+    import sys
+
+    heavy = "('daqp', 'proxsuite', 'osqp', 'qpsolvers', 'scipy')"
+    code = f"import sys, qpik; print(sorted(m for m in {heavy} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
