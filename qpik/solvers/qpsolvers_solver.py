@@ -21,6 +21,10 @@ _TIGHT: dict[str, dict[str, Any]] = {
 
 
 _PINNED = 1e-10  # rad/s: a box narrower than this is a point
+# relative widening of the inequalities next to equality rows (a lower priority level, whose
+# frozen rows fix some joints at a bound up to rounding); the controller projects the answer
+# back onto the exact bounds
+_SLACK = 1e-10
 
 
 class QpsolversSolver(QPSolver):
@@ -50,6 +54,8 @@ class QpsolversSolver(QPSolver):
         upper, lower = ~pinned & np.isfinite(qp.ub), ~pinned & np.isfinite(qp.lb)
         G = np.vstack((qp.C[np.isfinite(qp.u)], -qp.C[np.isfinite(qp.l)], identity[upper], -identity[lower]))
         h = np.concatenate((qp.u[np.isfinite(qp.u)], -qp.l[np.isfinite(qp.l)], qp.ub[upper], -qp.lb[lower]))
+        if qp.b.size:  # frozen rows: rounding must not make them clash with an active bound
+            h = h + _SLACK * (1.0 + np.abs(h))
         A = np.vstack((qp.A, identity[pinned]))
         b = np.concatenate((qp.b, qp.lb[pinned]))
         convert = sp.csc_matrix if self._sparse else np.asarray

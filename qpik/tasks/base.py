@@ -26,8 +26,9 @@ A new task is ten lines::
         def error(self, ctx):
             return ca.DM([0, 0, 1]) - ctx.chain.pose(ctx.robot.tip)[:3, 2]
 
-Parameters (targets, extra weights) are declared in ``__init__`` with
-``self.parameter(name, value)`` and read while building as ``ctx.params[name]``;
+Parameters (targets, extra weights) are declared in ``__init__``, after
+``super().__init__(...)``, with ``self.parameter(name, value)`` and read while building
+as ``ctx.params[name]``;
 :meth:`Task.evaluate` gives the numeric A, b, weight and error at any q, to debug a task.
 
 Terms that are not the error of a configuration (minimum-norm rates, a gradient
@@ -91,17 +92,20 @@ class Task(Parametrized, ABC):
     def __init__(
         self, weight: Any = 1.0, gain: float | None = None, lm_damping: float = 0.0, priority: int = 0
     ) -> None:
-        self._common(weight, priority)
+        self._init_task(weight, priority)
         self.parameter("gain", Task.gain.check(gain, "gain"))
         self.parameter("lm", Task.lm_damping.check(lm_damping, "lm_damping"))
 
-    def _common(self, weight: Any, priority: int) -> None:
+    def _init_task(self, weight: Any, priority: int) -> None:
         Parametrized.__init__(self)
         if not isinstance(priority, int) or isinstance(priority, bool) or priority < 0:
             raise InvalidInputError(f"priority must be an integer >= 0, got {priority!r}")
         self._priority = priority
         self.parameter("weight", _weights(weight, None))
-        self._evaluators: weakref.WeakKeyDictionary[Robot, ca.Function] = weakref.WeakKeyDictionary()
+        # per robot: the evaluate function, and the parameter count it was built for
+        self._evaluators: weakref.WeakKeyDictionary[Robot, tuple[int, ca.Function]] = (
+            weakref.WeakKeyDictionary()
+        )
 
     # -- parameters -------------------------------------------------------------------------
 
@@ -159,8 +163,8 @@ class Task(Parametrized, ABC):
         for a step of ``dt`` seconds after the command ``qd_prev`` (default zero)."""
         q = joint_vector(q, robot.n)
         qd_prev = np.zeros(robot.n) if qd_prev is None else joint_vector(qd_prev, robot.n, "qd_prev")
-        function = self._evaluators.get(robot)
-        if function is None:
+        size, function = self._evaluators.get(robot, (-1, None))
+        if function is None or size != self._values.size:
             ctx, symbol = BuildContext.for_owner(robot, self)
             term = self.objective(ctx)
             error = term.error if term.error is not None else ca.SX(0, 1)
@@ -169,7 +173,7 @@ class Task(Parametrized, ABC):
                 [ctx.q, ctx.dt, ctx.qd_prev, symbol],
                 [term.A, term.b, term.weight, term.damping, error],
             )
-            self._evaluators[robot] = function
+            self._evaluators[robot] = (self._values.size, function)
         A, b, w, damping, e = (
             np.array(v, dtype=float) for v in function(q, positive(dt, "dt"), qd_prev, self._values)
         )
@@ -185,7 +189,7 @@ class RateTask(Task):
     no Levenberg–Marquardt damping). The MPC applies it to every stage's rates."""
 
     def __init__(self, weight: Any = 1.0, priority: int = 0) -> None:
-        self._common(weight, priority)
+        self._init_task(weight, priority)
 
     @property  # type: ignore[override]
     def gain(self) -> float | None:
