@@ -5,7 +5,7 @@ kinematics compiled once from one CasADi graph; manipulability measures and the
 lecture notes' pseudo-inverses.
 """
 
-from qpik import constraints, robots, solvers, spatial, tasks
+from qpik import collision, constraints, robots, solvers, spatial, tasks
 from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
     FrameNotFoundError,
@@ -28,6 +28,7 @@ __all__ = [
     "Robot",
     "SolverError",
     "StepInfo",
+    "collision",
     "constraints",
     "manipulability",
     "nullspace",

@@ -1,0 +1,221 @@
+r"""Closed-form signed distances between primitive shapes, as CasADi expressions.
+
+:func:`contact` gives, for two shapes at poses :math:`T_a, T_b` (4×4, SX or DM), the
+signed distance d (negative when they overlap: minus the depth of penetration), a
+witness point on each shape and the unit normal n from a to b (moving b along n
+increases d). Everything is written in CasADi so that a compiled problem can
+differentiate it along q; :func:`qpik.collision.distance` evaluates it numerically.
+
+- Sphere and capsule are *round* shapes: the points within r of a segment (a sphere's
+  segment is a point). Two round shapes: the closest points of their segments
+  (clamped least squares on the segment parameters, Lumelsky's method, written
+  without branches), less both radii.
+- Box and a round shape: the signed distance φ from a point to a box is convex, so
+  along the segment it is minimised where one of its pieces is stationary; the
+  candidates are the segment's ends, its crossings of the face planes and of the box's
+  mid-planes, the stationary point of each quadratic piece outside the box (one per
+  pattern of clamped coordinates) and the crossings of the linear pieces inside. The
+  least of the 49 is exact.
+- Half-space and a round shape or a box: the lowest point along the outward normal.
+
+Pairs without a closed form here (box–box, cylinders, meshes) raise
+:class:`~qpik.InvalidInputError`; they go through python-fcl.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from qpik._checks import rigid_transform
+from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
+from qpik.exceptions import InvalidInputError
+
+_TINY = 1e-300  # guards divisions whose result is then masked
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Signed ``distance``, witness points ``point_a``, ``point_b`` and unit ``normal``
+    from a to b, in the world frame (CasADi expressions)."""
+
+    distance: ca.SX
+    point_a: ca.SX
+    point_b: ca.SX
+    normal: ca.SX
+
+    def swapped(self) -> Contact:
+        return Contact(self.distance, self.point_b, self.point_a, -self.normal)
+
+
+def _clamp(x: ca.SX, lo: float | ca.SX | ca.DM = 0.0, hi: float | ca.SX | ca.DM = 1.0) -> ca.SX:
+    return ca.fmin(ca.fmax(x, lo), hi)
+
+
+def _segment(shape: Sphere | Capsule, T: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The shape's segment ends in the world frame."""
+    if isinstance(shape, Sphere):
+        return T[:3, 3], T[:3, 3]
+    half = 0.5 * shape.length
+    return T[:3, 3] - half * T[:3, 2], T[:3, 3] + half * T[:3, 2]
+
+
+def closest_segment_points(p1: ca.SX, p2: ca.SX, q1: ca.SX, q2: ca.SX) -> tuple[ca.SX, ca.SX]:
+    r"""The closest points of segments :math:`p_1 + s(p_2 - p_1)` and :math:`q_1 + t(q_2 - q_1)`,
+    :math:`s, t \in [0, 1]`: the unclamped minimiser of :math:`\|P(s) - Q(t)\|^2`, s clamped,
+    then t optimal for it and clamped, then s optimal for that t and clamped, which is the
+    minimiser over the square (each step solves a convex one-dimensional problem exactly).
+    Parallel segments and segments reduced to points take the same path with s = 0 first."""
+    d1, d2, r = p2 - p1, q2 - q1, p1 - q1
+    a, e, b = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d1, d2)
+    c, f = ca.dot(d1, r), ca.dot(d2, r)
+    denom = a * e - b * b
+    s = ca.if_else(denom > 1e-12 * a * e + _TINY, _clamp((b * f - c * e) / ca.fmax(denom, _TINY)), 0.0)
+    t = ca.if_else(e > _TINY, _clamp((b * s + f) / ca.fmax(e, _TINY)), 0.0)
+    s = ca.if_else(a > _TINY, _clamp((b * t - c) / ca.fmax(a, _TINY)), 0.0)
+    return p1 + s * d1, q1 + t * d2
+
+
+def _unit(v: ca.SX, fallback: ca.SX | ca.DM) -> ca.SX:
+    norm = ca.norm_2(v)
+    return ca.if_else(norm > 1e-12, v / ca.fmax(norm, _TINY), fallback)
+
+
+def _round_round(P: ca.SX, ra: float, Q: ca.SX, rb: float) -> Contact:
+    n = _unit(Q - P, ca.DM([0.0, 0.0, 1.0]))
+    return Contact(ca.norm_2(Q - P) - ra - rb, P + ra * n, Q - rb * n, n)
+
+
+def _box_point(half: ca.DM, x: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Signed distance from the box (half extents ``half``, box frame) to the point x (box
+    frame), the box's witness point and the outward unit normal there (box frame)."""
+    inside = _clamp(x, -half, half)
+    gap = x - inside
+    outside = ca.norm_2(gap)
+    depths = [half[i] - ca.fabs(x[i]) for i in range(3)]  # to each face pair, >= 0 inside
+    nearest = ca.if_else(
+        depths[0] <= ca.fmin(depths[1], depths[2]), 0, ca.if_else(depths[1] <= depths[2], 1, 2)
+    )
+    face_normal = ca.vertcat(*[ca.if_else(nearest == i, ca.sign(x[i]) + (x[i] == 0), 0.0) for i in range(3)])
+    face_point = ca.vertcat(*[ca.if_else(nearest == i, face_normal[i] * half[i], x[i]) for i in range(3)])
+    out = outside > 0
+    signed = ca.if_else(out, outside, -ca.fmin(depths[0], ca.fmin(depths[1], depths[2])))
+    witness = ca.if_else(out, inside, face_point)
+    normal = ca.if_else(out, gap / ca.fmax(outside, _TINY), face_normal)
+    return signed, witness, normal
+
+
+def _signed_square(half: ca.DM, x: ca.SX) -> ca.SX:
+    """φ|φ| for the signed box distance φ of x (same order as φ, no square root): the
+    squared gap outside, minus the squared depth inside."""
+    gap = x - _clamp(x, -half, half)
+    deepest = ca.fmax(ca.fabs(x[0]) - half[0], ca.fmax(ca.fabs(x[1]) - half[1], ca.fabs(x[2]) - half[2]))
+    return ca.sumsqr(gap) - ca.fmin(deepest, 0.0) ** 2
+
+
+def _box_segment_parameter(half: ca.DM, u: ca.SX, w: ca.SX) -> ca.SX:
+    """The t in [0, 1] that minimises the signed box distance of u + t w (box frame)."""
+    candidates: list[ca.SX] = [ca.SX(0.0), ca.SX(1.0)]
+
+    def crossing(numerator: ca.SX, slope: ca.SX) -> ca.SX:
+        return ca.if_else(ca.fabs(slope) > 1e-15, numerator / ca.if_else(slope == 0, 1.0, slope), 0.0)
+
+    for i in range(3):  # face planes and mid-planes (kinks of |x_i|)
+        candidates += [crossing(half[i] - u[i], w[i]), crossing(-half[i] - u[i], w[i]), crossing(-u[i], w[i])]
+    for pattern in itertools.product((0, 1, -1), repeat=3):  # outside: clamped coordinates
+        clamped = [i for i in range(3) if pattern[i]]
+        if clamped:
+            num = ca.sum1(ca.vertcat(*[w[i] * (u[i] - pattern[i] * half[i]) for i in clamped]))
+            candidates.append(crossing(-num, ca.sum1(ca.vertcat(*[w[i] * w[i] for i in clamped]))))
+    for i, j in itertools.combinations(range(3), 2):  # inside: equal depth to two faces
+        for si, sj in itertools.product((1, -1), repeat=2):
+            candidates.append(crossing(half[i] - half[j] - si * u[i] + sj * u[j], si * w[i] - sj * w[j]))
+    best_t, best = ca.SX(0.0), ca.SX(ca.inf)
+    for t in candidates:
+        t = _clamp(t)
+        value = _signed_square(half, u + t * w)
+        better = value < best
+        best_t, best = ca.if_else(better, t, best_t), ca.if_else(better, value, best)
+    return best_t
+
+
+def _box_round(box: Box, T_box: ca.SX, shape: Sphere | Capsule, T: ca.SX) -> Contact:
+    R, o = T_box[:3, :3], T_box[:3, 3]
+    half = ca.DM(box.half)
+    p1, p2 = _segment(shape, T)
+    u, w = R.T @ (p1 - o), R.T @ (p2 - p1)
+    t = _box_segment_parameter(half, u, w) if isinstance(shape, Capsule) else ca.SX(0.0)
+    signed, witness, normal = _box_point(half, u + t * w)
+    n = R @ normal
+    centre = p1 + t * (p2 - p1)
+    return Contact(signed - shape.radius, o + R @ witness, centre - shape.radius * n, n)
+
+
+def _half_space(T_plane: ca.SX, shape: Shape, T: ca.SX) -> Contact:
+    n, o = T_plane[:3, 2], T_plane[:3, 3]
+    if isinstance(shape, Box):
+        R = T[:3, :3]
+        towards = -ca.sign(R.T @ n)  # the corner that reaches lowest along n
+        lowest = T[:3, 3] + R @ (towards * ca.DM(shape.half))
+        radius = 0.0
+    elif isinstance(shape, (Sphere, Capsule)):
+        p1, p2 = _segment(shape, T)
+        lowest = ca.if_else(ca.dot(n, p1 - o) <= ca.dot(n, p2 - o), p1, p2)
+        radius = shape.radius
+    else:
+        raise InvalidInputError(f"no closed-form distance between a HalfSpace and a {type(shape).__name__}")
+    height = ca.dot(n, lowest - o)
+    return Contact(height - radius, lowest - height * n, lowest - radius * n, n)
+
+
+def contact(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> Contact:
+    """The signed distance, witness points and normal of two shapes at poses T_a, T_b."""
+    round_ = (Sphere, Capsule)
+    if isinstance(shape_a, round_) and isinstance(shape_b, round_):
+        P, Q = closest_segment_points(*_segment(shape_a, T_a), *_segment(shape_b, T_b))
+        return _round_round(P, shape_a.radius, Q, shape_b.radius)
+    if isinstance(shape_a, Box) and isinstance(shape_b, round_):
+        return _box_round(shape_a, T_a, shape_b, T_b)
+    if isinstance(shape_b, Box) and isinstance(shape_a, round_):
+        return _box_round(shape_b, T_b, shape_a, T_a).swapped()
+    if isinstance(shape_a, HalfSpace) and not isinstance(shape_b, HalfSpace):
+        return _half_space(T_a, shape_b, T_b)
+    if isinstance(shape_b, HalfSpace) and not isinstance(shape_a, HalfSpace):
+        return _half_space(T_b, shape_a, T_a).swapped()
+    raise InvalidInputError(
+        f"no closed-form distance between a {type(shape_a).__name__} and a {type(shape_b).__name__}"
+    )
+
+
+@dataclass(frozen=True)
+class Distance:
+    """A numeric :class:`Contact`: signed ``distance`` (m), ``point_a``, ``point_b`` (world,
+    m) and the unit ``normal`` from a to b."""
+
+    distance: float
+    point_a: np.ndarray
+    point_b: np.ndarray
+    normal: np.ndarray
+
+
+@functools.cache
+def _pair_function(shape_a: Shape, shape_b: Shape) -> ca.Function:
+    T_a, T_b = ca.SX.sym("T_a", 4, 4), ca.SX.sym("T_b", 4, 4)
+    c = contact(shape_a, T_a, shape_b, T_b)
+    return ca.Function("contact", [T_a, T_b], [c.distance, c.point_a, c.point_b, c.normal])
+
+
+def distance(shape_a: Shape, pose_a: Any, shape_b: Shape, pose_b: Any) -> Distance:
+    """The signed distance between two shapes at poses (4×4 rigid transforms), with the
+    witness points and the normal from a to b (see :func:`contact`)."""
+    for shape, name in ((shape_a, "shape_a"), (shape_b, "shape_b")):
+        if not isinstance(shape, Shape):
+            raise InvalidInputError(f"{name} must be a qpik.collision shape, got {shape!r}")
+    T_a, T_b = rigid_transform(pose_a, "pose_a"), rigid_transform(pose_b, "pose_b")
+    d, p_a, p_b, n = _pair_function(shape_a, shape_b)(T_a, T_b)
+    return Distance(float(d), np.array(p_a).ravel(), np.array(p_b).ravel(), np.array(n).ravel())
