@@ -2,8 +2,8 @@ r"""Step phase: ``Controller.step(q, dt)`` → joint rates, one compiled call an
 
 Strict priorities are solved as a cascade of QPs (lexicographic optimisation): level
 0 is solved alone; level k is then solved with the extra equality rows
-:math:`R_k \dot q = R_k \dot q^*`, where :math:`\dot q^*` is the previous level's solution
-and :math:`R_k` the dependency-free factor of the higher levels' weighted rows
+:math:`Z_k \dot q = Z_k \dot q^*`, where :math:`\dot q^*` is the previous level's solution
+and :math:`Z_k` an orthonormal basis of the higher levels' weighted rows
 :math:`S_j = W_j^{1/2}A_j` (see :mod:`qpik.problem`). Those rows keep every higher
 level's least-squares residual at its optimum, so a lower level acts only in what the
 higher ones leave free (their null space, within the constraints). When they leave

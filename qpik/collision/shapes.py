@@ -34,9 +34,8 @@ class Sphere(Shape):
 
 
 @dataclass(frozen=True, init=False)
-class Capsule(Shape):
-    """The points within ``radius`` of the segment from z = -length/2 to z = +length/2
-    (m; ``length`` is the segment's, the capsule is ``length + 2 radius`` long)."""
+class _Rod(Shape):
+    """A shape of a ``radius`` around the local z axis over a ``length`` (m), centred."""
 
     radius: float
     length: float
@@ -47,15 +46,14 @@ class Capsule(Shape):
 
 
 @dataclass(frozen=True, init=False)
-class Cylinder(Shape):
+class Capsule(_Rod):
+    """The points within ``radius`` of the segment from z = -length/2 to z = +length/2
+    (m; ``length`` is the segment's, the capsule is ``length + 2 radius`` long)."""
+
+
+@dataclass(frozen=True, init=False)
+class Cylinder(_Rod):
     """A solid cylinder of ``radius`` around local z, from z = -length/2 to +length/2 (m)."""
-
-    radius: float
-    length: float
-
-    def __init__(self, radius: float, length: float) -> None:
-        object.__setattr__(self, "radius", positive(radius, "radius"))
-        object.__setattr__(self, "length", positive(length, "length"))
 
 
 @dataclass(frozen=True, init=False)
