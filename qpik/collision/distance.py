@@ -10,12 +10,12 @@ differentiate it along q; :func:`qpik.collision.distance` evaluates it numerical
   segment is a point). Two round shapes: the closest points of their segments
   (clamped least squares on the segment parameters, Lumelsky's method, written
   without branches), less both radii.
-- Box and a round shape: the signed distance φ from a point to a box is convex, so
-  along the segment it is minimised where one of its pieces is stationary; the
-  candidates are the segment's ends, its crossings of the face planes and of the box's
-  mid-planes, the stationary point of each quadratic piece outside the box (one per
-  pattern of clamped coordinates) and the crossings of the linear pieces inside. The
-  least of the 49 is exact.
+- Box and a round shape: the signed distance φ from a point to a box is convex and
+  piecewise simple along the segment: outside, one quadratic between consecutive
+  (sorted) crossings of the face planes; inside, the largest of the linear
+  :math:`|x_i| - h_i`. Its least value is at one of 30 candidates (the crossings, the
+  clamped stationary point of each quadratic piece, the mid-plane crossings and the
+  points of equal depth to two faces), which makes the result exact.
 - Half-space and a round shape or a box: the lowest point along the outward normal.
 
 Pairs without a closed form here (box–box, cylinders, meshes) raise
@@ -118,26 +118,46 @@ def _signed_square(half: ca.DM, x: ca.SX) -> ca.SX:
     return ca.sumsqr(gap) - ca.fmin(deepest, 0.0) ** 2
 
 
+def _sorted(values: list[ca.SX]) -> list[ca.SX]:
+    """``values`` in increasing order (odd–even transposition: n rounds of fmin/fmax pairs)."""
+    values = list(values)
+    for round_ in range(len(values)):
+        for i in range(round_ % 2, len(values) - 1, 2):
+            values[i], values[i + 1] = ca.fmin(values[i], values[i + 1]), ca.fmax(values[i], values[i + 1])
+    return values
+
+
 def _box_segment_parameter(half: ca.DM, u: ca.SX, w: ca.SX) -> ca.SX:
-    """The t in [0, 1] that minimises the signed box distance of u + t w (box frame)."""
-    candidates: list[ca.SX] = [ca.SX(0.0), ca.SX(1.0)]
+    """The t in [0, 1] that minimises the signed box distance of u + t w (box frame).
+
+    Outside the box the squared distance is one quadratic between consecutive crossings of
+    the face planes (sorted), so its least value is at a crossing or at the clamped
+    stationary point of that quadratic. Inside it is the largest of |x_i| - h_i, least at
+    an end, where two of those cross, or where some x_i = 0. The least of the candidates
+    is exact."""
 
     def crossing(numerator: ca.SX, slope: ca.SX) -> ca.SX:
         return ca.if_else(ca.fabs(slope) > 1e-15, numerator / ca.if_else(slope == 0, 1.0, slope), 0.0)
 
-    for i in range(3):  # face planes and mid-planes (kinks of |x_i|)
-        candidates += [crossing(half[i] - u[i], w[i]), crossing(-half[i] - u[i], w[i]), crossing(-u[i], w[i])]
-    for pattern in itertools.product((0, 1, -1), repeat=3):  # outside: clamped coordinates
-        clamped = [i for i in range(3) if pattern[i]]
-        if clamped:
-            num = ca.sum1(ca.vertcat(*[w[i] * (u[i] - pattern[i] * half[i]) for i in clamped]))
-            candidates.append(crossing(-num, ca.sum1(ca.vertcat(*[w[i] * w[i] for i in clamped]))))
-    for i, j in itertools.combinations(range(3), 2):  # inside: equal depth to two faces
+    faces = [_clamp(crossing(sign * half[i] - u[i], w[i])) for i in range(3) for sign in (1, -1)]
+    breaks = _sorted([ca.SX(0.0), ca.SX(1.0), *faces])
+    candidates = list(breaks)
+    for lo, hi in itertools.pairwise(breaks):  # one quadratic piece each
+        x = u + 0.5 * (lo + hi) * w
+        clamped = [ca.fabs(x[i]) > half[i] for i in range(3)]
+        bound = [ca.sign(x[i]) * half[i] for i in range(3)]
+        num = ca.sum1(ca.vertcat(*[ca.if_else(clamped[i], w[i] * (u[i] - bound[i]), 0.0) for i in range(3)]))
+        den = ca.sum1(ca.vertcat(*[ca.if_else(clamped[i], w[i] * w[i], 0.0) for i in range(3)]))
+        candidates.append(_clamp(crossing(-num, den), lo, hi))
+    for i in range(3):  # inside: mid-planes (kinks of |x_i|) and equal depth to two faces
+        candidates.append(_clamp(crossing(-u[i], w[i])))
+    for i, j in itertools.combinations(range(3), 2):
         for si, sj in itertools.product((1, -1), repeat=2):
-            candidates.append(crossing(half[i] - half[j] - si * u[i] + sj * u[j], si * w[i] - sj * w[j]))
+            candidates.append(
+                _clamp(crossing(half[i] - half[j] - si * u[i] + sj * u[j], si * w[i] - sj * w[j]))
+            )
     best_t, best = ca.SX(0.0), ca.SX(ca.inf)
     for t in candidates:
-        t = _clamp(t)
         value = _signed_square(half, u + t * w)
         better = value < best
         best_t, best = ca.if_else(better, t, best_t), ca.if_else(better, value, best)
