@@ -74,7 +74,7 @@ class DaqpSolver(QPSolver):
             if exitflag < 0:
                 raise BackendError(f"update: {_status(exitflag)}")
         x, _, exitflag, info = self._model.solve()
-        self.status = _STATUS.get(exitflag) or _status(exitflag)
+        self.status = _status(exitflag)
         self.iterations = info["iterations"]
         self.solve_time = info["solve_time"]
         if exitflag < 1:

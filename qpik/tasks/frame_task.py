@@ -55,9 +55,5 @@ class FrameTask(PoseTask):
     def orientation_weight(self, value: float) -> None:
         self._view("weight")[3:] = non_negative(value, "orientation_weight")
 
-    def __repr__(self) -> str:
-        return (
-            f"FrameTask({self._describe()}, position_weight={self.position_weight:g}, "
-            f"orientation_weight={self.orientation_weight:g}, gain={self.gain}, "
-            f"priority={self.priority})"
-        )
+    def _weights_text(self) -> str:
+        return f"position_weight={self.position_weight:g}, orientation_weight={self.orientation_weight:g}"

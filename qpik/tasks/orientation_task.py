@@ -37,9 +37,3 @@ class OrientationTask(PoseTask):
         if twist is not None and np.shape(twist) == (3,):
             twist = np.r_[np.zeros(3), finite_array(twist, "twist", (3,))]
         super().set_target(T, twist)
-
-    def __repr__(self) -> str:
-        return (
-            f"OrientationTask({self._describe()}, weight={self.weight:g}, gain={self.gain}, "
-            f"priority={self.priority})"
-        )

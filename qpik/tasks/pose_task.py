@@ -115,5 +115,10 @@ class PoseTask(Task):
             rows.append(self._maps(error[-3:])[1] @ twist[3:])
         return ca.vertcat(*rows)
 
-    def _describe(self) -> str:
-        return "tip" if self.frame is None else repr(self.frame)
+    def _weights_text(self) -> str:
+        return f"weight={self.weight:g}"
+
+    def __repr__(self) -> str:
+        frame = "tip" if self.frame is None else repr(self.frame)
+        name = type(self).__name__
+        return f"{name}({frame}, {self._weights_text()}, gain={self.gain}, priority={self.priority})"

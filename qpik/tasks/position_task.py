@@ -36,9 +36,3 @@ class PositionTask(PoseTask):
         if twist is not None and np.shape(twist) == (3,):
             twist = np.r_[finite_array(twist, "twist", (3,)), np.zeros(3)]
         super().set_target(T, twist)
-
-    def __repr__(self) -> str:
-        return (
-            f"PositionTask({self._describe()}, weight={self.weight:g}, gain={self.gain}, "
-            f"priority={self.priority})"
-        )
