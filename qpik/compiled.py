@@ -22,7 +22,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -117,12 +117,18 @@ class CompiledFunction:
     call the object (or its ``trigger``), read the outputs in place.
 
     ``inputs`` may bind existing arrays (``None`` entries get fresh ones): another
-    function's output buffer, say, so that chaining two functions copies nothing.
-    Bound arrays must stay alive and in place as long as this object.
+    function's output buffer, say, so that chaining two functions copies nothing;
+    ``outputs`` likewise (a contiguous block of another function's output, which this
+    one then overwrites). Bound arrays must stay alive and in place as long as this
+    object.
     """
 
     def __init__(
-        self, function: ca.Function, jit: bool = True, inputs: list[np.ndarray | None] | None = None
+        self,
+        function: ca.Function,
+        jit: bool = True,
+        inputs: list[np.ndarray | None] | None = None,
+        outputs: Sequence[np.ndarray | None] | None = None,
     ) -> None:
         self.function = function
         compiled = _compile(function) if jit else None
@@ -133,8 +139,12 @@ class CompiledFunction:
             np.zeros(function.numel_in(i)) if array is None else _bindable(array, function.numel_in(i))
             for i, array in enumerate(given)
         ]
+        given_out = outputs or [None] * function.n_out()
         self.outputs = {
-            function.name_out(i): _row_major(function.sparsity_out(i)) for i in range(function.n_out())
+            function.name_out(i): _row_major(function.sparsity_out(i))
+            if array is None
+            else _bindable(array, function.numel_out(i))
+            for i, array in enumerate(given_out)
         }
         self._buffer, self.trigger = runner.buffer()
         for i, array in enumerate(self.inputs):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -21,7 +21,8 @@ Expr = ca.SX | ca.DM
 class BuildContext:
     """What a task or constraint may use to build its symbolic terms: the robot, its
     symbolic chain, the joint vector ``q`` (SX, n), the step ``dt`` (SX, 1), the previous
-    command ``qd_prev`` (SX, n) and the owner's parameter symbols ``params`` by name."""
+    command ``qd_prev`` (SX, n), the owner's parameter symbols ``params`` by name, and those
+    of the owner's parts (:meth:`params_of`)."""
 
     robot: Robot
     chain: SymbolicChain
@@ -29,10 +30,17 @@ class BuildContext:
     dt: ca.SX
     qd_prev: ca.SX
     params: dict[str, ca.SX]
+    part_params: dict[int, dict[str, ca.SX]] = field(default_factory=dict)
 
-    def with_params(self, params: dict[str, ca.SX]) -> BuildContext:
-        """The same context for another owner's parameters."""
-        return BuildContext(self.robot, self.chain, self.q, self.dt, self.qd_prev, params)
+    def with_params(
+        self, params: dict[str, ca.SX], part_params: dict[int, dict[str, ca.SX]] | None = None
+    ) -> BuildContext:
+        """The same context for another owner's parameters (and its parts')."""
+        return BuildContext(self.robot, self.chain, self.q, self.dt, self.qd_prev, params, part_params or {})
+
+    def params_of(self, part: Parametrized) -> dict[str, ca.SX]:
+        """The parameter symbols of one of the owner's :meth:`~qpik.parameters.Parametrized.parts`."""
+        return self.part_params[id(part)]
 
     @staticmethod
     def for_owner(robot: Robot, owner: Parametrized) -> tuple[BuildContext, ca.SX]:

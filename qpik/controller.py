@@ -178,6 +178,7 @@ class Controller:
                 constraint.update(q)
         problem.q[...] = q
         problem.trigger()
+        problem.select_rows()
         if not math.isfinite(problem.check.item()):
             joint_vector(q, self.robot.n)
         relaxed = problem.gap.item() > 0.0
@@ -186,11 +187,8 @@ class Controller:
         try:
             qd = self._solve()
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
-            suspects = [*problem.row_owners, *problem.bounding]
-            raise InfeasibleError(
-                f"{exc}; rows from {problem.row_owners}, bounds from {problem.bounding}",
-                conflicts=map(repr, suspects),
-            ) from None
+            qd = self._relax_rows(exc)
+            relaxed = True
         problem.qd_prev[...] = qd
         self.last.relaxed = relaxed
         return qd
@@ -249,6 +247,33 @@ class Controller:
                 f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
             )
         return self._projected.copy()
+
+    def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
+        r"""After an infeasible QP: widen the rows of relaxable constraints that exclude
+        :math:`\dot q = 0` (:math:`l_i > 0` or :math:`u_i < 0`) to admit it and solve
+        again; raise :class:`~qpik.InfeasibleError` naming those rows when there are none
+        or it still fails."""
+        problem = self.problem
+        l, u = problem.levels[0].qp.l, problem.levels[0].qp.u
+        rows = problem.qp_rows()
+        demanding = np.zeros(l.size, dtype=bool)
+        demanding[: rows.size] = (l[: rows.size] > 0.0) | (u[: rows.size] < 0.0)
+        names = [problem.row_labels[rows[i]] for i in np.flatnonzero(demanding)]
+        widen = demanding.copy()
+        widen[: rows.size] &= problem.relaxable[rows]
+        if widen.any():
+            np.minimum(l, 0.0, out=l, where=widen)
+            np.maximum(u, 0.0, out=u, where=widen)
+            try:
+                return self._solve()
+            except InfeasibleError:
+                pass
+        suspects = [*problem.row_owners, *problem.bounding]
+        detail = f"; rows that demand motion: {', '.join(names)}" if names else ""
+        raise InfeasibleError(
+            f"{exc}; rows from {problem.row_owners}, bounds from {problem.bounding}{detail}",
+            conflicts=names or map(repr, suspects),
+        ) from None
 
     def _relax_bounds(self) -> None:
         """Apply ``on_infeasible`` to an empty box: raise, or relax ``problem.lb``/``ub`` in place."""

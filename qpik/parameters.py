@@ -79,6 +79,17 @@ class Parametrized:
         symbol = ca.SX.sym(prefix, self._values.size)
         return symbol, {name: symbol[s] for name, s in self._slices.items()}
 
+    @property
+    def parameter_count(self) -> int:
+        """How many numbers the flat parameter array holds."""
+        return int(self._values.size)
+
+    def parts(self) -> tuple[Parametrized, ...]:
+        """Other parameter owners this one builds with (a collision constraint's obstacles):
+        a compiled problem binds their arrays too, and ``ctx.params_of(part)`` gives their
+        symbols. Default: none."""
+        return ()
+
     def bind(self) -> np.ndarray:
         """The flat array for a compiled input; from now on the layout is fixed."""
         self._bound = True

@@ -25,7 +25,8 @@ box is empty), each constraint's own bounds (to name conflicts), the general row
 :math:`l \le C\dot q \le u` of the constraints, and the norm of every task's error.
 
 Inputs: ``q`` (n), ``dt`` (1), ``qd_prev`` (n), then one input per task or
-constraint with parameters, bound to that object's own parameter array (see
+constraint with parameters (and per part of theirs, such as an obstacle), bound to
+that object's own parameter array (see
 :mod:`qpik.parameters`): ``set_target`` writes where the function reads, in every
 problem that uses the task. Adding or removing a task or constraint means building
 a new Problem.
@@ -34,11 +35,12 @@ a new Problem.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
+from qpik.active_rows import SPARSE, ActiveRows
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, ConstraintRows
 from qpik.context import BuildContext, Expr
@@ -102,21 +104,24 @@ class Problem:
         n = robot.n
         chain = robot.symbolic
         dt, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-        owners = [o for o in (*self.tasks, *self.constraints) if o.parameters]
+        owners = _owners([*self.tasks, *self.constraints])
         symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(owners)}
         base = BuildContext(robot, chain, chain.q, dt, qd_prev, {})
 
         def context(owner: Parametrized) -> BuildContext:
-            return base.with_params(symbols[id(owner)][1] if id(owner) in symbols else {})
+            parts = {id(p): symbols[id(p)][1] for p in owner.parts() if id(p) in symbols}
+            return base.with_params(symbols[id(owner)][1] if id(owner) in symbols else {}, parts)
 
         terms = {id(t): t.objective(context(t)) for t in self.tasks}
         constraint_rows = [(c, c.build(context(c))) for c in self.constraints]
         self.priorities = sorted({t.priority for t in self.tasks})
         bounds = _combine_bounds(constraint_rows, n)
         self.bounding = bounds.owners  # constraints with bounds, in column order
-        self.row_owners = [c for c, rows in constraint_rows if rows.C is not None]
+        self.row_owners = [c for c, rows in constraint_rows if rows.count]
         C, l, u = _general_rows(constraint_rows, n)
         self.rows = C.shape[0]
+        self.row_labels, self.relaxable = _row_labels(constraint_rows)
+        self.row_limit = _row_limit(constraint_rows)
         self.error_tasks = [t for t in self.tasks if terms[id(t)].error is not None]
         outputs = self._outputs(terms, bounds, (C, l, u), regularization)
         function = dense_function(
@@ -126,9 +131,43 @@ class Problem:
             function, jit=robot.jit, inputs=[None, None, None, *(o.bind() for o in owners)]
         )
         self.q, self.dt, self.qd_prev = self.function.inputs[:3]
-        self.trigger = self.function.trigger
         self._read_outputs()
+        self.stages = self._bind_stages(constraint_rows)
+        self.trigger = self.function.trigger if not self.stages else self._trigger_all
         self.updating = [c for c in self.constraints if c.has_update]
+
+    def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
+        """Compile each constraint's staged rows, writing over its block of C, l and u."""
+        out = self.function.outputs
+        stages, start = [], 0
+        for _, c in rows:
+            if c.stage is not None:
+                block = slice(start, start + c.count)
+                arrays = [o.bind() for o in c.stage.owners]
+                targets = [out["C"][block], out["l"][block], out["u"][block]]
+                stage = CompiledFunction(
+                    c.stage.function, jit=self.robot.jit, inputs=[self.q, self.dt, *arrays], outputs=targets
+                )
+                stages.append(stage)
+            start += c.count
+        return stages
+
+    def select_rows(self) -> None:
+        """Pack the active general rows for the QPs (after ``trigger``; see
+        :mod:`qpik.active_rows`); a grown buffer gives every level a QP of the new size."""
+        active = self.active
+        if active is not None and active.select():
+            for level in self.levels:
+                level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
+
+    def qp_rows(self) -> np.ndarray:
+        """Which general rows of the problem the QPs' rows are, in order."""
+        return np.arange(self.rows) if self.active is None else self.active.index
+
+    def _trigger_all(self) -> None:
+        self.function.trigger()
+        for stage in self.stages:
+            stage.trigger()
 
     def _outputs(
         self,
@@ -175,6 +214,10 @@ class Problem:
             if self.rows
             else (np.zeros((0, n)), np.zeros(0), np.zeros(0))
         )
+        limited, limit = self.row_limit
+        self.active = ActiveRows(C, l, u, limited, limit) if self.rows > SPARSE else None
+        if self.active is not None:
+            C, l, u = self.active.C, self.active.l, self.active.u
         self.levels: list[Level] = []
         for k, priority in enumerate(self.priorities):
             qp = QP(
@@ -212,6 +255,16 @@ def _check_items(tasks: Sequence[Task], constraints: Sequence[Constraint]) -> No
         raise InvalidInputError("a task or constraint is listed twice")
 
 
+def _owners(items: Sequence[Parametrized]) -> list[Parametrized]:
+    """Everything with parameters, the items' parts included, each once."""
+    seen: dict[int, Parametrized] = {}
+    for item in items:
+        for owner in (item, *item.parts()):
+            if owner.parameters:
+                seen.setdefault(id(owner), owner)
+    return list(seen.values())
+
+
 def _reduce(op: Callable[[Expr, Expr], Expr], items: list[Expr]) -> Expr:
     result = items[0]
     for item in items[1:]:
@@ -241,6 +294,11 @@ def _general_rows(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> tupl
     ls: list[Expr | float] = []
     us: list[Expr | float] = []
     for constraint, c in rows:
+        if c.stage is not None:  # placeholders, written over by the stage
+            Cs.append(ca.DM.zeros(c.count, n))
+            ls.append(-ca.inf * ca.DM.ones(c.count))
+            us.append(ca.inf * ca.DM.ones(c.count))
+            continue
         if c.C is None:
             continue
         if c.l is None or c.u is None:
@@ -251,6 +309,31 @@ def _general_rows(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> tupl
     if not Cs:
         return ca.SX(0, n), ca.SX(0, 1), ca.SX(0, 1)
     return ca.vertcat(*Cs), ca.vertcat(*ls), ca.vertcat(*us)
+
+
+def _row_labels(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[list[str], np.ndarray]:
+    """A name for every general row (the constraint's, or its own label) and the mask of
+    the rows of relaxable constraints."""
+    labels: list[str] = []
+    relaxable: list[bool] = []
+    for constraint, c in rows:
+        count = c.count
+        if not count:
+            continue
+        named = c.labels if c.labels is not None else [""] * count
+        if len(named) != count:
+            raise InvalidInputError(f"{constraint!r} gave {len(named)} labels for {count} rows")
+        labels += [f"{constraint!r}" + (f": {name}" if name else "") for name in named]
+        relaxable += [constraint.relaxable] * count
+    return labels, np.array(relaxable, dtype=bool)
+
+
+def _row_limit(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[np.ndarray, int | None]:
+    """The mask of the rows whose constraint bounds how many reach the QP, and that bound
+    (summed over such constraints; None: no bound)."""
+    mask = np.concatenate([np.full(c.count, c.limit is not None) for _, c in rows] or [np.zeros(0, bool)])
+    limits = [c.limit for _, c in rows if c.limit is not None]
+    return mask, (sum(limits) if limits else None)
 
 
 def _level_terms(terms: list[TaskObjective], n: int, regularization: float) -> tuple[ca.SX, ca.SX, ca.SX]:

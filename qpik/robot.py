@@ -17,6 +17,8 @@ import numpy as np
 
 from qpik._checks import joint_vector, positive, rigid_transform, vector_fast
 from qpik.chain import Fixed, Frame, Joint, Move, Step, merge_fixed
+from qpik.collision.geometry import LinkGeometry
+from qpik.collision.shapes import Shape
 from qpik.dh import Convention, DHRow, dh_chain
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.kinematics import FrameEvaluator
@@ -76,6 +78,7 @@ class Robot:
             if np.any(self.q_neutral < self.q_min) or np.any(self.q_neutral > self.q_max):
                 raise InvalidInputError(f"q_neutral {self.q_neutral} is outside the joint limits")
         self._shape = (self.n,)
+        self._geometry: list[LinkGeometry] = []
         self._symbolic: SymbolicChain | None = None
         self._evaluators: dict[str | None, FrameEvaluator] = {}
 
@@ -113,6 +116,35 @@ class Robot:
     def to_urdf(self) -> str:
         """The model as URDF text, loadable by Pinocchio, MuJoCo or :meth:`from_urdf`."""
         return write_urdf(self.name, self.joints, self.steps)
+
+    # -- collision model ----------------------------------------------------------------------
+
+    @property
+    def geometry(self) -> tuple[LinkGeometry, ...]:
+        """The collision model: shapes attached to frames (see :meth:`attach`). Controllers
+        read it when they are built."""
+        return tuple(self._geometry)
+
+    def attach(self, frame: str, shape: Shape, offset: Any = None, name: str | None = None) -> LinkGeometry:
+        """Attach ``shape`` to ``frame`` at ``offset`` (4×4 in the frame, default identity)."""
+        if frame not in self.frame_names:
+            raise FrameNotFoundError(frame, self.frame_names)
+        name = f"{frame}_{len(self._geometry)}" if name is None else name
+        if any(g.name == name for g in self._geometry):
+            raise InvalidInputError(f"the robot already has geometry named {name!r}")
+        item = LinkGeometry(name, frame, shape, np.eye(4) if offset is None else offset)
+        self._geometry.append(item)
+        return item
+
+    def add_geometry(self, items: Iterable[LinkGeometry]) -> None:
+        """Attach each of ``items`` (a model such as
+        :func:`~qpik.collision.capsules_between_origins` makes)."""
+        for item in items:
+            self.attach(item.frame, item.shape, item.offset, item.name)
+
+    def clear_geometry(self) -> None:
+        """Remove every attached shape."""
+        self._geometry.clear()
 
     # -- kinematics ---------------------------------------------------------------------------
 

@@ -72,6 +72,11 @@ class SymbolicChain:
     def frame_names(self) -> tuple[str, ...]:
         return tuple(self._poses)
 
+    def joints_before(self, frame: str) -> int:
+        """How many joints move ``frame`` (those before it on the chain)."""
+        self.pose(frame)  # names the frame if unknown
+        return self._before[frame]
+
     def pose(self, frame: str) -> ca.SX:
         """4×4 SX pose of ``frame`` in the world frame."""
         if frame not in self._poses:

@@ -37,6 +37,7 @@ from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
 from qpik.exceptions import InvalidInputError
 
 _TINY = 1e-300  # guards divisions whose result is then masked
+_BALL = Sphere(1.0)
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ def _round_round(P: ca.SX, ra: float, Q: ca.SX, rb: float) -> Contact:
     return Contact(ca.norm_2(Q - P) - ra - rb, P + ra * n, Q - rb * n, n)
 
 
-def _box_point(half: ca.DM, x: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+def _box_point(half: ca.DM | ca.SX, x: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """Signed distance from the box (half extents ``half``, box frame) to the point x (box
     frame), the box's witness point and the outward unit normal there (box frame)."""
     inside = _clamp(x, -half, half)
@@ -110,7 +111,12 @@ def _box_point(half: ca.DM, x: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     return signed, witness, normal
 
 
-def _signed_square(half: ca.DM, x: ca.SX) -> ca.SX:
+def _half(box: Box) -> ca.DM | ca.SX:
+    """The box's half extents (symbols when its size is symbolic)."""
+    return 0.5 * box.size if isinstance(box.size, ca.SX) else ca.DM(box.half)
+
+
+def _signed_square(half: ca.DM | ca.SX, x: ca.SX) -> ca.SX:
     """φ|φ| for the signed box distance φ of x (same order as φ, no square root): the
     squared gap outside, minus the squared depth inside."""
     gap = x - _clamp(x, -half, half)
@@ -127,7 +133,7 @@ def _sorted(values: list[ca.SX]) -> list[ca.SX]:
     return values
 
 
-def _box_segment_parameter(half: ca.DM, u: ca.SX, w: ca.SX) -> ca.SX:
+def _box_segment_parameter(half: ca.DM | ca.SX, u: ca.SX, w: ca.SX) -> ca.SX:
     """The t in [0, 1] that minimises the signed box distance of u + t w (box frame).
 
     Outside the box the squared distance is one quadratic between consecutive crossings of
@@ -166,7 +172,7 @@ def _box_segment_parameter(half: ca.DM, u: ca.SX, w: ca.SX) -> ca.SX:
 
 def _box_round(box: Box, T_box: ca.SX, shape: Sphere | Capsule, T: ca.SX) -> Contact:
     R, o = T_box[:3, :3], T_box[:3, 3]
-    half = ca.DM(box.half)
+    half = _half(box)
     p1, p2 = _segment(shape, T)
     u, w = R.T @ (p1 - o), R.T @ (p2 - p1)
     t = _box_segment_parameter(half, u, w) if isinstance(shape, Capsule) else ca.SX(0.0)
@@ -181,7 +187,7 @@ def _half_space(T_plane: ca.SX, shape: Shape, T: ca.SX) -> Contact:
     if isinstance(shape, Box):
         R = T[:3, :3]
         towards = -ca.sign(R.T @ n)  # the corner that reaches lowest along n
-        lowest = T[:3, 3] + R @ (towards * ca.DM(shape.half))
+        lowest = T[:3, 3] + R @ (towards * _half(shape))
         radius = 0.0
     elif isinstance(shape, (Sphere, Capsule)):
         p1, p2 = _segment(shape, T)
@@ -210,6 +216,35 @@ def contact(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> Contact:
     raise InvalidInputError(
         f"no closed-form distance between a {type(shape_a).__name__} and a {type(shape_b).__name__}"
     )
+
+
+def piece_names(shape_a: Shape, shape_b: Shape) -> list[str]:
+    """The names of the :func:`pieces` of a pair, in order."""
+    names = [""]
+    for side, shape in (("a", shape_a), ("b", shape_b)):
+        if isinstance(shape, Capsule):
+            names += [f"{side} end 1", f"{side} end 2"]
+    return names
+
+
+def pieces(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> list[tuple[str, Contact]]:
+    r"""The distance of two shapes as the least of smooth pieces, each a :class:`Contact`:
+    the closest points (``""``), then each end of a capsule's segment against the other
+    shape (``"a end 1"``, …). Where the closest points jump (a capsule parallel to a
+    face or to another capsule: the nearest set is an interval, and its ends are ends
+    of a segment), the end pieces are smooth, so rows on every piece near contact hold
+    the distance where a row on the closest points alone would let the far end in."""
+    found = [contact(shape_a, T_a, shape_b, T_b)]
+    for side, shape, T, other, T_other in (
+        ("a", shape_a, T_a, shape_b, T_b),
+        ("b", shape_b, T_b, shape_a, T_a),
+    ):
+        if isinstance(shape, Capsule):
+            for end in _segment(shape, T):
+                T_end = ca.vertcat(ca.horzcat(T[:3, :3], end), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+                c = contact(_BALL.with_dimensions(radius=shape.radius), T_end, other, T_other)
+                found.append(c if side == "a" else c.swapped())
+    return list(zip(piece_names(shape_a, shape_b), found, strict=True))
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,14 @@ from qpik.exceptions import InvalidInputError
 class Shape:
     """Base class of the collision shapes."""
 
+    def with_dimensions(self, **values: Any) -> Shape:
+        """A copy with other dimension values, unchecked: symbols (CasADi SX), so that one
+        distance function serves every shape of this kind."""
+        copy = object.__new__(type(self))
+        for name in self.__dataclass_fields__:  # type: ignore[attr-defined]
+            object.__setattr__(copy, name, values.get(name, getattr(self, name)))
+        return copy
+
 
 @dataclass(frozen=True, init=False)
 class Sphere(Shape):

@@ -17,8 +17,10 @@ the parameters, and :meth:`Constraint.build` uses them symbolically (e.g. a row
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from qpik.context import BuildContext, Expr
@@ -27,21 +29,52 @@ from qpik.parameters import Parametrized
 
 
 @dataclass(frozen=True)
+class StagedRows:
+    """Rows computed by a function of their own, run right after the problem's:
+    ``function`` maps ``(q, dt, *arrays of owners)`` to ``C`` (stored transposed, n × r),
+    ``l`` and ``u`` (1 × r each), which it writes over the problem's rows. For rows whose
+    cost is worth branching on (collision pairs far apart skip their narrow phase),
+    which one SX expression cannot do."""
+
+    function: ca.Function
+    owners: tuple[Parametrized, ...]
+
+    @property
+    def count(self) -> int:
+        return int(self.function.size_out(0)[1])
+
+
+@dataclass(frozen=True)
 class ConstraintRows:
-    """Bounds (``lb``, ``ub``: n each, or None) and rows (``C``: r×n, ``l``, ``u``: r, or None)."""
+    """Bounds (``lb``, ``ub``: n each, or None) and rows (``C``: r×n, ``l``, ``u``: r, or None),
+    with an optional name per row (``labels``) for error messages; or ``stage``, rows
+    from a function of their own (then ``C``, ``l``, ``u`` stay None)."""
 
     lb: Expr | None = None
     ub: Expr | None = None
     C: Expr | None = None
     l: Expr | float | None = None
     u: Expr | float | None = None
+    labels: Sequence[str] | None = None
+    stage: StagedRows | None = None
+    limit: int | None = None  # at most this many of the rows reach the QP at once
+
+    @property
+    def count(self) -> int:
+        """The number of rows."""
+        if self.stage is not None:
+            return self.stage.count
+        return 0 if self.C is None else int(self.C.shape[0])
 
 
 class Constraint(Parametrized, ABC):
     """Base class of all constraints. ``hard`` ones are never relaxed by
-    ``Controller(on_infeasible="relax")``."""
+    ``Controller(on_infeasible="relax")``. When the QP has no solution, the rows of a
+    ``relaxable`` constraint that exclude q̇ = 0 are widened to admit it and the QP is
+    solved again (see :class:`~qpik.constraints.CollisionAvoidance`)."""
 
     hard: bool = False
+    relaxable: bool = False
 
     @abstractmethod
     def build(self, ctx: BuildContext) -> ConstraintRows:

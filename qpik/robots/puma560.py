@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from qpik.collision.geometry import capsules_between_origins
 from qpik.dh import DHRow
 from qpik.robot import Robot
 
@@ -28,9 +29,17 @@ def puma560() -> Robot:
     :math:`\pm\sin\theta_5` (the notes' §4.2), singular at :math:`\theta_5 = 0`. The
     sources give no per-joint rate limits, so ``v_max`` is an assumed 1 rad/s on every
     joint. ``q_neutral`` is the toolbox's nominal pose ``[0, π/4, -π, 0, π/4, 0]``.
+
+    ``geometry``: capsules around the upper arm (0.08 m), the shoulder offset (0.06 m)
+    and the forearm to the wrist centre (0.06 m)
+    (:func:`~qpik.collision.capsules_between_origins`); the sources give no link
+    diameters, so the radii are estimates. The DH origins of the base and the wrist
+    coincide with their neighbours', so those links get no shape of their own.
     """
     rows = [
         DHRow(a=a, alpha=alpha, d=d, q_min=lo * _DEG, q_max=hi * _DEG, v_max=_V_MAX)
         for a, alpha, d, (lo, hi) in _TABLE
     ]
-    return Robot.from_dh(rows, name="puma560", q_neutral=[0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0])
+    robot = Robot.from_dh(rows, name="puma560", q_neutral=[0.0, math.pi / 4, -math.pi, 0.0, math.pi / 4, 0.0])
+    robot.add_geometry(capsules_between_origins(robot, [0.1, 0.08, 0.06, 0.06, 0.05, 0.05, 0.05]))
+    return robot

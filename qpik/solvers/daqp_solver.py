@@ -8,6 +8,7 @@ import numpy as np
 from qpik.solvers.base import QP, BackendError, QPSolver
 
 _EQUALITY = 5  # DAQP's sense flags: ACTIVE | IMMUTABLE
+_INFINITE = 1e30  # DAQP's own infinity: bounds beyond it are ignored
 _STATUS = {
     1: "optimal",
     2: "soft optimal",
@@ -26,7 +27,10 @@ def _status(exitflag: int) -> str:
 
 class DaqpSolver(QPSolver):
     """DAQP backend (the default). Bounds go in as DAQP's simple bounds, then the
-    inequality rows, then the equality rows (sense ``ACTIVE | IMMUTABLE``)."""
+    inequality rows, then the equality rows (sense ``ACTIVE | IMMUTABLE``). With rows,
+    infinite bounds become DAQP's own infinity (1e30): a row that was active at the last
+    solve and has since been switched off (a collision pair out of range) would otherwise
+    reach the warm-started active set with an infinite bound and give NaN."""
 
     name = "daqp"
 
@@ -56,6 +60,9 @@ class DaqpSolver(QPSolver):
                 upper[n : n + r], lower[n : n + r] = qp.u, qp.l
             if e:
                 upper[n + r :], lower[n + r :] = qp.b, qp.b
+            if r:  # a row active at the last solve must not come back with an infinite bound
+                np.clip(upper, -_INFINITE, _INFINITE, out=upper)
+                np.clip(lower, -_INFINITE, _INFINITE, out=lower)
         else:  # bounds only: no copy
             rows, upper, lower = qp.C, qp.ub, qp.lb
         if fresh:

@@ -1,0 +1,208 @@
+r"""Which shapes to keep apart, and their distances.
+
+:func:`collision_pairs` lists the pairs a collision constraint watches: every robot
+shape against every obstacle, and with ``self_collision`` the robot's shapes against
+each other, minus
+
+- pairs on the same body or on neighbouring bodies (no shaped frame between them on
+  the chain: a joint's two sides touch by construction),
+- pairs that always touch (closer than ``min_distance`` in at least 95 % of
+  random configurations, such as a wrist's three short links) or never come close
+  (never within 0.1 m in any of them), found by sampling the joint space
+  (2000 configurations, fixed seed, within the joint limits) as MoveIt's setup
+  assistant does, cached per model,
+- the ``exclude`` pairs (shape names, both orders),
+
+plus the ``include`` pairs whatever the sampling said. :class:`PairDistances`
+evaluates every listed pair at a configuration; :func:`distances` is the one-call
+form.
+"""
+
+from __future__ import annotations
+
+import itertools
+import weakref
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from qpik._checks import joint_vector
+from qpik.collision.distance import Contact, Distance, contact
+from qpik.collision.geometry import LinkGeometry
+from qpik.collision.obstacle import Obstacle
+from qpik.exceptions import InvalidInputError
+
+SAMPLES = 2000
+NEVER_CLOSE = 0.1  # m: a pair never this close in any sample is left out
+ALWAYS_TOUCHING = 0.95  # share of the samples in which a pair left out is in contact
+
+
+@dataclass(frozen=True, eq=False)
+class Pair:
+    """Two shapes to keep apart: ``a`` on the robot, ``b`` on the robot or an obstacle."""
+
+    a: LinkGeometry
+    b: LinkGeometry | Obstacle
+
+    @property
+    def name(self) -> str:
+        return f"{self.a.name}–{self.b.name}"
+
+
+@dataclass(frozen=True)
+class PairDistance(Distance):
+    """A :class:`~qpik.collision.Distance` of the pair named ``a``–``b``."""
+
+    a: str = ""
+    b: str = ""
+
+
+def pose(chain: Any, item: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None = None) -> ca.SX:
+    """The world pose (SX) of a robot shape, or of an obstacle given its pose symbol (16,
+    row-major)."""
+    if isinstance(item, Obstacle):
+        assert obstacle_pose is not None
+        return ca.reshape(obstacle_pose, 4, 4).T
+    return chain.pose(item.frame) @ ca.DM(item.offset)
+
+
+def collision_pairs(
+    robot: Any,
+    obstacles: Sequence[Obstacle] = (),
+    self_collision: bool = True,
+    min_distance: float = 0.0,
+    exclude: Iterable[tuple[str, str]] = (),
+    include: Iterable[tuple[str, str]] = (),
+) -> list[Pair]:
+    """The pairs to watch on ``robot`` (see the module docstring)."""
+    geometry = robot.geometry
+    if not geometry:
+        raise InvalidInputError(f"{robot!r} has no collision geometry: attach shapes with robot.attach(...)")
+    names = {g.name for g in geometry} | {o.name for o in obstacles}
+    excluded, included = _name_pairs(exclude, names, "exclude"), _name_pairs(include, names, "include")
+    pairs = [Pair(g, o) for g in geometry for o in obstacles]
+    if self_collision:
+        neighbours = _neighbours(robot, geometry)
+        candidates = [
+            (a, b)
+            for i, a in enumerate(geometry)
+            for b in geometry[i + 1 :]
+            if frozenset((a.frame, b.frame)) not in neighbours and a.frame != b.frame
+        ]
+        skip = _sampled_out(robot, candidates, min_distance)
+        pairs += [
+            Pair(a, b)
+            for (a, b), out in zip(candidates, skip, strict=True)
+            if not out or frozenset((a.name, b.name)) in included
+        ]
+        listed = {frozenset((p.a.name, p.b.name)) for p in pairs}
+        by_name = {g.name: g for g in geometry}
+        pairs += [
+            Pair(by_name[x], by_name[y])
+            for x, y in map(sorted, included)
+            if frozenset((x, y)) not in listed and x in by_name and y in by_name
+        ]
+    return [p for p in pairs if frozenset((p.a.name, p.b.name)) not in excluded]
+
+
+def _name_pairs(pairs: Iterable[tuple[str, str]], names: set[str], what: str) -> set[frozenset[str]]:
+    result = set()
+    for pair in pairs:
+        if len(pair) != 2 or not set(pair) <= names:
+            raise InvalidInputError(f"{what} pair {pair!r} must name two shapes among {sorted(names)}")
+        result.add(frozenset(pair))
+    return result
+
+
+def _neighbours(robot: Any, geometry: Sequence[LinkGeometry]) -> set[frozenset[str]]:
+    """Frames with shapes that are consecutive along the chain (no shaped frame between)."""
+    chain = robot.symbolic
+    shaped = sorted({g.frame for g in geometry}, key=lambda f: robot.frame_names.index(f))
+    result = {frozenset(pair) for pair in itertools.pairwise(shaped)}
+    # frames moved by the same joints are one body
+    for i, a in enumerate(shaped):
+        for b in shaped[i + 1 :]:
+            if chain.joints_before(a) == chain.joints_before(b):
+                result.add(frozenset((a, b)))
+    return result
+
+
+_SAMPLED: weakref.WeakKeyDictionary[Any, dict[Any, np.ndarray]] = weakref.WeakKeyDictionary()
+
+
+def _sampled_out(
+    robot: Any, candidates: list[tuple[LinkGeometry, LinkGeometry]], min_distance: float
+) -> np.ndarray:
+    """For each candidate pair, whether sampling says it always touches or never comes close."""
+    if not candidates:
+        return np.zeros(0, dtype=bool)
+    key = (tuple((a.name, b.name, id(a), id(b)) for a, b in candidates), float(min_distance))
+    cache = _SAMPLED.setdefault(robot, {})
+    if key not in cache:
+        chain = robot.symbolic
+        values = ca.vertcat(*[_contact(chain, a, b).distance for a, b in candidates])
+        evaluate = ca.Function("self_distances", [chain.q], [values]).map(SAMPLES)
+        lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
+        hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
+        samples = np.random.default_rng(0).uniform(lo, hi, (SAMPLES, robot.n))
+        d = np.array(evaluate(samples.T))
+        always = np.mean(d < min_distance, axis=1) >= ALWAYS_TOUCHING
+        cache[key] = always | (d.min(axis=1) > NEVER_CLOSE)
+    return cache[key]
+
+
+def _contact(
+    chain: Any, a: LinkGeometry, b: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None = None
+) -> Contact:
+    return contact(a.shape, pose(chain, a), b.shape, pose(chain, b, obstacle_pose))
+
+
+class PairDistances:
+    """The signed distances of the :func:`collision_pairs` of ``robot`` at a configuration:
+    ``self(q)`` → one :class:`PairDistance` per pair; :meth:`values` → just the distances.
+    Obstacles are read at their current pose."""
+
+    def __init__(
+        self,
+        robot: Any,
+        obstacles: Iterable[Obstacle] = (),
+        self_collision: bool = True,
+        min_distance: float = 0.0,
+        exclude: Iterable[tuple[str, str]] = (),
+        include: Iterable[tuple[str, str]] = (),
+    ) -> None:
+        self.robot = robot
+        self.obstacles = tuple(obstacles)
+        self.pairs = collision_pairs(robot, self.obstacles, self_collision, min_distance, exclude, include)
+        chain = robot.symbolic
+        poses = [ca.SX.sym(f"pose{k}", 16) for k in range(len(self.obstacles))]
+        of = {id(o): p for o, p in zip(self.obstacles, poses, strict=True)}
+        contacts = [_contact(chain, p.a, p.b, of.get(id(p.b))) for p in self.pairs]
+        columns = [ca.vertcat(c.distance, c.point_a, c.point_b, c.normal).T for c in contacts]
+        table = ca.vertcat(*columns) if columns else ca.SX(0, 10)
+        self._function = ca.Function("pair_distances", [chain.q, *poses], [table])
+
+    def _table(self, q: Any) -> np.ndarray:
+        q = joint_vector(q, self.robot.n)
+        return np.array(self._function(q, *(o.pose.reshape(-1) for o in self.obstacles)))
+
+    def values(self, q: Any) -> np.ndarray:
+        """The signed distance of every pair (m), in :attr:`pairs` order."""
+        return self._table(q)[:, 0]
+
+    def __call__(self, q: Any) -> list[PairDistance]:
+        return [
+            PairDistance(float(row[0]), row[1:4], row[4:7], row[7:10], p.a.name, p.b.name)
+            for p, row in zip(self.pairs, self._table(q), strict=True)
+        ]
+
+
+def distances(
+    robot: Any, q: Any, obstacles: Iterable[Obstacle] = (), self_collision: bool = True
+) -> list[PairDistance]:
+    """One record per watched pair (see :func:`collision_pairs`): names, signed distance
+    (negative in penetration), witness points (world) and the unit normal from a to b."""
+    return PairDistances(robot, obstacles, self_collision)(q)

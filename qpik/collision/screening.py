@@ -1,0 +1,190 @@
+r"""Collision rows in one compiled call that works only on the pairs near contact.
+
+Most watched pairs are far apart at any moment, so the rows function screens them
+first: every shape's bounding sphere (a capsule's: centre, radius :math:`r + L/2`;
+a box's: centre, half its diagonal) gives a lower bound on each pair's distance,
+and only pairs whose bound is below the influence distance evaluate their exact
+pieces (:func:`~qpik.collision.distance.pieces`) and rows. The choice is a CasADi
+``Switch`` in an MX graph, which the generated C code turns into a real branch:
+a far pair costs a dozen operations, not the ~600–2500 of its narrow phase. The
+narrow phase is one small function per kind of pair (shapes and whether b is an
+obstacle), shared by every pair of that kind, so the generated code stays small
+and compiles in seconds.
+
+Inputs: ``q`` (n), ``dt`` (1), the constraint's parameter array (its
+``min_distance``, ``influence`` and ``gain`` at ``slots``), then each obstacle's
+array (pose 16 row-major, twist 6). Outputs: ``C`` (rows × n, stored transposed for
+:class:`~qpik.compiled.CompiledFunction`), ``l`` and ``u`` (rows).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from qpik.collision.distance import pieces
+from qpik.collision.geometry import LinkGeometry
+from qpik.collision.obstacle import Obstacle
+from qpik.collision.pairs import Pair, pose
+from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
+from qpik.spatial import skew
+
+RateLaw = Callable[[ca.SX, ca.SX, ca.SX], ca.SX]  # (distance, params, dt) -> lowest allowed rate
+
+
+def bounding_radius(shape: Shape) -> float:
+    """Radius of a ball around the shape's origin that holds it (inf for a half-space)."""
+    if isinstance(shape, Sphere):
+        return shape.radius
+    if isinstance(shape, Capsule):
+        return shape.radius + 0.5 * shape.length
+    if isinstance(shape, Box):
+        return float(np.linalg.norm(shape.half))
+    if isinstance(shape, HalfSpace):
+        return np.inf
+    raise TypeError(f"no bounding ball for {shape!r}")
+
+
+def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
+    """A lower bound on the distance of the two shapes, from their bounding balls (or, for
+    a half-space, from the other ball's height above its plane)."""
+    if isinstance(a, HalfSpace):
+        return ca.dot(T_a[:3, 2], T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(b)
+    if isinstance(b, HalfSpace):
+        return _lower_bound(b, T_b, a, T_a)
+    return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
+
+
+def _point_row(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
+    r""":math:`n^T J(p) = n^T J_v - (n^T [p - o]_\times) J_\omega` for the point p moving with a
+    frame of Jacobian J (6×n, at its origin o)."""
+    return normal.T @ J[:3, :] - (normal.T @ skew(point - origin)) @ J[3:, :]
+
+
+_DIMENSIONS = {Sphere: ("radius",), Capsule: ("radius", "length"), Box: ("size",), HalfSpace: ()}
+
+
+def dimensions(shape: Shape) -> np.ndarray:
+    """The shape's dimensions as one vector (the inputs of its kind's narrow phase)."""
+    values = [
+        np.atleast_1d(np.asarray(getattr(shape, name), dtype=float)) for name in _DIMENSIONS[type(shape)]
+    ]
+    return np.concatenate(values) if values else np.zeros(0)
+
+
+def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
+    """A copy of ``shape`` whose dimensions are symbols, and those symbols."""
+    size = dimensions(shape).size
+    symbols = ca.SX.sym(prefix, size)
+    values, start = {}, 0
+    for name in _DIMENSIONS[type(shape)]:
+        width = np.atleast_1d(getattr(shape, name)).size
+        values[name] = symbols[start] if width == 1 else symbols[start : start + width]
+        start += width
+    return shape.with_dimensions(**values), symbols
+
+
+def _narrow(
+    a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dict[Any, ca.Function]
+) -> ca.Function:
+    """The switch between the far function of one kind of pair (zero rows, no bound) and
+    the near one (the rows and lower bounds of every piece): one per kind (shape types,
+    whether b is an obstacle), dimensions as inputs."""
+    key = (type(a), type(b), obstacle)
+    if key in cache:
+        return cache[key]
+    a, size_a = _symbolic(a, "size_a")
+    b, size_b = _symbolic(b, "size_b")
+    T_a, J_a, o_a = ca.SX.sym("T_a", 4, 4), ca.SX.sym("J_a", 6, n), ca.SX.sym("o_a", 3)
+    T_b, J_b, o_b = ca.SX.sym("T_b", 4, 4), ca.SX.sym("J_b", 6, n), ca.SX.sym("o_b", 3)
+    twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
+    rows, lows = [], []
+    for _, c in pieces(a, T_a, b, T_b):
+        row = -_point_row(c.normal, c.point_a, J_a, o_a)
+        if obstacle:  # the obstacle's own motion along n closes or opens the gap
+            approach = ca.dot(c.normal, twist[:3] + ca.cross(twist[3:], c.point_b - T_b[:3, 3]))
+        else:
+            row, approach = row + _point_row(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
+        rows.append(row)
+        lows.append(ca.if_else(c.distance < params[1], law(c.distance, params, dt) - approach, -ca.inf))
+    inputs = [size_a, T_a, J_a, o_a, size_b, T_b, J_b, o_b, twist, params, dt]
+    kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
+    near = ca.Function(f"near_{kind}", inputs, [ca.vertcat(*rows).T, ca.vertcat(*lows)])
+    far = ca.Function(f"far_{kind}", inputs, [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows))])
+    cache[key] = ca.Function.conditional(f"pair_{kind}", [far], near)
+    return cache[key]
+
+
+def rows_function(
+    name: str,
+    robot: Any,
+    pairs: Sequence[Pair],
+    obstacles: Sequence[Obstacle],
+    slots: Sequence[int],
+    parameter_count: int,
+    law: RateLaw,
+) -> ca.Function:
+    """The screened rows of ``pairs`` (see the module docstring); ``law`` gives a piece's
+    lowest allowed rate of change of distance from its distance, the three parameters
+    (min distance, influence, gain) and dt."""
+    chain, n = robot.symbolic, robot.n
+    robot_shapes = {id(p.a): p.a for p in pairs} | {
+        id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
+    }
+    shapes: list[LinkGeometry] = list(robot_shapes.values())
+    obstacle_params = [ca.SX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
+    poses = {id(s): pose(chain, s) for s in shapes}
+    poses |= {id(o): pose(chain, o, p[:16]) for o, p in zip(obstacles, obstacle_params, strict=True)}
+    frames = sorted({s.frame for s in shapes}, key=robot.frame_names.index)
+    screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
+    kinematics = ca.Function(
+        "screen",
+        [chain.q, *obstacle_params],
+        [
+            *(poses[id(s)] for s in shapes),
+            *(chain.jacobian(f) for f in frames),
+            *(chain.pose(f)[:3, 3] for f in frames),
+            ca.vertcat(*screens) if screens else ca.SX(0, 1),
+        ],
+    )
+    q, dt = ca.MX.sym("q", n), ca.MX.sym("dt")
+    own = ca.MX.sym("params", parameter_count)
+    others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
+    out = kinematics(q, *others)
+    pose_of = {id(s): out[i] for i, s in enumerate(shapes)}
+    jacobian_of = {f: out[len(shapes) + i] for i, f in enumerate(frames)}
+    origin_of = {f: out[len(shapes) + len(frames) + i] for i, f in enumerate(frames)}
+    screen = out[-1]
+    params = ca.vertcat(*(own[s] for s in slots))
+    which = {id(o): k for k, o in enumerate(obstacles)}
+    cache: dict[Any, ca.Function] = {}
+    rows, lows = [], []
+    zeros6n, zeros3 = ca.MX.zeros(6, n), ca.MX.zeros(3)
+    for k, p in enumerate(pairs):
+        obstacle = isinstance(p.b, Obstacle)
+        switch = _narrow(p.a.shape, p.b.shape, obstacle, n, law, cache)
+        near = screen[k] < params[1]
+        a_side = [
+            ca.DM(dimensions(p.a.shape)),
+            pose_of[id(p.a)],
+            jacobian_of[p.a.frame],
+            origin_of[p.a.frame],
+        ]
+        b_size = ca.DM(dimensions(p.b.shape))
+        if isinstance(p.b, Obstacle):
+            data = others[which[id(p.b)]]
+            b_side = [b_size, ca.reshape(data[:16], 4, 4).T, zeros6n, zeros3, data[16:22]]
+        else:
+            b_side = [b_size, pose_of[id(p.b)], jacobian_of[p.b.frame], origin_of[p.b.frame], ca.MX.zeros(6)]
+        C, l = switch(near, *a_side, *b_side, params, dt)  # type: ignore[call-overload]
+        rows.append(C)
+        lows.append(l)
+    # stored transposed, as dense_function does: n × rows is the row-major rows × n
+    C, l = ca.horzcat(*rows), ca.vertcat(*lows).T
+    names = ["q", "dt", "params", *(f"obstacle{k}" for k in range(len(others)))]
+    return ca.Function(
+        name, [q, dt, own, *others], [C, l, ca.inf * ca.MX.ones(l.shape)], names, ["C", "l", "u"]
+    )
