@@ -10,18 +10,73 @@ in powers of two, so the backends see a new size rarely. ``limit`` bounds how ma
 of the ``limited`` rows (a constraint's with ``ConstraintRows.limit``) are packed:
 when more are active, those with the highest lower bounds (for collision rows: the
 closest pairs) are kept; the other rows are always packed.
+
+The packing is one small C function (compiled and cached like the problems, called
+through ctypes: ~2 µs for 231 rows here, where the same in numpy calls takes ~13 µs);
+without a compiler, or with a limit, numpy does it.
 """
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
+from qpik.compiled import shared_library
+
 SPARSE = 32  # problems with more general rows than this pack them
+
+_SOURCE = r"""
+#include <math.h>
+/* Copy the rows of (C, l, u) with a finite bound into (Cp, lp, up), in order, at most
+   `capacity` of them, and their indices into `index`; switch the rest of the packed
+   buffer off. Returns how many rows are active (more than `capacity`: grow, repeat). */
+long qpik_pack_rows(long rows, long n, const double* C, const double* l, const double* u,
+                    double* Cp, double* lp, double* up, long* index, long capacity) {
+  long m = 0;
+  for (long i = 0; i < rows; ++i) {
+    if (l[i] > -INFINITY || u[i] < INFINITY) {
+      if (m < capacity) {
+        for (long j = 0; j < n; ++j) Cp[m * n + j] = C[i * n + j];
+        lp[m] = l[i];
+        up[m] = u[i];
+        index[m] = i;
+      }
+      ++m;
+    }
+  }
+  for (long k = m; k < capacity; ++k) {
+    for (long j = 0; j < n; ++j) Cp[k * n + j] = 0.0;
+    lp[k] = -INFINITY;
+    up[k] = INFINITY;
+  }
+  return m;
+}
+"""
+_PACK: ctypes._CFuncPtr | None = None  # type: ignore[name-defined]
+_LOADED = False
+
+
+def _packer() -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
+    global _PACK, _LOADED
+    if not _LOADED:
+        _LOADED = True
+        library = shared_library("qpik_pack_rows", _SOURCE)
+        if library is not None:
+            try:
+                function = ctypes.CDLL(str(library)).qpik_pack_rows
+            except OSError:
+                return None
+            function.restype = ctypes.c_long
+            function.argtypes = [ctypes.c_long, ctypes.c_long] + [ctypes.c_void_p] * 7 + [ctypes.c_long]
+            _PACK = function
+    return _PACK
 
 
 class ActiveRows:
     """Packs the active rows of ``C``, ``l``, ``u`` (the full buffers, rewritten in place
-    by the compiled problem) into ``self.C``, ``self.l``, ``self.u``."""
+    by the compiled problem) into ``self.C``, ``self.l``, ``self.u``; ``index`` says which
+    rows they are."""
 
     def __init__(
         self, C: np.ndarray, l: np.ndarray, u: np.ndarray, limited: np.ndarray, limit: int | None
@@ -30,9 +85,10 @@ class ActiveRows:
         self._limited = limited
         self.limit = int(limited.sum()) if limit is None else max(1, min(limit, int(limited.sum())))
         self._most = int((~limited).sum()) + self.limit
-        self.index = np.zeros(0, dtype=np.intp)  # rows of the full buffers now packed
+        self._pack = _packer() if limit is None else None
         self._active = np.zeros(l.size, dtype=bool)
         self._upper = np.zeros(l.size, dtype=bool)
+        self._index = np.zeros(l.size, dtype=np.int64)
         self._allocate(min(8, self._most))
 
     def _allocate(self, capacity: int) -> None:
@@ -42,9 +98,31 @@ class ActiveRows:
         self.l = np.full(capacity, -np.inf)
         self.u = np.full(capacity, np.inf)
         self._used = 0
+        self._arguments = (
+            self._l.size,
+            n,
+            *(a.ctypes.data for a in (self._C, self._l, self._u, self.C, self.l, self.u, self._index)),
+            capacity,
+        )
+
+    @property
+    def index(self) -> np.ndarray:
+        """The rows of the full buffers now packed, in order."""
+        return self._index[: self._used]
 
     def select(self) -> bool:
         """Pack the active rows; True when the buffers were reallocated (new sizes)."""
+        if self._pack is not None:
+            m = self._pack(*self._arguments)
+            if m <= self.capacity:
+                self._used = m
+                return False
+            self._allocate(min(self._most, 1 << int(m - 1).bit_length()))
+            self._used = self._pack(*self._arguments)
+            return True
+        return self._select_numpy()
+
+    def _select_numpy(self) -> bool:
         l, u, active = self._l, self._u, self._active
         np.greater(l, -np.inf, out=active)
         np.logical_or(active, np.less(u, np.inf, out=self._upper), out=active)
@@ -64,6 +142,6 @@ class ActiveRows:
         if m < self._used:  # switch off what the last selection used beyond m
             self.C[m : self._used] = 0.0
             self.l[m : self._used], self.u[m : self._used] = -np.inf, np.inf
+        self._index[:m] = index
         self._used = m
-        self.index = index
         return grown

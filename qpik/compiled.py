@@ -50,10 +50,41 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
-def _compile(function: ca.Function) -> ca.Function | None:
-    """The function compiled to C and loaded back, or None when that is not possible."""
+def shared_library(name: str, source: str) -> Path | None:
+    """C ``source`` compiled into a shared library (cached on disk under a hash of the
+    source, the flags and CasADi's version), or None when there is no compiler or the
+    build fails."""
     compiler_path = compiler()
     if compiler_path is None:
+        return None
+    key = hashlib.sha256((source + " ".join(_FLAGS) + ca.CasadiMeta.version()).encode()).hexdigest()[:24]
+    library = cache_dir() / f"{name}_{key}.so"
+    if library.exists():
+        return library
+    with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
+        code, partial = Path(tmp, f"{name}.c"), Path(tmp, "lib.so")
+        code.write_text(source)
+        try:
+            library.parent.mkdir(parents=True, exist_ok=True)
+            subprocess.run(
+                [compiler_path, *_FLAGS, "-o", str(partial), str(code)],
+                check=True,
+                capture_output=True,
+                timeout=300,
+            )
+            # copy then rename, so a concurrent reader never loads a half-written file
+            staged = library.with_suffix(f".{os.getpid()}.tmp")
+            shutil.copyfile(partial, staged)
+            os.replace(staged, library)
+        except (OSError, subprocess.SubprocessError) as exc:
+            log.debug("compiling %s failed: %s", name, exc)
+            return None
+    return library
+
+
+def _compile(function: ca.Function) -> ca.Function | None:
+    """The function compiled to C and loaded back, or None when that is not possible."""
+    if compiler() is None:
         return None
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
         name = f"{function.name()}.c"
@@ -61,25 +92,9 @@ def _compile(function: ca.Function) -> ca.Function | None:
         generator.add(function)
         generator.generate(tmp + os.sep)
         source = Path(tmp, name).read_text()
-        key = hashlib.sha256((source + " ".join(_FLAGS) + ca.CasadiMeta.version()).encode()).hexdigest()[:24]
-        library = cache_dir() / f"{function.name()}_{key}.so"
-        if not library.exists():
-            try:
-                library.parent.mkdir(parents=True, exist_ok=True)
-                partial = Path(tmp, "lib.so")
-                subprocess.run(
-                    [compiler_path, *_FLAGS, "-o", str(partial), str(Path(tmp, name))],
-                    check=True,
-                    capture_output=True,
-                    timeout=300,
-                )
-                # copy then rename, so a concurrent reader never loads a half-written file
-                staged = library.with_suffix(f".{os.getpid()}.tmp")
-                shutil.copyfile(partial, staged)
-                os.replace(staged, library)
-            except (OSError, subprocess.SubprocessError) as exc:
-                log.debug("compiling %s failed, using CasADi's virtual machine: %s", function.name(), exc)
-                return None
+    library = shared_library(function.name(), source)
+    if library is None:
+        return None
     try:
         return ca.external(function.name(), str(library))
     except RuntimeError as exc:

@@ -146,7 +146,10 @@ class Problem:
                 arrays = [o.bind() for o in c.stage.owners]
                 targets = [out["C"][block], out["l"][block], out["u"][block]]
                 stage = CompiledFunction(
-                    c.stage.function, jit=self.robot.jit, inputs=[self.q, self.dt, *arrays], outputs=targets
+                    c.stage.function,
+                    jit=self.robot.jit,
+                    inputs=[self.q, self.dt, self.qd_prev, *arrays],
+                    outputs=targets,
                 )
                 stages.append(stage)
             start += c.count

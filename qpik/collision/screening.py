@@ -11,7 +11,15 @@ narrow phase is one small function per kind of pair (shapes and whether b is an
 obstacle), shared by every pair of that kind, so the generated code stays small
 and compiles in seconds.
 
-Inputs: ``q`` (n), ``dt`` (1), the constraint's parameter array (its
+Second order: the rows are the distance's linearisation, which a fast arm outruns
+(a capsule turning while its witness point slides along it loses distance at
+second order in the step). Each near piece is therefore also evaluated where the
+last step's rates would take the arm, :math:`q + \Delta t\,\dot q_{prev}`; the part
+of that change the linearisation misses, when it closes the gap, tightens the
+piece's bound by as much (consecutive commands are close, and the term is
+quadratic in them).
+
+Inputs: ``q`` (n), ``dt`` (1), ``qd_prev`` (n), the constraint's parameter array (its
 ``min_distance``, ``influence`` and ``gain`` at ``slots``), then each obstacle's
 array (pose 16 row-major, twist 6). Outputs: ``C`` (rows × n, stored transposed for
 :class:`~qpik.compiled.CompiledFunction`), ``l`` and ``u`` (rows).
@@ -100,17 +108,23 @@ def _narrow(
     b, size_b = _symbolic(b, "size_b")
     T_a, J_a, o_a = ca.SX.sym("T_a", 4, 4), ca.SX.sym("J_a", 6, n), ca.SX.sym("o_a", 3)
     T_b, J_b, o_b = ca.SX.sym("T_b", 4, 4), ca.SX.sym("J_b", 6, n), ca.SX.sym("o_b", 3)
+    ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
     twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
+    qd = ca.SX.sym("qd_prev", n)
     rows, lows = [], []
-    for _, c in pieces(a, T_a, b, T_b):
+    now, ahead = pieces(a, T_a, b, T_b), pieces(a, ahead_a, b, ahead_b)
+    for (_, c), (_, c_ahead) in zip(now, ahead, strict=True):
         row = -_point_row(c.normal, c.point_a, J_a, o_a)
         if obstacle:  # the obstacle's own motion along n closes or opens the gap
             approach = ca.dot(c.normal, twist[:3] + ca.cross(twist[3:], c.point_b - T_b[:3, 3]))
         else:
             row, approach = row + _point_row(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
+        # what the last step's rates would do beyond the linearisation (second order)
+        curvature = ca.fmin(c_ahead.distance - c.distance - dt * (row @ qd), 0.0)
+        least = law(c.distance, params, dt) - approach - curvature / dt
         rows.append(row)
-        lows.append(ca.if_else(c.distance < params[1], law(c.distance, params, dt) - approach, -ca.inf))
-    inputs = [size_a, T_a, J_a, o_a, size_b, T_b, J_b, o_b, twist, params, dt]
+        lows.append(ca.if_else(c.distance < params[1], least, -ca.inf))
+    inputs = [size_a, T_a, J_a, o_a, ahead_a, size_b, T_b, J_b, o_b, ahead_b, twist, params, dt, qd]
     kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
     near = ca.Function(f"near_{kind}", inputs, [ca.vertcat(*rows).T, ca.vertcat(*lows)])
     far = ca.Function(f"far_{kind}", inputs, [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows))])
@@ -140,51 +154,67 @@ def rows_function(
     poses |= {id(o): pose(chain, o, p[:16]) for o, p in zip(obstacles, obstacle_params, strict=True)}
     frames = sorted({s.frame for s in shapes}, key=robot.frame_names.index)
     screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
+    step, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
+    placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
+    ahead = placed(chain.q + step * qd_prev) if shapes else []
     kinematics = ca.Function(
         "screen",
-        [chain.q, *obstacle_params],
+        [chain.q, step, qd_prev, *obstacle_params],
         [
             *(poses[id(s)] for s in shapes),
+            *ahead,
             *(chain.jacobian(f) for f in frames),
             *(chain.pose(f)[:3, 3] for f in frames),
             ca.vertcat(*screens) if screens else ca.SX(0, 1),
         ],
     )
-    q, dt = ca.MX.sym("q", n), ca.MX.sym("dt")
+    q, dt, qd = ca.MX.sym("q", n), ca.MX.sym("dt"), ca.MX.sym("qd_prev", n)
     own = ca.MX.sym("params", parameter_count)
     others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
-    out = kinematics(q, *others)
+    out = kinematics(q, dt, qd, *others)
+    m = len(shapes)
     pose_of = {id(s): out[i] for i, s in enumerate(shapes)}
-    jacobian_of = {f: out[len(shapes) + i] for i, f in enumerate(frames)}
-    origin_of = {f: out[len(shapes) + len(frames) + i] for i, f in enumerate(frames)}
+    ahead_of = {id(s): out[m + i] for i, s in enumerate(shapes)}
+    jacobian_of = {f: out[2 * m + i] for i, f in enumerate(frames)}
+    origin_of = {f: out[2 * m + len(frames) + i] for i, f in enumerate(frames)}
     screen = out[-1]
     params = ca.vertcat(*(own[s] for s in slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
     cache: dict[Any, ca.Function] = {}
     rows, lows = [], []
-    zeros6n, zeros3 = ca.MX.zeros(6, n), ca.MX.zeros(3)
+    zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(pairs):
         obstacle = isinstance(p.b, Obstacle)
         switch = _narrow(p.a.shape, p.b.shape, obstacle, n, law, cache)
         near = screen[k] < params[1]
+        a = p.a
         a_side = [
-            ca.DM(dimensions(p.a.shape)),
-            pose_of[id(p.a)],
-            jacobian_of[p.a.frame],
-            origin_of[p.a.frame],
+            ca.DM(dimensions(a.shape)),
+            pose_of[id(a)],
+            jacobian_of[a.frame],
+            origin_of[a.frame],
+            ahead_of[id(a)],
         ]
         b_size = ca.DM(dimensions(p.b.shape))
         if isinstance(p.b, Obstacle):
             data = others[which[id(p.b)]]
-            b_side = [b_size, ca.reshape(data[:16], 4, 4).T, zeros6n, zeros3, data[16:22]]
+            placed_b = ca.reshape(data[:16], 4, 4).T
+            b_side = [b_size, placed_b, zeros6n, zeros3, placed_b, data[16:22]]
         else:
-            b_side = [b_size, pose_of[id(p.b)], jacobian_of[p.b.frame], origin_of[p.b.frame], ca.MX.zeros(6)]
-        C, l = switch(near, *a_side, *b_side, params, dt)  # type: ignore[call-overload]
+            b = p.b
+            b_side = [
+                b_size,
+                pose_of[id(b)],
+                jacobian_of[b.frame],
+                origin_of[b.frame],
+                ahead_of[id(b)],
+                zeros6,
+            ]
+        C, l = switch(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
         rows.append(C)
         lows.append(l)
     # stored transposed, as dense_function does: n × rows is the row-major rows × n
     C, l = ca.horzcat(*rows), ca.vertcat(*lows).T
-    names = ["q", "dt", "params", *(f"obstacle{k}" for k in range(len(others)))]
-    return ca.Function(
-        name, [q, dt, own, *others], [C, l, ca.inf * ca.MX.ones(l.shape)], names, ["C", "l", "u"]
-    )
+    names = ["q", "dt", "qd_prev", "params", *(f"obstacle{k}" for k in range(len(others)))]
+    u = ca.inf * ca.MX.ones(l.shape)
+    return ca.Function(name, [q, dt, qd, own, *others], [C, l, u], names, ["C", "l", "u"])

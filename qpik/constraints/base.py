@@ -31,7 +31,7 @@ from qpik.parameters import Parametrized
 @dataclass(frozen=True)
 class StagedRows:
     """Rows computed by a function of their own, run right after the problem's:
-    ``function`` maps ``(q, dt, *arrays of owners)`` to ``C`` (stored transposed, n × r),
+    ``function`` maps ``(q, dt, qd_prev, *arrays of owners)`` to ``C`` (stored transposed, n × r),
     ``l`` and ``u`` (1 × r each), which it writes over the problem's rows. For rows whose
     cost is worth branching on (collision pairs far apart skip their narrow phase),
     which one SX expression cannot do."""

@@ -56,13 +56,11 @@ class DaqpSolver(QPSolver):
                 rows[:r], rows[r:] = qp.C, qp.A
             upper, lower = self._upper, self._lower
             upper[:n], lower[:n] = qp.ub, qp.lb
-            if r:
-                upper[n : n + r], lower[n : n + r] = qp.u, qp.l
+            if r:  # a row active at the last solve must not come back with an infinite bound
+                np.minimum(qp.u, _INFINITE, out=upper[n : n + r])
+                np.maximum(qp.l, -_INFINITE, out=lower[n : n + r])
             if e:
                 upper[n + r :], lower[n + r :] = qp.b, qp.b
-            if r:  # a row active at the last solve must not come back with an infinite bound
-                np.clip(upper, -_INFINITE, _INFINITE, out=upper)
-                np.clip(lower, -_INFINITE, _INFINITE, out=lower)
         else:  # bounds only: no copy
             rows, upper, lower = qp.C, qp.ub, qp.lb
         if fresh:
