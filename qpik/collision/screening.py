@@ -57,13 +57,22 @@ def bounding_radius(shape: Shape) -> float:
 
 
 def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
-    """A lower bound on the distance of the two shapes, from their bounding balls (or, for
-    a half-space, from the other ball's height above its plane)."""
+    """A lower bound on the distance of the two shapes: from a capsule's segment to the
+    other's bounding ball (the larger of the two bounds for two capsules), from two
+    bounding balls, or for a half-space from the other ball's height above its plane."""
     if isinstance(a, HalfSpace):
         return ca.dot(T_a[:3, 2], T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(b)
     if isinstance(b, HalfSpace):
         return _lower_bound(b, T_b, a, T_a)
-    return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
+    balls = ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
+    bounds = [balls]
+    for rod, T_rod, other, T_other in ((a, T_a, b, T_b), (b, T_b, a, T_a)):
+        if isinstance(rod, Capsule):
+            axis, centre = 0.5 * rod.length * T_rod[:3, 2], T_other[:3, 3]
+            t = ca.fmin(ca.fmax(ca.dot(centre - T_rod[:3, 3], axis) / ca.dot(axis, axis), -1.0), 1.0)
+            gap = ca.norm_2(centre - T_rod[:3, 3] - t * axis)
+            bounds.append(gap - rod.radius - bounding_radius(other))
+    return bounds[0] if len(bounds) == 1 else ca.mmax(ca.vertcat(*bounds))
 
 
 def _point_row(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
@@ -160,12 +169,15 @@ def rows_function(
     kinematics = ca.Function(
         "screen",
         [chain.q, step, qd_prev, *obstacle_params],
-        [
-            *(poses[id(s)] for s in shapes),
-            *ahead,
-            *(chain.jacobian(f) for f in frames),
-            *(chain.pose(f)[:3, 3] for f in frames),
-            ca.vertcat(*screens) if screens else ca.SX(0, 1),
+        [  # dense, so that the calls below pass pointers instead of projecting
+            ca.densify(x)
+            for x in (
+                *(poses[id(s)] for s in shapes),
+                *ahead,
+                *(chain.jacobian(f) for f in frames),
+                *(chain.pose(f)[:3, 3] for f in frames),
+                ca.vertcat(*screens) if screens else ca.SX(0, 1),
+            )
         ],
     )
     q, dt, qd = ca.MX.sym("q", n), ca.MX.sym("dt"), ca.MX.sym("qd_prev", n)
@@ -198,7 +210,7 @@ def rows_function(
         b_size = ca.DM(dimensions(p.b.shape))
         if isinstance(p.b, Obstacle):
             data = others[which[id(p.b)]]
-            placed_b = ca.reshape(data[:16], 4, 4).T
+            placed_b = ca.reshape(data[:16], 4, 4).T  # the obstacle pose is stored row-major
             b_side = [b_size, placed_b, zeros6n, zeros3, placed_b, data[16:22]]
         else:
             b = p.b
