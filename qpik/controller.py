@@ -48,6 +48,7 @@ from qpik.solvers import make_solver
 from qpik.tasks.base import Task
 
 OnInfeasible = Literal["raise", "relax"]
+_SECOND_ORDER_PASSES = 3  # re-solves of a step whose staged rows read a different command
 _BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 
 
@@ -184,9 +185,16 @@ class Controller:
         relaxed = problem.gap.item() > 0.0
         if relaxed:
             self._relax_bounds()
+        previous = problem.qd_prev.copy() if problem.stages else problem.qd_prev
         try:
             qd = self._solve()
+            used = previous
+            for _ in range(_SECOND_ORDER_PASSES):
+                if not (problem.stages and problem.qp_rows().size and _changed(qd, used, dt)):
+                    break
+                used, qd = qd, self._solve_again(qd)
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
+            problem.qd_prev[...] = previous
             qd = self._relax_rows(exc)
             relaxed = True
         problem.qd_prev[...] = qd
@@ -248,6 +256,17 @@ class Controller:
             )
         return self._projected.copy()
 
+    def _solve_again(self, qd: np.ndarray) -> np.ndarray:
+        """Staged rows that correct their linearisation at second order read the last
+        command; when this step's differs, evaluate them again with it and solve again
+        (a fixed-point iteration on the command, at most ``_SECOND_ORDER_PASSES`` times,
+        each bound the tightest seen so far, so that it settles; see
+        :mod:`qpik.collision.screening`)."""
+        problem = self.problem
+        problem.qd_prev[...] = qd
+        problem.restage()
+        return self._solve()
+
     def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
         r"""After an infeasible QP: widen the rows of relaxable constraints that exclude
         :math:`\dot q = 0` (:math:`l_i > 0` or :math:`u_i < 0`) to admit it and solve
@@ -307,6 +326,11 @@ class Controller:
             f"Controller({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], "
             f"solver={self._solver_name!r})"
         )
+
+
+def _changed(qd: np.ndarray, previous: np.ndarray, dt: float) -> bool:
+    """Whether this step moves some joint more than 0.1 mrad (or mm) differently from the last."""
+    return float(np.max(np.abs(qd - previous))) * dt > 1e-4
 
 
 def _without(items: list[Any], item: object) -> list[Any]:

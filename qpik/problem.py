@@ -167,6 +167,19 @@ class Problem:
         """Which general rows of the problem the QPs' rows are, in order."""
         return np.arange(self.rows) if self.active is None else self.active.index
 
+    def restage(self) -> None:
+        """Run the staged rows again (after a change of ``qd_prev``), keeping for every row
+        the higher of the old and new lower bounds and the lower of the upper ones, and
+        pack the rows again."""
+        out = self.function.outputs
+        l, u = out["l"][:, 0], out["u"][:, 0]
+        before_l, before_u = l.copy(), u.copy()
+        for stage in self.stages:
+            stage.trigger()
+        np.maximum(l, before_l, out=l)
+        np.minimum(u, before_u, out=u)
+        self.select_rows()
+
     def _trigger_all(self) -> None:
         self.function.trigger()
         for stage in self.stages:

@@ -33,13 +33,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from qpik.collision.distance import pieces
+from qpik.collision.distance import Contact, pieces
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, pose
 from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
 from qpik.spatial import skew
 
+_IMMOVABLE = 1e-9  # m/s per rad/s: a piece no joint moves has no row
+_SAME_POINT = 1e-4  # m: witness points this close are one contact (the first, closest, kept)
 RateLaw = Callable[[ca.SX, ca.SX, ca.SX], ca.SX]  # (distance, params, dt) -> lowest allowed rate
 
 
@@ -120,7 +122,9 @@ def _narrow(
     ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
     twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
     qd = ca.SX.sym("qd_prev", n)
-    rows, lows = [], []
+    rows: list[ca.SX] = []
+    lows: list[ca.SX] = []
+    found: list[Contact] = []
     now, ahead = pieces(a, T_a, b, T_b), pieces(a, ahead_a, b, ahead_b)
     for (_, c), (_, c_ahead) in zip(now, ahead, strict=True):
         row = -_point_row(c.normal, c.point_a, J_a, o_a)
@@ -131,8 +135,20 @@ def _narrow(
         # what the last step's rates would do beyond the linearisation (second order)
         curvature = ca.fmin(c_ahead.distance - c.distance - dt * (row @ qd), 0.0)
         least = law(c.distance, params, dt) - approach - curvature / dt
-        rows.append(row)
-        lows.append(ca.if_else(c.distance < params[1], least, -ca.inf))
+        # a piece whose witness points are an earlier piece's (the closest points at a
+        # capsule's end) repeats its row: switched off, as a repeated row is degenerate
+        # for every backend
+        repeated = ca.SX(0)
+        for earlier in found:
+            gap = ca.norm_1(c.point_a - earlier.point_a) + ca.norm_1(c.point_b - earlier.point_b)
+            repeated = ca.logic_or(repeated, gap < _SAME_POINT)
+        found.append(c)
+        # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
+        size = ca.norm_2(row)
+        movable = size > _IMMOVABLE
+        rows.append(row / ca.fmax(size, _IMMOVABLE))
+        switched_on = ca.logic_and(ca.logic_and(c.distance < params[1], ca.logic_not(repeated)), movable)
+        lows.append(ca.if_else(switched_on, least / ca.fmax(size, _IMMOVABLE), -ca.inf))
     inputs = [size_a, T_a, J_a, o_a, ahead_a, size_b, T_b, J_b, o_b, ahead_b, twist, params, dt, qd]
     kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
     near = ca.Function(f"near_{kind}", inputs, [ca.vertcat(*rows).T, ca.vertcat(*lows)])

@@ -1,0 +1,310 @@
+"""Collision avoidance: the built-in capsule models, the watched pairs, the rows against
+finite differences, and long hostile runs that must hold the minimum distance."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import qpik
+from qpik.collision import Box, Capsule, Obstacle, PairDistances, Sphere, collision_pairs, distance, pieces
+from qpik.collision.pairs import pose
+from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
+
+ARMS = ["panda", "ur5e", "iiwa14", "puma560", "planar_2link"]
+DT = 0.01
+
+
+def _box(centre: list[float], size: list[float], name: str = "box") -> Obstacle:
+    return Obstacle(Box(size), pose=qpik.spatial.translation(np.array(centre)), name=name)
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_builtin_capsules_cover_the_chain_and_only_neighbours_touch(name: str) -> None:
+    robot = getattr(qpik.robots, name)()
+    assert robot.geometry, "every built-in arm ships a collision model"
+    q = robot.q_neutral
+    # every joint centre on the chain lies inside some shape: no gaps along the arm (Franka's
+    # own self-collision model leaves joint 3's centre 1 cm outside its capsules)
+    for frame in robot.frame_names[1:-1]:
+        origin = robot.fk(q, frame)
+        point = qpik.collision.Obstacle(Sphere(1e-6), pose=origin)
+        inside = [
+            distance(g.shape, robot.fk(q, g.frame) @ g.offset, point.shape, point.pose).distance
+            for g in robot.geometry
+        ]
+        assert min(inside) < (0.015 if name == "panda" else 0.0), f"{name}: {frame}'s origin is not covered"
+    # at the neutral pose, no two shapes overlap unless their bodies are neighbours
+    watched = collision_pairs(robot, (), self_collision=True, min_distance=-1.0)
+    for pair in watched:
+        T_a = robot.fk(q, pair.a.frame) @ pair.a.offset
+        T_b = robot.fk(q, pair.b.frame) @ pair.b.offset
+        assert distance(pair.a.shape, T_a, pair.b.shape, T_b).distance > 0.0, pair.name
+
+
+def test_pairs_leave_out_neighbours_and_honour_exclude_and_include() -> None:
+    robot = qpik.robots.panda()
+    pairs = {frozenset((p.a.name, p.b.name)) for p in collision_pairs(robot, (), True, 0.005)}
+    assert frozenset(("link1_1", "link2_2")) not in pairs  # neighbours
+    assert frozenset(("link7_8", "link7_9")) not in pairs  # one body
+    assert frozenset(("link1_1", "link5_5")) in pairs
+    fewer = collision_pairs(robot, (), True, 0.005, exclude=[("link1_1", "link5_5")])
+    assert frozenset(("link1_1", "link5_5")) not in {frozenset((p.a.name, p.b.name)) for p in fewer}
+    more = collision_pairs(robot, (), True, 0.005, include=[("link1_1", "link2_2")])
+    assert frozenset(("link1_1", "link2_2")) in {frozenset((p.a.name, p.b.name)) for p in more}
+    box = _box([0.5, 0, 0.3], [0.1, 0.2, 0.2])
+    with_box = collision_pairs(robot, (box,), True, 0.005)
+    assert len(with_box) == len(pairs) + len(robot.geometry)
+    with pytest.raises(qpik.InvalidInputError, match="exclude"):
+        collision_pairs(robot, (), True, 0.005, exclude=[("link1_1", "nowhere")])
+
+
+def test_pair_distances_match_the_pairwise_closed_form() -> None:
+    robot = qpik.robots.ur5e()
+    box = _box([0.4, 0.2, 0.3], [0.2, 0.2, 0.2])
+    q = robot.q_neutral + 0.3
+    records = qpik.collision.distances(robot, q, [box])
+    assert records and all(np.isfinite(r.distance) for r in records)
+    for record in records[:8]:
+        a = next(g for g in robot.geometry if g.name == record.a)
+        T_b = box.pose if record.b == "box" else None
+        if T_b is None:
+            b = next(g for g in robot.geometry if g.name == record.b)
+            shape_b, T_b = b.shape, robot.fk(q, b.frame) @ b.offset
+        else:
+            shape_b = box.shape
+        exact = distance(a.shape, robot.fk(q, a.frame) @ a.offset, shape_b, T_b)
+        assert record.distance == pytest.approx(exact.distance, abs=1e-12)
+        np.testing.assert_allclose(record.point_a, exact.point_a, atol=1e-12)
+
+
+def _stage_rows(controller: qpik.Controller) -> tuple[np.ndarray, np.ndarray]:
+    out = controller.problem.function.outputs
+    return out["C"], out["l"][:, 0]
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5e"])
+def test_each_row_is_the_derivative_of_its_piece(name: str) -> None:
+    """Every row in range equals the central difference of its piece's distance along q."""
+    robot = getattr(qpik.robots, name)()
+    box = _box([0.35, 0.1, 0.35], [0.12, 0.3, 0.25])
+    avoid = CollisionAvoidance([box], min_distance=0.0, influence_distance=0.5)
+    task = qpik.tasks.PostureTask(robot.q_neutral)
+    controller = qpik.Controller(robot, [task], [avoid])
+    chain = robot.symbolic
+    pieces_of = []
+    for pair in avoid.pairs(robot):
+        T_b = ca.DM(box.pose) if isinstance(pair.b, Obstacle) else pose(chain, pair.b)
+        pieces_of += [c.distance for _, c in pieces(pair.a.shape, pose(chain, pair.a), pair.b.shape, T_b)]
+    piece_distance = ca.Function("d", [chain.q], [ca.vertcat(*pieces_of)])
+    rng = np.random.default_rng(3)
+    checked = 0
+    h = 1e-6
+    for _ in range(8):
+        q = np.clip(robot.q_neutral + rng.normal(scale=0.4, size=robot.n), robot.q_min, robot.q_max)
+        controller.problem.q[...] = q
+        controller.problem.dt[0] = DT
+        controller.problem.trigger()
+        C, l = _stage_rows(controller)
+        steps = h * np.eye(robot.n)
+        gradient = np.column_stack(
+            [
+                (np.array(piece_distance(q + e)).ravel() - np.array(piece_distance(q - e)).ravel()) / (2 * h)
+                for e in steps
+            ]
+        )
+        on = np.isfinite(l)
+        # a row is the piece's gradient scaled to unit length (the bound is scaled alike)
+        size = np.linalg.norm(gradient, axis=1, keepdims=True)
+        smooth = np.all(np.abs(C * size - gradient) < 1e-3, axis=1)  # away from the kinks
+        assert np.mean(smooth[on]) > 0.9
+        np.testing.assert_allclose((C * size)[on & smooth], gradient[on & smooth], atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(C[on], axis=1), 1.0)
+        checked += int(np.sum(on & smooth))
+    assert checked > 150
+
+
+def _box_and_ball() -> list[Obstacle]:
+    ball = Obstacle(Sphere(0.08), pose=qpik.spatial.translation(np.array([0.0, 0.45, 0.4])), name="ball")
+    return [_box([0.45, 0.0, 0.35], [0.1, 0.3, 0.2]), ball]
+
+
+def _hostile_run(
+    robot: qpik.Robot, obstacles: list[Obstacle], steps: int, seed: int, solver: str = "daqp"
+) -> tuple[float, int]:
+    """Partly unreachable targets through the obstacles; the worst distance of any watched
+    pair at any step and the steps spent within 1 mm of the minimum distance."""
+    ds = 0.01
+    avoid = CollisionAvoidance(obstacles, min_distance=ds)
+    frame = qpik.tasks.FrameTask(orientation_weight=0.1)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    limits = [JointPositionLimits(), JointVelocityLimits(), avoid]
+    controller = qpik.Controller(robot, [frame, posture], limits, solver=solver)
+    monitor = PairDistances(robot, obstacles, self_collision=True, min_distance=ds)
+    assert [p.name for p in monitor.pairs] == [p.name for p in avoid.pairs(robot)]
+    rng = np.random.default_rng(seed)
+    q, T0 = robot.q_neutral.copy(), robot.fk(robot.q_neutral)
+    worst, pressed = np.inf, 0
+    for k in range(steps):
+        if k % 100 == 0:
+            goal = T0.copy()
+            goal[:3, 3] = rng.uniform([-0.2, -0.6, 0.0], [0.9, 0.6, 0.9])
+            frame.set_target(goal)
+        q = q + DT * controller.step(q, DT)
+        assert np.all(q <= robot.q_max + 1e-9) and np.all(q >= robot.q_min - 1e-9)
+        d = monitor.values(q)
+        worst = min(worst, float(d.min()))
+        pressed += bool(np.any(d < ds + 1e-3))
+    return worst, pressed
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5e"])
+def test_the_minimum_distance_holds_through_10000_hostile_steps(name: str) -> None:
+    robot = getattr(qpik.robots, name)()
+    worst, pressed = _hostile_run(robot, _box_and_ball(), 10_000, seed=1)
+    assert worst >= 0.01 - 1e-4
+    assert pressed > 200  # the arm did press against the obstacles
+
+
+def test_a_target_inside_the_base_does_not_fold_the_arm_into_itself() -> None:
+    robot = qpik.robots.panda()
+    avoid = CollisionAvoidance(min_distance=0.01)
+    task = qpik.tasks.PositionTask()
+    task.set_target(qpik.spatial.translation(np.array([0.05, 0.0, 0.1])))
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    limits = [JointPositionLimits(), JointVelocityLimits(), avoid]
+    controller = qpik.Controller(robot, [task, posture], limits)
+    monitor = PairDistances(robot, (), self_collision=True, min_distance=0.01)
+    q, worst = robot.q_neutral.copy(), np.inf
+    for _ in range(1500):
+        q = q + DT * controller.step(q, DT)
+        worst = min(worst, float(monitor.values(q).min()))
+    assert 0.01 - 1e-4 <= worst < 0.011  # pressed against itself, never closer
+
+
+def test_a_reachable_target_beside_the_obstacle_is_still_reached() -> None:
+    robot = qpik.robots.panda()
+    box = _box([0.45, -0.3, 0.3], [0.15, 0.15, 0.3])
+    avoid = CollisionAvoidance([box], min_distance=0.01)
+    task = qpik.tasks.FrameTask()
+    goal = robot.fk(robot.q_neutral)
+    goal[:3, 3] += [0.1, 0.15, -0.1]
+    task.set_target(goal)
+    controller = qpik.Controller(robot, [task], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    q = robot.q_neutral.copy()
+    for _ in range(400):
+        q = q + DT * controller.step(q, DT)
+    assert np.linalg.norm(robot.fk(q)[:3, 3] - goal[:3, 3]) < 1e-3
+
+
+@pytest.mark.parametrize("relax", [False, True])
+def test_an_obstacle_moving_into_the_arm(relax: bool) -> None:
+    """A ball at 0.3 m/s into the resting Panda's forearm: the arm gets out of the way,
+    never closer than 1 mm below the minimum distance while it can still move; pinned
+    (the ball caught in the elbow's crook, where no joint rate opens both links' gaps at
+    once), the controller raises naming the pair, or relaxes."""
+    robot = qpik.robots.panda()
+    elbow = robot.fk(robot.q_neutral, "link4")[:3, 3]
+    start = elbow + np.array([0.3, 0.0, 0.0])
+    velocity = np.array([-0.3, 0.0, 0.0])
+    ball = Obstacle(Sphere(0.05), pose=qpik.spatial.translation(start), name="ball")
+    avoid = CollisionAvoidance([ball], min_distance=0.01, on_infeasible="relax" if relax else "raise")
+    hold = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0)
+    controller = qpik.Controller(robot, [hold], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    monitor = PairDistances(robot, [ball], self_collision=False)
+    q, worst, pinned, moved = robot.q_neutral.copy(), np.inf, None, 0.0
+    for k in range(150):
+        centre = start + velocity * k * DT
+        ball.set_pose(qpik.spatial.translation(centre), twist=np.r_[velocity, 0, 0, 0])
+        try:
+            q = q + DT * controller.step(q, DT)
+        except qpik.InfeasibleError as exc:
+            assert not relax and "ball" in str(exc)
+            pinned = k
+            break
+        moved = max(moved, float(np.linalg.norm(q - robot.q_neutral)))
+        if controller.last.relaxed and pinned is None:
+            pinned = k
+        if pinned is None:
+            worst = min(worst, float(monitor.values(q).min()))
+    assert pinned is not None and pinned > 50  # it got out of the way for a while
+    assert moved > 0.1
+    assert worst >= 0.01 - 1e-3
+
+
+def test_a_start_inside_the_minimum_distance_is_feasible_and_does_not_go_deeper() -> None:
+    robot = qpik.robots.panda()
+    tip = robot.fk(robot.q_neutral)[:3, 3]
+    ball = Obstacle(
+        Sphere(0.05), pose=qpik.spatial.translation(tip + np.array([0.0, 0.0, -0.09])), name="ball"
+    )
+    avoid = CollisionAvoidance([ball], self_collision=False, min_distance=0.05, influence_distance=0.1)
+    task = qpik.tasks.PositionTask()
+    task.set_target(qpik.spatial.translation(tip + np.array([0.0, 0.0, -0.3])))  # straight through the ball
+    controller = qpik.Controller(robot, [task], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    monitor = PairDistances(robot, [ball], self_collision=False)
+    q = robot.q_neutral.copy()
+    first = float(monitor.values(q).min())
+    assert first < 0.05 - 0.001  # deeper than the recovery band
+    for _ in range(100):
+        q = q + DT * controller.step(q, DT)
+        assert float(monitor.values(q).min()) >= first - 1e-4
+
+
+@pytest.mark.parametrize("solver", ["proxsuite", "osqp", "qpsolvers:quadprog"])
+def test_every_backend_holds_the_distance(solver: str) -> None:
+    worst, pressed = _hostile_run(qpik.robots.panda(), _box_and_ball(), 1500, seed=1, solver=solver)
+    assert worst >= 0.01 - 1e-4
+    assert pressed > 50
+
+
+def test_collision_rows_act_at_every_priority_level() -> None:
+    robot = qpik.robots.panda()
+    box = _box([0.45, 0.0, 0.35], [0.1, 0.3, 0.2])
+    avoid = CollisionAvoidance([box], min_distance=0.01)
+    reach = qpik.tasks.PositionTask(priority=0)
+    reach.set_target(qpik.spatial.translation(np.array([0.6, 0.0, 0.35])))
+    posture = qpik.tasks.PostureTask(robot.q_neutral + 0.5, priority=1, weight=1.0)
+    controller = qpik.Controller(
+        robot, [reach, posture], [JointPositionLimits(), JointVelocityLimits(), avoid]
+    )
+    monitor = PairDistances(robot, [box], self_collision=True, min_distance=0.01)
+    q, worst = robot.q_neutral.copy(), np.inf
+    for _ in range(400):
+        q = q + DT * controller.step(q, DT)
+        worst = min(worst, float(monitor.values(q).min()))
+    assert worst >= 0.01 - 1e-4
+
+
+def test_max_pairs_bounds_the_rows_the_qp_sees() -> None:
+    robot = qpik.robots.panda()
+    box = _box([0.45, 0.0, 0.35], [0.1, 0.3, 0.2])
+    avoid = CollisionAvoidance([box], min_distance=0.01, influence_distance=0.5, max_pairs=4)
+    controller = qpik.Controller(robot, [qpik.tasks.PostureTask(robot.q_neutral)], [avoid])
+    controller.step(robot.q_neutral, DT)
+    assert controller.problem.levels[0].qp.sizes[1] <= 4
+    _, l = _stage_rows(controller)
+    kept = l[controller.problem.qp_rows()]
+    assert np.all(kept >= np.sort(l[np.isfinite(l)])[-4])  # the closest won
+
+
+def test_bad_input_is_named() -> None:
+    robot = qpik.robots.panda()
+    with pytest.raises(qpik.InvalidInputError, match="influence_distance"):
+        CollisionAvoidance(min_distance=0.05, influence_distance=0.05)
+    with pytest.raises(qpik.InvalidInputError, match="radius"):
+        Capsule(-0.1, 0.2)
+    with pytest.raises(qpik.InvalidInputError, match="size"):
+        Box([0.1, -0.1, 0.1])
+    with pytest.raises(qpik.InvalidInputError, match="pose"):
+        Obstacle(Sphere(0.1), pose=np.full((4, 4), np.nan))
+    with pytest.raises(qpik.FrameNotFoundError):
+        robot.attach("no_such_frame", Sphere(0.1))
+    with pytest.raises(qpik.InvalidInputError, match="obstacles"):
+        CollisionAvoidance(obstacles=[Sphere(0.1)])  # type: ignore[list-item]
+    with pytest.raises(qpik.InvalidInputError, match="max_pairs"):
+        CollisionAvoidance(max_pairs=0)
+    bare = qpik.Robot.from_dh([qpik.dh.DHRow(a=1.0, alpha=0.0, d=0.0)], name="bare")
+    with pytest.raises(qpik.InvalidInputError, match="geometry"):
+        qpik.Controller(bare, [qpik.tasks.PostureTask([0.0])], [CollisionAvoidance()])
