@@ -19,9 +19,11 @@ from qpik._checks import joint_vector, positive, rigid_transform, vector_fast
 from qpik.chain import Fixed, Frame, Joint, Move, Step, merge_fixed
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.shapes import Shape
+from qpik.collision.urdf_geometry import collision_elements, disabled_pairs, read_geometry
 from qpik.dh import Convention, DHRow, dh_chain
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.kinematics import FrameEvaluator
+from qpik.mjcf import write_mjcf
 from qpik.symbolic_chain import SymbolicChain
 from qpik.urdf import parse_urdf, write_urdf
 
@@ -79,6 +81,7 @@ class Robot:
                 raise InvalidInputError(f"q_neutral {self.q_neutral} is outside the joint limits")
         self._shape = (self.n,)
         self._geometry: list[LinkGeometry] = []
+        self._disabled: set[frozenset[str]] = set()
         self._symbolic: SymbolicChain | None = None
         self._evaluators: dict[str | None, FrameEvaluator] = {}
 
@@ -106,16 +109,37 @@ class Robot:
 
     @classmethod
     def from_urdf(
-        cls, source: str | Path, base: str | None = None, tip: str | None = None, name: str | None = None
+        cls,
+        source: str | Path,
+        base: str | None = None,
+        tip: str | None = None,
+        name: str | None = None,
+        geometry: bool = True,
+        srdf: str | Path | None = None,
     ) -> Robot:
         """A robot from a URDF file path or XML string: the chain from ``base`` (default the
-        root link) to ``tip`` (required when the tree branches). See :mod:`qpik.urdf`."""
+        root link) to ``tip`` (required when the tree branches). See :mod:`qpik.urdf`. With
+        ``geometry``, the ``<collision>`` shapes of the chain's links become
+        :attr:`geometry` (see :mod:`qpik.collision.urdf_geometry`); an ``srdf`` file or
+        text adds its ``<disable_collisions>`` pairs (:meth:`disable_collisions`)."""
         model = parse_urdf(source, base=base, tip=tip)
-        return cls(model.joints, model.steps, tip=model.tip, name=name or model.name)
+        robot = cls(model.joints, model.steps, tip=model.tip, name=name or model.name)
+        if geometry:
+            robot.add_geometry(read_geometry(source, robot.frame_names))
+        if srdf is not None:
+            frames = set(robot.frame_names)
+            robot.disable_collisions([(a, b) for a, b in disabled_pairs(srdf) if a in frames and b in frames])
+        return robot
 
     def to_urdf(self) -> str:
-        """The model as URDF text, loadable by Pinocchio, MuJoCo or :meth:`from_urdf`."""
-        return write_urdf(self.name, self.joints, self.steps)
+        """The model as URDF text, loadable by Pinocchio, MuJoCo or :meth:`from_urdf`; the
+        geometry as ``<collision>`` elements (a capsule as a cylinder and two spheres)."""
+        return write_urdf(self.name, self.joints, self.steps, collision_elements(self.geometry))
+
+    def to_mjcf(self) -> str:
+        """The model as MuJoCo XML: a body per joint, a site per frame (named as the frame)
+        and a geom per collision shape (named as the shape)."""
+        return write_mjcf(self.name, self.joints, self.steps, self.geometry)
 
     # -- collision model ----------------------------------------------------------------------
 
@@ -145,6 +169,20 @@ class Robot:
     def clear_geometry(self) -> None:
         """Remove every attached shape."""
         self._geometry.clear()
+
+    def disable_collisions(self, pairs: Iterable[tuple[str, str]]) -> None:
+        """Never check the shapes of these pairs of frames against each other (an SRDF's
+        ``<disable_collisions>``)."""
+        for a, b in pairs:
+            for frame in (a, b):
+                if frame not in self.frame_names:
+                    raise FrameNotFoundError(frame, self.frame_names)
+            self._disabled.add(frozenset((a, b)))
+
+    @property
+    def disabled_collisions(self) -> frozenset[frozenset[str]]:
+        """The frame pairs :meth:`disable_collisions` left out."""
+        return frozenset(self._disabled)
 
     # -- kinematics ---------------------------------------------------------------------------
 

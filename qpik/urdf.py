@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +53,8 @@ class _UrdfJoint:
     limits: tuple[float, float, float]  # lower, upper, velocity
 
 
-def _floats(text: str | None, count: int, default: float, where: str) -> list[float]:
+def floats(text: str | None, count: int, default: float, where: str) -> list[float]:
+    """``count`` finite numbers from an attribute's text (``default`` each when absent)."""
     if text is None:
         return [default] * count
     try:
@@ -65,7 +66,8 @@ def _floats(text: str | None, count: int, default: float, where: str) -> list[fl
     return values
 
 
-def _read(source: str | Path) -> ET.Element:
+def read(source: str | Path) -> ET.Element:
+    """The ``<robot>`` element of a URDF file path or XML string."""
     text = str(source)
     if isinstance(source, Path) or "<" not in text:
         path = Path(text)
@@ -79,6 +81,14 @@ def _read(source: str | Path) -> ET.Element:
     if root.tag != "robot":
         raise InvalidInputError(f"URDF root element must be <robot>, got <{root.tag}>")
     return root
+
+
+def origin(element: ET.Element, where: str) -> np.ndarray:
+    """The 4×4 transform of an element's ``<origin xyz rpy>`` (identity when absent)."""
+    node = element.find("origin")
+    xyz = floats(None if node is None else node.get("xyz"), 3, 0.0, f"{where} origin xyz")
+    rpy = floats(None if node is None else node.get("rpy"), 3, 0.0, f"{where} origin rpy")
+    return spatial.transform(spatial.rpy_to_matrix(np.array(rpy)), xyz)
 
 
 def _joint(element: ET.Element, links: set[str]) -> _UrdfJoint:
@@ -100,12 +110,9 @@ def _joint(element: ET.Element, links: set[str]) -> _UrdfJoint:
         if link not in links:
             raise InvalidInputError(f"URDF {where}: {tag} link {link!r} is not defined")
         ends.append(link)
-    origin = element.find("origin")
-    xyz = _floats(None if origin is None else origin.get("xyz"), 3, 0.0, f"{where} origin xyz")
-    rpy = _floats(None if origin is None else origin.get("rpy"), 3, 0.0, f"{where} origin rpy")
     axis_node = element.find("axis")
     axis = np.array(
-        _floats(None if axis_node is None else axis_node.get("xyz"), 3, 0.0, f"{where} axis")
+        floats(None if axis_node is None else axis_node.get("xyz"), 3, 0.0, f"{where} axis")
         if axis_node is not None
         else [1.0, 0.0, 0.0]
     )
@@ -119,7 +126,7 @@ def _joint(element: ET.Element, links: set[str]) -> _UrdfJoint:
         kind,
         ends[0],
         ends[1],
-        spatial.transform(spatial.rpy_to_matrix(np.array(rpy)), xyz),
+        origin(element, where),
         (float(axis[0]), float(axis[1]), float(axis[2])),
         _limits(element, kind, where),
     )
@@ -137,7 +144,7 @@ def _limits(element: ET.Element, kind: str, where: str) -> tuple[float, float, f
         return -math.inf, math.inf, velocity
     if node is None:
         raise InvalidInputError(f"URDF {where}: a {kind} joint needs a <limit lower upper>")
-    lower, upper = (_floats(node.get(key), 1, 0.0, f"{where} limit {key}")[0] for key in ("lower", "upper"))
+    lower, upper = (floats(node.get(key), 1, 0.0, f"{where} limit {key}")[0] for key in ("lower", "upper"))
     if lower > upper:
         raise InvalidInputError(f"URDF {where}: limit lower {lower} > upper {upper}")
     return lower, upper, velocity
@@ -145,7 +152,7 @@ def _limits(element: ET.Element, kind: str, where: str) -> tuple[float, float, f
 
 def parse_urdf(source: str | Path, base: str | None = None, tip: str | None = None) -> UrdfChain:
     """The chain of a URDF from ``base`` (default: the root link) to ``tip``."""
-    root = _read(source)
+    root = read(source)
     links = [link.get("name") or "" for link in root.findall("link")]
     if "" in links or not links:
         raise InvalidInputError("URDF needs <link name=...> elements, each with a name")
@@ -240,10 +247,16 @@ def _path(
     return path[::-1]
 
 
-def write_urdf(name: str, joints: Sequence[Joint], chain: Sequence[Step]) -> str:
+def write_urdf(
+    name: str,
+    joints: Sequence[Joint],
+    chain: Sequence[Step],
+    collisions: Mapping[str, list[ET.Element]] | None = None,
+) -> str:
     """URDF text of a chain (its joints and steps, :mod:`qpik.chain`). DH offsets are folded
     into the joint origins, so joint values mean the same in both models; every link carries
-    a small placeholder inertia so that physics-based tools (MuJoCo) accept the file."""
+    a small placeholder inertia so that physics-based tools (MuJoCo) accept the file, and
+    the ``<collision>`` elements given for its name."""
     root = ET.Element("robot", name=name)
     steps = list(chain)
     current = steps[0].name if isinstance(steps[0], Frame) else "world"
@@ -285,6 +298,8 @@ def write_urdf(name: str, joints: Sequence[Joint], chain: Sequence[Step]) -> str
             if isinstance(follows, Frame):
                 absorbed.add(index + 1)
             current, pending = child, np.eye(4)
+    for link in root.findall("link"):
+        link.extend((collisions or {}).get(link.get("name") or "", []))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
 

@@ -308,3 +308,76 @@ def test_bad_input_is_named() -> None:
     bare = qpik.Robot.from_dh([qpik.dh.DHRow(a=1.0, alpha=0.0, d=0.0)], name="bare")
     with pytest.raises(qpik.InvalidInputError, match="geometry"):
         qpik.Controller(bare, [qpik.tasks.PostureTask([0.0])], [CollisionAvoidance()])
+
+
+_URDF = """<robot name="two">
+  <link name="base"><collision><geometry><box size="0.2 0.2 0.1"/></geometry></collision></link>
+  <link name="upper">
+    <collision name="upper_rod"><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.04" length="0.3"/></geometry></collision>
+    <collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.04"/></geometry></collision>
+    <collision><origin xyz="0 0 0.35"/><geometry><sphere radius="0.04"/></geometry></collision>
+  </link>
+  <link name="fore">{fore}</link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="2" effort="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0 0 0.4"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" velocity="2" effort="1"/></joint>
+</robot>"""
+_SPHERE = '<collision><origin xyz="0.1 0 0"/><geometry><sphere radius="0.03"/></geometry></collision>'
+
+
+def test_urdf_collision_primitives_load_and_round_trip() -> None:
+    robot = qpik.Robot.from_urdf(_URDF.format(fore=_SPHERE))
+    shapes = {g.name: g for g in robot.geometry}
+    assert isinstance(shapes["base_0"].shape, Box)
+    assert shapes["upper_rod"].shape == Capsule(0.04, 0.3)  # the cylinder and its two caps
+    assert len([g for g in robot.geometry if g.frame == "upper"]) == 1
+    assert shapes["fore_0"].shape == Sphere(0.03)
+    again = qpik.Robot.from_urdf(robot.to_urdf())
+    q = np.array([0.3, -0.7])
+    for a, b in zip(robot.geometry, again.geometry, strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(
+            robot.fk(q, a.frame) @ a.offset, again.fk(q, b.frame) @ b.offset, atol=1e-12
+        )
+    kinematics_only = qpik.Robot.from_urdf(_URDF.format(fore=_SPHERE), geometry=False)
+    assert kinematics_only.geometry == ()
+
+
+def test_a_urdf_mesh_is_named_in_the_error_unless_geometry_is_off() -> None:
+    mesh = '<collision><geometry><mesh filename="package://arm/meshes/fore.stl"/></geometry></collision>'
+    with pytest.raises(qpik.InvalidInputError, match="fore.stl"):
+        qpik.Robot.from_urdf(_URDF.format(fore=mesh))
+    assert qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=False).n == 2
+
+
+def test_srdf_disable_collisions_leaves_the_pair_out() -> None:
+    srdf = '<robot name="two"><disable_collisions link1="base" link2="fore" reason="Never"/></robot>'
+    robot = qpik.Robot.from_urdf(_URDF.format(fore=_SPHERE), srdf=srdf)
+    assert frozenset(("base", "fore")) in robot.disabled_collisions
+    names = {p.name for p in collision_pairs(robot, (), True, -1.0)}
+    assert "base_0–fore_0" not in names
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_to_mjcf_loads_in_mujoco_with_the_same_kinematics_and_geometry(name: str) -> None:
+    mujoco = pytest.importorskip("mujoco")
+    robot = getattr(qpik.robots, name)()
+    model = mujoco.MjModel.from_xml_string(robot.to_mjcf())
+    data = mujoco.MjData(model)
+    assert model.ngeom == len(robot.geometry) and model.nq == robot.n
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = np.clip(rng.normal(size=robot.n), robot.q_min, robot.q_max)
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        for frame in robot.frame_names:
+            site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, frame)
+            T = robot.fk(q, frame)
+            np.testing.assert_allclose(data.site_xpos[site], T[:3, 3], atol=1e-9)
+            np.testing.assert_allclose(data.site_xmat[site].reshape(3, 3), T[:3, :3], atol=1e-9)
+        for item in robot.geometry:
+            geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, item.name)
+            T = robot.fk(q, item.frame) @ item.offset
+            np.testing.assert_allclose(data.geom_xpos[geom], T[:3, 3], atol=1e-9)
+            np.testing.assert_allclose(data.geom_xmat[geom].reshape(3, 3), T[:3, :3], atol=1e-9)

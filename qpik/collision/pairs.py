@@ -11,6 +11,8 @@ each other, minus
   (never within 0.1 m in any of them), found by sampling the joint space
   (2000 configurations, fixed seed, within the joint limits) as MoveIt's setup
   assistant does, cached per model,
+- the pairs of frames the robot was told to leave out
+  (:meth:`~qpik.Robot.disable_collisions`, an SRDF's ``<disable_collisions>``),
 - the ``exclude`` pairs (shape names, both orders),
 
 plus the ``include`` pairs whatever the sampling said. :class:`PairDistances`
@@ -90,7 +92,8 @@ def collision_pairs(
             (a, b)
             for i, a in enumerate(geometry)
             for b in geometry[i + 1 :]
-            if frozenset((a.frame, b.frame)) not in neighbours and a.frame != b.frame
+            if frozenset((a.frame, b.frame)) not in neighbours | robot.disabled_collisions
+            and a.frame != b.frame
         ]
         skip = _sampled_out(robot, candidates, min_distance)
         pairs += [

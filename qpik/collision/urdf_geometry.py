@@ -1,0 +1,154 @@
+r"""A robot's collision geometry in URDF: ``<collision>`` elements read and written, and
+the ``<disable_collisions>`` of an SRDF.
+
+Reading: ``<box size>``, ``<sphere radius>`` and ``<cylinder radius length>`` become
+:class:`~qpik.collision.Box`, :class:`~qpik.collision.Sphere` and a capsule: a
+cylinder with a sphere of its radius on each end (how URDF writes a capsule,
+franka_description's self-collision model among others) is that exact capsule; a lone
+cylinder becomes the capsule around it (its axis segment, its radius: the cylinder
+plus two caps, which keeps the distances conservative; qpik has no closed-form
+cylinder distances). Meshes are not read yet: a ``<mesh>`` raises
+:class:`~qpik.InvalidInputError` naming the file, unless ``geometry=False``.
+
+Writing: a capsule as a cylinder and two spheres, the other primitives as themselves.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from qpik import spatial
+from qpik.collision.geometry import LinkGeometry
+from qpik.collision.shapes import Box, Capsule, Cylinder, Shape, Sphere
+from qpik.exceptions import InvalidInputError
+from qpik.urdf import floats, origin, read
+
+
+def read_geometry(source: str | Path, links: Iterable[str]) -> list[LinkGeometry]:
+    """The collision shapes of the URDF's ``links`` (each attached to the frame of its link's
+    name), named ``<collision name>`` or ``<link>_<k>``."""
+    root = read(source)
+    wanted = set(links)
+    model: list[LinkGeometry] = []
+    for link in root.findall("link"):
+        name = link.get("name") or ""
+        if name not in wanted:
+            continue
+        found = [_collision(name, k, element) for k, element in enumerate(link.findall("collision"))]
+        model += _capsules(name, found)
+    return model
+
+
+def _collision(link: str, k: int, element: ET.Element) -> LinkGeometry:
+    where = f"link {link!r} collision {k}"
+    name = element.get("name") or f"{link}_{k}"
+    geometry = element.find("geometry")
+    shapes = [] if geometry is None else list(geometry)
+    if len(shapes) != 1:
+        raise InvalidInputError(f"URDF {where}: <geometry> needs exactly one shape")
+    node = shapes[0]
+    shape: Shape
+    if node.tag == "box":
+        shape = Box(floats(node.get("size"), 3, 0.0, f"{where} box size"))
+    elif node.tag == "sphere":
+        shape = Sphere(floats(node.get("radius"), 1, 0.0, f"{where} sphere radius")[0])
+    elif node.tag == "cylinder":
+        radius = floats(node.get("radius"), 1, 0.0, f"{where} cylinder radius")[0]
+        shape = Cylinder(radius, floats(node.get("length"), 1, 0.0, f"{where} cylinder length")[0])
+    elif node.tag == "mesh":
+        raise InvalidInputError(
+            f"URDF {where}: mesh {node.get('filename')!r} cannot be read yet (qpik handles box, "
+            "sphere, cylinder and capsules); pass geometry=False for kinematics only"
+        )
+    else:
+        raise InvalidInputError(f"URDF {where}: unknown shape <{node.tag}>")
+    return LinkGeometry(name, link, shape, origin(element, where))
+
+
+def _capsules(link: str, found: list[LinkGeometry]) -> list[LinkGeometry]:
+    """Each cylinder with a sphere of its radius on each end, merged into that capsule (the
+    spheres consumed); a lone cylinder, the capsule around it."""
+    spheres = [g for g in found if isinstance(g.shape, Sphere)]
+    used: set[int] = set()
+    model = []
+    for item in found:
+        if not isinstance(item.shape, Cylinder):
+            continue
+        r, half = item.shape.radius, 0.5 * item.shape.length
+        ends = [item.offset[:3, 3] + s * half * item.offset[:3, 2] for s in (-1.0, 1.0)]
+        caps = [
+            next(
+                (
+                    id(g)
+                    for g in spheres
+                    if id(g) not in used
+                    and isinstance(g.shape, Sphere)
+                    and abs(g.shape.radius - r) < 1e-9
+                    and np.allclose(g.offset[:3, 3], end, atol=1e-9)
+                ),
+                None,
+            )
+            for end in ends
+        ]
+        if None not in caps:
+            used.update(c for c in caps if c is not None)
+        model.append(LinkGeometry(item.name, link, Capsule(r, item.shape.length), item.offset))
+    return model + [g for g in found if not isinstance(g.shape, Cylinder) and id(g) not in used]
+
+
+def collision_elements(geometry: Sequence[LinkGeometry]) -> dict[str, list[ET.Element]]:
+    """``<collision>`` elements per frame (link) name; a capsule is a cylinder and two spheres."""
+    elements: dict[str, list[ET.Element]] = {}
+    for item in geometry:
+        shape, T = item.shape, item.offset
+        parts: list[tuple[str, dict[str, str], np.ndarray]] = []
+        if isinstance(shape, Capsule):
+            size = {"radius": repr(shape.radius), "length": repr(shape.length)}
+            parts.append(("cylinder", size, T))
+            for s in (-1.0, 1.0):
+                end = T @ spatial.translation(np.array([0.0, 0.0, s * 0.5 * shape.length]))
+                parts.append(("sphere", {"radius": repr(shape.radius)}, end))
+        elif isinstance(shape, Cylinder):
+            parts.append(("cylinder", {"radius": repr(shape.radius), "length": repr(shape.length)}, T))
+        elif isinstance(shape, Sphere):
+            parts.append(("sphere", {"radius": repr(shape.radius)}, T))
+        elif isinstance(shape, Box):
+            parts.append(("box", {"size": " ".join(repr(v) for v in shape.size)}, T))
+        else:
+            raise InvalidInputError(f"{item.name!r}: URDF has no {type(shape).__name__}")
+        for k, (tag, attributes, pose) in enumerate(parts):
+            element = ET.Element("collision", name=item.name if k == 0 else f"{item.name}_cap{k}")
+            ET.SubElement(
+                element,
+                "origin",
+                xyz=" ".join(repr(float(v)) for v in pose[:3, 3]),
+                rpy=" ".join(repr(float(v)) for v in spatial.matrix_to_rpy(pose[:3, :3])),
+            )
+            ET.SubElement(ET.SubElement(element, "geometry"), tag, attributes)
+            elements.setdefault(item.frame, []).append(element)
+    return elements
+
+
+def disabled_pairs(source: str | Path) -> list[tuple[str, str]]:
+    """The ``<disable_collisions link1 link2>`` pairs of an SRDF file path or XML string."""
+    text = str(source)
+    if isinstance(source, Path) or "<" not in text:
+        path = Path(text)
+        if not path.is_file():
+            raise InvalidInputError(f"SRDF file not found: {path}")
+        text = path.read_text()
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InvalidInputError(f"SRDF is not well-formed XML: {exc}") from exc
+    pairs = []
+    for element in root.iter("disable_collisions"):
+        a, b = element.get("link1"), element.get("link2")
+        if not a or not b:
+            raise InvalidInputError("SRDF <disable_collisions> needs link1 and link2")
+        pairs.append((a, b))
+    return pairs
