@@ -62,8 +62,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     info = commands.add_parser("info", help="report on a built-in robot")
     info.add_argument("robot", nargs="?", default="ur5e")
     info.add_argument("--q", type=float, nargs="+", help="joint values (rad); default neutral")
-    demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits")
-    demo.add_argument("--robot", default="ur5e")
+    demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
+    demo.add_argument("--scene", choices=("circle", "obstacle"), default="circle")
+    demo.add_argument(
+        "--robot", default="ur5e", help="for the circle scene (the obstacle scene is the Panda's)"
+    )
     demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp or qpsolvers:<name>")
     demo.add_argument("--steps", type=int, default=1000)
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
@@ -72,6 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "info":
         q = None if args.q is None else np.array(args.q)
         print(report(robot, q))
+    elif args.scene == "obstacle":
+        return _obstacle_demo(args.steps if args.steps != 1000 else 1200, args.plot)
     else:
         return _demo(robot, args.solver, args.steps, args.plot)
     return 0
@@ -93,6 +98,24 @@ def _demo(robot: qpik.Robot, solver: str, steps: int, plot: str) -> int:
 
         try:
             print(f"  plot saved to {plot_run(run, plot)}")
+        except ImportError:  # matplotlib is the optional 'plot' extra
+            print("  (no plot: install the 'plot' extra for matplotlib)")
+    return 0
+
+
+def _obstacle_demo(steps: int, plot: str) -> int:
+    from qpik.obstacle_demo import TARGETS, run_obstacle
+    from qpik.obstacle_demo import report as obstacle_report
+
+    if steps < len(TARGETS):
+        raise SystemExit(f"qpik: --steps must be >= {len(TARGETS)} for the obstacle scene, got {steps}")
+    run = run_obstacle(steps_per_target=steps // len(TARGETS))
+    print(obstacle_report(run))
+    if plot:
+        from qpik.plotting import plot_obstacle_run
+
+        try:
+            print(f"  plot saved to {plot_obstacle_run(run, plot)}")
         except ImportError:  # matplotlib is the optional 'plot' extra
             print("  (no plot: install the 'plot' extra for matplotlib)")
     return 0

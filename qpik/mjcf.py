@@ -32,7 +32,7 @@ def write_mjcf(
             pending = pending @ step.transform
         elif isinstance(step, Frame):
             placed[step.name] = (body, pending.copy())
-            ET.SubElement(body, "site", name=step.name, **_pose(pending), size="0.005")
+            ET.SubElement(body, "site", {"name": step.name, **_pose(pending), "size": "0.005"})
         else:
             joint = joints[step.joint]
             revolute = joint.kind == "revolute"
@@ -41,7 +41,7 @@ def write_mjcf(
                 if revolute
                 else spatial.translation(joint.offset * np.array(joint.axis))
             )
-            body = ET.SubElement(body, "body", name=f"{joint.name}_body", **_pose(pending @ offset))
+            body = ET.SubElement(body, "body", {"name": f"{joint.name}_body", **_pose(pending @ offset)})
             ET.SubElement(body, "inertial", pos="0 0 0", mass="0.01", diaginertia="1e-5 1e-5 1e-5")
             attributes = {
                 "name": joint.name,
@@ -54,7 +54,7 @@ def write_mjcf(
             pending = np.eye(4)
     for item in geometry:
         owner, at = placed[item.frame]
-        ET.SubElement(owner, "geom", name=item.name, **_shape(item), **_pose(at @ item.offset))
+        ET.SubElement(owner, "geom", {"name": item.name, **_shape(item), **_pose(at @ item.offset)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
 

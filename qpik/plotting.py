@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from qpik.demo import CircleRun
+from qpik.obstacle_demo import ObstacleRun
 
 
 def plot_run(run: CircleRun, path: str | Path) -> Path:
@@ -25,6 +28,32 @@ def plot_run(run: CircleRun, path: str | Path) -> Path:
     axes[2].set_ylabel("manipulability")
     axes[2].set_xlabel("time (s)")
     fig.suptitle(f"{run.robot.name}: circle tracking with '{run.solver}'")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_obstacle_run(run: ObstacleRun, path: str | Path) -> Path:
+    """Save the distance to the box (with the minimum distance), the closest
+    self-distance and the hand's error over time to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    axes[0].plot(run.t, run.to_box * 1e3, label="arm to box")
+    axes[0].plot(run.t, run.to_self * 1e3, label="arm to itself", alpha=0.7)
+    axes[0].axhline(run.min_distance * 1e3, color="k", linestyle="--", label="min_distance")
+    axes[0].set_ylabel("distance (mm)")
+    axes[0].set_ylim(0, max(100.0, 1.1e3 * run.min_distance))
+    axes[0].legend(fontsize="small")
+    axes[1].semilogy(run.t, np.maximum(run.error, 1e-6) * 1e3)
+    axes[1].set_ylabel("hand error (mm)")
+    axes[1].set_xlabel("time (s)")
+    fig.suptitle(f"{run.robot.name} reaching for targets behind a box")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -313,7 +313,8 @@ def test_bad_input_is_named() -> None:
 _URDF = """<robot name="two">
   <link name="base"><collision><geometry><box size="0.2 0.2 0.1"/></geometry></collision></link>
   <link name="upper">
-    <collision name="upper_rod"><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.04" length="0.3"/></geometry></collision>
+    <collision name="upper_rod"><origin xyz="0 0 0.2"/>
+      <geometry><cylinder radius="0.04" length="0.3"/></geometry></collision>
     <collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.04"/></geometry></collision>
     <collision><origin xyz="0 0 0.35"/><geometry><sphere radius="0.04"/></geometry></collision>
   </link>
@@ -346,7 +347,7 @@ def test_urdf_collision_primitives_load_and_round_trip() -> None:
 
 def test_a_urdf_mesh_is_named_in_the_error_unless_geometry_is_off() -> None:
     mesh = '<collision><geometry><mesh filename="package://arm/meshes/fore.stl"/></geometry></collision>'
-    with pytest.raises(qpik.InvalidInputError, match="fore.stl"):
+    with pytest.raises(qpik.InvalidInputError, match=r"fore\.stl"):
         qpik.Robot.from_urdf(_URDF.format(fore=mesh))
     assert qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=False).n == 2
 

@@ -68,3 +68,23 @@ def test_example_script_runs() -> None:
     )
     assert "tracking error: RMS" in result.stdout
     assert "2 priority levels" in result.stdout
+
+
+def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    plot = tmp_path / "obstacle.png"
+    assert main(["demo", "--scene", "obstacle", "--steps", "400", "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    assert "minimum distance held at every step" in out and "watched pairs" in out
+    assert plot.stat().st_size > 10_000
+
+
+def test_obstacle_example_reaches_the_free_targets() -> None:
+    from qpik.obstacle_demo import run_obstacle
+
+    run = run_obstacle(steps_per_target=300)
+    assert run.to_box.min() >= run.min_distance - 1e-4 and run.to_self.min() >= run.min_distance - 1e-4
+    ends = run.error.reshape(4, -1)[:, -1]
+    assert ends[0] < 1e-3 and ends[2] < 1e-3  # the free targets are reached
+    assert run.to_box.min() < run.min_distance + 1e-3  # and the box was pressed against
