@@ -84,10 +84,11 @@ def report(run: ObstacleRun) -> str:
     held = run.to_box.min() >= run.min_distance - 1e-4 and run.to_self.min() >= run.min_distance - 1e-4
     lines = [
         f"{run.robot.name} reaching behind a box: {run.t.size} steps, {run.pairs} watched pairs",
-        f"  closest to the box:  {run.to_box.min() * 1e3:.2f} mm (min_distance {run.min_distance * 1e3:.0f} mm)",
+        f"  closest to the box:  {run.to_box.min() * 1e3:.2f} mm "
+        f"(min_distance {run.min_distance * 1e3:.0f} mm)",
         f"  closest to itself:   {run.to_self.min() * 1e3:.2f} mm",
         f"  minimum distance {'held' if held else 'NOT held'} at every step",
-        f"  hand error at the end of each target: "
+        "  hand error at the end of each target: "
         + ", ".join(f"{e * 1e3:.1f} mm" for e in run.error.reshape(len(TARGETS), -1)[:, -1]),
         f"  step time: median {np.median(micro):.1f} µs, p99 {np.percentile(micro, 99):.1f} µs",
     ]
