@@ -190,7 +190,7 @@ class Controller:
             qd = self._solve()
             used = previous
             for _ in range(_SECOND_ORDER_PASSES):
-                if not (problem.stages and problem.qp_rows().size and _changed(qd, used, dt)):
+                if not (problem.stages and problem.touching() and _changed(qd, used, dt)):
                     break
                 used, qd = qd, self._solve_again(qd)
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named

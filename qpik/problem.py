@@ -144,7 +144,8 @@ class Problem:
             if c.stage is not None:
                 block = slice(start, start + c.count)
                 arrays = [o.bind() for o in c.stage.owners]
-                targets = [out["C"][block], out["l"][block], out["u"][block]]
+                targets: list[np.ndarray | None] = [out["C"][block], out["l"][block], out["u"][block]]
+                targets += [None] * (c.stage.function.n_out() - 3)
                 stage = CompiledFunction(
                     c.stage.function,
                     jit=self.robot.jit,
@@ -162,6 +163,11 @@ class Problem:
         if active is not None and active.select():
             for level in self.levels:
                 level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
+
+    def touching(self) -> bool:
+        """Whether a staged constraint reports pairs in contact (its ``contact`` output):
+        then its rows depend on ``qd_prev`` (see :meth:`restage`)."""
+        return any(s.outputs["contact"][0, 0] > 0 for s in self.stages if "contact" in s.outputs)
 
     def qp_rows(self) -> np.ndarray:
         """Which general rows of the problem the QPs' rows are, in order."""

@@ -345,11 +345,14 @@ def test_urdf_collision_primitives_load_and_round_trip() -> None:
     assert kinematics_only.geometry == ()
 
 
-def test_a_urdf_mesh_is_named_in_the_error_unless_geometry_is_off() -> None:
+def test_a_urdf_mesh_is_named_in_a_warning_or_an_error() -> None:
     mesh = '<collision><geometry><mesh filename="package://arm/meshes/fore.stl"/></geometry></collision>'
+    with pytest.warns(UserWarning, match=r"fore\.stl"):
+        robot = qpik.Robot.from_urdf(_URDF.format(fore=mesh))
+    assert {g.frame for g in robot.geometry} == {"base", "upper"}  # the mesh left out
     with pytest.raises(qpik.InvalidInputError, match=r"fore\.stl"):
-        qpik.Robot.from_urdf(_URDF.format(fore=mesh))
-    assert qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=False).n == 2
+        qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=True)
+    assert qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=False).geometry == ()
 
 
 def test_srdf_disable_collisions_leaves_the_pair_out() -> None:

@@ -22,7 +22,9 @@ quadratic in them).
 Inputs: ``q`` (n), ``dt`` (1), ``qd_prev`` (n), the constraint's parameter array (its
 ``min_distance``, ``influence`` and ``gain`` at ``slots``), then each obstacle's
 array (pose 16 row-major, twist 6). Outputs: ``C`` (rows × n, stored transposed for
-:class:`~qpik.compiled.CompiledFunction`), ``l`` and ``u`` (rows).
+:class:`~qpik.compiled.CompiledFunction`), ``l`` and ``u`` (rows), and ``contact``: how
+many pairs are within :data:`CONTACT_BAND` of the minimum distance (their rows read
+``qd_prev``, so a controller iterates on the command only then).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from qpik.collision.pairs import Pair, pose
 from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
 from qpik.spatial import skew
 
+CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
 _IMMOVABLE = 1e-9  # m/s per rad/s: a piece no joint moves has no row
 _SAME_POINT = 1e-4  # m: witness points this close are one contact (the first, closest, kept)
 RateLaw = Callable[[ca.SX, ca.SX, ca.SX], ca.SX]  # (distance, params, dt) -> lowest allowed rate
@@ -111,7 +114,10 @@ def _narrow(
 ) -> ca.Function:
     """The switch between the far function of one kind of pair (zero rows, no bound) and
     the near one (the rows and lower bounds of every piece): one per kind (shape types,
-    whether b is an obstacle), dimensions as inputs."""
+    whether b is an obstacle), dimensions as inputs. The near one evaluates the pieces
+    where the last command leads (the second-order correction) only when a piece is
+    within :data:`CONTACT_BAND` of the minimum distance; farther, the gap closes by a
+    share of itself per step and a second-order error cannot cross it."""
     key = (type(a), type(b), obstacle)
     if key in cache:
         return cache[key]
@@ -122,19 +128,14 @@ def _narrow(
     ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
     twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
     qd = ca.SX.sym("qd_prev", n)
-    rows: list[ca.SX] = []
-    lows: list[ca.SX] = []
+    rows, lows, linear, scale, distances = [], [], [], [], []
     found: list[Contact] = []
-    now, ahead = pieces(a, T_a, b, T_b), pieces(a, ahead_a, b, ahead_b)
-    for (_, c), (_, c_ahead) in zip(now, ahead, strict=True):
+    for _, c in pieces(a, T_a, b, T_b):
         row = -_point_row(c.normal, c.point_a, J_a, o_a)
         if obstacle:  # the obstacle's own motion along n closes or opens the gap
             approach = ca.dot(c.normal, twist[:3] + ca.cross(twist[3:], c.point_b - T_b[:3, 3]))
         else:
             row, approach = row + _point_row(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
-        # what the last step's rates would do beyond the linearisation (second order)
-        curvature = ca.fmin(c_ahead.distance - c.distance - dt * (row @ qd), 0.0)
-        least = law(c.distance, params, dt) - approach - curvature / dt
         # a piece whose witness points are an earlier piece's (the closest points at a
         # capsule's end) repeats its row: switched off, as a repeated row is degenerate
         # for every backend
@@ -144,15 +145,42 @@ def _narrow(
             repeated = ca.logic_or(repeated, gap < _SAME_POINT)
         found.append(c)
         # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
-        size = ca.norm_2(row)
-        movable = size > _IMMOVABLE
-        rows.append(row / ca.fmax(size, _IMMOVABLE))
-        switched_on = ca.logic_and(ca.logic_and(c.distance < params[1], ca.logic_not(repeated)), movable)
-        lows.append(ca.if_else(switched_on, least / ca.fmax(size, _IMMOVABLE), -ca.inf))
-    inputs = [size_a, T_a, J_a, o_a, ahead_a, size_b, T_b, J_b, o_b, ahead_b, twist, params, dt, qd]
+        size = ca.fmax(ca.norm_2(row), _IMMOVABLE)
+        on = ca.logic_and(c.distance < params[1], ca.logic_not(repeated))
+        on = ca.logic_and(on, ca.norm_2(row) > _IMMOVABLE)
+        rows.append(row / size)
+        lows.append(ca.if_else(on, (law(c.distance, params, dt) - approach) / size, -ca.inf))
+        linear.append(c.distance + dt * (row @ qd))  # where the linearisation puts the piece
+        scale.append(dt * size)
+        distances.append(c.distance)
+    now_inputs = [size_a, T_a, J_a, o_a, size_b, T_b, J_b, o_b, twist, params, dt, qd]
     kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
-    near = ca.Function(f"near_{kind}", inputs, [ca.vertcat(*rows).T, ca.vertcat(*lows)])
-    far = ca.Function(f"far_{kind}", inputs, [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows))])
+    outputs = [ca.vertcat(*rows).T, *(ca.vertcat(*x) for x in (lows, linear, scale, distances))]
+    now = ca.Function(f"now_{kind}", now_inputs, outputs)
+    ahead_inputs = [size_a, ahead_a, size_b, ahead_b]
+    reached = ca.vertcat(*(c.distance for _, c in pieces(a, ahead_a, b, ahead_b)))
+    ahead = ca.Function.conditional(
+        f"ahead_{kind}",
+        [ca.Function(f"no_ahead_{kind}", ahead_inputs, [ca.inf * ca.DM.ones(len(rows))])],
+        ca.Function(f"reached_{kind}", ahead_inputs, [reached]),
+    )
+    # the near case: an MX function of the two, plus the second-order tightening
+    mx = [ca.MX.sym(f"a{k}", x.sparsity()) for k, x in enumerate((size_a, T_a, J_a, o_a, ahead_a))]
+    mx += [ca.MX.sym(f"b{k}", x.sparsity()) for k, x in enumerate((size_b, T_b, J_b, o_b, ahead_b))]
+    m_twist, m_params, m_dt, m_qd = (
+        ca.MX.sym(f"p{k}", x.sparsity()) for k, x in enumerate((twist, params, dt, qd))
+    )
+    m_sa, m_Ta, m_Ja, m_oa, m_aa, m_sb, m_Tb, m_Jb, m_ob, m_ab = mx
+    C, low, lin, sc, dist = now(m_sa, m_Ta, m_Ja, m_oa, m_sb, m_Tb, m_Jb, m_ob, m_twist, m_params, m_dt, m_qd)
+    contact = ca.mmin(dist) < m_params[0] + CONTACT_BAND
+    curvature = ca.fmin(ahead(contact, m_sa, m_aa, m_sb, m_ab) - lin, 0.0)
+    inputs = [*mx, m_twist, m_params, m_dt, m_qd]
+    near = ca.Function(f"near_{kind}", inputs, [C, low - curvature / sc, contact])
+    far = ca.Function(
+        f"far_{kind}",
+        inputs,
+        [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows)), ca.DM(0.0)],
+    )
     cache[key] = ca.Function.conditional(f"pair_{kind}", [far], near)
     return cache[key]
 
@@ -209,7 +237,7 @@ def rows_function(
     params = ca.vertcat(*(own[s] for s in slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
     cache: dict[Any, ca.Function] = {}
-    rows, lows = [], []
+    rows, lows, contacts = [], [], []
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(pairs):
         obstacle = isinstance(p.b, Obstacle)
@@ -238,11 +266,15 @@ def rows_function(
                 ahead_of[id(b)],
                 zeros6,
             ]
-        C, l = switch(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
+        C, l, touching = switch(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
         rows.append(C)
         lows.append(l)
+        contacts.append(touching)
     # stored transposed, as dense_function does: n × rows is the row-major rows × n
     C, l = ca.horzcat(*rows), ca.vertcat(*lows).T
     names = ["q", "dt", "qd_prev", "params", *(f"obstacle{k}" for k in range(len(others)))]
     u = ca.inf * ca.MX.ones(l.shape)
-    return ca.Function(name, [q, dt, qd, own, *others], [C, l, u], names, ["C", "l", "u"])
+    touching = ca.sum1(ca.vertcat(*contacts))
+    return ca.Function(
+        name, [q, dt, qd, own, *others], [C, l, u, touching], names, ["C", "l", "u", "contact"]
+    )

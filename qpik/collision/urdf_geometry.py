@@ -7,14 +7,16 @@ cylinder with a sphere of its radius on each end (how URDF writes a capsule,
 franka_description's self-collision model among others) is that exact capsule; a lone
 cylinder becomes the capsule around it (its axis segment, its radius: the cylinder
 plus two caps, which keeps the distances conservative; qpik has no closed-form
-cylinder distances). Meshes are not read yet: a ``<mesh>`` raises
-:class:`~qpik.InvalidInputError` naming the file, unless ``geometry=False``.
+cylinder distances). Meshes are not read yet: with ``strict`` a ``<mesh>`` raises
+:class:`~qpik.InvalidInputError` naming the file; otherwise it is left out with a
+:class:`UserWarning` that names it.
 
 Writing: a capsule as a cylinder and two spheres, the other primitives as themselves.
 """
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -28,18 +30,31 @@ from qpik.exceptions import InvalidInputError
 from qpik.urdf import floats, origin, read
 
 
-def read_geometry(source: str | Path, links: Iterable[str]) -> list[LinkGeometry]:
+def read_geometry(source: str | Path, links: Iterable[str], strict: bool = False) -> list[LinkGeometry]:
     """The collision shapes of the URDF's ``links`` (each attached to the frame of its link's
     name), named ``<collision name>`` or ``<link>_<k>``."""
     root = read(source)
     wanted = set(links)
     model: list[LinkGeometry] = []
+    skipped: list[str] = []
     for link in root.findall("link"):
         name = link.get("name") or ""
         if name not in wanted:
             continue
-        found = [_collision(name, k, element) for k, element in enumerate(link.findall("collision"))]
+        found = []
+        for k, element in enumerate(link.findall("collision")):
+            mesh = element.find("geometry/mesh")
+            if mesh is not None and not strict:
+                skipped.append(f"{name}: {mesh.get('filename')}")
+                continue
+            found.append(_collision(name, k, element))
         model += _capsules(name, found)
+    if skipped:
+        warnings.warn(
+            "qpik cannot read collision meshes yet; left out: " + "; ".join(skipped),
+            UserWarning,
+            stacklevel=3,
+        )
     return model
 
 
@@ -62,7 +77,8 @@ def _collision(link: str, k: int, element: ET.Element) -> LinkGeometry:
     elif node.tag == "mesh":
         raise InvalidInputError(
             f"URDF {where}: mesh {node.get('filename')!r} cannot be read yet (qpik handles box, "
-            "sphere, cylinder and capsules); pass geometry=False for kinematics only"
+            "sphere, cylinder and capsules); pass geometry=False for kinematics only, or "
+            "geometry=None to leave meshes out with a warning"
         )
     else:
         raise InvalidInputError(f"URDF {where}: unknown shape <{node.tag}>")

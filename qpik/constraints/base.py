@@ -32,7 +32,8 @@ from qpik.parameters import Parametrized
 class StagedRows:
     """Rows computed by a function of their own, run right after the problem's:
     ``function`` maps ``(q, dt, qd_prev, *arrays of owners)`` to ``C`` (stored transposed, n × r),
-    ``l`` and ``u`` (1 × r each), which it writes over the problem's rows. For rows whose
+    ``l`` and ``u`` (1 × r each), which it writes over the problem's rows, and optionally
+    ``contact`` (1: more than 0 when the rows read ``qd_prev``). For rows whose
     cost is worth branching on (collision pairs far apart skip their narrow phase),
     which one SX expression cannot do."""
 
