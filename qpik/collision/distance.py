@@ -11,11 +11,10 @@ differentiate it along q; :func:`qpik.collision.distance` evaluates it numerical
   (clamped least squares on the segment parameters, Lumelsky's method, written
   without branches), less both radii.
 - Box and a round shape: the signed distance φ from a point to a box is convex and
-  piecewise simple along the segment: outside, one quadratic between consecutive
-  (sorted) crossings of the face planes; inside, the largest of the linear
-  :math:`|x_i| - h_i`. Its least value is at one of 30 candidates (the crossings, the
-  clamped stationary point of each quadratic piece, the mid-plane crossings and the
-  points of equal depth to two faces), which makes the result exact.
+  piecewise simple along the segment: outside, its square is one quadratic between
+  consecutive (sorted) crossings of the face planes, whose derivative's zero is
+  bracketed and interpolated exactly; inside, it is the largest of the linear
+  :math:`|x_i| - h_i`, least at one of 17 kinks (see :func:`_box_segment_parameter`).
 - Half-space and a round shape or a box: the lowest point along the outward normal.
 
 Pairs without a closed form here (box–box, cylinders, meshes) raise
@@ -116,14 +115,6 @@ def _half(box: Box) -> ca.DM | ca.SX:
     return 0.5 * box.size if isinstance(box.size, ca.SX) else ca.DM(box.half)
 
 
-def _signed_square(half: ca.DM | ca.SX, x: ca.SX) -> ca.SX:
-    """φ|φ| for the signed box distance φ of x (same order as φ, no square root): the
-    squared gap outside, minus the squared depth inside."""
-    gap = x - _clamp(x, -half, half)
-    deepest = ca.fmax(ca.fabs(x[0]) - half[0], ca.fmax(ca.fabs(x[1]) - half[1], ca.fabs(x[2]) - half[2]))
-    return ca.sumsqr(gap) - ca.fmin(deepest, 0.0) ** 2
-
-
 def _sorted(values: list[ca.SX]) -> list[ca.SX]:
     """``values`` in increasing order (odd–even transposition: n rounds of fmin/fmax pairs)."""
     values = list(values)
@@ -134,40 +125,48 @@ def _sorted(values: list[ca.SX]) -> list[ca.SX]:
 
 
 def _box_segment_parameter(half: ca.DM | ca.SX, u: ca.SX, w: ca.SX) -> ca.SX:
-    """The t in [0, 1] that minimises the signed box distance of u + t w (box frame).
+    r"""The t in [0, 1] that minimises the signed box distance φ of x(t) = u + t w (box frame).
 
-    Outside the box the squared distance is one quadratic between consecutive crossings of
-    the face planes (sorted), so its least value is at a crossing or at the clamped
-    stationary point of that quadratic. Inside it is the largest of |x_i| - h_i, least at
-    an end, where two of those cross, or where some x_i = 0. The least of the candidates
-    is exact."""
+    Outside: :math:`f(t) = \sum_i \max(|x_i| - h_i, 0)^2` is convex and piecewise quadratic
+    between the (sorted) crossings of the face planes, so :math:`f'` is continuous,
+    nondecreasing and linear between them: its zero is found exactly by bracketing it
+    between two consecutive crossings and interpolating (or is an end of [0, 1]).
+    Inside: the depth :math:`\psi(t) = \max_i(|x_i| - h_i)` is convex and piecewise
+    linear, least at an end, a mid-plane crossing (a kink of :math:`|x_i|`) or where two
+    faces are equally deep. As :math:`\psi \le \varphi` everywhere and :math:`\psi < 0`
+    only inside, the least ψ of those candidates, when negative, is the deepest point of
+    a segment that enters the box; otherwise the outside minimiser is the answer."""
 
     def crossing(numerator: ca.SX, slope: ca.SX) -> ca.SX:
         return ca.if_else(ca.fabs(slope) > 1e-15, numerator / ca.if_else(slope == 0, 1.0, slope), 0.0)
 
+    def slope_at(t: ca.SX) -> ca.SX:  # f'(t) / 2
+        x = u + t * w
+        return ca.sum1(
+            ca.vertcat(*[ca.fmax(ca.fabs(x[i]) - half[i], 0.0) * ca.sign(x[i]) * w[i] for i in range(3)])
+        )
+
     faces = [_clamp(crossing(sign * half[i] - u[i], w[i])) for i in range(3) for sign in (1, -1)]
     breaks = _sorted([ca.SX(0.0), ca.SX(1.0), *faces])
-    candidates = list(breaks)
-    for lo, hi in itertools.pairwise(breaks):  # one quadratic piece each
-        x = u + 0.5 * (lo + hi) * w
-        clamped = [ca.fabs(x[i]) > half[i] for i in range(3)]
-        bound = [ca.sign(x[i]) * half[i] for i in range(3)]
-        num = ca.sum1(ca.vertcat(*[ca.if_else(clamped[i], w[i] * (u[i] - bound[i]), 0.0) for i in range(3)]))
-        den = ca.sum1(ca.vertcat(*[ca.if_else(clamped[i], w[i] * w[i], 0.0) for i in range(3)]))
-        candidates.append(_clamp(crossing(-num, den), lo, hi))
-    for i in range(3):  # inside: mid-planes (kinks of |x_i|) and equal depth to two faces
-        candidates.append(_clamp(crossing(-u[i], w[i])))
-    for i, j in itertools.combinations(range(3), 2):
+    slopes = [slope_at(t) for t in breaks]
+    outside = ca.if_else(slopes[0] >= 0, 0.0, 1.0)  # f' > 0 at 0: t = 0; f' < 0 throughout: t = 1
+    for (lo, hi), (s_lo, s_hi) in zip(itertools.pairwise(breaks), itertools.pairwise(slopes), strict=True):
+        bracket = ca.logic_and(s_lo < 0, s_hi >= 0)
+        rise = s_hi - s_lo
+        t = lo - s_lo * (hi - lo) / ca.if_else(rise > 0, rise, 1.0)
+        outside = ca.if_else(bracket, _clamp(t, lo, hi), outside)
+    inside = [ca.SX(0.0), ca.SX(1.0)]
+    inside += [_clamp(crossing(-u[i], w[i])) for i in range(3)]  # mid-planes
+    for i, j in itertools.combinations(range(3), 2):  # equally deep below two faces
         for si, sj in itertools.product((1, -1), repeat=2):
-            candidates.append(
-                _clamp(crossing(half[i] - half[j] - si * u[i] + sj * u[j], si * w[i] - sj * w[j]))
-            )
-    best_t, best = ca.SX(0.0), ca.SX(ca.inf)
-    for t in candidates:
-        value = _signed_square(half, u + t * w)
-        better = value < best
-        best_t, best = ca.if_else(better, t, best_t), ca.if_else(better, value, best)
-    return best_t
+            inside.append(_clamp(crossing(half[i] - half[j] - si * u[i] + sj * u[j], si * w[i] - sj * w[j])))
+    deepest_t, deepest = ca.SX(0.0), ca.SX(ca.inf)
+    for t in inside:
+        x = u + t * w
+        depth = ca.fmax(ca.fabs(x[0]) - half[0], ca.fmax(ca.fabs(x[1]) - half[1], ca.fabs(x[2]) - half[2]))
+        better = depth < deepest
+        deepest_t, deepest = ca.if_else(better, t, deepest_t), ca.if_else(better, depth, deepest)
+    return ca.if_else(deepest < 0, deepest_t, outside)
 
 
 def _box_round(box: Box, T_box: ca.SX, shape: Sphere | Capsule, T: ca.SX) -> Contact:

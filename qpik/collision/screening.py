@@ -62,22 +62,15 @@ def bounding_radius(shape: Shape) -> float:
 
 
 def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
-    """A lower bound on the distance of the two shapes: from a capsule's segment to the
-    other's bounding ball (the larger of the two bounds for two capsules), from two
-    bounding balls, or for a half-space from the other ball's height above its plane."""
+    """A lower bound on the distance of the two shapes from their bounding balls (for a
+    half-space, the other ball's height above its plane). Measured: the tighter bound
+    from a capsule's segment to the other ball screens out more pairs but costs more,
+    over 51 pairs, than the narrow phases it saves."""
     if isinstance(a, HalfSpace):
         return ca.dot(T_a[:3, 2], T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(b)
     if isinstance(b, HalfSpace):
         return _lower_bound(b, T_b, a, T_a)
-    balls = ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
-    bounds = [balls]
-    for rod, T_rod, other, T_other in ((a, T_a, b, T_b), (b, T_b, a, T_a)):
-        if isinstance(rod, Capsule):
-            axis, centre = 0.5 * rod.length * T_rod[:3, 2], T_other[:3, 3]
-            t = ca.fmin(ca.fmax(ca.dot(centre - T_rod[:3, 3], axis) / ca.dot(axis, axis), -1.0), 1.0)
-            gap = ca.norm_2(centre - T_rod[:3, 3] - t * axis)
-            bounds.append(gap - rod.radius - bounding_radius(other))
-    return bounds[0] if len(bounds) == 1 else ca.mmax(ca.vertcat(*bounds))
+    return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
 
 
 def _point_row(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
