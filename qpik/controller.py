@@ -185,12 +185,12 @@ class Controller:
         relaxed = problem.gap.item() > 0.0
         if relaxed:
             self._relax_bounds()
-        previous = problem.qd_prev.copy() if problem.stages else problem.qd_prev
+        previous = problem.qd_prev.copy() if problem.stepwise else problem.qd_prev
         try:
             qd = self._solve()
             used = previous
             for _ in range(_SECOND_ORDER_PASSES):
-                if not (problem.stages and problem.touching() and _changed(qd, used, dt)):
+                if not (problem.stepwise and problem.touching() and _changed(qd, used, dt)):
                     break
                 used, qd = qd, self._solve_again(qd)
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named

@@ -42,7 +42,7 @@ import numpy as np
 
 from qpik.active_rows import SPARSE, ActiveRows
 from qpik.compiled import CompiledFunction, dense_function
-from qpik.constraints.base import Constraint, ConstraintRows
+from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
 from qpik.context import BuildContext, Expr
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
@@ -133,16 +133,21 @@ class Problem:
         self.q, self.dt, self.qd_prev = self.function.inputs[:3]
         self._read_outputs()
         self.stages = self._bind_stages(constraint_rows)
-        self.trigger = self.function.trigger if not self.stages else self._trigger_all
+        self.trigger = self._trigger_all if self.stages or self.numeric else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
         """Compile each constraint's staged rows, writing over its block of C, l and u."""
         out = self.function.outputs
         stages, start = [], 0
+        self.numeric: list[tuple[NumericRows, slice]] = []
+        self._numeric_touching = False
         for _, c in rows:
+            if c.numeric is not None:
+                at = start + (0 if c.stage is None else c.stage.count)
+                self.numeric.append((c.numeric, slice(at, at + c.numeric.count)))
             if c.stage is not None:
-                block = slice(start, start + c.count)
+                block = slice(start, start + c.stage.count)
                 arrays = [o.bind() for o in c.stage.owners]
                 targets: list[np.ndarray | None] = [out["C"][block], out["l"][block], out["u"][block]]
                 targets += [None] * (c.stage.function.n_out() - 3)
@@ -164,10 +169,16 @@ class Problem:
             for level in self.levels:
                 level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
 
+    @property
+    def stepwise(self) -> bool:
+        """Whether some rows come from a stage or from numpy (and may read ``qd_prev``)."""
+        return bool(self.stages or self.numeric)
+
     def touching(self) -> bool:
         """Whether a staged constraint reports pairs in contact (its ``contact`` output):
         then its rows depend on ``qd_prev`` (see :meth:`restage`)."""
-        return any(s.outputs["contact"][0, 0] > 0 for s in self.stages if "contact" in s.outputs)
+        staged = any(s.outputs["contact"][0, 0] > 0 for s in self.stages if "contact" in s.outputs)
+        return staged or self._numeric_touching
 
     def qp_rows(self) -> np.ndarray:
         """Which general rows of the problem the QPs' rows are, in order."""
@@ -182,6 +193,7 @@ class Problem:
         before_l, before_u = l.copy(), u.copy()
         for stage in self.stages:
             stage.trigger()
+        self._fill_numeric()
         np.maximum(l, before_l, out=l)
         np.minimum(u, before_u, out=u)
         self.select_rows()
@@ -190,6 +202,15 @@ class Problem:
         self.function.trigger()
         for stage in self.stages:
             stage.trigger()
+        self._fill_numeric()
+
+    def _fill_numeric(self) -> None:
+        out = self.function.outputs
+        q, dt, qd = self.q, float(self.dt[0]), self.qd_prev
+        self._numeric_touching = False
+        for rows, block in self.numeric:
+            touching = rows.fill(q, dt, qd, out["C"][block], out["l"][block, 0], out["u"][block, 0])
+            self._numeric_touching |= touching
 
     def _outputs(
         self,
@@ -316,7 +337,7 @@ def _general_rows(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> tupl
     ls: list[Expr | float] = []
     us: list[Expr | float] = []
     for constraint, c in rows:
-        if c.stage is not None:  # placeholders, written over by the stage
+        if c.placeholders:  # written over by the stage or in numpy
             Cs.append(ca.DM.zeros(c.count, n))
             ls.append(-ca.inf * ca.DM.ones(c.count))
             us.append(ca.inf * ca.DM.ones(c.count))

@@ -114,20 +114,22 @@ class Robot:
         base: str | None = None,
         tip: str | None = None,
         name: str | None = None,
-        geometry: bool | None = None,
+        geometry: bool = True,
         srdf: str | Path | None = None,
+        package_dirs: Sequence[str | Path] = (),
     ) -> Robot:
         """A robot from a URDF file path or XML string: the chain from ``base`` (default the
         root link) to ``tip`` (required when the tree branches). See :mod:`qpik.urdf`. The
         ``<collision>`` shapes of the chain's links become :attr:`geometry` (see
-        :mod:`qpik.collision.urdf_geometry`): ``geometry=None`` (default) leaves meshes out
-        with a warning naming them, ``True`` raises on a mesh, ``False`` reads no geometry.
-        An ``srdf`` file or text adds its ``<disable_collisions>`` pairs
+        :mod:`qpik.collision.urdf_geometry`; meshes are found through ``package_dirs`` or
+        next to the URDF, and one that cannot be found or read raises
+        :class:`~qpik.InvalidInputError` naming it); ``geometry=False`` reads kinematics
+        only. An ``srdf`` file or text adds its ``<disable_collisions>`` pairs
         (:meth:`disable_collisions`)."""
         model = parse_urdf(source, base=base, tip=tip)
         robot = cls(model.joints, model.steps, tip=model.tip, name=name or model.name)
-        if geometry is not False:
-            robot.add_geometry(read_geometry(source, robot.frame_names, strict=geometry is True))
+        if geometry:
+            robot.add_geometry(read_geometry(source, robot.frame_names, package_dirs))
         if srdf is not None:
             frames = set(robot.frame_names)
             robot.disable_collisions([(a, b) for a, b in disabled_pairs(srdf) if a in frames and b in frames])

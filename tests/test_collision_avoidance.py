@@ -3,12 +3,25 @@ finite differences, and long hostile runs that must hold the minimum distance.""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
 
 import qpik
-from qpik.collision import Box, Capsule, Obstacle, PairDistances, Sphere, collision_pairs, distance, pieces
+from qpik.collision import (
+    Box,
+    Capsule,
+    Mesh,
+    Obstacle,
+    PairDistances,
+    Sphere,
+    collision_pairs,
+    distance,
+    pieces,
+)
+from qpik.collision.mesh import mesh_distance
 from qpik.collision.pairs import pose
 from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
 
@@ -345,16 +358,6 @@ def test_urdf_collision_primitives_load_and_round_trip() -> None:
     assert kinematics_only.geometry == ()
 
 
-def test_a_urdf_mesh_is_named_in_a_warning_or_an_error() -> None:
-    mesh = '<collision><geometry><mesh filename="package://arm/meshes/fore.stl"/></geometry></collision>'
-    with pytest.warns(UserWarning, match=r"fore\.stl"):
-        robot = qpik.Robot.from_urdf(_URDF.format(fore=mesh))
-    assert {g.frame for g in robot.geometry} == {"base", "upper"}  # the mesh left out
-    with pytest.raises(qpik.InvalidInputError, match=r"fore\.stl"):
-        qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=True)
-    assert qpik.Robot.from_urdf(_URDF.format(fore=mesh), geometry=False).geometry == ()
-
-
 def test_srdf_disable_collisions_leaves_the_pair_out() -> None:
     srdf = '<robot name="two"><disable_collisions link1="base" link2="fore" reason="Never"/></robot>'
     robot = qpik.Robot.from_urdf(_URDF.format(fore=_SPHERE), srdf=srdf)
@@ -385,3 +388,79 @@ def test_to_mjcf_loads_in_mujoco_with_the_same_kinematics_and_geometry(name: str
             T = robot.fk(q, item.frame) @ item.offset
             np.testing.assert_allclose(data.geom_xpos[geom], T[:3, 3], atol=1e-9)
             np.testing.assert_allclose(data.geom_xmat[geom].reshape(3, 3), T[:3, :3], atol=1e-9)
+
+
+_CUBE = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+
+
+def _cube_obj(path: Path, edge: float) -> Path:
+    """An OBJ file of a cube of ``edge`` (m), centred: 8 vertices, 12 triangles."""
+    faces = [(1, 3, 4), (1, 4, 2), (5, 6, 8), (5, 8, 7), (1, 2, 6), (1, 6, 5)]
+    faces += [(3, 7, 8), (3, 8, 4), (1, 5, 7), (1, 7, 3), (2, 4, 8), (2, 8, 6)]
+    lines = [f"v {x * edge} {y * edge} {z * edge}" for x, y, z in _CUBE] + [
+        f"f {a} {b} {c}" for a, b, c in faces
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_mesh_distance_is_the_closed_form_of_its_box(tmp_path: Path) -> None:
+    mesh = Mesh.load(_cube_obj(tmp_path / "cube.obj", 0.2))
+    assert len(mesh.vertices) == 8
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        T_a = qpik.spatial.transform(qpik.spatial.so3_exp(rng.normal(size=3)), rng.normal(size=3) * 0.1)
+        T_b = qpik.spatial.translation(rng.normal(size=3) * 0.6)
+        exact = distance(Box([0.2, 0.2, 0.2]), T_a, Capsule(0.03, 0.1), T_b)
+        d, p_a, p_b = mesh_distance(mesh, T_a, Capsule(0.03, 0.1), T_b)
+        assert d == pytest.approx(max(exact.distance, 0.0), abs=1e-5)  # fcl's GJK tolerance
+        if exact.distance > 1e-3:  # witness points: on each shape, d apart
+            assert np.linalg.norm(p_b - p_a) == pytest.approx(d, abs=1e-5)
+            on_box = distance(Box([0.2, 0.2, 0.2]), T_a, Sphere(1e-9), qpik.spatial.translation(p_a))
+            assert on_box.distance == pytest.approx(0.0, abs=1e-4)
+
+
+def test_urdf_meshes_load_through_package_dirs_and_a_missing_one_is_named(tmp_path: Path) -> None:
+    (tmp_path / "pkg" / "meshes").mkdir(parents=True)
+    _cube_obj(tmp_path / "pkg" / "meshes" / "fore.obj", 0.1)
+    mesh = (
+        '<collision><geometry><mesh filename="package://pkg/meshes/fore.obj" scale="2 2 2"/>'
+        "</geometry></collision>"
+    )
+    robot = qpik.Robot.from_urdf(_URDF.format(fore=mesh), package_dirs=[tmp_path])
+    fore = next(g for g in robot.geometry if g.frame == "fore")
+    assert isinstance(fore.shape, Mesh) and np.max(np.abs(fore.shape.vertices)) == pytest.approx(0.1)
+    urdf = tmp_path / "pkg" / "two.urdf"  # the URDF's own folder is searched too
+    urdf.write_text(_URDF.format(fore=mesh))
+    assert any(isinstance(g.shape, Mesh) for g in qpik.Robot.from_urdf(urdf).geometry)
+    gone = mesh.replace("fore.obj", "gone.stl")
+    with pytest.raises(qpik.InvalidInputError, match=r"gone\.stl"):
+        qpik.Robot.from_urdf(_URDF.format(fore=gone), package_dirs=[tmp_path])
+    assert qpik.Robot.from_urdf(_URDF.format(fore=gone), geometry=False).geometry == ()
+
+
+def test_mesh_obstacles_and_mesh_links_hold_the_distance(tmp_path: Path) -> None:
+    """A mesh obstacle (fcl rows, numeric) on the path of the hand, and a mesh on the
+    hand against a box: the minimum distance holds to 0.3 mm (fcl gives one witness pair
+    where two polytope faces meet, so a turning face can dip in by a fraction of a mm)."""
+    robot = qpik.robots.panda()
+    robot.attach("tool", Mesh(_CUBE * 0.06, np.zeros((0, 3), dtype=int)), name="hand_mesh")
+    wall_mesh = Mesh.load(_cube_obj(tmp_path / "wall.obj", 0.2))
+    wall = Obstacle(wall_mesh, pose=qpik.spatial.translation(np.array([0.55, 0.0, 0.35])), name="wall")
+    box = _box([0.3, 0.4, 0.3], [0.1, 0.1, 0.3])
+    avoid = CollisionAvoidance([wall, box], min_distance=0.01)
+    task = qpik.tasks.PositionTask()
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    controller = qpik.Controller(
+        robot, [task, posture], [JointPositionLimits(), JointVelocityLimits(), avoid]
+    )
+    monitor = PairDistances(robot, [wall, box], self_collision=False)
+    numeric = [p.name for p, closed in zip(monitor.pairs, monitor._closed, strict=True) if not closed]
+    assert "hand_mesh–wall" in numeric and "hand_mesh–box" in numeric and "link3_3–wall" in numeric
+    q, worst = robot.q_neutral.copy(), np.inf
+    for goal in ([0.7, 0.0, 0.35], [0.3, 0.5, 0.3]):  # through the wall, then into the box
+        task.set_target(qpik.spatial.translation(np.array(goal)))
+        for _ in range(300):
+            q = q + DT * controller.step(q, DT)
+            worst = min(worst, float(monitor.values(q).min()))
+    assert 0.01 - 3e-4 <= worst < 0.011

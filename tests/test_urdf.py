@@ -42,15 +42,15 @@ ARM = """
 def test_loads_a_branching_tree_with_package_meshes_given_a_tip(tmp_path: Path) -> None:
     path = tmp_path / "arm.urdf"
     path.write_text(ARM)
-    for source in (path, str(path), ARM):
-        robot = qpik.Robot.from_urdf(source, tip="tool0")
+    for source in (path, str(path), ARM):  # its meshes are not on disk: kinematics only
+        robot = qpik.Robot.from_urdf(source, tip="tool0", geometry=False)
         assert robot.name == "arm"
         assert robot.joint_names == ("shoulder", "elbow")
         assert robot.frame_names == ("base_link", "upper", "fore", "tool0")
         np.testing.assert_allclose(robot.q_min, [-3, -2.5])
         np.testing.assert_allclose(robot.v_max, [2.0, 3.0])
         np.testing.assert_allclose(robot.fk(np.zeros(2))[:3, 3], [0.7, 0.0, 0.3], atol=1e-12)
-    camera = qpik.Robot.from_urdf(ARM, tip="camera")
+    camera = qpik.Robot.from_urdf(ARM, tip="camera", geometry=False)
     assert camera.frame_names == ("base_link", "upper", "camera")
     assert camera.n == 1
 

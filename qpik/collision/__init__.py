@@ -2,6 +2,7 @@
 
 from qpik.collision.distance import Contact, Distance, closest_segment_points, contact, distance, pieces
 from qpik.collision.geometry import LinkGeometry, capsule_between, capsules_between_origins
+from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, PairDistance, PairDistances, collision_pairs, distances
 from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
@@ -14,6 +15,7 @@ __all__ = [
     "Distance",
     "HalfSpace",
     "LinkGeometry",
+    "Mesh",
     "Obstacle",
     "Pair",
     "PairDistance",

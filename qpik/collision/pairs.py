@@ -34,7 +34,9 @@ import numpy as np
 from qpik._checks import joint_vector
 from qpik.collision.distance import Contact, Distance, contact
 from qpik.collision.geometry import LinkGeometry
+from qpik.collision.mesh import mesh_distance
 from qpik.collision.obstacle import Obstacle
+from qpik.collision.shapes import Box, Capsule, HalfSpace, Sphere
 from qpik.exceptions import InvalidInputError
 
 SAMPLES = 2000
@@ -60,6 +62,21 @@ class PairDistance(Distance):
 
     a: str = ""
     b: str = ""
+
+
+_ROUND = (Sphere, Capsule)
+
+
+def closed_form(pair: Pair) -> bool:
+    """Whether the pair's distance has a closed form here (round shapes, boxes and
+    half-spaces, except box–box and half-space–half-space); the others go through fcl."""
+    a, b = pair.a.shape, pair.b.shape
+    kinds = (*_ROUND, Box, HalfSpace)
+    if not (isinstance(a, kinds) and isinstance(b, kinds)):
+        return False
+    return not (isinstance(a, Box) and isinstance(b, Box)) and not (
+        isinstance(a, HalfSpace) and isinstance(b, HalfSpace)
+    )
 
 
 def pose(chain: Any, item: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None = None) -> ca.SX:
@@ -95,7 +112,9 @@ def collision_pairs(
             if frozenset((a.frame, b.frame)) not in neighbours | robot.disabled_collisions
             and a.frame != b.frame
         ]
-        skip = _sampled_out(robot, candidates, min_distance)
+        closed = [c for c in candidates if closed_form(Pair(*c))]
+        pruned = dict(zip(map(id, closed), _sampled_out(robot, closed, min_distance), strict=True))
+        skip = [bool(pruned.get(id(c), False)) for c in candidates]
         pairs += [
             Pair(a, b)
             for (a, b), out in zip(candidates, skip, strict=True)
@@ -183,14 +202,25 @@ class PairDistances:
         chain = robot.symbolic
         poses = [ca.SX.sym(f"pose{k}", 16) for k in range(len(self.obstacles))]
         of = {id(o): p for o, p in zip(self.obstacles, poses, strict=True)}
-        contacts = [_contact(chain, p.a, p.b, of.get(id(p.b))) for p in self.pairs]
+        self._closed = np.array([closed_form(p) for p in self.pairs], dtype=bool)
+        contacts = [_contact(chain, p.a, p.b, of.get(id(p.b))) for p in self.pairs if closed_form(p)]
         columns = [ca.vertcat(c.distance, c.point_a, c.point_b, c.normal).T for c in contacts]
         table = ca.vertcat(*columns) if columns else ca.SX(0, 10)
         self._function = ca.Function("pair_distances", [chain.q, *poses], [table])
 
     def _table(self, q: Any) -> np.ndarray:
         q = joint_vector(q, self.robot.n)
-        return np.array(self._function(q, *(o.pose.reshape(-1) for o in self.obstacles)))
+        table = np.zeros((len(self.pairs), 10))
+        table[self._closed] = np.array(self._function(q, *(o.pose.reshape(-1) for o in self.obstacles)))
+        for k in np.flatnonzero(~self._closed):  # through python-fcl (unsigned)
+            pair = self.pairs[k]
+            T_a = self.robot.fk(q, pair.a.frame) @ pair.a.offset
+            b = pair.b
+            T_b = b.pose if isinstance(b, Obstacle) else self.robot.fk(q, b.frame) @ b.offset
+            d, p_a, p_b = mesh_distance(pair.a.shape, T_a, b.shape, T_b)
+            gap = np.linalg.norm(p_b - p_a)
+            table[k] = [d, *p_a, *p_b, *((p_b - p_a) / gap if gap > 1e-12 else np.zeros(3))]
+        return table
 
     def values(self, q: Any) -> np.ndarray:
         """The signed distance of every pair (m), in :attr:`pairs` order."""
@@ -207,5 +237,7 @@ def distances(
     robot: Any, q: Any, obstacles: Iterable[Obstacle] = (), self_collision: bool = True
 ) -> list[PairDistance]:
     """One record per watched pair (see :func:`collision_pairs`): names, signed distance
-    (negative in penetration), witness points (world) and the unit normal from a to b."""
+    (negative in penetration), witness points (world) and the unit normal from a to b;
+    pairs without a closed form (meshes, cylinders, two boxes) from python-fcl, whose
+    distance is unsigned (0 in contact)."""
     return PairDistances(robot, obstacles, self_collision)(q)

@@ -37,9 +37,10 @@ import numpy as np
 
 from qpik.collision.distance import Contact, pieces
 from qpik.collision.geometry import LinkGeometry
+from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, pose
-from qpik.collision.shapes import Box, Capsule, HalfSpace, Shape, Sphere
+from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
 from qpik.spatial import skew
 
 CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
@@ -58,6 +59,10 @@ def bounding_radius(shape: Shape) -> float:
         return float(np.linalg.norm(shape.half))
     if isinstance(shape, HalfSpace):
         return np.inf
+    if isinstance(shape, Cylinder):
+        return float(np.hypot(shape.radius, 0.5 * shape.length))
+    if isinstance(shape, Mesh):
+        return shape.radius
     raise TypeError(f"no bounding ball for {shape!r}")
 
 
@@ -73,9 +78,9 @@ def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
     return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
 
 
-def _point_row(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
+def point_row_of(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
     r""":math:`n^T J(p) = n^T J_v - (n^T [p - o]_\times) J_\omega` for the point p moving with a
-    frame of Jacobian J (6×n, at its origin o)."""
+    frame of Jacobian J (6×n, at its origin o); CasADi or numpy arrays alike."""
     return normal.T @ J[:3, :] - (normal.T @ skew(point - origin)) @ J[3:, :]
 
 
@@ -124,11 +129,11 @@ def _narrow(
     rows, lows, linear, scale, distances = [], [], [], [], []
     found: list[Contact] = []
     for _, c in pieces(a, T_a, b, T_b):
-        row = -_point_row(c.normal, c.point_a, J_a, o_a)
+        row = -point_row_of(c.normal, c.point_a, J_a, o_a)
         if obstacle:  # the obstacle's own motion along n closes or opens the gap
             approach = ca.dot(c.normal, twist[:3] + ca.cross(twist[3:], c.point_b - T_b[:3, 3]))
         else:
-            row, approach = row + _point_row(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
+            row, approach = row + point_row_of(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
         # a piece whose witness points are an earlier piece's (the closest points at a
         # capsule's end) repeats its row: switched off, as a repeated row is degenerate
         # for every backend

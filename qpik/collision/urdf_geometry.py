@@ -7,16 +7,18 @@ cylinder with a sphere of its radius on each end (how URDF writes a capsule,
 franka_description's self-collision model among others) is that exact capsule; a lone
 cylinder becomes the capsule around it (its axis segment, its radius: the cylinder
 plus two caps, which keeps the distances conservative; qpik has no closed-form
-cylinder distances). Meshes are not read yet: with ``strict`` a ``<mesh>`` raises
-:class:`~qpik.InvalidInputError` naming the file; otherwise it is left out with a
-:class:`UserWarning` that names it.
+cylinder distances). A ``<mesh filename scale>`` becomes a
+:class:`~qpik.collision.Mesh` (its convex hull; trimesh reads the file, the ``mesh``
+extra): ``package://name/path`` is looked up as ``name/path`` and ``path`` under each of
+``package_dirs``, then under the URDF's own folder and the one above it (as Pinocchio
+does); a relative path is relative to the URDF's folder. A mesh that cannot be found
+or read raises :class:`~qpik.InvalidInputError` naming the file.
 
 Writing: a capsule as a cylinder and two spheres, the other primitives as themselves.
 """
 
 from __future__ import annotations
 
-import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -25,40 +27,62 @@ import numpy as np
 
 from qpik import spatial
 from qpik.collision.geometry import LinkGeometry
+from qpik.collision.mesh import Mesh
 from qpik.collision.shapes import Box, Capsule, Cylinder, Shape, Sphere
 from qpik.exceptions import InvalidInputError
 from qpik.urdf import floats, origin, read
 
 
-def read_geometry(source: str | Path, links: Iterable[str], strict: bool = False) -> list[LinkGeometry]:
+def read_geometry(
+    source: str | Path, links: Iterable[str], package_dirs: Sequence[str | Path] = ()
+) -> list[LinkGeometry]:
     """The collision shapes of the URDF's ``links`` (each attached to the frame of its link's
     name), named ``<collision name>`` or ``<link>_<k>``."""
     root = read(source)
+    folder = _folder(source)
     wanted = set(links)
     model: list[LinkGeometry] = []
-    skipped: list[str] = []
     for link in root.findall("link"):
         name = link.get("name") or ""
-        if name not in wanted:
-            continue
-        found = []
-        for k, element in enumerate(link.findall("collision")):
-            mesh = element.find("geometry/mesh")
-            if mesh is not None and not strict:
-                skipped.append(f"{name}: {mesh.get('filename')}")
-                continue
-            found.append(_collision(name, k, element))
-        model += _capsules(name, found)
-    if skipped:
-        warnings.warn(
-            "qpik cannot read collision meshes yet; left out: " + "; ".join(skipped),
-            UserWarning,
-            stacklevel=3,
-        )
+        if name in wanted:
+            found = [
+                _collision(name, k, element, folder, package_dirs)
+                for k, element in enumerate(link.findall("collision"))
+            ]
+            model += _capsules(name, found)
     return model
 
 
-def _collision(link: str, k: int, element: ET.Element) -> LinkGeometry:
+def _folder(source: str | Path) -> Path | None:
+    """The URDF's folder, when it was read from a file."""
+    text = str(source)
+    if isinstance(source, Path) or "<" not in text:
+        return Path(text).resolve().parent
+    return None
+
+
+def _resolve(filename: str, folder: Path | None, package_dirs: Sequence[str | Path], where: str) -> Path:
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    candidates: list[Path] = []
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://") :].partition("/")
+        roots = [Path(d) for d in package_dirs] + ([folder, folder.parent] if folder else [])
+        for root in roots:
+            candidates += [root / package / rest, root / rest]
+    else:
+        path = Path(filename)
+        candidates.append(path if path.is_absolute() or folder is None else folder / path)
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    searched = ", ".join(str(c) for c in candidates) or "nowhere (no package_dirs, URDF given as text)"
+    raise InvalidInputError(f"URDF {where}: mesh {filename!r} not found; looked in {searched}")
+
+
+def _collision(
+    link: str, k: int, element: ET.Element, folder: Path | None, package_dirs: Sequence[str | Path]
+) -> LinkGeometry:
     where = f"link {link!r} collision {k}"
     name = element.get("name") or f"{link}_{k}"
     geometry = element.find("geometry")
@@ -75,11 +99,9 @@ def _collision(link: str, k: int, element: ET.Element) -> LinkGeometry:
         radius = floats(node.get("radius"), 1, 0.0, f"{where} cylinder radius")[0]
         shape = Cylinder(radius, floats(node.get("length"), 1, 0.0, f"{where} cylinder length")[0])
     elif node.tag == "mesh":
-        raise InvalidInputError(
-            f"URDF {where}: mesh {node.get('filename')!r} cannot be read yet (qpik handles box, "
-            "sphere, cylinder and capsules); pass geometry=False for kinematics only, or "
-            "geometry=None to leave meshes out with a warning"
-        )
+        path = _resolve(node.get("filename") or "", folder, package_dirs, where)
+        scale = floats(node.get("scale"), 3, 1.0, f"{where} mesh scale")
+        shape = Mesh.load(path, scale=scale)
     else:
         raise InvalidInputError(f"URDF {where}: unknown shape <{node.tag}>")
     return LinkGeometry(name, link, shape, origin(element, where))

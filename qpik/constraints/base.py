@@ -17,7 +17,7 @@ the parameters, and :meth:`Constraint.build` uses them symbolically (e.g. a row
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -46,10 +46,22 @@ class StagedRows:
 
 
 @dataclass(frozen=True)
+class NumericRows:
+    """Rows computed in numpy after the compiled functions (for geometry CasADi cannot
+    express, such as meshes through python-fcl): ``fill(q, dt, qd_prev, C, l, u)`` writes
+    ``count`` rows into the blocks it is given and says whether they read ``qd_prev``
+    (pairs in contact)."""
+
+    count: int
+    fill: Callable[[np.ndarray, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], bool]
+
+
+@dataclass(frozen=True)
 class ConstraintRows:
     """Bounds (``lb``, ``ub``: n each, or None) and rows (``C``: r×n, ``l``, ``u``: r, or None),
     with an optional name per row (``labels``) for error messages; or ``stage``, rows
-    from a function of their own (then ``C``, ``l``, ``u`` stay None)."""
+    from a compiled function of their own, and/or ``numeric``, rows written in numpy
+    (then ``C``, ``l``, ``u`` stay None)."""
 
     lb: Expr | None = None
     ub: Expr | None = None
@@ -58,13 +70,21 @@ class ConstraintRows:
     u: Expr | float | None = None
     labels: Sequence[str] | None = None
     stage: StagedRows | None = None
+    numeric: NumericRows | None = None  # after the staged rows
     limit: int | None = None  # at most this many of the rows reach the QP at once
+
+    @property
+    def placeholders(self) -> int:
+        """Rows the compiled problem leaves to a stage or to numpy."""
+        return (0 if self.stage is None else self.stage.count) + (
+            0 if self.numeric is None else self.numeric.count
+        )
 
     @property
     def count(self) -> int:
         """The number of rows."""
-        if self.stage is not None:
-            return self.stage.count
+        if self.stage is not None or self.numeric is not None:
+            return self.placeholders
         return 0 if self.C is None else int(self.C.shape[0])
 
 

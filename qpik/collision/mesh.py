@@ -1,0 +1,139 @@
+r"""Triangle meshes as collision shapes, with distances from python-fcl.
+
+A :class:`Mesh` is its vertices and triangles in its own frame. By default it stands for
+its convex hull (``scipy.spatial.ConvexHull``): fcl's GJK on a convex polytope is fast
+and its distance is what a collision margin wants; ``convex=False`` keeps the
+triangles as an fcl bounding-volume hierarchy (exact, slower). Files (STL, OBJ, DAE,
+…) load through trimesh, the optional ``mesh`` extra.
+
+Mesh distances are numeric, not symbolic: :func:`mesh_distance` asks fcl (in its
+unsigned mode, whose witness points are reliable; two shapes in contact have distance
+0) and the collision constraint builds those pairs' rows from the witness points and
+the compiled Jacobians at every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import fcl
+import numpy as np
+
+from qpik._checks import finite_array
+from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
+from qpik.exceptions import InvalidInputError
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Mesh(Shape):
+    """A triangle mesh: ``vertices`` (m × 3, m) and ``faces`` (k × 3 vertex indices), used as
+    its convex hull unless ``convex=False``."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    convex: bool = True
+    source: str = ""
+    _geometry: Any = field(default=None, compare=False)
+
+    def __init__(self, vertices: Any, faces: Any, convex: bool = True, source: str = "") -> None:
+        points = finite_array(vertices, "vertices")
+        if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 4:
+            raise InvalidInputError(f"mesh vertices must be m × 3 with m >= 4, got shape {points.shape}")
+        triangles = np.asarray(faces)
+        if triangles.ndim != 2 or triangles.shape[1] != 3 or not np.issubdtype(triangles.dtype, np.integer):
+            raise InvalidInputError(f"mesh faces must be k × 3 vertex indices, got shape {triangles.shape}")
+        if triangles.size and (triangles.min() < 0 or triangles.max() >= points.shape[0]):
+            raise InvalidInputError("mesh faces index vertices that do not exist")
+        if convex:
+            from scipy.spatial import ConvexHull, QhullError
+
+            try:
+                hull = ConvexHull(points)
+            except QhullError as exc:
+                raise InvalidInputError(f"mesh {source or ''} has no convex hull (flat?): {exc}") from None
+            used = np.unique(hull.simplices)
+            remap = np.full(points.shape[0], -1)
+            remap[used] = np.arange(used.size)
+            points, triangles = points[used], remap[hull.simplices]
+        object.__setattr__(self, "vertices", points)
+        object.__setattr__(self, "faces", triangles.astype(np.int64))
+        object.__setattr__(self, "convex", bool(convex))
+        object.__setattr__(self, "source", source)
+        object.__setattr__(self, "_geometry", None)
+
+    @classmethod
+    def load(cls, path: str | Path, scale: Any = 1.0, convex: bool = True) -> Mesh:
+        """A mesh from a file (through trimesh), its vertices scaled by ``scale`` (one value
+        or three)."""
+        location = Path(path)
+        if not location.is_file():
+            raise InvalidInputError(f"mesh file not found: {location}")
+        try:
+            import trimesh
+        except ImportError:
+            raise InvalidInputError(f"reading {location} needs trimesh: pip install 'qpik[mesh]'") from None
+        try:
+            loaded = trimesh.load(str(location), force="mesh")
+        except Exception as exc:  # trimesh raises many kinds
+            raise InvalidInputError(f"mesh file {location} could not be read: {exc}") from None
+        factor = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
+        vertices = np.asarray(loaded.vertices)  # type: ignore[attr-defined]
+        faces = np.asarray(loaded.faces)  # type: ignore[attr-defined]
+        return cls(vertices * factor, faces, convex, str(location))
+
+    @property
+    def radius(self) -> float:
+        """Radius of the ball about the mesh's origin that holds it."""
+        return float(np.max(np.linalg.norm(self.vertices, axis=1)))
+
+    def fcl_geometry(self) -> fcl.CollisionGeometry:
+        """The fcl geometry (made once): a convex polytope, or a BVH of the triangles."""
+        if self._geometry is None:
+            if self.convex:
+                flat = np.column_stack((np.full(len(self.faces), 3), self.faces)).ravel()
+                geometry = fcl.Convex(self.vertices, len(self.faces), flat)
+            else:
+                geometry = fcl.BVHModel()
+                geometry.beginModel(len(self.vertices), len(self.faces))
+                geometry.addSubModel(self.vertices, self.faces)
+                geometry.endModel()
+            object.__setattr__(self, "_geometry", geometry)
+        return self._geometry
+
+    def __repr__(self) -> str:
+        kind = "convex hull" if self.convex else "triangles"
+        where = f", {self.source!r}" if self.source else ""
+        return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces, {kind}{where})"
+
+
+def fcl_shape(shape: Shape) -> fcl.CollisionGeometry:
+    """The python-fcl geometry of any qpik shape."""
+    if isinstance(shape, Mesh):
+        return shape.fcl_geometry()
+    if isinstance(shape, Sphere):
+        return fcl.Sphere(shape.radius)
+    if isinstance(shape, Capsule):
+        return fcl.Capsule(shape.radius, shape.length)
+    if isinstance(shape, Cylinder):
+        return fcl.Cylinder(shape.radius, shape.length)
+    if isinstance(shape, Box):
+        return fcl.Box(*shape.size)
+    if isinstance(shape, HalfSpace):
+        return fcl.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+    raise InvalidInputError(f"no fcl geometry for {shape!r}")
+
+
+def mesh_distance(
+    shape_a: Shape, T_a: np.ndarray, shape_b: Shape, T_b: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """fcl's unsigned distance of two shapes at poses (0 in contact) and its witness points
+    (world frame)."""
+    objects = [
+        fcl.CollisionObject(fcl_shape(s), fcl.Transform(T[:3, :3], T[:3, 3]))
+        for s, T in ((shape_a, T_a), (shape_b, T_b))
+    ]
+    result = fcl.DistanceResult()
+    d = fcl.distance(*objects, fcl.DistanceRequest(enable_nearest_points=True), result)
+    return max(float(d), 0.0), np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
