@@ -420,6 +420,21 @@ def test_a_mesh_distance_is_the_closed_form_of_its_box(tmp_path: Path) -> None:
             assert on_box.distance == pytest.approx(0.0, abs=1e-4)
 
 
+def test_a_non_convex_mesh_keeps_its_triangles(tmp_path: Path) -> None:
+    """An L of two cubes: its convex hull fills the notch, its triangles (fcl BVH) do not."""
+    cube = Mesh.load(_cube_obj(tmp_path / "cube.obj", 0.1), convex=False)
+    v, f = cube.vertices, cube.faces
+    ell = Mesh(np.vstack([v, v + [0.1, 0, 0], v + [0, 0.1, 0]]), np.vstack([f, f + 8, f + 16]), convex=False)
+    hull = Mesh(ell.vertices, ell.faces)
+    probe = qpik.spatial.translation(np.array([0.12, 0.12, 0.0]))  # in the notch
+    assert mesh_distance(ell, np.eye(4), Sphere(0.01), probe)[0] == pytest.approx(
+        np.hypot(0.07, 0.07) - 0.01, abs=1e-5
+    )
+    assert mesh_distance(hull, np.eye(4), Sphere(0.01), probe)[0] < 0.03
+    with pytest.raises(qpik.InvalidInputError, match="vertices"):
+        Mesh(np.zeros((3, 3)), np.zeros((0, 3), dtype=int))
+
+
 def test_urdf_meshes_load_through_package_dirs_and_a_missing_one_is_named(tmp_path: Path) -> None:
     (tmp_path / "pkg" / "meshes").mkdir(parents=True)
     _cube_obj(tmp_path / "pkg" / "meshes" / "fore.obj", 0.1)
