@@ -427,9 +427,7 @@ def test_a_non_convex_mesh_keeps_its_triangles(tmp_path: Path) -> None:
     ell = Mesh(np.vstack([v, v + [0.1, 0, 0], v + [0, 0.1, 0]]), np.vstack([f, f + 8, f + 16]), convex=False)
     hull = Mesh(ell.vertices, ell.faces)
     probe = qpik.spatial.translation(np.array([0.12, 0.12, 0.0]))  # in the notch
-    assert mesh_distance(ell, np.eye(4), Sphere(0.01), probe)[0] == pytest.approx(
-        np.hypot(0.07, 0.07) - 0.01, abs=1e-5
-    )
+    assert mesh_distance(ell, np.eye(4), Sphere(0.01), probe)[0] == pytest.approx(0.07 - 0.01, abs=1e-5)
     assert mesh_distance(hull, np.eye(4), Sphere(0.01), probe)[0] < 0.03
     with pytest.raises(qpik.InvalidInputError, match="vertices"):
         Mesh(np.zeros((3, 3)), np.zeros((0, 3), dtype=int))
