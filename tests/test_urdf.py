@@ -179,4 +179,4 @@ def test_mimic_joint_on_the_chain_is_rejected_but_allowed_elsewhere() -> None:
     )
     with pytest.raises(qpik.InvalidInputError, match="'elbow' on the chain mimics"):
         qpik.Robot.from_urdf(text, tip="tool0")
-    assert qpik.Robot.from_urdf(text, tip="camera").n == 1  # elbow is not on this chain
+    assert qpik.Robot.from_urdf(text, tip="camera", geometry=False).n == 1  # elbow is not on this chain
