@@ -424,7 +424,11 @@ def test_a_non_convex_mesh_keeps_its_triangles(tmp_path: Path) -> None:
     """An L of two cubes: its convex hull fills the notch, its triangles (fcl BVH) do not."""
     cube = Mesh.load(_cube_obj(tmp_path / "cube.obj", 0.1), convex=False)
     v, f = cube.vertices, cube.faces
-    ell = Mesh(np.vstack([v, v + [0.1, 0, 0], v + [0, 0.1, 0]]), np.vstack([f, f + 8, f + 16]), convex=False)
+    ell = Mesh(
+        np.vstack([v, v + np.array([0.1, 0, 0]), v + np.array([0, 0.1, 0])]),
+        np.vstack([f, f + 8, f + 16]),
+        convex=False,
+    )
     hull = Mesh(ell.vertices, ell.faces)
     probe = qpik.spatial.translation(np.array([0.12, 0.12, 0.0]))  # in the notch
     assert mesh_distance(ell, np.eye(4), Sphere(0.01), probe)[0] == pytest.approx(0.07 - 0.01, abs=1e-5)
