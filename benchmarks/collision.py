@@ -193,12 +193,16 @@ def main() -> None:
     else:
         times["(d) pink barrier"], errors["(d) pink barrier"], closest["(d) pink barrier"] = [], [], np.inf
         worst_pair["(d) pink barrier"] = ""
-        notes.append(f"(d) pink ran the first {args.pink_steps} steps only (its rows are slow to build)")
+        notes.append(f"(d) pink ran the first {args.pink_steps} steps at most (it is slow)")
     for k in range(args.steps):
         for name, step in steppers.items():
             record(name, step, k)
         if not isinstance(pink_step, str) and k < args.pink_steps:
-            record("(d) pink barrier", pink_step, k)
+            try:
+                record("(d) pink barrier", pink_step, k)
+            except Exception as exc:  # pink raises when its QP has no solution
+                notes.append(f"(d) pink stopped at step {k}: {type(exc).__name__}: {exc}")
+                pink_step = "stopped"
     base = float(np.median(times["(b) qpik + collision"]))
     print(f"Panda, circle through a box: {len(pairs)} watched pairs (box and self), {args.steps} steps")
     print(
