@@ -11,6 +11,7 @@ import numpy as np
 from qpik import spatial
 from qpik.chain import Fixed, Frame, Joint, Step
 from qpik.collision.geometry import LinkGeometry
+from qpik.collision.mesh import Mesh
 from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Sphere
 
 
@@ -20,7 +21,8 @@ def write_mjcf(
     """MJCF text of a chain and its collision geometry. Each joint opens a body placed at
     the joint (DH offsets folded in, as :func:`qpik.urdf.write_urdf` does, so joint values
     mean the same); each named frame becomes a site of that name; each shape a geom of its
-    name (capsule, sphere, box, cylinder, plane) in the body of its frame. Bodies carry a
+    name (capsule, sphere, box, cylinder, plane, or a mesh asset of its vertices and
+    faces) in the body of its frame. Bodies carry a
     small placeholder inertia so that the model simulates."""
     root = ET.Element("mujoco", model=name)
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -52,8 +54,18 @@ def write_mjcf(
                 attributes["range"] = _text([joint.q_min, joint.q_max])
             ET.SubElement(body, "joint", attributes)
             pending = np.eye(4)
+    assets = None
     for item in geometry:
         owner, at = placed[item.frame]
+        if isinstance(item.shape, Mesh):  # inline vertices and faces, as a mesh asset
+            if assets is None:
+                assets = ET.Element("asset")
+                root.insert(list(root).index(world), assets)
+            flat = {
+                "vertex": _text(item.shape.vertices),
+                "face": " ".join(str(int(i)) for i in item.shape.faces.ravel()),
+            }
+            ET.SubElement(assets, "mesh", {"name": f"{item.name}_mesh", **flat})
         ET.SubElement(owner, "geom", {"name": item.name, **_shape(item), **_pose(at @ item.offset)})
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
@@ -71,6 +83,8 @@ def _shape(item: LinkGeometry) -> dict[str, str]:
         return {"type": "box", "size": _text(shape.half)}
     if isinstance(shape, HalfSpace):
         return {"type": "plane", "size": "0 0 1"}
+    if isinstance(shape, Mesh):
+        return {"type": "mesh", "mesh": f"{item.name}_mesh"}
     raise TypeError(f"no MJCF geom for {shape!r}")
 
 

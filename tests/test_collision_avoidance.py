@@ -481,3 +481,24 @@ def test_mesh_obstacles_and_mesh_links_hold_the_distance(tmp_path: Path) -> None
             q = q + DT * controller.step(q, DT)
             worst = min(worst, float(monitor.values(q).min()))
     assert 0.01 - 3e-4 <= worst < 0.011
+
+
+def test_to_mjcf_writes_meshes_where_qpik_has_them() -> None:
+    mujoco = pytest.importorskip("mujoco")
+    robot = qpik.robots.panda()
+    corner = _CUBE * 0.06 + 0.04  # not centred on its frame: MuJoCo moves the geom frame, not the mesh
+    robot.attach("tool", Mesh(corner, np.zeros((0, 3), dtype=int)), name="hand_mesh")
+    model = mujoco.MjModel.from_xml_string(robot.to_mjcf())
+    data = mujoco.MjData(model)
+    q = robot.q_neutral
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "hand_mesh")
+    mesh = model.geom_dataid[geom]
+    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    local = model.mesh_vert[start : start + count]
+    world = local @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
+    T = robot.fk(q, "tool") @ robot.geometry[-1].offset
+    ours = robot.geometry[-1].shape.vertices @ T[:3, :3].T + T[:3, 3]
+    assert count == len(ours)
+    np.testing.assert_allclose(np.sort(world, axis=0), np.sort(ours, axis=0), atol=1e-6)
