@@ -20,6 +20,8 @@ from typing import Literal
 
 import numpy as np
 
+from qpik import spatial
+
 JointKind = Literal["revolute", "prismatic"]
 
 
@@ -35,6 +37,14 @@ class Joint:
     q_max: float = math.inf
     v_max: float = math.inf
     a_max: float = math.inf
+
+    def offset_transform(self) -> np.ndarray:
+        """The 4×4 motion of the joint's ``offset`` (its value at q = 0): a turn about the
+        axis, or a slide along it. Model writers fold it into the joint's placement."""
+        axis = np.array(self.axis)
+        if self.kind == "revolute":
+            return spatial.transform(spatial.rotation_about(axis, self.offset))
+        return spatial.translation(self.offset * axis)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -96,10 +97,7 @@ def _demo(robot: qpik.Robot, solver: str, steps: int, plot: str) -> int:
     if plot:
         from qpik.plotting import plot_run
 
-        try:
-            print(f"  plot saved to {plot_run(run, plot)}")
-        except ImportError:  # matplotlib is the optional 'plot' extra
-            print("  (no plot: install the 'plot' extra for matplotlib)")
+        _save_plot(lambda: plot_run(run, plot))
     return 0
 
 
@@ -114,11 +112,15 @@ def _obstacle_demo(steps: int, plot: str) -> int:
     if plot:
         from qpik.plotting import plot_obstacle_run
 
-        try:
-            print(f"  plot saved to {plot_obstacle_run(run, plot)}")
-        except ImportError:  # matplotlib is the optional 'plot' extra
-            print("  (no plot: install the 'plot' extra for matplotlib)")
+        _save_plot(lambda: plot_obstacle_run(run, plot))
     return 0
+
+
+def _save_plot(draw: Callable[[], Path]) -> None:
+    try:
+        print(f"  plot saved to {draw()}")
+    except ImportError:  # matplotlib is the optional 'plot' extra
+        print("  (no plot: install the 'plot' extra for matplotlib)")
 
 
 if __name__ == "__main__":

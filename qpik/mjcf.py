@@ -38,11 +38,7 @@ def write_mjcf(
         else:
             joint = joints[step.joint]
             revolute = joint.kind == "revolute"
-            offset = (
-                spatial.transform(spatial.rotation_about(np.array(joint.axis), joint.offset))
-                if revolute
-                else spatial.translation(joint.offset * np.array(joint.axis))
-            )
+            offset = joint.offset_transform()
             body = ET.SubElement(body, "body", {"name": f"{joint.name}_body", **_pose(pending @ offset)})
             ET.SubElement(body, "inertial", pos="0 0 0", mass="0.01", diaginertia="1e-5 1e-5 1e-5")
             attributes = {

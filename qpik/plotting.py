@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -10,14 +11,30 @@ from qpik.demo import CircleRun
 from qpik.obstacle_demo import ObstacleRun
 
 
-def plot_run(run: CircleRun, path: str | Path) -> Path:
-    """Save joint angles, tracking error and manipulability over time to ``path``."""
+def _figure(rows: int, height: float) -> tuple[Any, Any]:
+    """A figure of ``rows`` panels sharing the time axis, drawn without a display."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    return plt.subplots(rows, 1, figsize=(8, height), sharex=True)
+
+
+def _save(fig: Any, title: str, path: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_run(run: CircleRun, path: str | Path) -> Path:
+    """Save joint angles, tracking error and manipulability over time to ``path``."""
+    fig, axes = _figure(3, 8)
     for j, name in enumerate(run.robot.joint_names):
         axes[0].plot(run.t, run.q[:, j], label=name)
     axes[0].set_ylabel("joint angle (rad)")
@@ -27,23 +44,13 @@ def plot_run(run: CircleRun, path: str | Path) -> Path:
     axes[2].plot(run.t, run.manipulability)
     axes[2].set_ylabel("manipulability")
     axes[2].set_xlabel("time (s)")
-    fig.suptitle(f"{run.robot.name}: circle tracking with '{run.solver}'")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, f"{run.robot.name}: circle tracking with '{run.solver}'", path)
 
 
 def plot_obstacle_run(run: ObstacleRun, path: str | Path) -> Path:
     """Save the distance to the box (with the minimum distance), the closest
     self-distance and the hand's error over time to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, axes = _figure(2, 6)
     axes[0].plot(run.t, run.to_box * 1e3, label="arm to box")
     axes[0].plot(run.t, run.to_self * 1e3, label="arm to itself", alpha=0.7)
     axes[0].axhline(run.min_distance * 1e3, color="k", linestyle="--", label="min_distance")
@@ -53,9 +60,4 @@ def plot_obstacle_run(run: ObstacleRun, path: str | Path) -> Path:
     axes[1].semilogy(run.t, np.maximum(run.error, 1e-6) * 1e3)
     axes[1].set_ylabel("hand error (mm)")
     axes[1].set_xlabel("time (s)")
-    fig.suptitle(f"{run.robot.name} reaching for targets behind a box")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, f"{run.robot.name} reaching for targets behind a box", path)

@@ -66,20 +66,21 @@ def floats(text: str | None, count: int, default: float, where: str) -> list[flo
     return values
 
 
-def read(source: str | Path) -> ET.Element:
-    """The ``<robot>`` element of a URDF file path or XML string."""
+def read(source: str | Path, kind: str = "URDF") -> ET.Element:
+    """The ``<robot>`` element of a URDF (or, with ``kind="SRDF"``, an SRDF) file path or
+    XML string."""
     text = str(source)
     if isinstance(source, Path) or "<" not in text:
         path = Path(text)
         if not path.is_file():
-            raise InvalidInputError(f"URDF file not found: {path}")
+            raise InvalidInputError(f"{kind} file not found: {path}")
         text = path.read_text()
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
-        raise InvalidInputError(f"URDF is not well-formed XML: {exc}") from exc
+        raise InvalidInputError(f"{kind} is not well-formed XML: {exc}") from exc
     if root.tag != "robot":
-        raise InvalidInputError(f"URDF root element must be <robot>, got <{root.tag}>")
+        raise InvalidInputError(f"{kind} root element must be <robot>, got <{root.tag}>")
     return root
 
 
@@ -276,11 +277,7 @@ def write_urdf(
         else:
             joint = joints[step.joint]
             revolute = joint.kind == "revolute"
-            offset = (
-                spatial.transform(spatial.rotation_about(np.array(joint.axis), joint.offset))
-                if revolute
-                else spatial.translation(joint.offset * np.array(joint.axis))
-            )
+            offset = joint.offset_transform()
             follows = steps[index + 1] if index + 1 < len(steps) else None
             child = follows.name if isinstance(follows, Frame) else f"{joint.name}_output"
             kind = (

@@ -173,16 +173,7 @@ def collision_elements(geometry: Sequence[LinkGeometry]) -> dict[str, list[ET.El
 
 def disabled_pairs(source: str | Path) -> list[tuple[str, str]]:
     """The ``<disable_collisions link1 link2>`` pairs of an SRDF file path or XML string."""
-    text = str(source)
-    if isinstance(source, Path) or "<" not in text:
-        path = Path(text)
-        if not path.is_file():
-            raise InvalidInputError(f"SRDF file not found: {path}")
-        text = path.read_text()
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise InvalidInputError(f"SRDF is not well-formed XML: {exc}") from exc
+    root = read(source, "SRDF")
     pairs = []
     for element in root.iter("disable_collisions"):
         a, b = element.get("link1"), element.get("link2")
