@@ -52,13 +52,16 @@ class CollisionAvoidance(Constraint):
     :math:`l = -\infty`: the compiled problem keeps its shape, and only the pieces in
     range reach the QP (:mod:`qpik.active_rows`); ``max_pairs`` bounds how many
     (the closest win). Pairs whose bounding balls are farther apart than :math:`d_i`
-    skip their exact distance (:mod:`qpik.collision.screening`).
+    skip their exact distance, and pieces within 5 mm of :math:`d_s` correct their
+    linearisation at second order from the last command (:mod:`qpik.collision.screening`).
+    Pairs without a closed form (meshes, cylinders, two boxes) get the same rows from
+    python-fcl's witness points, in numpy.
 
     An obstacle moving into the arm can demand more than the arm can do. With
     ``on_infeasible="raise"`` the controller raises :class:`~qpik.InfeasibleError`
-    naming the pairs; with ``"relax"`` it drops the obstacle's approach from those
-    rows (the arm stops closing in but cannot be pushed) and solves again, and says so
-    in ``controller.last.relaxed``. Joint position limits are never relaxed.
+    naming the pairs whose rows demand motion; with ``"relax"`` it widens those rows to
+    admit standing still (the arm stops closing in but is not pushed) and solves again,
+    and says so in ``controller.last.relaxed``. Joint position limits are never relaxed.
     """
 
     min_distance = ScalarParameter("min_distance")
