@@ -88,6 +88,11 @@ def pose(chain: Any, item: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None 
     return chain.pose(item.frame) @ ca.DM(item.offset)
 
 
+def placed(robot: Any, item: LinkGeometry | Obstacle, q: np.ndarray) -> np.ndarray:
+    """The world pose (4×4, numeric) of a robot shape at ``q``, or of an obstacle now."""
+    return item.pose if isinstance(item, Obstacle) else robot.fk(q, item.frame) @ item.offset
+
+
 def collision_pairs(
     robot: Any,
     obstacles: Sequence[Obstacle] = (),
@@ -104,22 +109,17 @@ def collision_pairs(
     excluded, included = _name_pairs(exclude, names, "exclude"), _name_pairs(include, names, "include")
     pairs = [Pair(g, o) for g in geometry for o in obstacles]
     if self_collision:
-        neighbours = _neighbours(robot, geometry)
+        left_out = _neighbours(robot, geometry) | robot.disabled_collisions
         candidates = [
-            (a, b)
+            Pair(a, b)
             for i, a in enumerate(geometry)
             for b in geometry[i + 1 :]
-            if frozenset((a.frame, b.frame)) not in neighbours | robot.disabled_collisions
-            and a.frame != b.frame
+            if a.frame != b.frame and frozenset((a.frame, b.frame)) not in left_out
         ]
-        closed = [c for c in candidates if closed_form(Pair(*c))]
-        pruned = dict(zip(map(id, closed), _sampled_out(robot, closed, min_distance), strict=True))
-        skip = [bool(pruned.get(id(c), False)) for c in candidates]
-        pairs += [
-            Pair(a, b)
-            for (a, b), out in zip(candidates, skip, strict=True)
-            if not out or frozenset((a.name, b.name)) in included
-        ]
+        # sampling prunes the pairs with a closed form; the others are always kept
+        closed = [p for p in candidates if closed_form(p)]
+        out = {id(p) for p, o in zip(closed, _sampled_out(robot, closed, min_distance), strict=True) if o}
+        pairs += [p for p in candidates if id(p) not in out or frozenset((p.a.name, p.b.name)) in included]
         listed = {frozenset((p.a.name, p.b.name)) for p in pairs}
         by_name = {g.name: g for g in geometry}
         pairs += [
@@ -155,17 +155,15 @@ def _neighbours(robot: Any, geometry: Sequence[LinkGeometry]) -> set[frozenset[s
 _SAMPLED: weakref.WeakKeyDictionary[Any, dict[Any, np.ndarray]] = weakref.WeakKeyDictionary()
 
 
-def _sampled_out(
-    robot: Any, candidates: list[tuple[LinkGeometry, LinkGeometry]], min_distance: float
-) -> np.ndarray:
+def _sampled_out(robot: Any, candidates: list[Pair], min_distance: float) -> np.ndarray:
     """For each candidate pair, whether sampling says it always touches or never comes close."""
     if not candidates:
         return np.zeros(0, dtype=bool)
-    key = (tuple((a.name, b.name, id(a), id(b)) for a, b in candidates), float(min_distance))
+    key = (tuple((p.a.name, p.b.name, id(p.a), id(p.b)) for p in candidates), float(min_distance))
     cache = _SAMPLED.setdefault(robot, {})
     if key not in cache:
         chain = robot.symbolic
-        values = ca.vertcat(*[_contact(chain, a, b).distance for a, b in candidates])
+        values = ca.vertcat(*[_contact(chain, p.a, p.b).distance for p in candidates])
         evaluate = ca.Function("self_distances", [chain.q], [values]).map(SAMPLES)
         lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
         hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
@@ -214,10 +212,8 @@ class PairDistances:
         table[self._closed] = np.array(self._function(q, *(o.pose.reshape(-1) for o in self.obstacles)))
         for k in np.flatnonzero(~self._closed):  # through python-fcl (unsigned)
             pair = self.pairs[k]
-            T_a = self.robot.fk(q, pair.a.frame) @ pair.a.offset
-            b = pair.b
-            T_b = b.pose if isinstance(b, Obstacle) else self.robot.fk(q, b.frame) @ b.offset
-            d, p_a, p_b = mesh_distance(pair.a.shape, T_a, b.shape, T_b)
+            T_a, T_b = placed(self.robot, pair.a, q), placed(self.robot, pair.b, q)
+            d, p_a, p_b = mesh_distance(pair.a.shape, T_a, pair.b.shape, T_b)
             gap = np.linalg.norm(p_b - p_a)
             table[k] = [d, *p_a, *p_b, *((p_b - p_a) / gap if gap > 1e-12 else np.zeros(3))]
         return table

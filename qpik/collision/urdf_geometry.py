@@ -110,30 +110,25 @@ def _collision(
 def _capsules(link: str, found: list[LinkGeometry]) -> list[LinkGeometry]:
     """Each cylinder with a sphere of its radius on each end, merged into that capsule (the
     spheres consumed); a lone cylinder, the capsule around it."""
-    spheres = [g for g in found if isinstance(g.shape, Sphere)]
     used: set[int] = set()
     model = []
+
+    def cap(radius: float, end: np.ndarray) -> LinkGeometry | None:
+        """An unused sphere of ``radius`` centred at ``end``."""
+        for g in found:
+            shape = g.shape
+            same = isinstance(shape, Sphere) and abs(shape.radius - radius) < 1e-9
+            if same and id(g) not in used and np.allclose(g.offset[:3, 3], end, atol=1e-9):
+                return g
+        return None
+
     for item in found:
         if not isinstance(item.shape, Cylinder):
             continue
         r, half = item.shape.radius, 0.5 * item.shape.length
-        ends = [item.offset[:3, 3] + s * half * item.offset[:3, 2] for s in (-1.0, 1.0)]
-        caps = [
-            next(
-                (
-                    id(g)
-                    for g in spheres
-                    if id(g) not in used
-                    and isinstance(g.shape, Sphere)
-                    and abs(g.shape.radius - r) < 1e-9
-                    and np.allclose(g.offset[:3, 3], end, atol=1e-9)
-                ),
-                None,
-            )
-            for end in ends
-        ]
-        if None not in caps:
-            used.update(c for c in caps if c is not None)
+        ends = [cap(r, item.offset[:3, 3] + s * half * item.offset[:3, 2]) for s in (-1.0, 1.0)]
+        if ends[0] is not None and ends[1] is not None:
+            used.update((id(ends[0]), id(ends[1])))
         model.append(LinkGeometry(item.name, link, Capsule(r, item.shape.length), item.offset))
     return model + [g for g in found if not isinstance(g.shape, Cylinder) and id(g) not in used]
 

@@ -13,7 +13,7 @@ from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.obstacle import Obstacle
-from qpik.collision.pairs import Pair, closed_form, collision_pairs
+from qpik.collision.pairs import Pair, closed_form, collision_pairs, placed
 from qpik.collision.screening import CONTACT_BAND, bounding_radius, point_row_of, rows_function
 from qpik.collision.shapes import Capsule, Sphere
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows, StagedRows
@@ -163,9 +163,6 @@ class CollisionAvoidance(Constraint):
         offsets = np.cumsum([0] + [len(x) for x in split])
         normals = np.tile([0.0, 0.0, 1.0], (int(offsets[-1]), 1))  # kept through contact (d = 0)
 
-        def place(item: LinkGeometry | Obstacle, q: np.ndarray) -> np.ndarray:
-            return item.pose if isinstance(item, Obstacle) else robot.fk(q, item.frame) @ item.offset
-
         def point_row(item: LinkGeometry, q: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
             J = robot.jacobian(q, item.frame)
             origin = robot.fk(q, item.frame)[:3, 3]
@@ -179,7 +176,7 @@ class CollisionAvoidance(Constraint):
             touching = False
             ahead_q = q + step * qd
             for pair, parts, start in zip(pairs, split, offsets, strict=False):
-                T_a, T_b = place(pair.a, q), place(pair.b, q)
+                T_a, T_b = placed(robot, pair.a, q), placed(robot, pair.b, q)
                 gap = np.linalg.norm(T_b[:3, 3] - T_a[:3, 3])
                 if gap - bounding_radius(pair.a.shape) - bounding_radius(pair.b.shape) >= values[1]:
                     continue
@@ -205,7 +202,9 @@ class CollisionAvoidance(Constraint):
                     least = float(law(distance, values, step)) - approach
                     if distance < values[0] + CONTACT_BAND:  # second order, as the compiled rows
                         touching = True
-                        reached = _measure(pair, part, place(pair.a, ahead_q), place(pair.b, ahead_q))[0]
+                        reached = _measure(
+                            pair, part, placed(robot, pair.a, ahead_q), placed(robot, pair.b, ahead_q)
+                        )[0]
                         least -= min(reached - distance - step * float(row @ qd), 0.0) / step
                     C[k], l[k] = row / size, least / size
             return touching
