@@ -5,7 +5,7 @@ kinematics compiled once from one CasADi graph; manipulability measures and the
 lecture notes' pseudo-inverses.
 """
 
-from qpik import collision, constraints, robots, solvers, spatial, tasks
+from qpik import collision, constraints, mpc, robots, solvers, spatial, tasks
 from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
     FrameNotFoundError,
@@ -15,11 +15,13 @@ from qpik.exceptions import (
     SolverError,
 )
 from qpik.manipulability import manipulability, nullspace, pinv, singular_directions
+from qpik.mpc import MPC
 from qpik.robot import Robot
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "MPC",
     "Controller",
     "FrameNotFoundError",
     "InfeasibleError",
@@ -31,6 +33,7 @@ __all__ = [
     "collision",
     "constraints",
     "manipulability",
+    "mpc",
     "nullspace",
     "pinv",
     "robots",

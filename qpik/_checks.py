@@ -118,3 +118,18 @@ def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
     raise InvalidInputError(
         f"{name} rotation block is not a rotation matrix (orthonormal, det +1):\n{T[:3, :3]}"
     )
+
+
+def rigid_transforms(values: Any, name: str, count: int, tol: float = 1e-6) -> np.ndarray:
+    """``count`` 4×4 transforms at once (count, 4, 4), each checked as :func:`rigid_transform`
+    does, in numpy; the first bad one is named by its index."""
+    T = finite_array(values, name)
+    if T.shape != (count, 4, 4):
+        raise InvalidInputError(f"{name} must be {count} poses of 4×4, got shape {T.shape}")
+    R = T[:, :3, :3]
+    error = np.sum((R @ R.transpose(0, 2, 1) - np.eye(3)) ** 2, axis=(1, 2))
+    error += np.sum((T[:, 3] - (0.0, 0.0, 0.0, 1.0)) ** 2, axis=1) + (np.linalg.det(R) < 0)
+    bad = np.flatnonzero(error > tol * tol)
+    if bad.size:
+        rigid_transform(T[bad[0]], f"{name}[{bad[0]}]", tol)
+    return T

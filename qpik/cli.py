@@ -66,6 +66,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
     demo.add_argument("--scene", choices=("circle", "obstacle"), default="circle")
     demo.add_argument(
+        "--mpc", action="store_true", help="the UR5e on a square: per-step controller against the MPC"
+    )
+    demo.add_argument(
         "--robot", default="ur5e", help="for the circle scene (the obstacle scene is the Panda's)"
     )
     demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp or qpsolvers:<name>")
@@ -76,6 +79,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "info":
         q = None if args.q is None else np.array(args.q)
         print(report(robot, q))
+    elif args.mpc:
+        return _mpc_demo(args.plot)
     elif args.scene == "obstacle":
         return _obstacle_demo(args.steps if args.steps != 1000 else 1200, args.plot)
     else:
@@ -113,6 +118,19 @@ def _obstacle_demo(steps: int, plot: str) -> int:
         from qpik.plotting import plot_obstacle_run
 
         _save_plot(lambda: plot_obstacle_run(run, plot))
+    return 0
+
+
+def _mpc_demo(plot: str) -> int:
+    from qpik.mpc_demo import report as mpc_report
+    from qpik.mpc_demo import run_square
+
+    runs = run_square(laps=1.0)
+    print(mpc_report(runs))
+    if plot:
+        from qpik.plotting import plot_square_runs
+
+        _save_plot(lambda: plot_square_runs(runs, plot))
     return 0
 
 

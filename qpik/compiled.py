@@ -136,6 +136,10 @@ class CompiledFunction:
     ``outputs`` likewise (a contiguous block of another function's output, which this
     one then overwrites). Bound arrays must stay alive and in place as long as this
     object.
+
+    ``repeat=N`` evaluates the function N times per call (CasADi's ``map``, over the
+    compiled code, which is the same for every N): fresh inputs are then (N, size)
+    arrays, one row per evaluation, and fresh outputs (N, rows, cols).
     """
 
     def __init__(
@@ -144,26 +148,30 @@ class CompiledFunction:
         jit: bool = True,
         inputs: list[np.ndarray | None] | None = None,
         outputs: Sequence[np.ndarray | None] | None = None,
+        repeat: int | None = None,
     ) -> None:
-        self.function = function
         compiled = _compile(function) if jit else None
         self.mode: Mode = "compiled" if compiled is not None else "vm"
         runner = compiled if compiled is not None else function
+        lead: tuple[int, ...] = ()
+        if repeat is not None:
+            runner, lead = runner.map(repeat, "serial"), (repeat,)
+        self.function = function if repeat is None else runner
         given = inputs or [None] * function.n_in()
         self.inputs = [
-            np.zeros(function.numel_in(i)) if array is None else _bindable(array, function.numel_in(i))
+            np.zeros((*lead, function.numel_in(i))) if array is None else _bindable(array, runner.numel_in(i))
             for i, array in enumerate(given)
         ]
         given_out = outputs or [None] * function.n_out()
         self.outputs = {
-            function.name_out(i): _row_major(function.sparsity_out(i))
+            function.name_out(i): _row_major(function.sparsity_out(i), lead)
             if array is None
-            else _bindable(array, function.numel_out(i))
+            else _bindable(array, runner.numel_out(i))
             for i, array in enumerate(given_out)
         }
         self._buffer, self.trigger = runner.buffer()
         for i, array in enumerate(self.inputs):
-            self._buffer.set_arg(i, memoryview(array))  # type: ignore[call-arg, arg-type]
+            self._buffer.set_arg(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
         for i, array in enumerate(self.outputs.values()):
             self._buffer.set_res(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
 
@@ -180,9 +188,10 @@ def _bindable(array: np.ndarray, size: int) -> np.ndarray:
     return array
 
 
-def _row_major(transposed: ca.Sparsity) -> np.ndarray:
-    """Output buffer for a matrix stored transposed: (rows, cols) of the original, C-ordered."""
+def _row_major(transposed: ca.Sparsity, lead: tuple[int, ...] = ()) -> np.ndarray:
+    """Output buffer for a matrix stored transposed: (rows, cols) of the original, C-ordered
+    (after ``lead``, the number of evaluations of a repeated function)."""
     if not transposed.is_dense():
         raise ValueError("CompiledFunction needs dense outputs; build with dense_function")
     cols, rows = transposed.size1(), transposed.size2()
-    return np.zeros((rows, cols))
+    return np.zeros((*lead, rows, cols))

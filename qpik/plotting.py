@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from qpik.demo import CircleRun
+from qpik.mpc_demo import TrackingRun
 from qpik.obstacle_demo import ObstacleRun
 
 
@@ -61,3 +62,27 @@ def plot_obstacle_run(run: ObstacleRun, path: str | Path) -> Path:
     axes[1].set_ylabel("hand error (mm)")
     axes[1].set_xlabel("time (s)")
     return _save(fig, f"{run.robot.name} reaching for targets behind a box", path)
+
+
+def plot_square_runs(runs: tuple[TrackingRun, ...], path: str | Path) -> Path:
+    """Save the tool's path against the square (the vertical plane of the path) and each
+    run's tracking error over time to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (plane, errors) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1, 1.4]})
+    target = runs[0].target
+    plane.plot(target[:, 1] * 1e3, target[:, 2] * 1e3, "k--", lw=1, label="path")
+    for run in runs:
+        plane.plot(run.tool[:, 1] * 1e3, run.tool[:, 2] * 1e3, label=run.name)
+        errors.plot(run.t, run.error * 1e3, label=f"{run.name} (max {run.error.max() * 1e3:.1f} mm)")
+    plane.set_aspect("equal")
+    plane.set_xlabel("y (mm)")
+    plane.set_ylabel("z (mm)")
+    plane.legend(fontsize="small")
+    errors.set_xlabel("time (s)")
+    errors.set_ylabel("tool position error (mm)")
+    errors.legend(fontsize="small")
+    return _save(fig, "A square with sharp corners under joint velocity and acceleration limits", path)

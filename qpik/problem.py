@@ -104,7 +104,7 @@ class Problem:
         n = robot.n
         chain = robot.symbolic
         dt, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-        owners = _owners([*self.tasks, *self.constraints])
+        owners = parameter_owners([*self.tasks, *self.constraints])
         symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(owners)}
         base = BuildContext(robot, chain, chain.q, dt, qd_prev, {})
 
@@ -298,7 +298,7 @@ def _check_items(tasks: Sequence[Task], constraints: Sequence[Constraint]) -> No
         raise InvalidInputError("a task or constraint is listed twice")
 
 
-def _owners(items: Sequence[Parametrized]) -> list[Parametrized]:
+def parameter_owners(items: Sequence[Parametrized]) -> list[Parametrized]:
     """Everything with parameters, the items' parts included, each once."""
     seen: dict[int, Parametrized] = {}
     for item in items:

@@ -8,7 +8,7 @@ import pytest
 import qpik
 from qpik import constraints as qc
 
-BACKENDS = ["daqp", "proxsuite", "osqp", "qpsolvers:clarabel", "qpsolvers:quadprog"]
+BACKENDS = ["daqp", "proxsuite", "osqp", "qpoases", "qpsolvers:clarabel", "qpsolvers:quadprog"]
 DT = 0.01
 
 

@@ -1,4 +1,4 @@
-"""QP backends behind one interface: ``"daqp"`` (default), ``"proxsuite"``, ``"osqp"``,
+"""QP backends behind one interface: ``"daqp"`` (default), ``"proxsuite"``, ``"osqp"``, ``"qpoases"``,
 ``"qpsolvers:<name>"``, and any backend registered with :func:`register_backend`.
 
 A backend's module is imported when it is first asked for, so ``import qpik``
@@ -17,6 +17,7 @@ _BUILTIN = {
     "daqp": ("qpik.solvers.daqp_solver", "DaqpSolver"),
     "proxsuite": ("qpik.solvers.proxsuite_solver", "ProxsuiteSolver"),
     "osqp": ("qpik.solvers.osqp_solver", "OsqpSolver"),
+    "qpoases": ("qpik.solvers.qpoases_solver", "QpoasesSolver"),
 }
 _REGISTERED: dict[str, Callable[[], QPSolver]] = {}
 BACKENDS = tuple(_BUILTIN)

@@ -156,6 +156,23 @@ class Task(Parametrized, ABC):
         W = self.weights(ctx, m)
         return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm"] * ca.dot(W * e, e), e)
 
+    def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
+        """For a preview (:meth:`qpik.MPC.set_reference`): the name of the parameter that holds
+        this task's target, and ``value`` checked as a target and flattened like it. A task
+        without a target raises :class:`~qpik.InvalidInputError`."""
+        raise InvalidInputError(f"{self!r} has no target to preview")
+
+    def stage_targets(self, values: Any, count: int) -> tuple[str, np.ndarray]:
+        """:meth:`stage_target` for a sequence of ``count`` targets: the name and a
+        (count, size) array."""
+        if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != count:
+            size = len(values) if hasattr(values, "__len__") else "no sequence"
+            raise InvalidInputError(
+                f"a reference for {self!r} needs {count} targets (one per stage), got {size}"
+            )
+        checked = [self.stage_target(value) for value in values]
+        return checked[0][0], np.array([flat for _, flat in checked])
+
     # -- debugging ----------------------------------------------------------------------------
 
     def evaluate(self, robot: Robot, q: Any, dt: float = 0.01, qd_prev: Any = None) -> TaskEvaluation:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from qpik._checks import finite_array
 from qpik.context import BuildContext
@@ -20,8 +21,8 @@ class DriftCorrectionTask(Task):
     with :math:`\gamma` = ``weight`` in (m/s)²/rad² relative to Cartesian rows
     (:math:`\gamma\Delta t^2 \approx 1` puts both on an equal footing). As a task: error
     :math:`e = q_d - q`, :math:`A = I`, gain fixed at :math:`1/\Delta t` and per-step weight
-    :math:`\gamma\Delta t^2`, which is the same term; the MPC uses the same error with
-    weight :math:`\gamma` at every stage.
+    :math:`\gamma\Delta t^2`, which is the same term; the MPC uses the same error and
+    weight at every stage, which keeps its balance with the Cartesian tasks.
 
     Added to a feed-forward tracking task (:math:`\|\dot x - J\dot q\|^2`), it removes the
     drift that Euler integration of resolved rates accumulates. Call
@@ -50,7 +51,13 @@ class DriftCorrectionTask(Task):
             self.parameter("reference", q_d)
             self._reference_size = q_d.size
         else:
-            self._view("reference")[...] = finite_array(q_d, "q_d", (self._reference_size,))
+            self._view("reference")[...] = self.stage_target(q_d)[1]
+
+    def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
+        """``("reference", the joint vector)``, once :meth:`set_reference` has fixed its size."""
+        if self._reference_size is None:
+            raise InvalidInputError(f"{self!r} needs set_reference(q_d) once before a preview")
+        return "reference", finite_array(value, "q_d", (self._reference_size,))
 
     def error(self, ctx: BuildContext) -> ca.SX:
         n = ctx.q.numel()

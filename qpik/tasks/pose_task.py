@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from qpik import spatial
-from qpik._checks import finite_array, rigid_transform
+from qpik._checks import finite_array, rigid_transform, rigid_transforms
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.tasks.base import Task
@@ -70,9 +70,17 @@ class PoseTask(Task):
     def set_target(self, T: Any, twist: Any = None) -> None:
         """Set the target pose (4×4 rigid transform) and its twist ``[v; ω]`` (world frame,
         m/s and rad/s; default zero). The new target reaches every controller using this task."""
-        self._view("target").reshape(4, 4)[...] = rigid_transform(T, "target")
+        self._view("target")[...] = self.stage_target(T)[1]
         self._view("twist")[...] = 0.0 if twist is None else finite_array(twist, "twist", (6,))
         self._ready = True
+
+    def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
+        """``("target", the pose row-major)`` for a 4×4 rigid transform."""
+        return "target", rigid_transform(value, "target").reshape(-1)
+
+    def stage_targets(self, values: Any, count: int) -> tuple[str, np.ndarray]:
+        """``("target", (count, 16) poses row-major)``, checked at once."""
+        return "target", rigid_transforms(values, "targets", count).reshape(count, 16)
 
     # -- the error and its exact derivative ---------------------------------------------------
 

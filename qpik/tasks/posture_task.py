@@ -46,7 +46,11 @@ class PostureTask(Task):
 
     def set_target(self, q_target: Any) -> None:
         """New reference configuration (length n); it reaches every controller using this task."""
-        self._view("target")[...] = finite_array(q_target, "q_target", (self.n,))
+        self._view("target")[...] = self.stage_target(q_target)[1]
+
+    def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
+        """``("target", the joint vector)`` for a reference configuration of n joints."""
+        return "target", finite_array(value, "q_target", (self.n,))
 
     def error(self, ctx: BuildContext) -> ca.SX:
         if ctx.q.numel() != self.n:

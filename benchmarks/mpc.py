@@ -1,0 +1,158 @@
+"""Milliseconds per MPC step: qpik's rti, sqp and nlp against the same horizon written
+directly with ``casadi.Opti`` + ipopt.
+
+    python benchmarks/mpc.py [--steps N]
+
+Scenario: the UR5e's tool follows a moving circle (radius 0.1 m, 2 rad/s in a vertical
+plane; full pose, position weight 1, orientation weight 0.25, damping 1e-4) with joint
+position, velocity and acceleration limits (5 rad/s²), dt = 10 ms, the circle
+previewed over the horizon. Every row runs the same problem; rows run one after the
+other on one machine (medians and p90 of the wall time of a step, and the largest
+tool position error after the first 0.5 s). ``Opti`` is what a user writes without
+qpik: states and inputs as variables, the dynamics as equality constraints, warm-started
+from the last solution, ipopt with its default tolerance (qpik's nlp asks for 1e-12).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+
+import qpik
+from qpik import constraints as qc
+from qpik import spatial
+
+DT, A_MAX = 0.01, 5.0
+POSITION, ORIENTATION, DAMPING = 1.0, 0.25, 1e-4
+
+
+def circle(T0: np.ndarray) -> Callable[[float], np.ndarray]:
+    def pose(t: float) -> np.ndarray:
+        T = T0.copy()
+        T[:3, 3] += 0.1 * np.array([0.0, np.sin(2 * t), np.cos(2 * t) - 1.0])
+        return T
+
+    return pose
+
+
+def _limits() -> list[qc.Constraint]:
+    return [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(A_MAX)]
+
+
+def qpik_stepper(
+    robot: qpik.Robot, horizon: int, method: str, solver: str
+) -> Callable[[np.ndarray], np.ndarray]:
+    track = qpik.tasks.FrameTask(position_weight=POSITION, orientation_weight=ORIENTATION)
+    pose = circle(robot.fk(robot.q_neutral))
+    track.set_target(pose(0.0))
+    mpc = qpik.MPC(
+        robot,
+        [track, qpik.tasks.DampingTask(DAMPING)],
+        _limits(),
+        horizon=horizon,
+        dt=DT,
+        method=method,
+        solver=solver,
+    )  # type: ignore[arg-type]
+    mpc.set_reference(track, pose)
+    return mpc.step
+
+
+def opti_stepper(robot: qpik.Robot, horizon: int) -> Callable[[np.ndarray], np.ndarray]:
+    """The same horizon as a user writes it with Opti (multiple shooting)."""
+    n, N = robot.n, horizon
+    chain = robot.symbolic
+    fk = ca.Function("fk", [chain.q], [chain.pose(robot.tip)])
+    opti = ca.Opti()
+    Q, U = opti.variable(n, N + 1), opti.variable(n, N)
+    q0, previous = opti.parameter(n), opti.parameter(n)
+    targets = [opti.parameter(4, 4) for _ in range(N)]
+    cost = 0
+    for k in range(N):
+        T = fk(Q[:, k + 1])
+        e_p = targets[k][:3, 3] - T[:3, 3]
+        e_R = spatial.so3_log(targets[k][:3, :3] @ T[:3, :3].T)
+        cost += 0.5 * (POSITION * ca.sumsqr(e_p) + ORIENTATION * ca.sumsqr(e_R)) / DT**2
+        cost += 0.5 * (DAMPING + 1e-9) * ca.sumsqr(U[:, k])
+        opti.subject_to(Q[:, k + 1] == Q[:, k] + DT * U[:, k])
+        opti.subject_to(opti.bounded(robot.q_min, Q[:, k + 1], robot.q_max))
+        opti.subject_to(opti.bounded(-robot.v_max, U[:, k], robot.v_max))
+        before = previous if k == 0 else U[:, k - 1]
+        opti.subject_to(opti.bounded(-A_MAX * DT, U[:, k] - before, A_MAX * DT))
+    opti.subject_to(Q[:, 0] == q0)
+    opti.minimize(cost)
+    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})  # defaults
+    pose = circle(robot.fk(robot.q_neutral))
+    state = {"t": 0.0, "u": np.zeros(n), "Q": None, "U": None}
+
+    def step(q: np.ndarray) -> np.ndarray:
+        opti.set_value(q0, q)
+        opti.set_value(previous, state["u"])
+        for k in range(N):
+            opti.set_value(targets[k], pose(state["t"] + (k + 1) * DT))
+        if state["U"] is not None:
+            opti.set_initial(Q, state["Q"])
+            opti.set_initial(U, state["U"])
+        solution = opti.solve()
+        state["Q"], state["U"] = solution.value(Q), solution.value(U)
+        u = np.array(state["U"]).reshape(n, N)[:, 0]
+        state["t"] += DT
+        state["u"] = u
+        return u
+
+    return step
+
+
+def run(
+    robot: qpik.Robot, step: Callable[[np.ndarray], np.ndarray], steps: int
+) -> tuple[float, float, float]:
+    pose = circle(robot.fk(robot.q_neutral))
+    q = robot.q_neutral.copy()
+    times, errors = [], []
+    for k in range(steps):
+        start = time.perf_counter()
+        qd = step(q)
+        times.append(time.perf_counter() - start)
+        q = robot.integrate(q, qd, DT)
+        errors.append(np.linalg.norm(robot.fk(q)[:3, 3] - pose((k + 1) * DT)[:3, 3]))
+    skip = min(50, steps // 2)
+    return 1e3 * np.median(times[skip:]), 1e3 * np.percentile(times[skip:], 90), 1e3 * max(errors[skip:])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--steps", type=int, default=300)
+    args = parser.parse_args()
+    robot = qpik.robots.ur5e()
+    rows: list[tuple[str, Callable[[], Callable[[np.ndarray], np.ndarray]], int]] = [
+        ("qpik rti, N=20 (qpoases)", lambda: qpik_stepper(robot, 20, "rti", "qpoases"), args.steps),
+        ("qpik rti, N=20 (daqp)", lambda: qpik_stepper(robot, 20, "rti", "daqp"), args.steps),
+        ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", "qpoases"), args.steps),
+        ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", "qpoases"), args.steps),
+        ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20), args.steps),
+        ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", "qpoases"), args.steps),
+        ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", "qpoases"), args.steps),
+    ]
+    print(f"UR5e, moving circle, dt {DT * 1e3:.0f} ms, {args.steps} steps per row")
+    print(
+        f"| {'row':26} | {'build (s)':>9} | {'median (ms)':>11} | {'p90 (ms)':>9} | {'max error (mm)':>14} |"
+    )
+    print(f"|{'-' * 28}|{'-' * 11}|{'-' * 13}|{'-' * 11}|{'-' * 16}|")
+    results = {}
+    for name, make, steps in rows:
+        start = time.perf_counter()
+        step = make()
+        build = time.perf_counter() - start
+        median, p90, error = run(robot, step, steps)
+        results[name] = median
+        print(f"| {name:26} | {build:9.2f} | {median:11.3f} | {p90:9.3f} | {error:14.4f} |")
+    rti = results["qpik rti, N=20 (qpoases)"]
+    print(f"Opti + ipopt / qpik rti: {results['Opti + ipopt, N=20'] / rti:.1f}×")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,6 @@
+"""Model predictive control over a short horizon: :class:`MPC` (see :mod:`qpik.mpc.mpc`)."""
+
+from qpik.mpc.mpc import METHODS, MPC, MPCInfo, Plan
+from qpik.mpc.stage import PRIORITY_RATIO
+
+__all__ = ["METHODS", "MPC", "PRIORITY_RATIO", "MPCInfo", "Plan"]

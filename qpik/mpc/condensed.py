@@ -1,0 +1,144 @@
+r"""The horizon's Gauss–Newton QP, condensed onto the inputs.
+
+States are eliminated exactly (the kinematics are linear in the inputs):
+:math:`x_k = q_0 + \Delta t \sum_{i<k} u_i`. Around a plan :math:`\bar x_k` the stage
+terms of :mod:`qpik.mpc.stage` give, in the per-step controller's units (the horizon's
+cost divided by :math:`\Delta t^2`, so that one stage is the per-step QP),
+
+.. math::
+   \min_U\ \tfrac12 U^T H U + g^T U,\qquad
+   H_{ij} = T_{\max(i,j)} + \delta_{ij}\,(R_i + (\varepsilon + \lambda_i) I),\qquad
+   g_i = -\frac{1}{\Delta t}\sum_{k>i}\beta_k\big(v_k + M_k(\bar x_k - q_0)\big) - r_i
+
+with :math:`T_i = \sum_{k>i}\beta_k M_k` (running sums of the stages' Gauss–Newton
+blocks, :math:`\beta_k = 1` except the terminal weight at k = N). The constraint
+matrix is constant:
+
+- positions, every stage k = 1..N: :math:`\min(q_{lo}, q_0) \le q_0 + \Delta t\sum_{i<k}
+  u_i \le \max(q_{hi}, q_0)` (a start past a limit may stay or come back, as with the
+  per-step controller);
+- rates: bounds :math:`|u_i| \le v`;
+- rate changes: :math:`|u_i - u_{i-1}| \le a\Delta t`, the first against the previous
+  command (a bound on :math:`u_0`);
+- stopping room at the end of the horizon, for joints with rate, acceleration and
+  position limits: :math:`q_{lo} \le x_N + (v/a)\,u_{N-1} \le q_{hi}`. A joint at rate
+  :math:`u` needs at most :math:`u^2/2a \le u\,v/a` to stop, so every plan ends where
+  the arm can still brake within its limits, and the last plan shifted by one stage
+  (ending in one braking step) satisfies the next QP: the horizon stays feasible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik.mpc.limits import HorizonLimits
+from qpik.mpc.stage import StageModel
+from qpik.solvers.base import QP
+
+
+class CondensedQP:
+    """The QP of the module docstring for a horizon of ``N`` stages; :meth:`update` writes
+    it in place for the current state, previous command and plan, :meth:`relax` drops
+    the rate-change and stopping rows (see :class:`~qpik.MPC`)."""
+
+    def __init__(self, n: int, N: int, dt: float, limits: HorizonLimits, terminal_weight: float) -> None:
+        self.n, self.N, self.dt, self.limits = n, N, dt, limits
+        size = N * n
+        self.beta = np.ones(N)
+        self.beta[-1] = terminal_weight
+        self._max = np.maximum.outer(np.arange(N), np.arange(N))
+        blocks = np.arange(N)
+        self._diagonal = (blocks[:, None, None] * n + np.arange(n)[None, :, None]) * size + (
+            blocks[:, None, None] * n + np.arange(n)[None, None, :]
+        )
+        positioned = np.flatnonzero(np.isfinite(limits.lo) | np.isfinite(limits.hi))
+        braked = np.flatnonzero(np.isfinite(limits.a))
+        stopping = np.intersect1d(np.intersect1d(positioned, braked), np.flatnonzero(np.isfinite(limits.v)))
+        rows: list[np.ndarray] = []
+        for k in range(1, N + 1):  # positions after k inputs
+            for j in positioned:
+                row = np.zeros(size)
+                row[j : k * n : n] = dt
+                rows.append(row)
+        self._positions = len(rows)
+        for k in range(1, N):  # rate changes between inputs k-1 and k
+            for j in braked:
+                row = np.zeros(size)
+                row[k * n + j], row[(k - 1) * n + j] = 1.0, -1.0
+                rows.append(row)
+        self._changes = len(rows)
+        for j in stopping:
+            row = np.zeros(size)
+            row[j::n] = dt
+            row[(N - 1) * n + j] += limits.v[j] / limits.a[j]
+            rows.append(row)
+        C = np.array(rows) if rows else np.zeros((0, size))
+        self._positioned, self._stopping = positioned, stopping
+        self.qp = QP(
+            H=np.zeros((size, size)),
+            g=np.zeros(size),
+            lb=np.tile(-limits.v, N),
+            ub=np.tile(limits.v, N),
+            C=C,
+            l=np.zeros(C.shape[0]),
+            u=np.zeros(C.shape[0]),
+            A=np.zeros((0, size)),
+            b=np.zeros(0),
+        )
+        self._change_step = np.tile(limits.a[braked] * dt, N - 1)
+        self.constant = 0.0  # the model cost at U = 0, per-step units
+
+    def update(self, q0: np.ndarray, qd_prev: np.ndarray, plan: np.ndarray, stage: StageModel) -> None:
+        """Write H, g and the state-dependent bounds for the state ``q0``, the previous
+        command and the linearisation plan (N+1, n), from ``stage`` evaluated along it."""
+        N, n, dt, lim, qp = self.N, self.n, self.dt, self.limits, self.qp
+        beta = self.beta
+        M = stage.M[1:]
+        T = np.cumsum((beta[:, None, None] * M)[::-1], axis=0)[::-1]
+        H4 = qp.H.reshape(N, n, N, n)
+        H4[...] = T[self._max].transpose(0, 2, 1, 3)
+        inputs = stage.R[:N] + stage.damping[:N, None, None] * np.eye(n)
+        qp.H.reshape(-1)[self._diagonal.reshape(-1)] += inputs.reshape(-1)
+        offset = plan[1:] - q0
+        Md = np.einsum("kij,kj->ki", M, offset)
+        w = beta[:, None] * (stage.v[1:] + Md)
+        qp.g.reshape(N, n)[...] = -np.cumsum(w[::-1], axis=0)[::-1] / dt - stage.r[:N]
+        self.constant = (
+            float(beta @ (stage.cost[1:] + np.einsum("ki,ki->k", stage.v[1:] + 0.5 * Md, offset))) / dt**2
+        )
+        # bounds: rates, the first also within a·dt of the previous command
+        qp.lb[:n], qp.ub[:n] = -lim.v, lim.v
+        np.maximum(qp.lb[:n], qd_prev - lim.a * dt, out=qp.lb[:n])
+        np.minimum(qp.ub[:n], qd_prev + lim.a * dt, out=qp.ub[:n])
+        p = self._positioned
+        low = np.minimum(lim.lo[p] - q0[p], 0.0)
+        high = np.maximum(lim.hi[p] - q0[p], 0.0)
+        if p.size:
+            qp.l[: self._positions].reshape(N, p.size)[...] = low
+            qp.u[: self._positions].reshape(N, p.size)[...] = high
+        change = slice(self._positions, self._changes)
+        qp.l[change], qp.u[change] = -self._change_step, self._change_step
+        s = self._stopping
+        stop = slice(self._changes, qp.l.size)
+        qp.l[stop] = np.minimum(lim.lo[s] - q0[s], 0.0)
+        qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
+
+    def relax(self) -> None:
+        """Drop the rate-change rows, the stopping rows and the first input's rate-change
+        bound (positions and rates stay: U = 0 then satisfies every row)."""
+        n, lim, qp = self.n, self.limits, self.qp
+        qp.l[self._positions :], qp.u[self._positions :] = -np.inf, np.inf
+        qp.lb[:n], qp.ub[:n] = -lim.v, lim.v
+
+    def objective(self, U: np.ndarray) -> float:
+        """The model cost of inputs U in the horizon's own units (per-step units times Δt²)."""
+        qp = self.qp
+        return float(0.5 * U @ qp.H @ U + qp.g @ U + self.constant) * self.dt**2
+
+    def first_box(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds the first input must satisfy exactly: its rate bounds and the
+        position rows of stage 1, as a box."""
+        n, dt, lim, qp = self.n, self.dt, self.limits, self.qp
+        lo = np.maximum(qp.lb[:n], np.minimum(lim.lo - q0, 0.0) / dt)
+        hi = np.minimum(qp.ub[:n], np.maximum(lim.hi - q0, 0.0) / dt)
+        return lo, hi

@@ -1,0 +1,287 @@
+r"""``qpik.MPC``: the same tasks and constraints over a receding horizon.
+
+A kinematic model predictive controller: states :math:`q_0..q_N`, inputs (joint rates)
+:math:`\dot q_0..\dot q_{N-1}`, :math:`q_{k+1} = q_k + \Delta t\,\dot q_k`. Every task
+with an error contributes :math:`\tfrac12 w\|e(q_k)\|^2` at stages 1..N (the terminal
+stage times ``terminal_weight``), rate tasks (:class:`~qpik.tasks.DampingTask`, …)
+their per-step terms on every input, and the joint limits hold on every stage
+(:mod:`qpik.mpc.limits`, :mod:`qpik.mpc.condensed`). Priorities become weight ratios
+(:data:`~qpik.mpc.stage.PRIORITY_RATIO` per level). A task's ``gain`` and
+feed-forward twist belong to the per-step controller: the horizon itself decides how
+fast an error closes, and :meth:`MPC.set_reference` tells it where targets go.
+
+Methods:
+
+- ``"rti"`` (default): the real-time iteration (Diehl et al.). One Gauss–Newton QP per
+  step, linearised along the last plan shifted by one stage, condensed onto the
+  inputs and solved by a qpik backend (default qpOASES, hot-started from its last
+  active set and factorisation: on this dense QP it is 2-3× faster than daqp or
+  proxsuite, see ``benchmarks/mpc.py``). The dynamics and constraints are linear, so one QP per
+  step is exact in all but the cost's curvature.
+- ``"sqp"``: the same QPs iterated from the shifted plan until the inputs change by
+  less than ``tolerance`` (Gauss–Newton SQP: it converges to the NLP's solution).
+- ``"nlp"``: the full nonlinear program with ipopt (:mod:`qpik.mpc.nlp`), the reference.
+
+With a horizon of one stage, ``"rti"`` is the per-step :class:`~qpik.Controller`
+(same tasks, weights, position and velocity limits, gain ``None``): its cost is
+the per-step QP's times :math:`\Delta t^2`.
+
+Infeasibility: when the constraints admit no plan (a rate limit lowered below the
+current command, say), the rate-change and stopping rows are dropped for that step
+and ``last.relaxed`` is set; positions and rates always hold. A command never leaves
+the first stage's limits (a backend's tolerance-sized overshoot is projected back).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from qpik._checks import joint_vector, positive
+from qpik.constraints.base import Constraint
+from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.mpc.condensed import CondensedQP
+from qpik.mpc.limits import horizon_limits
+from qpik.mpc.nlp import HorizonNLP
+from qpik.mpc.stage import StageModel
+from qpik.robot import Robot
+from qpik.solvers import make_solver
+from qpik.tasks.base import Task
+
+Method = Literal["rti", "sqp", "nlp"]
+METHODS = ("rti", "sqp", "nlp")
+_BOUND_TOL = 1e-6  # rad/s: largest backend overshoot of the first input's box that is projected back
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A predicted motion: ``q`` (N+1, n) from the current state, ``qd`` (N, n), ``t`` (N+1)
+    the times of the states (s, from the MPC's clock)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    t: np.ndarray
+
+
+@dataclass
+class MPCInfo:
+    """What the last step did: the backend's ``status``, QP ``iterations`` summed over the
+    step's QPs (or ipopt's), the ``qps`` solved, the step's wall ``solve_time`` (s), the
+    plan's ``cost`` (the horizon's objective, the Gauss–Newton model's for rti/sqp),
+    whether rows were ``relaxed``, and the norm of each error task's error at the
+    current state (``errors``, a copy)."""
+
+    status: str = "not run"
+    iterations: int = 0
+    qps: int = 0
+    solve_time: float = 0.0
+    cost: float = math.nan
+    relaxed: bool = False
+    errors: np.ndarray | None = None
+
+
+Reference = Callable[[float], Any] | np.ndarray
+
+
+class MPC:
+    """Receding-horizon controller over ``horizon`` stages of ``dt`` seconds (see the
+    module docstring). ``mpc.step(q)`` returns the first input :math:`\\dot q_0`;
+    ``mpc.plan`` is the whole predicted motion; ``mpc.last`` what the step did."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        tasks: Iterable[Task],
+        constraints: Iterable[Constraint] = (),
+        horizon: int = 20,
+        dt: float = 0.01,
+        method: Method = "rti",
+        solver: str = "qpoases",
+        terminal_weight: float = 1.0,
+        regularization: float = 1e-9,
+        max_iterations: int = 30,
+        tolerance: float = 1e-9,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
+        if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
+            raise InvalidInputError(f"horizon must be an integer >= 1, got {horizon!r}")
+        if method not in METHODS:
+            raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
+        self.tasks, self.constraints = list(tasks), list(constraints)
+        if not self.tasks:
+            raise InvalidInputError("an MPC needs at least one task")
+        for task in self.tasks:
+            if not isinstance(task, Task):
+                raise InvalidInputError(f"tasks must be qpik tasks, got {task!r}")
+        self.robot, self.horizon, self.method = robot, horizon, method
+        self.dt = positive(dt, "dt")
+        self.max_iterations = int(positive(max_iterations, "max_iterations"))
+        self.tolerance = positive(tolerance, "tolerance")
+        limits = horizon_limits(robot, self.constraints)
+        self.stage = StageModel(
+            robot, self.tasks, self.dt, horizon + 1, positive(regularization, "regularization")
+        )
+        self.condensed = CondensedQP(
+            robot.n, horizon, self.dt, limits, positive(terminal_weight, "terminal_weight")
+        )
+        self.solver = make_solver(solver)
+        self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
+        self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
+        self.last = MPCInfo()
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the plan, the previous command (zero) and the clock (t = 0)."""
+        n, N = self.robot.n, self.horizon
+        self._inputs = np.zeros((N, n))
+        self._states = np.zeros((N + 1, n))
+        self._previous = np.zeros(n)
+        self.time = 0.0
+        self.solver.reset()
+
+    @property
+    def plan(self) -> Plan:
+        """The last step's predicted motion (copies)."""
+        t = self.time - self.dt + self.dt * np.arange(self.horizon + 1)
+        return Plan(self._states.copy(), self._inputs.copy(), t)
+
+    # -- preview -----------------------------------------------------------------------------
+
+    def set_reference(self, task: Task, targets: Sequence[Any] | Callable[[float], Any]) -> None:
+        """Per-stage targets for ``task`` (one of this MPC's): a sequence of N targets for
+        stages 1..N of the coming step (poses for a pose task, joint vectors for a
+        posture task), or a callable of time, asked at every step for the times of
+        stages 1..N. It stays in force until replaced or :meth:`clear_reference`; without
+        one, the task's own target holds over the whole horizon."""
+        index = next((i for i, o in enumerate(self.stage.owners) if o is task), None)
+        if index is None or not any(t is task for t in self.tasks):
+            raise InvalidInputError(f"{task!r} is not one of this MPC's tasks")
+        if callable(targets):
+            name, _ = task.stage_target(targets(self.time + self.dt))
+            values: Reference = targets
+        else:
+            name, values = task.stage_targets(targets, self.horizon)
+        self._references[id(task)] = (task, index, task._slices[name], values)
+
+    def clear_reference(self, task: Task) -> None:
+        """Back to the task's own target over the whole horizon."""
+        self._references.pop(id(task), None)
+
+    def _fill_parameters(self) -> None:
+        stage = self.stage
+        stage.fill_parameters()
+        times = self.time + self.dt * np.arange(1, self.horizon + 1)
+        for task, index, where, values in self._references.values():
+            if callable(values):
+                values = task.stage_targets([values(float(t)) for t in times], self.horizon)[1]
+            stage.params[index][1:, where] = values
+
+    # -- the step ----------------------------------------------------------------------------
+
+    def step(self, q: Any) -> np.ndarray:
+        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``."""
+        q = joint_vector(q, self.robot.n)
+        for task in self.tasks:
+            if not task.ready:
+                raise InvalidInputError(f"{task!r} has no target yet: set it before step()")
+        start = time.perf_counter()
+        last = self.last
+        last.iterations, last.qps, last.relaxed = 0, 0, False
+        self._fill_parameters()
+        guess = np.vstack([self._inputs[1:], np.zeros((1, self.robot.n))])
+        inputs = self._solve_nlp(q, guess) if self._nlp is not None else self._solve_qps(q, guess)
+        qd = self._first(q, inputs[0])
+        inputs[0] = qd
+        self._inputs = inputs
+        self._states = q + self.dt * np.vstack([np.zeros(self.robot.n), np.cumsum(inputs, axis=0)])
+        self._previous = qd.copy()
+        self.time += self.dt
+        last.solve_time = time.perf_counter() - start
+        return qd.copy()
+
+    def _linearise(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Evaluate the stages along the plan of ``inputs`` from ``q``; its states."""
+        stage = self.stage
+        states = stage.q
+        states[0] = q
+        np.cumsum(inputs, axis=0, out=states[1:])
+        states[1:] *= self.dt
+        states[1:] += q
+        stage.qd_prev[0] = self._previous
+        stage.qd_prev[1:] = inputs
+        stage.trigger()
+        if self.last.errors is None or self.last.iterations == 0:
+            self.last.errors = stage.errors[0].copy()
+        return states
+
+    def _solve_qps(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        condensed, last = self.condensed, self.last
+        inputs = guess
+        rounds = 1 if self.method == "rti" else self.max_iterations
+        for _ in range(rounds):
+            states = self._linearise(q, inputs)
+            condensed.update(q, self._previous, states, self.stage)
+            U = self._solve_qp()
+            new = U.reshape(inputs.shape)
+            change = float(np.max(np.abs(new - inputs)))
+            inputs = new
+            if change < self.tolerance:
+                break
+        last.cost = condensed.objective(inputs.reshape(-1))
+        return inputs
+
+    def _solve_qp(self) -> np.ndarray:
+        solver, last, qp = self.solver, self.last, self.condensed.qp
+        try:
+            U = solver.solve(qp)
+        except InfeasibleError:
+            self.condensed.relax()
+            last.relaxed = True
+            U = solver.solve(qp)
+        last.status = solver.status
+        last.iterations += solver.iterations
+        last.qps += 1
+        if not np.all(np.isfinite(U)) or U.shape != qp.g.shape:
+            solver.reset()
+            raise SolverError(f"{solver.name} returned no finite plan")
+        return U
+
+    def _solve_nlp(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        assert self._nlp is not None
+        condensed, last = self.condensed, self.last
+        self._linearise(q, guess)  # the bounds and the current errors
+        condensed.update(q, self._previous, self.stage.q, self.stage)
+        try:
+            inputs = self._nlp.solve(q, self._previous, guess)
+        except InfeasibleError:
+            condensed.relax()
+            last.relaxed = True
+            inputs = self._nlp.solve(q, self._previous, guess)
+        last.status, last.iterations, last.qps = self._nlp.status, self._nlp.iterations, 0
+        last.cost = self._nlp.cost
+        return inputs
+
+    def _first(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The first input inside its box (rates, and the position after one step),
+        a backend's tolerance-sized overshoot projected back."""
+        lo, hi = self.condensed.first_box(q)
+        inside = np.minimum(np.maximum(qd, lo), hi)
+        if not float(np.max(np.abs(inside - qd))) <= _BOUND_TOL:
+            self.solver.reset()
+            raise SolverError(f"{self.solver.name} returned a first input outside its limits")
+        return inside
+
+    def __repr__(self) -> str:
+        tasks = ", ".join(map(repr, self.tasks))
+        return (
+            f"MPC({self.robot!r}, tasks=[{tasks}], horizon={self.horizon}, dt={self.dt:g}, "
+            f"method={self.method!r}, solver={self.solver.name!r})"
+        )

@@ -1,0 +1,113 @@
+r"""The tasks' terms at one stage of the horizon, compiled once, evaluated at every stage.
+
+At stage k of a plan (state :math:`x_k`, input :math:`u_k`) every task with an error
+contributes the state cost :math:`\tfrac12\, s\, e(x_k)^T W e(x_k)` and every rate task
+(:class:`~qpik.tasks.RateTask`: damping, …) the input cost
+:math:`\tfrac12\, s\,\|W^{1/2}(A(x_k) u_k - b(x_k))\|^2`; the Levenberg–Marquardt damping
+of the error tasks and the regularisation add :math:`\tfrac12(\varepsilon + \lambda(x_k))
+\|u_k\|^2`. Here :math:`s = r^{p}` for a task at the p-th priority level counted from the
+top (:data:`PRIORITY_RATIO` :math:`r`): a horizon has no strict hierarchy, so levels
+become weight ratios.
+
+For the Gauss–Newton QP the compiled stage function returns, at :math:`x_k`,
+
+.. math::
+   M = \sum s A^T W A,\quad v = \sum s A^T W e,\quad c = \tfrac12\sum s\, e^T W e,\quad
+   \lambda,\quad R = \sum_{rate} s A^T W A,\quad r = \sum_{rate} s A^T W b
+
+with :math:`A = -\partial e/\partial q` from each task (exact where the task gives it), so
+that :math:`\tfrac12 s\,e(x)^T W e(x) \approx c - v^T\delta + \tfrac12\delta^T M \delta` for
+:math:`x = x_k + \delta`. The function is the same for any horizon: compiled once (and
+cached on disk), it is mapped over the N + 1 stages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+
+from qpik.compiled import CompiledFunction, dense_function
+from qpik.context import BuildContext
+from qpik.problem import parameter_owners
+from qpik.robot import Robot
+from qpik.tasks.base import RateTask, Task, TaskObjective
+
+PRIORITY_RATIO = 1e-4
+"""Weight ratio between consecutive priority levels inside a horizon."""
+
+
+class StageModel:
+    """The stage terms of the module docstring for ``tasks`` on ``robot``, evaluated at
+    ``stages`` states per call.
+
+    Inputs (rows = stages): ``q`` (stages, n), ``qd_prev`` (stages, n: the input before
+    each stage's), and per parameter owner ``params[i]`` (stages, its parameter count),
+    which the caller fills (the owner's live values, or a previewed target). Outputs:
+    ``M`` (stages, n, n), ``v``, ``r`` (stages, n), ``cost``, ``damping`` (stages),
+    ``R`` (stages, n, n) and ``errors`` (stages, tasks with an error: the norm of each).
+    ``symbolic`` is the same stage as an SX function of (q, u, dt, qd_prev, params…)
+    → (state cost, input cost), for the full NLP.
+    """
+
+    def __init__(
+        self, robot: Robot, tasks: Sequence[Task], dt: float, stages: int, regularization: float
+    ) -> None:
+        n = robot.n
+        chain = robot.symbolic
+        q, step, qd_prev, u = chain.q, ca.SX.sym("dt"), ca.SX.sym("qd_prev", n), ca.SX.sym("u", n)
+        self.owners = parameter_owners(tasks)
+        symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(self.owners)}
+        base = BuildContext(robot, chain, q, step, qd_prev, {})
+
+        def context(task: Task) -> BuildContext:
+            parts = {id(p): symbols[id(p)][1] for p in task.parts() if id(p) in symbols}
+            return base.with_params(symbols[id(task)][1] if id(task) in symbols else {}, parts)
+
+        levels = sorted({t.priority for t in tasks})
+        terms: list[tuple[float, TaskObjective]] = [
+            (PRIORITY_RATIO ** levels.index(t.priority), t.objective(context(t))) for t in tasks
+        ]
+        M, R = ca.SX.zeros(n, n), ca.SX.zeros(n, n)
+        v, r = ca.SX.zeros(n), ca.SX.zeros(n)
+        cost, input_cost, damping = ca.SX(0.0), ca.SX(0.0), ca.SX(regularization)
+        errors = []
+        for s, term in terms:
+            WA = ca.diag(term.weight) @ term.A
+            if term.error is None:  # a rate task: its rows apply to the stage's input
+                R += s * (term.A.T @ WA)
+                r += s * (WA.T @ term.b)
+                input_cost += 0.5 * s * ca.dot(term.weight * (term.A @ u - term.b), term.A @ u - term.b)
+            else:
+                M += s * (term.A.T @ WA)
+                v += s * (WA.T @ term.error)
+                cost += 0.5 * s * ca.dot(term.weight * term.error, term.error)
+                damping += s * term.damping
+                errors.append(ca.norm_2(term.error))
+        input_cost += 0.5 * damping * ca.dot(u, u)
+        inputs = [q, step, qd_prev, *(symbols[id(o)][0] for o in self.owners)]
+        outputs = {
+            "M": M,
+            "v": v,
+            "cost": cost,
+            "damping": damping,
+            "R": R,
+            "r": r,
+            "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
+        }
+        self.error_tasks = [t for t in tasks if not isinstance(t, RateTask)]
+        function = dense_function(f"mpc_stage_{robot.name}", inputs, outputs)
+        self.compiled = CompiledFunction(function, jit=robot.jit, repeat=stages)
+        self.q, dt_in, self.qd_prev, *self.params = self.compiled.inputs
+        dt_in[...] = dt
+        out = self.compiled.outputs
+        self.M, self.R = out["M"], out["R"]
+        self.v, self.r, self.errors = out["v"][:, :, 0], out["r"][:, :, 0], out["errors"][:, :, 0]
+        self.cost, self.damping = out["cost"][:, 0, 0], out["damping"][:, 0, 0]
+        self.trigger = self.compiled.trigger
+        self.symbolic = ca.Function("stage_cost", [q, u, *inputs[1:]], [cost, input_cost])
+
+    def fill_parameters(self) -> None:
+        """Every stage reads each owner's live parameter values."""
+        for owner, rows in zip(self.owners, self.params, strict=True):
+            rows[...] = owner.bind()

@@ -1,0 +1,173 @@
+"""qpik.MPC: one stage is the per-step controller, rti/sqp/nlp agree, limits hold on every
+stage of every plan, the preview anticipates, bad input is named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import qpik
+from qpik import constraints as qc
+from qpik.mpc_demo import run_square
+
+DT = 0.01
+
+
+def _tasks(robot: qpik.Robot) -> tuple[qpik.tasks.FrameTask, list[qpik.tasks.Task]]:
+    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.3)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    return track, [track, posture, qpik.tasks.DampingTask(1e-4)]
+
+
+def _offset(robot: qpik.Robot, q: np.ndarray, shift: tuple[float, float, float]) -> np.ndarray:
+    T = robot.fk(q)
+    T[:3, 3] += shift
+    return T
+
+
+@pytest.mark.parametrize("solver", ["qpoases", "daqp"])
+def test_one_stage_is_the_per_step_controller(solver: str) -> None:
+    robot = qpik.robots.ur5e()
+    track, tasks = _tasks(robot)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=1, dt=DT, solver=solver)
+    controller = qpik.Controller(robot, tasks, limits)
+    q = robot.q_neutral.copy()
+    for k in range(40):  # far targets: the velocity limits are active at first
+        track.set_target(_offset(robot, robot.q_neutral, (0.3 * np.cos(k / 10), 0.2, -0.1)))
+        a, b = mpc.step(q), controller.step(q, DT)
+        np.testing.assert_allclose(a, b, atol=1e-6)
+        q = robot.integrate(q, a, DT)
+    assert np.abs(b).max() >= robot.v_max.min() - 1e-9  # a limit was hit on the way
+
+
+def _stepped(
+    method: str, robot: qpik.Robot, targets: list[np.ndarray], **options: object
+) -> list[np.ndarray]:
+    track, tasks = _tasks(robot)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=8.0)]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=8, dt=DT, method=method, **options)  # type: ignore[arg-type]
+    q, commands = robot.q_neutral.copy(), []
+    for T in targets:
+        track.set_target(T)
+        qd = mpc.step(q)
+        commands.append(np.r_[qd, mpc.plan.qd.reshape(-1)])
+        q = robot.integrate(q, qd, DT)
+    return commands
+
+
+def test_sqp_matches_nlp_at_every_step_and_rti_converges_to_it() -> None:
+    robot = qpik.robots.ur5e()
+    moving = [_offset(robot, robot.q_neutral, (0.1 * np.sin(k / 8), 0.05, -0.002 * k)) for k in range(25)]
+    targets = moving + [moving[-1]] * 175  # then the target stops
+    nlp = _stepped("nlp", robot, targets)
+    sqp = _stepped("sqp", robot, targets, tolerance=1e-11)
+    for a, b in zip(sqp, nlp, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-5)
+    rti = _stepped("rti", robot, targets)
+    np.testing.assert_allclose(rti[-1], nlp[-1], atol=1e-5)
+    assert np.max(np.abs(rti[30] - nlp[30])) > 1e-6  # while moving, one QP a step is not converged
+
+
+def test_plan_is_the_integrated_inputs() -> None:
+    robot = qpik.robots.panda()
+    track, tasks = _tasks(robot)
+    track.set_target(_offset(robot, robot.q_neutral, (0.1, 0.1, 0.0)))
+    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=12, dt=DT)
+    q = robot.q_neutral + 0.01
+    qd = mpc.step(q)
+    plan = mpc.plan
+    assert plan.q.shape == (13, robot.n) and plan.qd.shape == (12, robot.n)
+    np.testing.assert_allclose(plan.q[0], q)
+    np.testing.assert_allclose(np.diff(plan.q, axis=0), DT * plan.qd, atol=1e-12)
+    np.testing.assert_allclose(plan.qd[0], qd)
+    assert mpc.last.status == "optimal" and mpc.last.qps == 1 and mpc.last.cost >= 0.0
+    mpc.reset()
+    assert mpc.time == 0.0 and np.all(mpc.plan.qd == 0.0)
+
+
+def _check_plan(mpc: qpik.MPC, robot: qpik.Robot, q: np.ndarray, previous: np.ndarray, a_max: float) -> None:
+    plan, tol = mpc.plan, 1e-6
+    lo, hi = np.minimum(robot.q_min, q), np.maximum(robot.q_max, q)
+    assert np.all(plan.q >= lo - tol) and np.all(plan.q <= hi + tol)
+    assert np.all(np.abs(plan.qd) <= robot.v_max + tol)
+    if not mpc.last.relaxed:
+        steps = np.diff(np.vstack([previous, plan.qd]), axis=0)
+        assert np.all(np.abs(steps) <= a_max * DT + tol)
+
+
+def test_limits_hold_on_every_stage_of_every_plan_in_a_hostile_run() -> None:
+    robot = qpik.robots.ur5e()
+    rng = np.random.default_rng(7)
+    track, tasks = _tasks(robot)
+    a_max = 6.0
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=a_max)]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT)
+    q = robot.q_neutral.copy()
+    q[1] = robot.q_max[1] + 0.05  # start past a limit
+    previous = np.zeros(robot.n)
+    for k in range(2000):
+        if k % 40 == 0:  # a new target, a third of them out of reach
+            T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
+            if k % 120 == 0:
+                T[:3, 3] *= 3.0
+            track.set_target(T)
+        qd = mpc.step(q)
+        _check_plan(mpc, robot, q, previous, a_max)
+        assert np.all(np.isfinite(qd))
+        previous, q = qd, robot.integrate(q, qd, DT)
+        if k == 0:
+            assert q[1] <= robot.q_max[1] + 0.05 + 1e-12  # never further out
+    assert np.all(q >= robot.q_min - 1e-9) and np.all(q <= robot.q_max + 1e-9)
+
+
+def test_preview_halves_the_largest_error_on_the_square() -> None:
+    controller, mpc = run_square(laps=1.0)
+    assert mpc.error.max() <= 0.5 * controller.error.max()
+    assert np.abs(mpc.qd).max() <= 1.0 + 1e-6 and np.abs(mpc.acceleration).max() <= 4.0 + 1e-4
+
+
+def test_reference_targets_per_stage() -> None:
+    robot = qpik.robots.ur5e()
+    track, tasks = _tasks(robot)
+    track.set_target(robot.fk(robot.q_neutral))
+    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=5, dt=DT)
+    poses = [_offset(robot, robot.q_neutral, (0.01 * k, 0.0, 0.0)) for k in range(1, 6)]
+    mpc.set_reference(track, poses)
+    mpc.step(robot.q_neutral)
+    written = mpc.stage.params[mpc.stage.owners.index(track)]
+    np.testing.assert_allclose(written[1:, track._slices["target"]], np.array(poses).reshape(5, 16))
+    assert mpc.plan.qd[0].any()  # the preview moved the arm although the target is here
+    mpc.clear_reference(track)
+    mpc.step(robot.q_neutral)
+    np.testing.assert_allclose(
+        written[1:, track._slices["target"]], np.tile(track.target.reshape(-1), (5, 1))
+    )
+
+
+def test_bad_input_is_named() -> None:
+    robot = qpik.robots.ur5e()
+    track, tasks = _tasks(robot)
+    track.set_target(robot.fk(robot.q_neutral))
+    with pytest.raises(qpik.InvalidInputError, match="horizon"):
+        qpik.MPC(robot, tasks, horizon=0)
+    with pytest.raises(qpik.InvalidInputError, match="dt"):
+        qpik.MPC(robot, tasks, dt=0.0)
+    with pytest.raises(qpik.InvalidInputError, match="method"):
+        qpik.MPC(robot, tasks, method="ddp")  # type: ignore[arg-type]
+    box = qpik.collision.Obstacle(qpik.collision.Box([0.1, 0.1, 0.1]), pose=np.eye(4))
+    with pytest.raises(qpik.InvalidInputError, match="CollisionAvoidance"):
+        qpik.MPC(robot, tasks, [qc.CollisionAvoidance([box])])
+    mpc = qpik.MPC(robot, tasks, horizon=3)
+    with pytest.raises(qpik.InvalidInputError, match=r"3 (targets|poses)"):
+        mpc.set_reference(track, [np.eye(4)] * 2)
+    bad = [np.eye(4)] * 3
+    bad[1] = np.full((4, 4), np.nan)
+    with pytest.raises(qpik.InvalidInputError, match="targets"):
+        mpc.set_reference(track, bad)
+    with pytest.raises(qpik.InvalidInputError, match="no target to preview"):
+        mpc.set_reference(tasks[2], [np.zeros(6)] * 3)
+    with pytest.raises(qpik.InvalidInputError, match="not one of this MPC"):
+        mpc.set_reference(qpik.tasks.FrameTask(), [np.eye(4)] * 3)
+    with pytest.raises(qpik.InvalidInputError, match="q"):
+        mpc.step(np.zeros(3))
