@@ -218,8 +218,7 @@ class MPC:
         stage.qd_prev[0] = self._previous
         stage.qd_prev[1:] = inputs
         stage.trigger()
-        if self.last.errors is None or self.last.iterations == 0:
-            self.last.errors = stage.errors[0].copy()
+        self.last.errors = stage.errors[0].copy()  # stage 0 is the current state
         return states
 
     def _solve_qps(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
