@@ -155,9 +155,16 @@ def test_bad_input_is_named() -> None:
         qpik.MPC(robot, tasks, dt=0.0)
     with pytest.raises(qpik.InvalidInputError, match="method"):
         qpik.MPC(robot, tasks, method="ddp")  # type: ignore[arg-type]
+
+    class Custom(qc.Constraint):
+        def build(self, ctx: object) -> qc.ConstraintRows:
+            return qc.ConstraintRows()
+
+    with pytest.raises(qpik.InvalidInputError, match="Custom"):
+        qpik.MPC(robot, tasks, [Custom()])
     box = qpik.collision.Obstacle(qpik.collision.Box([0.1, 0.1, 0.1]), pose=np.eye(4))
-    with pytest.raises(qpik.InvalidInputError, match="CollisionAvoidance"):
-        qpik.MPC(robot, tasks, [qc.CollisionAvoidance([box])])
+    with pytest.raises(qpik.InvalidInputError, match="nlp"):
+        qpik.MPC(robot, tasks, [qc.CollisionAvoidance([box])], method="nlp")
     mpc = qpik.MPC(robot, tasks, horizon=3)
     with pytest.raises(qpik.InvalidInputError, match=r"3 (targets|poses)"):
         mpc.set_reference(track, [np.eye(4)] * 2)
@@ -171,3 +178,31 @@ def test_bad_input_is_named() -> None:
         mpc.set_reference(qpik.tasks.FrameTask(), [np.eye(4)] * 3)
     with pytest.raises(qpik.InvalidInputError, match="q"):
         mpc.step(np.zeros(3))
+
+
+def test_collision_distances_hold_over_the_horizon() -> None:
+    from qpik.collision import Box, Obstacle, PairDistances
+    from qpik.obstacle_demo import BOX_CENTRE, BOX_SIZE, TARGETS
+
+    robot = qpik.robots.panda()
+    box = Obstacle(Box(BOX_SIZE), pose=qpik.spatial.translation(np.array(BOX_CENTRE)), name="box")
+    avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
+    hand = qpik.tasks.FrameTask(orientation_weight=0.1)
+    down = robot.fk(robot.q_neutral)[:3, :3]
+    hand.set_target(qpik.spatial.transform(down, np.array(TARGETS[0])))
+    tasks = [hand, qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2), qpik.tasks.DampingTask(1e-4)]
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(10.0), avoid]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT)
+    on_box = PairDistances(robot, [box], self_collision=False)
+    on_self = PairDistances(robot, (), self_collision=True, min_distance=0.01)
+    q, closest, touched = robot.q_neutral.copy(), np.inf, 0
+    for target in TARGETS[1:3]:  # along the wall and over its end
+        hand.set_target(qpik.spatial.transform(down, np.array(target)))
+        for _ in range(200):
+            q = robot.integrate(q, mpc.step(q), DT)
+            on_plan = min(on_box.values(x).min() for x in mpc.plan.q[1:])
+            touched += on_plan < 0.0105
+            closest = min(closest, on_box.values(q).min(), on_self.values(q).min())
+            assert on_plan >= 0.01 - 2e-3  # the plan's own states, linearised: within 2 mm
+    assert closest >= 0.01 - 1e-4
+    assert touched > 5  # the wall was in the way

@@ -39,18 +39,25 @@ from qpik.solvers.base import QP
 class CondensedQP:
     """The QP of the module docstring for a horizon of ``N`` stages; :meth:`update` writes
     it in place for the current state, previous command and plan, :meth:`relax` drops
-    the rate-change and stopping rows (see :class:`~qpik.MPC`)."""
+    the rate-change and stopping rows (see :class:`~qpik.MPC`). ``extra_rows`` more rows
+    at the end are left to others (:mod:`qpik.mpc.collision_rows`)."""
 
-    def __init__(self, n: int, N: int, dt: float, limits: HorizonLimits, terminal_weight: float) -> None:
+    def __init__(
+        self, n: int, N: int, dt: float, limits: HorizonLimits, terminal_weight: float, extra_rows: int = 0
+    ) -> None:
         self.n, self.N, self.dt, self.limits = n, N, dt, limits
         size = N * n
         self.beta = np.ones(N)
         self.beta[-1] = terminal_weight
-        self._max = np.maximum.outer(np.arange(N), np.arange(N))
-        blocks = np.arange(N)
-        self._diagonal = (blocks[:, None, None] * n + np.arange(n)[None, :, None]) * size + (
-            blocks[:, None, None] * n + np.arange(n)[None, None, :]
-        )
+        # H as one gather from the running sums T (N, n, n): H[i·n + a, j·n + b] = T[max(i, j), a, b]
+        block = np.maximum.outer(np.arange(N), np.arange(N))
+        a, b = np.arange(n)[:, None], np.arange(n)[None, :]
+        self._gather = (
+            block[:, None, :, None] * n * n + a[None, :, None, :] * n + b[None, None, :, :]
+        ).reshape(-1)
+        at = np.arange(N)[:, None, None] * n  # each block's first row and column
+        self._diagonal = ((at + a) * size + at + b).reshape(-1)
+        self._sums = np.empty((N, n, n))
         positioned = np.flatnonzero(np.isfinite(limits.lo) | np.isfinite(limits.hi))
         braked = np.flatnonzero(np.isfinite(limits.a))
         stopping = np.intersect1d(np.intersect1d(positioned, braked), np.flatnonzero(np.isfinite(limits.v)))
@@ -72,6 +79,8 @@ class CondensedQP:
             row[j::n] = dt
             row[(N - 1) * n + j] += limits.v[j] / limits.a[j]
             rows.append(row)
+        self._fixed = len(rows)
+        rows += [np.zeros(size)] * extra_rows  # written by others (collision rows), after these
         C = np.array(rows) if rows else np.zeros((0, size))
         self._positioned, self._stopping = positioned, stopping
         self.qp = QP(
@@ -85,6 +94,7 @@ class CondensedQP:
             A=np.zeros((0, size)),
             b=np.zeros(0),
         )
+        self.qp.l[self._fixed :], self.qp.u[self._fixed :] = -np.inf, np.inf
         self._change_step = np.tile(limits.a[braked] * dt, N - 1)
         self.constant = 0.0  # the model cost at U = 0, per-step units
 
@@ -94,11 +104,13 @@ class CondensedQP:
         N, n, dt, lim, qp = self.N, self.n, self.dt, self.limits, self.qp
         beta = self.beta
         M = stage.M[1:]
-        T = np.cumsum((beta[:, None, None] * M)[::-1], axis=0)[::-1]
-        H4 = qp.H.reshape(N, n, N, n)
-        H4[...] = T[self._max].transpose(0, 2, 1, 3)
+        T = self._sums
+        np.multiply(beta[:, None, None], M, out=T)
+        np.cumsum(T[::-1], axis=0, out=T[::-1])
+        H = qp.H.reshape(-1)
+        np.take(T.reshape(-1), self._gather, out=H)
         inputs = stage.R[:N] + stage.damping[:N, None, None] * np.eye(n)
-        qp.H.reshape(-1)[self._diagonal.reshape(-1)] += inputs.reshape(-1)
+        H[self._diagonal] += inputs.reshape(-1)
         offset = plan[1:] - q0
         Md = np.einsum("kij,kj->ki", M, offset)
         w = beta[:, None] * (stage.v[1:] + Md)
@@ -119,7 +131,7 @@ class CondensedQP:
         change = slice(self._positions, self._changes)
         qp.l[change], qp.u[change] = -self._change_step, self._change_step
         s = self._stopping
-        stop = slice(self._changes, qp.l.size)
+        stop = slice(self._changes, self._fixed)
         qp.l[stop] = np.minimum(lim.lo[s] - q0[s], 0.0)
         qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
 
@@ -127,8 +139,14 @@ class CondensedQP:
         """Drop the rate-change rows, the stopping rows and the first input's rate-change
         bound (positions and rates stay: U = 0 then satisfies every row)."""
         n, lim, qp = self.n, self.limits, self.qp
-        qp.l[self._positions :], qp.u[self._positions :] = -np.inf, np.inf
+        dropped = slice(self._positions, self._fixed)
+        qp.l[dropped], qp.u[dropped] = -np.inf, np.inf
         qp.lb[:n], qp.ub[:n] = -lim.v, lim.v
+
+    @property
+    def extra(self) -> slice:
+        """The rows left to others (see ``extra_rows``)."""
+        return slice(self._fixed, self.qp.l.size)
 
     def objective(self, U: np.ndarray) -> float:
         """The model cost of inputs U in the horizon's own units (per-step units times Δt²)."""

@@ -5,8 +5,9 @@ controller's one-step bounds: :class:`~qpik.constraints.JointPositionLimits` bou
 every predicted :math:`q_k`, :class:`~qpik.constraints.JointVelocityLimits` every
 input, :class:`~qpik.constraints.JointAccelerationLimits` every difference of
 consecutive inputs (the first against the previous command). Several constraints of
-one kind intersect. Any other constraint raises :class:`~qpik.InvalidInputError` when
-the MPC is built.
+one kind intersect. :class:`~qpik.constraints.CollisionAvoidance` becomes rows on every
+stage (:mod:`qpik.mpc.collision_rows`). Any other constraint raises
+:class:`~qpik.InvalidInputError` when the MPC is built.
 """
 
 from __future__ import annotations
@@ -16,13 +17,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qpik.constraints import JointAccelerationLimits, JointPositionLimits, JointVelocityLimits
+from qpik.constraints import (
+    CollisionAvoidance,
+    JointAccelerationLimits,
+    JointPositionLimits,
+    JointVelocityLimits,
+)
 from qpik.constraints.base import Constraint
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.robot import Robot
 
-SUPPORTED = (JointPositionLimits, JointVelocityLimits, JointAccelerationLimits)
+SUPPORTED = (JointPositionLimits, JointVelocityLimits, JointAccelerationLimits, CollisionAvoidance)
 
 
 @dataclass(frozen=True)
@@ -37,7 +43,7 @@ class HorizonLimits:
 
 
 def horizon_limits(robot: Robot, constraints: Sequence[Constraint]) -> HorizonLimits:
-    """The intersection of ``constraints`` (see the module docstring)."""
+    """The intersection of the joint limits among ``constraints`` (see the module docstring)."""
     n = robot.n
     lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
     v, a = np.full(n, np.inf), np.full(n, np.inf)
@@ -45,6 +51,8 @@ def horizon_limits(robot: Robot, constraints: Sequence[Constraint]) -> HorizonLi
         if not isinstance(c, SUPPORTED):
             names = ", ".join(k.__name__ for k in SUPPORTED)
             raise InvalidInputError(f"the MPC cannot apply {c!r} over its horizon; it takes {names}")
+        if isinstance(c, CollisionAvoidance):
+            continue
         ctx, _ = BuildContext.for_owner(robot, c)
         if isinstance(c, JointPositionLimits):
             lo = np.maximum(lo, c._joint_limits(ctx, "q_min") + c.margin)

@@ -26,9 +26,15 @@ With a horizon of one stage, ``"rti"`` is the per-step :class:`~qpik.Controller`
 (same tasks, weights, position and velocity limits, gain ``None``): its cost is
 the per-step QP's times :math:`\Delta t^2`.
 
+Collision avoidance: each :class:`~qpik.constraints.CollisionAvoidance` adds, on every
+stage, the distance rows of the pairs in range, linearised along the plan (at most
+``rows_per_stage`` per stage and constraint; :mod:`qpik.mpc.collision_rows`); rti and
+sqp only.
+
 Infeasibility: when the constraints admit no plan (a rate limit lowered below the
-current command, say), the rate-change and stopping rows are dropped for that step
-and ``last.relaxed`` is set; positions and rates always hold. A command never leaves
+current command, say), the rate-change and stopping rows and the collision rows past
+the first stage are dropped for that step and ``last.relaxed`` is set; positions and
+rates always hold. A command never leaves
 the first stage's limits (a backend's tolerance-sized overshoot is projected back).
 """
 
@@ -44,7 +50,9 @@ import numpy as np
 
 from qpik._checks import joint_vector, positive
 from qpik.constraints.base import Constraint
+from qpik.constraints.collision_avoidance import CollisionAvoidance
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.mpc.collision_rows import HorizonCollision
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.limits import horizon_limits
 from qpik.mpc.nlp import HorizonNLP
@@ -106,6 +114,7 @@ class MPC:
         regularization: float = 1e-9,
         max_iterations: int = 30,
         tolerance: float = 1e-9,
+        rows_per_stage: int = 6,
     ) -> None:
         if not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
@@ -127,8 +136,22 @@ class MPC:
         self.stage = StageModel(
             robot, self.tasks, self.dt, horizon + 1, positive(regularization, "regularization")
         )
+        if not isinstance(rows_per_stage, int) or isinstance(rows_per_stage, bool) or rows_per_stage < 1:
+            raise InvalidInputError(f"rows_per_stage must be an integer >= 1, got {rows_per_stage!r}")
+        self.collisions = [
+            HorizonCollision(robot, c, horizon, self.dt, rows_per_stage)
+            for c in self.constraints
+            if isinstance(c, CollisionAvoidance)
+        ]
+        if self.collisions and method == "nlp":
+            raise InvalidInputError("method='nlp' does not take CollisionAvoidance; use 'rti' or 'sqp'")
         self.condensed = CondensedQP(
-            robot.n, horizon, self.dt, limits, positive(terminal_weight, "terminal_weight")
+            robot.n,
+            horizon,
+            self.dt,
+            limits,
+            positive(terminal_weight, "terminal_weight"),
+            sum(c.rows for c in self.collisions),
         )
         self.solver = make_solver(solver)
         self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
@@ -228,6 +251,7 @@ class MPC:
         for _ in range(rounds):
             states = self._linearise(q, inputs)
             condensed.update(q, self._previous, states, self.stage)
+            self._write_collisions(q, states, inputs)
             U = self._solve_qp()
             new = U.reshape(inputs.shape)
             change = float(np.max(np.abs(new - inputs)))
@@ -237,12 +261,23 @@ class MPC:
         last.cost = condensed.objective(inputs.reshape(-1))
         return inputs
 
+    def _write_collisions(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> None:
+        qp, start = self.condensed.qp, self.condensed.extra.start
+        for collision in self.collisions:
+            block = slice(start, start + collision.rows)
+            collision.write(q, states, inputs, qp.C[block], qp.l[block], qp.u[block])
+            start = block.stop
+
     def _solve_qp(self) -> np.ndarray:
         solver, last, qp = self.solver, self.last, self.condensed.qp
         try:
             U = solver.solve(qp)
         except InfeasibleError:
             self.condensed.relax()
+            start = self.condensed.extra.start
+            for collision in self.collisions:
+                collision.relax(qp.l[start : start + collision.rows])
+                start += collision.rows
             last.relaxed = True
             U = solver.solve(qp)
         last.status = solver.status
