@@ -43,27 +43,41 @@ def _limits() -> list[qc.Constraint]:
     return [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(A_MAX)]
 
 
+def poses(robot: qpik.Robot, count: int) -> np.ndarray:
+    """The circle's poses at t = 0, dt, 2 dt, …: (count, 4, 4)."""
+    pose = circle(robot.fk(robot.q_neutral))
+    return np.array([pose(k * DT) for k in range(count)])
+
+
 def qpik_stepper(
-    robot: qpik.Robot, horizon: int, method: str, solver: str
+    robot: qpik.Robot, horizon: int, method: str, path: np.ndarray, structured: bool = True
 ) -> Callable[[np.ndarray], np.ndarray]:
     track = qpik.tasks.FrameTask(position_weight=POSITION, orientation_weight=ORIENTATION)
-    pose = circle(robot.fk(robot.q_neutral))
-    track.set_target(pose(0.0))
+    track.set_target(path[0])
     mpc = qpik.MPC(
         robot,
         [track, qpik.tasks.DampingTask(DAMPING)],
         _limits(),
         horizon=horizon,
         dt=DT,
-        method=method,
-        solver=solver,
-    )  # type: ignore[arg-type]
-    mpc.set_reference(track, pose)
-    return mpc.step
+        method=method,  # type: ignore[arg-type]
+        structured=structured,
+    )
+    k = 0
+
+    def step(q: np.ndarray) -> np.ndarray:
+        nonlocal k
+        mpc.set_reference(track, path[k + 1 : k + 1 + horizon])
+        k += 1
+        return mpc.step(q)
+
+    return step
 
 
-def opti_stepper(robot: qpik.Robot, horizon: int) -> Callable[[np.ndarray], np.ndarray]:
-    """The same horizon as a user writes it with Opti (multiple shooting)."""
+def opti_stepper(robot: qpik.Robot, horizon: int, path: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The same horizon as a user writes it with Opti (multiple shooting: states and inputs
+    as variables, the dynamics as equality constraints), warm-started from the last
+    solution, ipopt with its default tolerance."""
     n, N = robot.n, horizon
     chain = robot.symbolic
     fk = ca.Function("fk", [chain.q], [chain.pose(robot.tip)])
@@ -85,32 +99,30 @@ def opti_stepper(robot: qpik.Robot, horizon: int) -> Callable[[np.ndarray], np.n
         opti.subject_to(opti.bounded(-A_MAX * DT, U[:, k] - before, A_MAX * DT))
     opti.subject_to(Q[:, 0] == q0)
     opti.minimize(cost)
-    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})  # defaults
-    pose = circle(robot.fk(robot.q_neutral))
-    state = {"t": 0.0, "u": np.zeros(n), "Q": None, "U": None}
+    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})
+    state: dict[str, object] = {"k": 0, "u": np.zeros(n), "Q": None, "U": None}
 
     def step(q: np.ndarray) -> np.ndarray:
+        k0 = int(state["k"])  # type: ignore[call-overload]
         opti.set_value(q0, q)
         opti.set_value(previous, state["u"])
         for k in range(N):
-            opti.set_value(targets[k], pose(state["t"] + (k + 1) * DT))
+            opti.set_value(targets[k], path[k0 + k + 1])
         if state["U"] is not None:
             opti.set_initial(Q, state["Q"])
             opti.set_initial(U, state["U"])
         solution = opti.solve()
         state["Q"], state["U"] = solution.value(Q), solution.value(U)
         u = np.array(state["U"]).reshape(n, N)[:, 0]
-        state["t"] += DT
-        state["u"] = u
+        state["k"], state["u"] = k0 + 1, u
         return u
 
     return step
 
 
 def run(
-    robot: qpik.Robot, step: Callable[[np.ndarray], np.ndarray], steps: int
+    robot: qpik.Robot, step: Callable[[np.ndarray], np.ndarray], path: np.ndarray, steps: int
 ) -> tuple[float, float, float]:
-    pose = circle(robot.fk(robot.q_neutral))
     q = robot.q_neutral.copy()
     times, errors = [], []
     for k in range(steps):
@@ -118,7 +130,7 @@ def run(
         qd = step(q)
         times.append(time.perf_counter() - start)
         q = robot.integrate(q, qd, DT)
-        errors.append(np.linalg.norm(robot.fk(q)[:3, 3] - pose((k + 1) * DT)[:3, 3]))
+        errors.append(np.linalg.norm(robot.fk(q)[:3, 3] - path[k + 1, :3, 3]))
     skip = min(50, steps // 2)
     return 1e3 * np.median(times[skip:]), 1e3 * np.percentile(times[skip:], 90), 1e3 * max(errors[skip:])
 
@@ -128,14 +140,16 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     args = parser.parse_args()
     robot = qpik.robots.ur5e()
-    rows: list[tuple[str, Callable[[], Callable[[np.ndarray], np.ndarray]], int]] = [
-        ("qpik rti, N=20 (qpoases)", lambda: qpik_stepper(robot, 20, "rti", "qpoases"), args.steps),
-        ("qpik rti, N=20 (daqp)", lambda: qpik_stepper(robot, 20, "rti", "daqp"), args.steps),
-        ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", "qpoases"), args.steps),
-        ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", "qpoases"), args.steps),
-        ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20), args.steps),
-        ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", "qpoases"), args.steps),
-        ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", "qpoases"), args.steps),
+    path = poses(robot, args.steps + 42)
+    rows: list[tuple[str, Callable[[], Callable[[np.ndarray], np.ndarray]]]] = [
+        ("qpik rti, N=20", lambda: qpik_stepper(robot, 20, "rti", path)),
+        ("qpik rti, N=20, dense QP", lambda: qpik_stepper(robot, 20, "rti", path, structured=False)),
+        ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", path)),
+        ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", path)),
+        ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20, path)),
+        ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", path)),
+        ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", path)),
+        ("qpik rti, N=40, dense QP", lambda: qpik_stepper(robot, 40, "rti", path, structured=False)),
     ]
     print(f"UR5e, moving circle, dt {DT * 1e3:.0f} ms, {args.steps} steps per row")
     print(
@@ -143,15 +157,21 @@ def main() -> None:
     )
     print(f"|{'-' * 28}|{'-' * 11}|{'-' * 13}|{'-' * 11}|{'-' * 16}|")
     results = {}
-    for name, make, steps in rows:
+    for name, make in rows:
         start = time.perf_counter()
-        step = make()
-        build = time.perf_counter() - start
-        median, p90, error = run(robot, step, steps)
+        try:
+            step = make()
+            build = time.perf_counter() - start
+            median, p90, error = run(robot, step, path, args.steps)
+        except RuntimeError as exc:  # a CasADi plugin that cannot solve this problem
+            print(f"| {name:26} | not run: {str(exc).splitlines()[0][:80]}")
+            continue
         results[name] = median
         print(f"| {name:26} | {build:9.2f} | {median:11.3f} | {p90:9.3f} | {error:14.4f} |")
-    rti = results["qpik rti, N=20 (qpoases)"]
-    print(f"Opti + ipopt / qpik rti: {results['Opti + ipopt, N=20'] / rti:.1f}×")
+    rti = results["qpik rti, N=20"]
+    for other in ("Opti + ipopt, N=20", "qpik rti, N=20, dense QP"):
+        if other in results:
+            print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
 
 
 if __name__ == "__main__":

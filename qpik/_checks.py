@@ -122,14 +122,21 @@ def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
 
 def rigid_transforms(values: Any, name: str, count: int, tol: float = 1e-6) -> np.ndarray:
     """``count`` 4×4 transforms at once (count, 4, 4), each checked as :func:`rigid_transform`
-    does, in numpy; the first bad one is named by its index."""
-    T = finite_array(values, name)
+    does (one compiled call for all of them); the first bad one is named by its index."""
+    T = np.asarray(values, dtype=float)
     if T.shape != (count, 4, 4):
-        raise InvalidInputError(f"{name} must be {count} poses of 4×4, got shape {T.shape}")
-    R = T[:, :3, :3]
-    error = np.sum((R @ R.transpose(0, 2, 1) - np.eye(3)) ** 2, axis=(1, 2))
-    error += np.sum((T[:, 3] - (0.0, 0.0, 0.0, 1.0)) ** 2, axis=1) + (np.linalg.det(R) < 0)
-    bad = np.flatnonzero(error > tol * tol)
+        raise InvalidInputError(f"{name} must be {count} poses of 4×4, got shape {np.shape(values)}")
+    check = _transforms_checker(count)
+    check.inputs[0][...] = T.reshape(count, 16)
+    check.trigger()
+    error, total = check.outputs["error"].reshape(-1), check.outputs["sum"].reshape(-1)
+    bad = np.flatnonzero(~((error <= tol * tol) & np.isfinite(total)))
     if bad.size:
         rigid_transform(T[bad[0]], f"{name}[{bad[0]}]", tol)
     return T
+
+
+@functools.cache
+def _transforms_checker(count: int) -> CompiledFunction:
+    """:func:`_transform_checker`'s function evaluated on ``count`` transforms per call."""
+    return CompiledFunction(_transform_checker().function, repeat=count)

@@ -50,14 +50,15 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
-def shared_library(name: str, source: str) -> Path | None:
+def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | None:
     """C ``source`` compiled into a shared library (cached on disk under a hash of the
     source, the flags and CasADi's version), or None when there is no compiler or the
-    build fails."""
+    build fails. ``flags`` go to the compiler after the default ones (``-O2``)."""
     compiler_path = compiler()
     if compiler_path is None:
         return None
-    key = hashlib.sha256((source + " ".join(_FLAGS) + ca.CasadiMeta.version()).encode()).hexdigest()[:24]
+    options = (*_FLAGS, *flags)
+    key = hashlib.sha256((source + " ".join(options) + ca.CasadiMeta.version()).encode()).hexdigest()[:24]
     library = cache_dir() / f"{name}_{key}.so"
     if library.exists():
         return library
@@ -67,7 +68,7 @@ def shared_library(name: str, source: str) -> Path | None:
         try:
             library.parent.mkdir(parents=True, exist_ok=True)
             subprocess.run(
-                [compiler_path, *_FLAGS, "-o", str(partial), str(code)],
+                [compiler_path, *options, "-o", str(partial), str(code)],
                 check=True,
                 capture_output=True,
                 timeout=300,

@@ -206,3 +206,32 @@ def test_collision_distances_hold_over_the_horizon() -> None:
             assert on_plan >= 0.01 - 2e-3  # the plan's own states, linearised: within 2 mm
     assert closest >= 0.01 - 1e-4
     assert touched > 5  # the wall was in the way
+
+
+def test_structured_path_equals_the_dense_qp() -> None:
+    robot = qpik.robots.ur5e()
+    start = robot.fk(robot.q_neutral)
+
+    def path(t: float) -> np.ndarray:  # a circle, previewed; at t = 0.6 s it jumps
+        T = start.copy()
+        T[:3, 3] += 0.1 * np.array([0.0, np.sin(2 * t), np.cos(2 * t) - 1.0]) + (t > 0.6) * 0.1
+        return T
+
+    runs = {}
+    for structured in (True, False):
+        track, tasks = _tasks(robot)
+        track.set_target(path(0.0))
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=5.0)]
+        mpc = qpik.MPC(robot, tasks, limits, horizon=15, dt=DT, structured=structured)
+        mpc.set_reference(track, path)
+        q, commands, fast = robot.q_neutral.copy(), [], 0
+        for _ in range(120):
+            qd = mpc.step(q)
+            fast += mpc.last.structured
+            commands.append(np.r_[qd, mpc.plan.qd.reshape(-1)])
+            q = robot.integrate(q, qd, DT)
+        runs[structured] = (np.array(commands), fast)
+    (a, structured), (b, _) = runs[True], runs[False]
+    np.testing.assert_allclose(a[:, : robot.n], b[:, : robot.n], atol=1e-7)  # the commands
+    np.testing.assert_allclose(a, b, atol=1e-5)  # the plans, to both backends' tolerance
+    assert 30 < structured < 120  # many steps took the Riccati path, the jump the dense QP

@@ -96,7 +96,6 @@ class CondensedQP:
         )
         self.qp.l[self._fixed :], self.qp.u[self._fixed :] = -np.inf, np.inf
         self._change_step = np.tile(limits.a[braked] * dt, N - 1)
-        self.constant = 0.0  # the model cost at U = 0, per-step units
 
     def update(self, q0: np.ndarray, qd_prev: np.ndarray, plan: np.ndarray, stage: StageModel) -> None:
         """Write H, g and the state-dependent bounds for the state ``q0``, the previous
@@ -115,13 +114,7 @@ class CondensedQP:
         Md = np.einsum("kij,kj->ki", M, offset)
         w = beta[:, None] * (stage.v[1:] + Md)
         qp.g.reshape(N, n)[...] = -np.cumsum(w[::-1], axis=0)[::-1] / dt - stage.r[:N]
-        self.constant = (
-            float(beta @ (stage.cost[1:] + np.einsum("ki,ki->k", stage.v[1:] + 0.5 * Md, offset))) / dt**2
-        )
-        # bounds: rates, the first also within a·dt of the previous command
-        qp.lb[:n], qp.ub[:n] = -lim.v, lim.v
-        np.maximum(qp.lb[:n], qd_prev - lim.a * dt, out=qp.lb[:n])
-        np.minimum(qp.ub[:n], qd_prev + lim.a * dt, out=qp.ub[:n])
+        qp.lb[:n], qp.ub[:n] = self.first_box(q0, qd_prev, relaxed=False)
         p = self._positioned
         low = np.minimum(lim.lo[p] - q0[p], 0.0)
         high = np.maximum(lim.hi[p] - q0[p], 0.0)
@@ -135,28 +128,41 @@ class CondensedQP:
         qp.l[stop] = np.minimum(lim.lo[s] - q0[s], 0.0)
         qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
 
-    def relax(self) -> None:
+    def relax(self, q0: np.ndarray) -> None:
         """Drop the rate-change rows, the stopping rows and the first input's rate-change
         bound (positions and rates stay: U = 0 then satisfies every row)."""
-        n, lim, qp = self.n, self.limits, self.qp
+        n, qp = self.n, self.qp
         dropped = slice(self._positions, self._fixed)
         qp.l[dropped], qp.u[dropped] = -np.inf, np.inf
-        qp.lb[:n], qp.ub[:n] = -lim.v, lim.v
+        qp.lb[:n], qp.ub[:n] = self.first_box(q0, np.zeros(n), relaxed=True)
 
     @property
     def extra(self) -> slice:
         """The rows left to others (see ``extra_rows``)."""
         return slice(self._fixed, self.qp.l.size)
 
-    def objective(self, U: np.ndarray) -> float:
-        """The model cost of inputs U in the horizon's own units (per-step units times Δt²)."""
-        qp = self.qp
-        return float(0.5 * U @ qp.H @ U + qp.g @ U + self.constant) * self.dt**2
+    def model_cost(self, q0: np.ndarray, plan: np.ndarray, inputs: np.ndarray, stage: StageModel) -> float:
+        r"""The Gauss–Newton model's cost of ``inputs`` (N, n) linearised along ``plan``, in the
+        horizon's own units: :math:`\sum_k \beta_k(c_k - v_k^T\delta_k + \tfrac12\delta_k^T M_k
+        \delta_k) + \Delta t^2 \sum_k (\tfrac12 u_k^T D_k u_k - r_k^T u_k)`, with
+        :math:`\delta_k` the states' distance from the plan."""
+        N, dt = self.N, self.dt
+        delta = q0 + dt * np.cumsum(inputs, axis=0) - plan[1:]
+        Md = np.matmul(stage.M[1:], delta[:, :, None])[:, :, 0]
+        state = stage.cost[1:] + np.sum(delta * (0.5 * Md - stage.v[1:]), axis=1)
+        Ru = np.matmul(stage.R[:N], inputs[:, :, None])[:, :, 0] + stage.damping[:N, None] * inputs
+        rates = float(np.sum(inputs * (0.5 * Ru - stage.r[:N])))
+        return float(self.beta @ state) + dt**2 * rates
 
-    def first_box(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds the first input must satisfy exactly: its rate bounds and the
-        position rows of stage 1, as a box."""
-        n, dt, lim, qp = self.n, self.dt, self.limits, self.qp
-        lo = np.maximum(qp.lb[:n], np.minimum(lim.lo - q0, 0.0) / dt)
-        hi = np.minimum(qp.ub[:n], np.maximum(lim.hi - q0, 0.0) / dt)
-        return lo, hi
+    def first_box(self, q0: np.ndarray, qd_prev: np.ndarray, relaxed: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds of the first input, as a box: its rates and the position after one
+        step (hard), and within a·Δt of the previous command unless ``relaxed``. Where a
+        rounding-sized excess of the last plan leaves the two without overlap, the rate
+        change yields: a joint is never commanded past its limits."""
+        dt, lim = self.dt, self.limits
+        lo = np.maximum(-lim.v, np.minimum(lim.lo - q0, 0.0) / dt)
+        hi = np.minimum(lim.v, np.maximum(lim.hi - q0, 0.0) / dt)
+        if relaxed:
+            return lo, hi
+        lo_a, hi_a = qd_prev - lim.a * dt, qd_prev + lim.a * dt
+        return np.maximum(lo, np.minimum(lo_a, hi)), np.minimum(hi, np.maximum(hi_a, lo))

@@ -28,6 +28,10 @@ from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.robot import Robot
 
+ROOM = 1e-7
+"""rad (or m): plans keep this far inside the position limits, so that a backend's
+tolerance-sized overshoot of one plan never leaves the next step without a feasible rate."""
+
 SUPPORTED = (JointPositionLimits, JointVelocityLimits, JointAccelerationLimits, CollisionAvoidance)
 
 
@@ -64,4 +68,5 @@ def horizon_limits(robot: Robot, constraints: Sequence[Constraint]) -> HorizonLi
     if np.any(lo > hi):
         j = int(np.argmax(lo > hi))
         raise InvalidInputError(f"the position limits leave no room on {robot.joint_names[j]}")
-    return HorizonLimits(lo, hi, v, a)
+    room = np.minimum(ROOM, 0.25 * (hi - lo))
+    return HorizonLimits(lo + room, hi - room, v, a)

@@ -13,11 +13,16 @@ fast an error closes, and :meth:`MPC.set_reference` tells it where targets go.
 Methods:
 
 - ``"rti"`` (default): the real-time iteration (Diehl et al.). One Gauss–Newton QP per
-  step, linearised along the last plan shifted by one stage, condensed onto the
-  inputs and solved by a qpik backend (default qpOASES, hot-started from its last
-  active set and factorisation: on this dense QP it is 2-3× faster than daqp or
-  proxsuite, see ``benchmarks/mpc.py``). The dynamics and constraints are linear, so one QP per
-  step is exact in all but the cost's curvature.
+  step, linearised along the last plan shifted by one stage. When no collision row is in
+  range and the input bounds imply every other row (far from the position limits, rates
+  that cannot reach their limits within the horizon), the QP is a box-bounded LQ problem
+  and is solved in O(N) by projected Newton with a Riccati recursion
+  (:mod:`qpik.mpc.lq`, :mod:`qpik.mpc.riccati`; ``structured=False`` turns this off).
+  Otherwise it is condensed onto the inputs and solved by a qpik backend (default
+  qpOASES, hot-started from its last active set and factorisation: on this dense QP it
+  is 2-3× faster than daqp or proxsuite). Both are exact; ``last.structured`` says
+  which ran. The dynamics and constraints are linear, so one QP per step is exact in
+  all but the cost's curvature.
 - ``"sqp"``: the same QPs iterated from the shifted plan until the inputs change by
   less than ``tolerance`` (Gauss–Newton SQP: it converges to the NLP's solution).
 - ``"nlp"``: the full nonlinear program with ipopt (:mod:`qpik.mpc.nlp`), the reference.
@@ -55,6 +60,7 @@ from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
 from qpik.mpc.collision_rows import HorizonCollision
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.limits import horizon_limits
+from qpik.mpc.lq import HorizonLQ
 from qpik.mpc.nlp import HorizonNLP
 from qpik.mpc.stage import StageModel
 from qpik.robot import Robot
@@ -79,14 +85,16 @@ class Plan:
 @dataclass
 class MPCInfo:
     """What the last step did: the backend's ``status``, QP ``iterations`` summed over the
-    step's QPs (or ipopt's), the ``qps`` solved, the step's wall ``solve_time`` (s), the
-    plan's ``cost`` (the horizon's objective, the Gauss–Newton model's for rti/sqp),
-    whether rows were ``relaxed``, and the norm of each error task's error at the
-    current state (``errors``, a copy)."""
+    step's QPs (or ipopt's), the ``qps`` solved and how many of them by the
+    structure-exploiting path (``structured``, :mod:`qpik.mpc.lq`), the step's wall
+    ``solve_time`` (s), the plan's ``cost`` (the horizon's objective, the Gauss–Newton
+    model's for rti/sqp), whether rows were ``relaxed``, and the norm of each error
+    task's error at the current state (``errors``, a copy)."""
 
     status: str = "not run"
     iterations: int = 0
     qps: int = 0
+    structured: int = 0
     solve_time: float = 0.0
     cost: float = math.nan
     relaxed: bool = False
@@ -115,6 +123,7 @@ class MPC:
         max_iterations: int = 30,
         tolerance: float = 1e-9,
         rows_per_stage: int = 6,
+        structured: bool = True,
     ) -> None:
         if not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
@@ -154,6 +163,8 @@ class MPC:
             sum(c.rows for c in self.collisions),
         )
         self.solver = make_solver(solver)
+        self.lq = HorizonLQ(robot.n, horizon, self.dt, limits) if structured else None
+        self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
         self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
         self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
         self.last = MPCInfo()
@@ -217,11 +228,13 @@ class MPC:
                 raise InvalidInputError(f"{task!r} has no target yet: set it before step()")
         start = time.perf_counter()
         last = self.last
-        last.iterations, last.qps, last.relaxed = 0, 0, False
+        last.iterations, last.qps, last.structured, last.relaxed = 0, 0, 0, False
         self._fill_parameters()
         guess = np.vstack([self._inputs[1:], np.zeros((1, self.robot.n))])
         inputs = self._solve_nlp(q, guess) if self._nlp is not None else self._solve_qps(q, guess)
-        qd = self._first(q, inputs[0])
+        # a structured step's first input is inside its box by construction (the rate
+        # change clipped, every other row implied); a dense one is checked and projected
+        qd = inputs[0].copy() if last.structured else self._first(q, inputs[0])
         inputs[0] = qd
         self._inputs = inputs
         self._states = q + self.dt * np.vstack([np.zeros(self.robot.n), np.cumsum(inputs, axis=0)])
@@ -250,16 +263,33 @@ class MPC:
         rounds = 1 if self.method == "rti" else self.max_iterations
         for _ in range(rounds):
             states = self._linearise(q, inputs)
-            condensed.update(q, self._previous, states, self.stage)
-            self._write_collisions(q, states, inputs)
-            U = self._solve_qp()
-            new = U.reshape(inputs.shape)
+            new = self._solve_box(q, states, inputs)
+            if new is None:
+                condensed.update(q, self._previous, states, self.stage)
+                new = self._solve_qp(q).reshape(inputs.shape)
+                last.cost = condensed.model_cost(q, states, new, self.stage)
             change = float(np.max(np.abs(new - inputs)))
             inputs = new
             if change < self.tolerance:
                 break
-        last.cost = condensed.objective(inputs.reshape(-1))
         return inputs
+
+    def _solve_box(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> np.ndarray | None:
+        """The structure-exploiting path (:mod:`qpik.mpc.lq`): when no collision row is in
+        range and the input bounds imply every other row; None otherwise, or when it
+        does not converge."""
+        lq, last = self.lq, self.last
+        self._write_collisions(q, states, inputs)
+        rows = self.condensed.qp.l[self.condensed.extra]
+        if lq is None or not lq.usable or np.isfinite(rows).any() or not lq.implied(q, self._previous):
+            return None
+        solution = lq.solve(q, self._previous, inputs, self.stage)
+        if solution is None:
+            return None
+        last.status, last.qps, last.structured = "optimal", last.qps + 1, last.structured + 1
+        last.iterations += lq.box.iterations
+        last.cost = solution[1]
+        return solution[0]
 
     def _write_collisions(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> None:
         qp, start = self.condensed.qp, self.condensed.extra.start
@@ -268,12 +298,12 @@ class MPC:
             collision.write(q, states, inputs, qp.C[block], qp.l[block], qp.u[block])
             start = block.stop
 
-    def _solve_qp(self) -> np.ndarray:
+    def _solve_qp(self, q: np.ndarray) -> np.ndarray:
         solver, last, qp = self.solver, self.last, self.condensed.qp
         try:
             U = solver.solve(qp)
         except InfeasibleError:
-            self.condensed.relax()
+            self.condensed.relax(q)
             start = self.condensed.extra.start
             for collision in self.collisions:
                 collision.relax(qp.l[start : start + collision.rows])
@@ -296,7 +326,7 @@ class MPC:
         try:
             inputs = self._nlp.solve(q, self._previous, guess)
         except InfeasibleError:
-            condensed.relax()
+            condensed.relax(q)
             last.relaxed = True
             inputs = self._nlp.solve(q, self._previous, guess)
         last.status, last.iterations, last.qps = self._nlp.status, self._nlp.iterations, 0
@@ -306,7 +336,7 @@ class MPC:
     def _first(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The first input inside its box (rates, and the position after one step),
         a backend's tolerance-sized overshoot projected back."""
-        lo, hi = self.condensed.first_box(q)
+        lo, hi = self.condensed.first_box(q, self._previous, self.last.relaxed)
         inside = np.minimum(np.maximum(qd, lo), hi)
         if not float(np.max(np.abs(inside - qd))) <= _BOUND_TOL:
             self.solver.reset()

@@ -42,10 +42,13 @@ class StageModel:
     ``stages`` states per call.
 
     Inputs (rows = stages): ``q`` (stages, n), ``qd_prev`` (stages, n: the input before
-    each stage's), and per parameter owner ``params[i]`` (stages, its parameter count),
-    which the caller fills (the owner's live values, or a previewed target). Outputs:
+    each stage's), ``scale`` (stages, 1: the weight of the stage's state terms in the LQ
+    outputs) and per parameter owner ``params[i]`` (stages, its parameter count), which
+    the caller fills (the owner's live values, or a previewed target). Outputs:
     ``M`` (stages, n, n), ``v``, ``r`` (stages, n), ``cost``, ``damping`` (stages),
-    ``R`` (stages, n, n) and ``errors`` (stages, tasks with an error: the norm of each).
+    ``R`` (stages, n, n) and ``errors`` (stages, tasks with an error: the norm of each);
+    for the LQ form, ``Qx`` = scale·M, ``qx`` = −scale·(M q + v), ``D`` = R + damping·I and
+    ``offset`` = c + ½ qᵀMq + vᵀq (the state cost's constant around q).
     ``symbolic`` is the same stage as an SX function of (q, u, dt, qd_prev, params…)
     → (state cost, input cost), for the full NLP.
     """
@@ -85,7 +88,8 @@ class StageModel:
                 damping += s * term.damping
                 errors.append(ca.norm_2(term.error))
         input_cost += 0.5 * damping * ca.dot(u, u)
-        inputs = [q, step, qd_prev, *(symbols[id(o)][0] for o in self.owners)]
+        scale = ca.SX.sym("scale")
+        inputs = [q, step, qd_prev, scale, *(symbols[id(o)][0] for o in self.owners)]
         outputs = {
             "M": M,
             "v": v,
@@ -94,18 +98,28 @@ class StageModel:
             "R": R,
             "r": r,
             "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
+            # the same terms on the states, for the LQ form (qpik.mpc.lq)
+            "Qx": scale * M,
+            "qx": -scale * (M @ q + v),
+            "D": R + damping * ca.SX.eye(n),
+            "offset": cost + ca.dot(0.5 * (M @ q) + v, q),
         }
         self.error_tasks = [t for t in tasks if not isinstance(t, RateTask)]
         function = dense_function(f"mpc_stage_{robot.name}", inputs, outputs)
         self.compiled = CompiledFunction(function, jit=robot.jit, repeat=stages)
-        self.q, dt_in, self.qd_prev, *self.params = self.compiled.inputs
+        self.q, dt_in, self.qd_prev, self.scale, *self.params = self.compiled.inputs
         dt_in[...] = dt
         out = self.compiled.outputs
-        self.M, self.R = out["M"], out["R"]
+        self.M, self.R, self.Qx, self.D = out["M"], out["R"], out["Qx"], out["D"]
         self.v, self.r, self.errors = out["v"][:, :, 0], out["r"][:, :, 0], out["errors"][:, :, 0]
-        self.cost, self.damping = out["cost"][:, 0, 0], out["damping"][:, 0, 0]
+        self.qx = out["qx"][:, :, 0]
+        self.cost, self.damping, self.offset = (
+            out["cost"][:, 0, 0],
+            out["damping"][:, 0, 0],
+            out["offset"][:, 0, 0],
+        )
         self.trigger = self.compiled.trigger
-        self.symbolic = ca.Function("stage_cost", [q, u, *inputs[1:]], [cost, input_cost])
+        self.symbolic = ca.Function("stage_cost", [q, u, step, qd_prev, *inputs[4:]], [cost, input_cost])
 
     def fill_parameters(self) -> None:
         """Every stage reads each owner's live parameter values."""

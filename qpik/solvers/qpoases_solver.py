@@ -92,7 +92,8 @@ class QpoasesSolver(QPSolver):
         np.maximum(qp.l, -_INFINITE, out=data["lba"][:r])
         np.minimum(qp.u, _INFINITE, out=data["uba"][:r])
         data["lba"][r:], data["uba"][r:] = qp.b, qp.b
-        self._trigger()
+        with _quiet():  # qpOASES prints its verdicts on infeasible problems whatever printLevel says
+            self._trigger()
         x = self._out["x"].copy()
         if not self._holds(qp, x):
             x = self._verdict(qp)
@@ -115,7 +116,9 @@ class QpoasesSolver(QPSolver):
         """The same data solved through an ordinary call, which reports qpOASES's status:
         its solution if that holds, else a BackendError with the status."""
         assert self._solver is not None
-        data = {k: self._in[k] for k in ("h", "g", "a", "lbx", "ubx", "lba", "uba")}
+        n, m = qp.g.size, self._in["lba"].size
+        data: dict[str, np.ndarray] = {k: self._in[k] for k in ("g", "lbx", "ubx", "lba", "uba")}
+        data["h"], data["a"] = self._in["h"].reshape(n, n), self._in["a"].reshape(n, m).T
         with _quiet():  # an ordinary call creates a memory of its own
             x = np.array(self._solver(**data)["x"]).reshape(-1)
         stats = self._solver.stats()
