@@ -230,27 +230,32 @@ class MPC:
         last = self.last
         last.iterations, last.qps, last.structured, last.relaxed = 0, 0, 0, False
         self._fill_parameters()
-        guess = np.vstack([self._inputs[1:], np.zeros((1, self.robot.n))])
+        guess = np.empty_like(self._inputs)  # the last plan shifted by one stage, then rest
+        guess[:-1], guess[-1] = self._inputs[1:], 0.0
         inputs = self._solve_nlp(q, guess) if self._nlp is not None else self._solve_qps(q, guess)
         # a structured step's first input is inside its box by construction (the rate
         # change clipped, every other row implied); a dense one is checked and projected
         qd = inputs[0].copy() if last.structured else self._first(q, inputs[0])
         inputs[0] = qd
         self._inputs = inputs
-        self._states = q + self.dt * np.vstack([np.zeros(self.robot.n), np.cumsum(inputs, axis=0)])
+        self._states = self._rollout(q, inputs, np.empty((self.horizon + 1, self.robot.n)))
         self._previous = qd.copy()
         self.time += self.dt
         last.solve_time = time.perf_counter() - start
         return qd.copy()
 
-    def _linearise(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        """Evaluate the stages along the plan of ``inputs`` from ``q``; its states."""
-        stage = self.stage
-        states = stage.q
+    def _rollout(self, q: np.ndarray, inputs: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """The states (N+1, n) the inputs (N, n) lead to from q, written into ``states``."""
         states[0] = q
         np.cumsum(inputs, axis=0, out=states[1:])
         states[1:] *= self.dt
         states[1:] += q
+        return states
+
+    def _linearise(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Evaluate the stages along the plan of ``inputs`` from ``q``; its states."""
+        stage = self.stage
+        states = self._rollout(q, inputs, stage.q)
         stage.qd_prev[0] = self._previous
         stage.qd_prev[1:] = inputs
         stage.trigger()

@@ -135,16 +135,25 @@ static int cholesky(int n, double* L) { /* in place, lower; 0 on success */
   return 0;
 }
 
-static void chol_solve(int n, const double* L, double* x) { /* L L^T x = b, b in x */
+/* L L^T X = B for the m columns of X (n x m, row-major), B given in X; d = 1 / diag(L) */
+static void chol_solve(int n, int m, const double* L, const double* d, double* X) {
   for (int i = 0; i < n; ++i) {
-    double v = x[i];
-    for (int k = 0; k < i; ++k) v -= L[i * n + k] * x[k];
-    x[i] = v / L[i * n + i];
+    double* Xi = X + i * m;
+    for (int k = 0; k < i; ++k) {
+      double l = L[i * n + k];
+      const double* Xk = X + k * m;
+      for (int c = 0; c < m; ++c) Xi[c] -= l * Xk[c];
+    }
+    for (int c = 0; c < m; ++c) Xi[c] *= d[i];
   }
   for (int i = n - 1; i >= 0; --i) {
-    double v = x[i];
-    for (int k = i + 1; k < n; ++k) v -= L[k * n + i] * x[k];
-    x[i] = v / L[i * n + i];
+    double* Xi = X + i * m;
+    for (int k = i + 1; k < n; ++k) {
+      double l = L[k * n + i];
+      const double* Xk = X + k * m;
+      for (int c = 0; c < m; ++c) Xi[c] -= l * Xk[c];
+    }
+    for (int c = 0; c < m; ++c) Xi[c] *= d[i];
   }
 }
 
@@ -159,7 +168,7 @@ static int newton(const Problem* p, const int* free_, const double* w, double* w
   double *P = kap + (long)N * nu, *s = P + nz * nz, *PA = s + nz, *PB = PA + nz * nz;
   double *H = PB + nz * nu, *G = H + nu * nu, *h = G + nu * nz, *L = h + nu;
   double *Pn = L + nu * nu, *sn = Pn + nz * nz;
-  double* col = sn + nz;
+  double *diag = sn + nz, *col = diag + nu; /* col: nu x (nz + 1) */
   int idx[64];
   memcpy(P, p->Q + (long)(N - 1) * nz * nz, sizeof(double) * nz * nz);
   memcpy(s, p->q + (long)(N - 1) * nz, sizeof(double) * nz);
@@ -204,32 +213,36 @@ static int newton(const Problem* p, const int* free_, const double* w, double* w
       for (int a = 0; a < f; ++a)
         for (int b = 0; b < f; ++b) L[a * f + b] = H[idx[a] * nu + idx[b]];
       if (cholesky(f, L)) return 1;
-      for (int j = 0; j <= nz; ++j) { /* columns of -G_F, then the constant */
-        for (int a = 0; a < f; ++a) {
-          int i = idx[a];
-          double v;
-          if (j < nz) {
-            v = G[i * nz + j];
-          } else {
-            v = h[i];
-            for (int b = 0; b < nu; ++b) if (!free_[k * nu + b]) v += H[i * nu + b] * wk[b];
-          }
-          col[a] = -v;
-        }
-        chol_solve(f, L, col);
-        for (int a = 0; a < f; ++a) {
-          if (j < nz) Kt[idx[a] * nz + j] = col[a]; else kt[idx[a]] = col[a];
-        }
+      for (int a = 0; a < f; ++a) diag[a] = 1.0 / L[a * f + a];
+      int m = nz + 1; /* right-hand sides: the columns of -G_F, then the constant */
+      for (int a = 0; a < f; ++a) {
+        int i = idx[a];
+        double* X = col + a * m;
+        for (int j = 0; j < nz; ++j) X[j] = -G[i * nz + j];
+        double v = h[i];
+        for (int b = 0; b < nu; ++b) if (!free_[k * nu + b]) v += H[i * nu + b] * wk[b];
+        X[nz] = -v;
+      }
+      chol_solve(f, m, L, diag, col);
+      for (int a = 0; a < f; ++a) {
+        memcpy(Kt + idx[a] * nz, col + a * m, sizeof(double) * nz);
+        kt[idx[a]] = col[a * m + nz];
       }
     }
     if (k == 0) break;
     const double *Q = p->Q + (long)(k - 1) * nz * nz, *q = p->q + (long)(k - 1) * nz;
     for (int i = 0; i < nz; ++i) {
-      for (int j = 0; j < nz; ++j) {
-        double v = Q[i * nz + j];
-        for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * PA[p->Ar[e] * nz + j];
-        for (int a = 0; a < f; ++a) v += G[idx[a] * nz + i] * Kt[idx[a] * nz + j];
-        Pn[i * nz + j] = v;
+      double* Pi = Pn + i * nz;
+      memcpy(Pi, Q + i * nz, sizeof(double) * nz);
+      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) {
+        double a = p->Av[e];
+        const double* row = PA + p->Ar[e] * nz;
+        for (int j = 0; j < nz; ++j) Pi[j] += a * row[j];
+      }
+      for (int a = 0; a < f; ++a) {
+        double g = G[idx[a] * nz + i];
+        const double* row = Kt + idx[a] * nz;
+        for (int j = 0; j < nz; ++j) Pi[j] += g * row[j];
       }
       double v = q[i];
       for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * s[p->Ar[e]];
@@ -261,13 +274,14 @@ long qpik_box_lq(int N, int nz, int nu, const double* A, const double* B, const 
                  double* w, double* z, double* cost, int max_iter, double tol, double crowded) {
   if (nu > 64) return -2;
   long nw = (long)N * nu;
-  long size = nw * nz + nw + 4 * nz * nz + 2 * nz * nu + 3 * nu * nu + 4 * nz + 2 * nu /* newton */
+  long newton_size = nw * nz + nw + 4 * nz * nz + 3 * nz * nu + 3 * nu * nu + 4 * nz + 4 * nu;
+  long size = newton_size
               + 3 * nw + (N + 1) * nz + 2 * nz /* g, wn, wt, zt, lam, next */
               + nz * nz + nz * nu /* A, B values */;
   double* work = (double*)malloc(sizeof(double) * size);
   int* ints = (int*)malloc(sizeof(int) * (nw + 2 * (nz + nu + 2) + nz * nz + nz * nu));
   if (!work || !ints) { free(work); free(ints); return -3; }
-  double *g = work + nw * nz + nw + 4 * nz * nz + 2 * nz * nu + 3 * nu * nu + 4 * nz + 2 * nu;
+  double* g = work + newton_size;
   double *wn = g + nw, *wt = wn + nw, *zt = wt + nw, *lam = zt + (N + 1) * nz, *next = lam + nz;
   double *Av = next + nz, *Bv = Av + nz * nz;
   int *free_ = ints, *Ac = free_ + nw, *Bc = Ac + nz + 1, *Ar = Bc + nu + 1, *Br = Ar + nz * nz;
