@@ -1,5 +1,5 @@
 """Milliseconds per MPC step: qpik's rti, sqp and nlp against the same horizon written
-directly with ``casadi.Opti`` + ipopt.
+directly with ``casadi.Opti`` + ipopt and for fatrop.
 
     python benchmarks/mpc.py [--steps N]
 
@@ -120,6 +120,55 @@ def opti_stepper(robot: qpik.Robot, horizon: int, path: np.ndarray) -> Callable[
     return step
 
 
+def fatrop_stepper(robot: qpik.Robot, horizon: int, path: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The same horizon for fatrop (nlpsol, structure given): per stage the state
+    (q_k, the previous input) and the input u_k in stage order, the gap
+    x_{k+1} - F(x_k, u_k) and the rate change as each stage's constraints, positions and
+    rates as bounds; warm-started from the last solution."""
+    n, N = robot.n, horizon
+    chain = robot.symbolic
+    fk = ca.Function("fk", [chain.q], [chain.pose(robot.tip)])
+    xs = [ca.SX.sym(f"x{k}", 2 * n) for k in range(N + 1)]
+    us = [ca.SX.sym(f"u{k}", n) for k in range(N)]
+    targets = ca.SX.sym("targets", 16, N)
+    variables, rows, cost = [], [], 0
+    for k in range(N + 1):
+        variables += [xs[k], us[k]] if k < N else [xs[k]]
+    for k in range(N):
+        x, u = xs[k], us[k]
+        rows += [xs[k + 1] - ca.vertcat(x[:n] + DT * u, u), u - x[n:]]
+        T, T_d = fk(xs[k + 1][:n]), ca.reshape(targets[:, k], 4, 4).T
+        e_p, e_R = T_d[:3, 3] - T[:3, 3], spatial.so3_log(T_d[:3, :3] @ T[:3, :3].T)
+        cost += 0.5 * (POSITION * ca.sumsqr(e_p) + ORIENTATION * ca.sumsqr(e_R)) / DT**2
+        cost += 0.5 * (DAMPING + 1e-9) * ca.sumsqr(u)
+    problem = {"x": ca.vertcat(*variables), "p": ca.vec(targets), "f": cost, "g": ca.vertcat(*rows)}
+    structure = {"N": N, "nx": [2 * n] * (N + 1), "nu": [n] * N + [0], "ng": [n] * N + [0]}
+    options = {"structure_detection": "manual", "fatrop": {"print_level": 0}, "print_time": False}
+    solver = ca.nlpsol("horizon", "fatrop", problem, options | structure)
+    size = problem["x"].numel()
+    lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
+    for k in range(N + 1):
+        at = k * 3 * n
+        if k > 0:
+            lbx[at : at + n], ubx[at : at + n] = robot.q_min, robot.q_max
+        if k < N:
+            lbx[at + 2 * n : at + 3 * n], ubx[at + 2 * n : at + 3 * n] = -robot.v_max, robot.v_max
+    change = np.r_[np.zeros(2 * n), np.full(n, A_MAX * DT)]
+    lbg, ubg = np.tile(-change, N), np.tile(change, N)
+    state = {"k": 0, "u": np.zeros(n), "x": np.zeros(size)}
+
+    def step(q: np.ndarray) -> np.ndarray:
+        k0 = int(state["k"])  # type: ignore[call-overload]
+        lbx[: 2 * n] = ubx[: 2 * n] = np.r_[q, state["u"]]
+        p = np.stack([path[k0 + 1 + i].reshape(-1) for i in range(N)], axis=1).reshape(-1, order="F")
+        solution = np.array(solver(x0=state["x"], p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)["x"]).ravel()
+        u = solution[2 * n : 3 * n]
+        state["k"], state["u"], state["x"] = k0 + 1, u, solution
+        return u
+
+    return step
+
+
 def run(
     robot: qpik.Robot, step: Callable[[np.ndarray], np.ndarray], path: np.ndarray, steps: int
 ) -> tuple[float, float, float]:
@@ -147,6 +196,7 @@ def main() -> None:
         ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", path)),
         ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", path)),
         ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20, path)),
+        ("nlpsol + fatrop, N=20", lambda: fatrop_stepper(robot, 20, path)),
         ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", path)),
         ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", path)),
         ("qpik rti, N=40, dense QP", lambda: qpik_stepper(robot, 40, "rti", path, structured=False)),
@@ -169,7 +219,7 @@ def main() -> None:
         results[name] = median
         print(f"| {name:26} | {build:9.2f} | {median:11.3f} | {p90:9.3f} | {error:14.4f} |")
     rti = results["qpik rti, N=20"]
-    for other in ("Opti + ipopt, N=20", "qpik rti, N=20, dense QP"):
+    for other in ("Opti + ipopt, N=20", "nlpsol + fatrop, N=20", "qpik rti, N=20, dense QP"):
         if other in results:
             print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
 
