@@ -14,6 +14,7 @@ from qpik.exceptions import (
     QpikError,
     SolverError,
 )
+from qpik.ik import IKResult, solve_ik
 from qpik.manipulability import manipulability, nullspace, pinv, singular_directions
 from qpik.mpc import MPC
 from qpik.robot import Robot
@@ -24,6 +25,7 @@ __all__ = [
     "MPC",
     "Controller",
     "FrameNotFoundError",
+    "IKResult",
     "InfeasibleError",
     "InvalidInputError",
     "QpikError",
@@ -38,6 +40,7 @@ __all__ = [
     "pinv",
     "robots",
     "singular_directions",
+    "solve_ik",
     "solvers",
     "spatial",
     "tasks",

@@ -74,8 +74,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp or qpsolvers:<name>")
     demo.add_argument("--steps", type=int, default=1000)
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
+    ik = commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
+    ik.add_argument("robot", help="a built-in robot")
+    ik.add_argument("--xyz", type=float, nargs=3, required=True, metavar=("X", "Y", "Z"), help="position (m)")
+    ik.add_argument(
+        "--rpy",
+        type=float,
+        nargs=3,
+        metavar=("R", "P", "Y"),
+        help="roll, pitch, yaw (rad); none: position only",
+    )
+    ik.add_argument("--method", default="dls", choices=("dls", "newton", "qp", "direct"))
+    ik.add_argument("--frame", default=None, help="the frame to place (default the tip)")
     args = parser.parse_args(argv)
     robot = _robot(args.robot)
+    if args.command == "ik":
+        return _ik(robot, args)
     if args.command == "info":
         q = None if args.q is None else np.array(args.q)
         print(report(robot, q))
@@ -119,6 +133,29 @@ def _obstacle_demo(steps: int, plot: str) -> int:
 
         _save_plot(lambda: plot_obstacle_run(run, plot))
     return 0
+
+
+def _ik(robot: qpik.Robot, args: argparse.Namespace) -> int:
+    from qpik import spatial
+
+    rotation = np.eye(3) if args.rpy is None else spatial.rpy_to_matrix(np.array(args.rpy))
+    target = spatial.transform(rotation, np.array(args.xyz))
+    try:
+        for _ in range(2):  # the first solve builds (or loads) the compiled iteration; time the second
+            result = qpik.solve_ik(
+                robot, target, frame=args.frame, method=args.method, position_only=args.rpy is None, seed=0
+            )
+    except qpik.QpikError as exc:
+        raise SystemExit(f"qpik: {exc}") from None
+    verdict = "solved" if result.success else "NOT solved (the best configuration found)"
+    print(
+        f"{robot.name}, {args.method}: {verdict} in {result.time * 1e3:.3f} ms, "
+        f"{result.iterations} iterations, {result.restarts} restarts"
+    )
+    print("  q = [" + ", ".join(f"{x:.6f}" for x in result.q) + "]")
+    orientation = "" if args.rpy is None else f", orientation error {result.orientation_error:.2e} rad"
+    print(f"  position error {result.position_error:.2e} m{orientation}")
+    return 0 if result.success else 1
 
 
 def _mpc_demo(plot: str) -> int:

@@ -13,6 +13,7 @@ transforms are 4×4 homogeneous matrices.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Literal
 
 import casadi as ca
@@ -393,9 +394,26 @@ def orientation_error(R: Any, R_target: Any, kind: OrientationError = "rotation_
 
 
 def pose_error(T: Any, T_target: Any, kind: OrientationError = "rotation_vector") -> Any:
-    r"""Six-vector pose error ``[p_d - p; orientation_error(R, R_d)]`` (world frame)."""
-    rot = orientation_error(T[:3, :3], T_target[:3, :3], kind)
-    dp = T_target[:3, 3] - T[:3, 3]
+    r"""Six-vector pose error ``[p_d - p; orientation_error(R, R_d)]`` (world frame).
+
+    Symbolic poses give an expression; numeric ones are evaluated by one compiled call
+    (the same expression, built once per kind)."""
     if is_symbolic(T, T_target):
-        return ca.vertcat(dp, rot)
-    return np.concatenate((dp, rot))
+        return ca.vertcat(T_target[:3, 3] - T[:3, 3], orientation_error(T[:3, :3], T_target[:3, :3], kind))
+    if kind not in ("rotation_vector", "quaternion"):
+        orientation_error(np.eye(3), np.eye(3), kind)  # raises, naming the kind
+    error = _pose_error_function(kind)
+    error.inputs[0][...] = np.asarray(T, dtype=float).reshape(16)
+    error.inputs[1][...] = np.asarray(T_target, dtype=float).reshape(16)
+    error.trigger()
+    return error.outputs["e"][:, 0].copy()
+
+
+@functools.cache
+def _pose_error_function(kind: OrientationError) -> Any:
+    from qpik.compiled import CompiledFunction, dense_function
+
+    a, b = ca.SX.sym("T", 16), ca.SX.sym("T_target", 16)
+    T, T_target = ca.reshape(a, 4, 4).T, ca.reshape(b, 4, 4).T
+    e = pose_error(T, T_target, kind)
+    return CompiledFunction(dense_function(f"qpik_pose_error_{kind}", [a, b], {"e": e}))

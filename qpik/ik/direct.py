@@ -1,0 +1,77 @@
+r"""The notes' direct search (§2): minimise :math:`\|T_d - T(q)\|_F^2` over q within the
+joint limits with a general optimiser (scipy's L-BFGS-B, the gradient by CasADi).
+
+Kept as the baseline the notes warn about: the Frobenius distance mixes metres and
+rotation entries, its landscape has flat regions and local minima, and a quasi-Newton
+method needs many iterations where the Jacobian methods need a few.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import minimize
+
+from qpik.compiled import CompiledFunction, dense_function
+from qpik.ik.iteration import Attempt
+from qpik.ik.target import Target
+from qpik.robot import Robot
+from qpik.spatial import pose_error
+
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, bool], CompiledFunction]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+class DirectSearch:
+    name = "direct"
+
+    def __init__(self, target: Target, tol: float) -> None:
+        self.target, self.tol = target, tol
+        robot = target.robot
+        key = (target.frame, target.position_only)
+        cache = _CACHE.setdefault(robot, {})
+        if key not in cache:
+            q, T = robot.symbolic.q, ca.SX.sym("target", 16)
+            pose, goal = robot.symbolic.pose(target.frame), ca.reshape(T, 4, 4).T
+            gap = goal[:3, 3] - pose[:3, 3] if target.position_only else (goal - pose)[:3, :]
+            f = ca.sumsqr(gap)
+            function = dense_function(
+                f"ik_direct_{robot.name}_{target.frame}", [q, T], {"f": f, "g": ca.gradient(f, q)}
+            )
+            cache[key] = CompiledFunction(function, jit=robot.jit)
+        self.call = cache[key]
+        self.call.inputs[1][...] = target.T
+        self._q = self.call.inputs[0]
+        self._f, self._g = self.call.outputs["f"], self.call.outputs["g"][:, 0]
+
+    def _fun(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        self._q[...] = q
+        self.call.trigger()
+        return float(self._f.item()), self._g.copy()
+
+    def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
+        bounds = list(zip(self.target.lo, self.target.hi, strict=True))
+
+        def out_of_time(_: object) -> None:
+            if time.perf_counter() > deadline:
+                raise StopIteration
+
+        result = minimize(
+            self._fun,
+            q,
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            callback=out_of_time,
+            options={"maxiter": max_iterations, "ftol": 1e-20, "gtol": 1e-14},
+        )
+        q = self.target.clip(result.x)
+        e = pose_error(self.target.robot.fk(q, self.target.frame), self.target.pose)
+        position = float(np.linalg.norm(e[:3]))
+        orientation = 0.0 if self.target.position_only else float(np.linalg.norm(e[3:]))
+        converged = position <= self.tol and orientation <= self.tol
+        return Attempt(q, int(result.nit), converged, position, orientation)

@@ -1,0 +1,92 @@
+r"""IK under arbitrary constraints: the per-step QP of :class:`qpik.Controller`, iterated.
+
+Each iteration is one controller step with :math:`\Delta t = 1` s: a frame task with
+gain 1/Δt (remove the whole error, with a Levenberg–Marquardt damping while it is
+large) and a small damping, subject to :class:`~qpik.constraints.JointPositionLimits`
+(so :math:`q + \dot q` stays inside the limits), a step of at most :data:`STEP` per joint
+and any other constraints given, then :math:`q \leftarrow q + \dot q`. A result counts
+only where every constraint lets the arm stand still (no row demands motion). This is
+Gauss–Newton with the constraints linearised at every iterate, so the solution
+satisfies them (collision distances included) where the unconstrained methods can only
+clip.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from collections.abc import Sequence
+
+import numpy as np
+
+from qpik.constraints import JointPositionLimits, JointVelocityLimits
+from qpik.constraints.base import Constraint
+from qpik.controller import Controller
+from qpik.ik.iteration import Attempt
+from qpik.ik.target import Target
+from qpik.robot import Robot
+from qpik.spatial import pose_error
+from qpik.tasks import DampingTask, FrameTask, PositionTask
+from qpik.tasks.pose_task import PoseTask
+
+DAMPING = 1e-6
+LM = 0.1  # the frame task's Levenberg–Marquardt damping: short steps while the error is large
+STEP = 0.2  # rad (or m): the largest move of a joint in one iteration, so that the
+# constraints' linearisations (collision distances) hold over each step
+
+
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[object, ...], tuple[Controller, PoseTask]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+class ConstrainedQP:
+    name = "qp"
+
+    def __init__(self, target: Target, tol: float, constraints: Sequence[Constraint]) -> None:
+        self.target, self.tol = target, tol
+        key = (target.frame, target.position_only, *map(id, constraints))
+        cache = _CACHE.setdefault(target.robot, {})
+        if key not in cache:  # built once: a new target is a parameter, not a new problem
+            task = (PositionTask if target.position_only else FrameTask)(target.frame, lm_damping=LM)
+            task.set_target(target.pose)
+            limits = [c for c in constraints if isinstance(c, JointPositionLimits)] or [JointPositionLimits()]
+            others = [c for c in constraints if not isinstance(c, JointPositionLimits)]
+            step = JointVelocityLimits(STEP)
+            controller = Controller(target.robot, [task, DampingTask(DAMPING)], [*limits, step, *others])
+            cache[key] = (controller, task)
+        self.controller, self.task = cache[key]
+        self.task.set_target(target.pose)
+
+    def _errors(self, q: np.ndarray) -> tuple[float, float]:
+        e = pose_error(self.target.robot.fk(q, self.target.frame), self.target.pose)
+        return float(np.linalg.norm(e[:3])), 0.0 if self.target.position_only else float(
+            np.linalg.norm(e[3:])
+        )
+
+    def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
+        robot, controller = self.target.robot, self.controller
+        controller.reset()
+        q = q.copy()
+        for k in range(max_iterations):
+            qd = controller.step(q, 1.0)
+            errors = controller.last.errors
+            if errors.size and errors[0] <= 2.0 * self.tol and self._admits_rest():  # at q, before the step
+                position, orientation = self._errors(q)
+                if position <= self.tol and orientation <= self.tol:
+                    return Attempt(q, k, True, position, orientation)
+            q = self.target.clip(robot.integrate(q, qd, 1.0))
+            if time.perf_counter() > deadline or not np.any(np.abs(qd) > 1e-14):
+                break
+        position, orientation = self._errors(q)
+        controller.step(q, 1.0)  # the rows at the final q
+        converged = position <= self.tol and orientation <= self.tol and self._admits_rest()
+        return Attempt(q, k + 1, converged, position, orientation)
+
+    def _admits_rest(self) -> bool:
+        """Whether the constraints, as the last step saw them, let the arm stand still
+        (every row and bound holds at q): a q inside an obstacle's margin is no answer."""
+        problem = self.controller.problem
+        level = problem.levels[0].qp
+        rows = bool(np.all(level.l <= 1e-9) and np.all(level.u >= -1e-9))
+        return rows and bool(np.all(problem.lb <= 1e-9) and np.all(problem.ub >= -1e-9))

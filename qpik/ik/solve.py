@@ -1,0 +1,101 @@
+"""``qpik.solve_ik``: which q puts a frame at a pose, by any of the notes' methods, with
+restarts from random seeds until success or timeout."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from qpik._checks import joint_vector, positive
+from qpik.constraints.base import Constraint
+from qpik.exceptions import InvalidInputError
+from qpik.ik.direct import DirectSearch
+from qpik.ik.dls import DampedLeastSquares
+from qpik.ik.iteration import Attempt
+from qpik.ik.newton import IteratedJacobian
+from qpik.ik.qp import ConstrainedQP
+from qpik.ik.result import IKResult
+from qpik.ik.target import Target
+from qpik.robot import Robot
+
+METHODS = ("dls", "newton", "qp", "direct")
+ITERATIONS = {"dls": 25, "newton": 30, "qp": 50, "direct": 500}  # per attempt, by default
+
+
+def solve_ik(
+    robot: Robot,
+    target: Any,
+    frame: str | None = None,
+    q0: Any = None,
+    method: str = "dls",
+    position_only: bool = False,
+    tol: float = 1e-5,
+    max_iterations: int | None = None,
+    timeout: float = 5e-3,
+    restarts: bool = True,
+    seed: int | None = None,
+    constraints: Sequence[Constraint] | None = None,
+) -> IKResult:
+    """A configuration q that puts ``frame`` (default the tip) at the 4×4 pose ``target``.
+
+    Starts from ``q0`` (default the robot's neutral configuration, clipped to the limits)
+    and, when an attempt fails and ``restarts`` is on, from random configurations within
+    the limits (``seed`` makes them reproducible) until one succeeds or ``timeout``
+    seconds have passed. Success: position error ≤ ``tol`` (m) and orientation error ≤
+    ``tol`` (rad; not checked with ``position_only``). The returned q is always within
+    the limits; an unreachable pose gives ``success=False`` with the best q found.
+    ``method``: ``"dls"`` (:mod:`qpik.ik.dls`, the default), ``"newton"``
+    (:mod:`qpik.ik.newton`), ``"qp"`` (:mod:`qpik.ik.qp`, the only one that takes
+    ``constraints``) or ``"direct"`` (:mod:`qpik.ik.direct`).
+    """
+    start = time.perf_counter()
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
+    if method not in METHODS:
+        raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
+    if constraints and method != "qp":
+        raise InvalidInputError(f"only method='qp' takes constraints; {method!r} enforces the joint limits")
+    tol = positive(tol, "tol")
+    timeout = positive(timeout, "timeout")
+    budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
+    goal = Target(robot, target, frame, position_only)
+    solver: Any
+    if method == "dls":
+        solver = DampedLeastSquares(goal, tol)
+    elif method == "newton":
+        solver = IteratedJacobian(goal, tol)
+    elif method == "qp":
+        solver = ConstrainedQP(goal, tol, list(constraints or ()))
+    else:
+        solver = DirectSearch(goal, tol)
+    q = goal.clip(robot.q_neutral if q0 is None else joint_vector(q0, robot.n, "q0"))
+    deadline = time.perf_counter() + timeout  # a first solve's compilation does not count
+    rng: np.random.Generator | None = None  # made on the first restart (it costs ~30 µs)
+    best: Attempt | None = None
+    iterations, attempts = 0, 0
+    while True:
+        result = solver.attempt(q, deadline, budget)
+        iterations += result.iterations
+        if best is None or max(result.position_error, result.orientation_error) < max(
+            best.position_error, best.orientation_error
+        ):
+            best = result
+        if result.converged or not restarts or time.perf_counter() > deadline:
+            break
+        attempts += 1
+        rng = np.random.default_rng(seed) if rng is None else rng
+        q = goal.seed(rng)
+    assert best is not None
+    return IKResult(
+        best.q,  # every method keeps q within the limits
+        bool(best.converged),
+        iterations,
+        attempts,
+        best.position_error,
+        best.orientation_error,
+        time.perf_counter() - start,
+        method,
+    )

@@ -1,0 +1,62 @@
+r"""What every IK method shares: the target, the compiled pose error, seeds within the limits.
+
+The error of :math:`q` is the frame task's, :math:`e = [p_d - p;\ \log(R_d R^T)]` (world
+frame; the orientation rows dropped with ``position_only``), with its exact task matrix
+:math:`A = -\partial e/\partial q` (:mod:`qpik.tasks.pose_task`): one compiled call gives
+both at any q.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from qpik import spatial
+from qpik._checks import rigid_transform
+from qpik.exceptions import FrameNotFoundError
+from qpik.robot import Robot
+
+UNLIMITED = np.pi  # seeds for a joint without limits are drawn from [-π, π]
+
+
+class Target:
+    """The target pose of one solve on ``robot``'s ``frame`` and the arrays its methods share:
+    ``lo``/``hi`` (the limits), ``T`` (the target, row-major, 16), the error and its rows."""
+
+    def __init__(self, robot: Robot, target: Any, frame: str | None, position_only: bool) -> None:
+        self.robot = robot
+        self.frame = robot.tip if frame is None else frame
+        if self.frame not in robot.frame_names:
+            raise FrameNotFoundError(self.frame, robot.frame_names)
+        self.pose = rigid_transform(target, "target")
+        self.position_only = bool(position_only)
+        self.rows = 3 if position_only else 6
+        self.lo, self.hi = robot.q_min, robot.q_max
+        self.T = self.pose.reshape(-1)
+
+    def seed(self, rng: np.random.Generator) -> np.ndarray:
+        """A random configuration within the limits (±π where a joint has none)."""
+        lo = np.where(np.isfinite(self.lo), self.lo, -UNLIMITED)
+        hi = np.where(np.isfinite(self.hi), self.hi, UNLIMITED)
+        return rng.uniform(lo, hi)
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        return np.minimum(np.maximum(q, self.lo), self.hi)
+
+
+def symbolic_error(robot: Robot, frame: str, position_only: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """``(q, T_target (16, row-major), e, A)`` as SX: the frame task's error and exact
+    task matrix (see the module docstring)."""
+    chain = robot.symbolic
+    T_d = ca.SX.sym("target", 16)
+    pose = chain.pose(frame)
+    target = ca.reshape(T_d, 4, 4).T
+    e_p = target[:3, 3] - pose[:3, 3]
+    J = chain.jacobian(frame)
+    if position_only:
+        return chain.q, T_d, e_p, J[:3, :]
+    e_R = spatial.so3_log(target[:3, :3] @ pose[:3, :3].T)
+    E = spatial.so3_right_jacobian_inverse(e_R)
+    return chain.q, T_d, ca.vertcat(e_p, e_R), ca.vertcat(J[:3, :], E @ J[3:, :])

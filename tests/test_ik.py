@@ -1,0 +1,113 @@
+"""qpik.solve_ik: every method on every built-in arm, the notes' Newton step, the direct
+search's weakness, unreachable and bad targets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import qpik
+from qpik import spatial
+
+ARMS = ["ur5e", "panda", "iiwa14", "puma560", "planar_2link", "planar_chain"]
+TOL = 1e-5
+BUDGET = 0.1  # s: a timeout no loaded machine reaches (benchmarks/ik.py runs the 5 ms protocol)
+
+
+def _robot(name: str) -> qpik.Robot:
+    return qpik.robots.planar_chain(4) if name == "planar_chain" else qpik.robots.BUILTIN[name]()
+
+
+def _mid(robot: qpik.Robot) -> np.ndarray:
+    finite = np.isfinite(robot.q_min) & np.isfinite(robot.q_max)
+    return np.where(finite, 0.5 * (robot.q_min + robot.q_max), 0.0)
+
+
+def _poses(robot: qpik.Robot, count: int, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return [robot.fk(rng.uniform(robot.q_min, robot.q_max)) for _ in range(count)]
+
+
+@pytest.mark.parametrize("method", ["dls", "newton", "qp"])
+@pytest.mark.parametrize("name", ARMS)
+def test_random_reachable_poses(name: str, method: str) -> None:
+    robot = _robot(name)
+    planar = name.startswith("planar")  # a planar arm reaches positions, not full poses
+    count = 500 if method != "qp" else 150
+    solved = 0
+    for k, T in enumerate(_poses(robot, count)):
+        result = qpik.solve_ik(
+            robot, T, q0=_mid(robot), method=method, position_only=planar, seed=k, timeout=BUDGET
+        )
+        assert np.all(result.q >= robot.q_min) and np.all(result.q <= robot.q_max)
+        if result.success:
+            solved += 1
+            e = spatial.pose_error(robot.fk(result.q), T)
+            assert np.linalg.norm(e[:3]) <= TOL and (planar or np.linalg.norm(e[3:]) <= TOL)
+    assert solved >= 0.99 * count, f"{method} on {name}: {solved}/{count}"
+
+
+def test_newton_takes_the_notes_step() -> None:
+    robot = qpik.robots.ur5e()
+    q0 = robot.q_neutral + 0.1
+    T = robot.fk(q0 + np.array([0.05, -0.04, 0.03, 0.02, -0.05, 0.04]))
+    result = qpik.solve_ik(robot, T, q0=q0, method="newton", max_iterations=1, restarts=False)
+    T0, J = robot.fk_jacobian(q0)
+    dq = spatial.quat_difference(spatial.quat_from_matrix(T[:3, :3]), spatial.quat_from_matrix(T0[:3, :3]))
+    dx = np.r_[T[:3, 3] - T0[:3, 3], 2.0 * np.sign(dq[0]) * dq[1:]]  # the notes' §4.4.1 Δx
+    np.testing.assert_allclose(result.q, q0 + np.linalg.pinv(J) @ dx, atol=1e-9)
+
+
+def test_direct_search_is_the_weaker_baseline() -> None:
+    robot = qpik.robots.ur5e()
+    direct, dls = [], []
+    for k, T in enumerate(_poses(robot, 40, seed=3)):
+        direct.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="direct", seed=k))
+        dls.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="dls", seed=k))
+    rate = [np.mean([r.success for r in results]) for results in (direct, dls)]
+    time = [np.median([r.time for r in results]) for results in (direct, dls)]
+    assert rate[0] < rate[1] or time[0] > 10 * time[1]
+    assert all(np.all(r.q >= robot.q_min) and np.all(r.q <= robot.q_max) for r in direct)
+
+
+@pytest.mark.parametrize("method", ["dls", "newton", "qp", "direct"])
+def test_unreachable_target_returns_the_best_q(method: str) -> None:
+    robot = qpik.robots.panda()
+    T = robot.fk(robot.q_neutral)
+    T[:3, 3] = [3.0, 0.0, 0.5]  # 3 m away
+    result = qpik.solve_ik(robot, T, method=method, seed=0, timeout=2e-3)
+    assert not result.success
+    assert np.all(np.isfinite(result.q))
+    assert np.all(result.q >= robot.q_min) and np.all(result.q <= robot.q_max)
+    assert result.position_error > 1.5
+
+
+def test_results_are_reproducible_and_bad_input_is_named() -> None:
+    robot = qpik.robots.panda()
+    T = _poses(robot, 1, seed=5)[0]
+    a = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=1.0)
+    b = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=1.0)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.method == "dls" and a.iterations >= 1
+    with pytest.raises(qpik.InvalidInputError, match="target"):
+        qpik.solve_ik(robot, np.full((4, 4), np.nan))
+    with pytest.raises(qpik.InvalidInputError, match="target"):
+        qpik.solve_ik(robot, 2.0 * np.eye(4))
+    with pytest.raises(qpik.InvalidInputError, match="method"):
+        qpik.solve_ik(robot, T, method="ccd")
+    with pytest.raises(qpik.InvalidInputError, match="constraints"):
+        qpik.solve_ik(robot, T, method="dls", constraints=[qpik.constraints.JointPositionLimits()])
+    with pytest.raises(qpik.FrameNotFoundError):
+        qpik.solve_ik(robot, T, frame="nowhere")
+
+
+def test_qp_keeps_a_collision_distance() -> None:
+    from qpik.collision import Box, Obstacle, distances
+
+    robot = qpik.robots.panda()
+    box = Obstacle(Box([0.1, 0.1, 0.1]), pose=spatial.translation([0.45, 0.0, 0.35]), name="box")
+    avoid = qpik.constraints.CollisionAvoidance([box], self_collision=False, min_distance=0.01)
+    T = robot.fk(robot.q_neutral)
+    T[:3, 3] = [0.45, 0.0, 0.2]  # right under the box: the arm must reach around it
+    result = qpik.solve_ik(robot, T, method="qp", constraints=[avoid], position_only=True, timeout=0.2)
+    assert min(d.distance for d in distances(robot, result.q, [box], self_collision=False)) >= 0.01 - 1e-4
