@@ -5,7 +5,7 @@ kinematics compiled once from one CasADi graph; manipulability measures and the
 lecture notes' pseudo-inverses.
 """
 
-from qpik import collision, constraints, mpc, robots, solvers, spatial, tasks
+from qpik import collision, constraints, mpc, rmrc, robots, solvers, spatial, tasks
 from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
     FrameNotFoundError,
@@ -38,6 +38,7 @@ __all__ = [
     "mpc",
     "nullspace",
     "pinv",
+    "rmrc",
     "robots",
     "singular_directions",
     "solve_ik",
