@@ -13,7 +13,6 @@ import weakref
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import minimize
 
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.ik.iteration import Attempt
@@ -54,6 +53,8 @@ class DirectSearch:
         return float(self._f.item()), self._g.copy()
 
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
+        from scipy.optimize import minimize  # imported when first used: `import qpik` stays light
+
         bounds = list(zip(self.target.lo, self.target.hi, strict=True))
 
         def out_of_time(_: object) -> None:
