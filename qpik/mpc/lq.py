@@ -89,6 +89,7 @@ class HorizonLQ:
             box.z0[:n], box.z0[n:] = q0, qd_prev
             np.subtract(guess[1:], guess[:-1], out=box.w[1:])
             box.w[0] = guess[0] - qd_prev
+            box.w[-1] = 0.0  # the shifted plan's new last stage keeps its rate: a warm start off the bounds
         else:
             box.Q[...], box.q[...], box.R[...] = stage.Qx[1:], stage.qx[1:], stage.D[:N]
             np.negative(stage.r[:N], out=box.r)
