@@ -14,7 +14,7 @@ from qpik.exceptions import (
     QpikError,
     SolverError,
 )
-from qpik.ik import IKResult, solve_ik
+from qpik.ik import BatchResult, IKResult, ReachabilityMap, reachability, solve_ik, solve_ik_batch
 from qpik.manipulability import manipulability, nullspace, pinv, singular_directions
 from qpik.mpc import MPC
 from qpik.robot import Robot
@@ -23,12 +23,14 @@ __version__ = "0.1.0"
 
 __all__ = [
     "MPC",
+    "BatchResult",
     "Controller",
     "FrameNotFoundError",
     "IKResult",
     "InfeasibleError",
     "InvalidInputError",
     "QpikError",
+    "ReachabilityMap",
     "Robot",
     "SolverError",
     "StepInfo",
@@ -38,10 +40,12 @@ __all__ = [
     "mpc",
     "nullspace",
     "pinv",
+    "reachability",
     "rmrc",
     "robots",
     "singular_directions",
     "solve_ik",
+    "solve_ik_batch",
     "solvers",
     "spatial",
     "tasks",

@@ -85,6 +85,23 @@ class Robot:
         self._symbolic: SymbolicChain | None = None
         self._evaluators: dict[str | None, FrameEvaluator] = {}
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickled as its model (chain, limits, geometry), so that it travels to worker
+        processes (:func:`qpik.solve_ik_batch`); compiled functions are rebuilt there (from
+        the disk cache)."""
+        model = (
+            self.joints,
+            self.steps,
+            self.tip,
+            self.name,
+            self.q_neutral,
+            self.dh,
+            self.convention,
+            self.jit,
+        )
+        limits = (self.q_min, self.q_max, self.v_max, self.a_max)
+        return _rebuild, (model, limits, tuple(self._geometry), tuple(self._disabled))
+
     # -- construction -------------------------------------------------------------------------
 
     @classmethod
@@ -276,3 +293,17 @@ def _check_model(joints: tuple[Joint, ...], steps: tuple[Step, ...]) -> None:
     for s in steps:
         if isinstance(s, Fixed):
             rigid_transform(s.transform, "fixed transform")
+
+
+def _rebuild(
+    model: tuple[Any, ...],
+    limits: tuple[np.ndarray, ...],
+    geometry: tuple[Any, ...],
+    disabled: tuple[Any, ...],
+) -> Robot:
+    """A robot from what :meth:`Robot.__reduce__` kept."""
+    robot = Robot(*model)
+    robot.q_min, robot.q_max, robot.v_max, robot.a_max = (np.array(x) for x in limits)
+    robot._geometry = list(geometry)
+    robot._disabled = set(disabled)
+    return robot

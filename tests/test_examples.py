@@ -88,3 +88,29 @@ def test_obstacle_example_reaches_the_free_targets() -> None:
     ends = run.error.reshape(4, -1)[:, -1]
     assert ends[0] < 1e-3 and ends[2] < 1e-3  # the free targets are reached
     assert run.to_box.min() < run.min_distance + 1e-3  # and the box was pressed against
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
+def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+        cwd=tmp_path,
+        env={"MPLBACKEND": "Agg", "PATH": "", "HOME": str(Path.home())},
+    )
+    saved = [line.rsplit(" ", 1)[-1] for line in result.stdout.splitlines() if "saved to" in line]
+    assert result.stdout.strip() and all((tmp_path / name).stat().st_size > 10_000 for name in saved)
+
+
+def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    plot = tmp_path / "mpc.png"
+    assert main(["demo", "--mpc", "--plot", str(plot)]) == 0
+    out = capsys.readouterr().out
+    assert "per-step controller" in out and "MPC, horizon 20" in out and plot.stat().st_size > 10_000
+    assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3"]) == 0
+    assert "solved" in capsys.readouterr().out
+    assert main(["ik", "ur5e", "--xyz", "3", "0", "0"]) == 1
+    assert "NOT solved" in capsys.readouterr().out

@@ -1,6 +1,16 @@
 """Inverse kinematics: :func:`solve_ik` by the notes' methods (see :mod:`qpik.ik.solve`)."""
 
+from qpik.ik.batch import BatchResult, solve_ik_batch
+from qpik.ik.reachability import ReachabilityMap, reachability
 from qpik.ik.result import IKResult
 from qpik.ik.solve import METHODS, solve_ik
 
-__all__ = ["METHODS", "IKResult", "solve_ik"]
+__all__ = [
+    "METHODS",
+    "BatchResult",
+    "IKResult",
+    "ReachabilityMap",
+    "reachability",
+    "solve_ik",
+    "solve_ik_batch",
+]

@@ -3,6 +3,7 @@ restarts from random seeds until success or timeout."""
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -23,6 +24,7 @@ from qpik.robot import Robot
 
 METHODS = ("dls", "newton", "qp", "direct")
 ITERATIONS = {"dls": 25, "newton": 30, "qp": 50, "direct": 500}  # per attempt, by default
+MAX_RESTARTS = 100  # without a time limit, unless restarts= says how many
 
 
 def solve_ik(
@@ -34,8 +36,8 @@ def solve_ik(
     position_only: bool = False,
     tol: float = 1e-5,
     max_iterations: int | None = None,
-    timeout: float = 5e-3,
-    restarts: bool = True,
+    timeout: float | None = 5e-3,
+    restarts: bool | int = True,
     seed: int | None = None,
     constraints: Sequence[Constraint] | None = None,
 ) -> IKResult:
@@ -44,8 +46,11 @@ def solve_ik(
     Starts from ``q0`` (default the robot's neutral configuration, clipped to the limits)
     and, when an attempt fails and ``restarts`` is on, from random configurations within
     the limits (``seed`` makes them reproducible) until one succeeds or ``timeout``
-    seconds have passed. Success: position error ≤ ``tol`` (m) and orientation error ≤
-    ``tol`` (rad; not checked with ``position_only``). The returned q is always within
+    seconds have passed; ``restarts`` may also be a number (at most that many), and
+    ``timeout=None`` drops the time limit (then at most :data:`MAX_RESTARTS` restarts
+    unless a number is given): with both, a solve does not depend on the machine's speed.
+    Success: position error ≤ ``tol`` (m) and orientation error ≤ ``tol`` (rad; not
+    checked with ``position_only``). The returned q is always within
     the limits; an unreachable pose gives ``success=False`` with the best q found.
     ``method``: ``"dls"`` (:mod:`qpik.ik.dls`, the default), ``"newton"``
     (:mod:`qpik.ik.newton`), ``"qp"`` (:mod:`qpik.ik.qp`, the only one that takes
@@ -59,7 +64,8 @@ def solve_ik(
     if constraints and method != "qp":
         raise InvalidInputError(f"only method='qp' takes constraints; {method!r} enforces the joint limits")
     tol = positive(tol, "tol")
-    timeout = positive(timeout, "timeout")
+    limit = _restarts(restarts, timeout)
+    budget_time = math.inf if timeout is None else positive(timeout, "timeout")
     budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
     goal = Target(robot, target, frame, position_only)
     solver: Any
@@ -72,7 +78,7 @@ def solve_ik(
     else:
         solver = DirectSearch(goal, tol)
     q = goal.clip(robot.q_neutral if q0 is None else joint_vector(q0, robot.n, "q0"))
-    deadline = time.perf_counter() + timeout  # a first solve's compilation does not count
+    deadline = time.perf_counter() + budget_time  # a first solve's compilation does not count
     rng: np.random.Generator | None = None  # made on the first restart (it costs ~30 µs)
     best: Attempt | None = None
     iterations, attempts = 0, 0
@@ -83,7 +89,7 @@ def solve_ik(
             best.position_error, best.orientation_error
         ):
             best = result
-        if result.converged or not restarts or time.perf_counter() > deadline:
+        if result.converged or attempts >= limit or time.perf_counter() > deadline:
             break
         attempts += 1
         rng = np.random.default_rng(seed) if rng is None else rng
@@ -99,3 +105,12 @@ def solve_ik(
         time.perf_counter() - start,
         method,
     )
+
+
+def _restarts(restarts: bool | int, timeout: float | None) -> float:
+    """How many restarts at most."""
+    if isinstance(restarts, bool):
+        return (math.inf if timeout is not None else MAX_RESTARTS) if restarts else 0
+    if not isinstance(restarts, int) or restarts < 0:
+        raise InvalidInputError(f"restarts must be True, False or a count >= 0, got {restarts!r}")
+    return restarts
