@@ -19,7 +19,9 @@ on any machine and any number of workers.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import pickle
 from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -48,11 +50,19 @@ class BatchResult:
     iterations: np.ndarray
 
 
+_ROBOTS: dict[bytes, Robot] = {}  # in a worker: the robots unpickled so far, by their bytes' digest
+
+
 def _chunk(
-    robot: Robot, targets: np.ndarray, first: int, seed: int | None, options: dict[str, Any]
+    model: bytes, targets: np.ndarray, first: int, seed: int | None, options: dict[str, Any]
 ) -> np.ndarray:
     """Rows [q..., success, position error, orientation error, iterations] for targets
-    ``first``, ``first + 1``, …"""
+    ``first``, ``first + 1``, … of the robot pickled as ``model`` (unpickled once per
+    worker, so that its compiled functions are built once, not once per chunk)."""
+    key = hashlib.sha256(model).digest()
+    robot = _ROBOTS.get(key)
+    if robot is None:
+        robot = _ROBOTS[key] = pickle.loads(model)
     rows = []
     for i, T in enumerate(targets):
         r = solve_ik(robot, T, seed=None if seed is None else seed + first + i, **options)
@@ -103,7 +113,8 @@ def solve_ik_batch(
     pool: Executor = ProcessPoolExecutor(workers) if own else executor  # type: ignore[assignment]
     try:
         starts = range(0, M, size)
-        futures = [pool.submit(_chunk, robot, poses[s : s + size], s, seed, options) for s in starts]
+        model = pickle.dumps(robot)
+        futures = [pool.submit(_chunk, model, poses[s : s + size], s, seed, options) for s in starts]
         chunks = _gather(futures, M, size, progress and M >= PROGRESS_FROM)
     finally:
         if own:
