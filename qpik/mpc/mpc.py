@@ -19,8 +19,9 @@ Methods:
   and is solved in O(N) by projected Newton with a Riccati recursion
   (:mod:`qpik.mpc.lq`, :mod:`qpik.mpc.riccati`; ``structured=False`` turns this off).
   Otherwise it is condensed onto the inputs and solved by a qpik backend (default
-  qpOASES, hot-started from its last active set and factorisation: on this dense QP it
-  is 2-3× faster than daqp or proxsuite). Both are exact; ``last.structured`` says
+  qpOASES, hot-started from its last active set and factorisation: on this dense QP,
+  replayed at N = 20, 0.48 ms against daqp's 1.28 and proxsuite's 0.57). Both are exact;
+  ``last.structured`` says
   which ran. The dynamics and constraints are linear, so one QP per step is exact in
   all but the cost's curvature.
 - ``"sqp"``: the same QPs iterated from the shifted plan until the inputs change by
@@ -47,7 +48,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -296,12 +297,17 @@ class MPC:
         last.cost = solution[1]
         return solution[0]
 
-    def _write_collisions(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> None:
-        qp, start = self.condensed.qp, self.condensed.extra.start
+    def _collision_blocks(self) -> Iterator[tuple[HorizonCollision, slice]]:
+        """Each collision constraint and its block of the condensed QP's rows."""
+        start = self.condensed.extra.start
         for collision in self.collisions:
-            block = slice(start, start + collision.rows)
+            yield collision, slice(start, start + collision.rows)
+            start += collision.rows
+
+    def _write_collisions(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> None:
+        qp = self.condensed.qp
+        for collision, block in self._collision_blocks():
             collision.write(q, states, inputs, qp.C[block], qp.l[block], qp.u[block])
-            start = block.stop
 
     def _solve_qp(self, q: np.ndarray) -> np.ndarray:
         solver, last, qp = self.solver, self.last, self.condensed.qp
@@ -309,10 +315,8 @@ class MPC:
             U = solver.solve(qp)
         except InfeasibleError:
             self.condensed.relax(q)
-            start = self.condensed.extra.start
-            for collision in self.collisions:
-                collision.relax(qp.l[start : start + collision.rows])
-                start += collision.rows
+            for collision, block in self._collision_blocks():
+                collision.relax(qp.l[block])
             last.relaxed = True
             U = solver.solve(qp)
         last.status = solver.status
