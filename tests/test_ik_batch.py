@@ -68,3 +68,12 @@ def test_reachability_map() -> None:
     assert np.all(grid.fraction[inside, 0, 0] == 1.0) and np.all(grid.fraction[~inside, 0, 0] == 0.0)
     reached = grid.manipulability[inside, 0, 0]
     assert np.all(np.isfinite(reached)) and np.all(np.isnan(grid.manipulability[~inside, 0, 0]))
+
+
+def test_large_batches_show_progress(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    from qpik.ik import batch as module
+
+    monkeypatch.setattr(module, "PROGRESS_FROM", 10)  # "large" for the test
+    robot = qpik.robots.ur5e()
+    result = qpik.solve_ik_batch(robot, _targets(robot, 40), chunk_size=10)
+    assert "target" in capsys.readouterr().err and result.success.all()
