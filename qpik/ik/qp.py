@@ -45,6 +45,8 @@ class ConstrainedQP:
 
     def __init__(self, target: Target, tol: float, constraints: Sequence[Constraint]) -> None:
         self.target, self.tol = target, tol
+        # keyed by the constraints' ids: the cached controller holds the objects themselves,
+        # so an id in a key cannot be reused by another object while its entry lives
         key = (target.frame, target.position_only, *map(id, constraints))
         cache = _CACHE.setdefault(target.robot, {})
         if key not in cache:  # built once: a new target is a parameter, not a new problem
