@@ -38,6 +38,14 @@ class BuildContext:
         """The same context for another owner's parameters (and its parts')."""
         return BuildContext(self.robot, self.chain, self.q, self.dt, self.qd_prev, params, part_params or {})
 
+    def for_owner_in(
+        self, owner: Parametrized, symbols: dict[int, tuple[ca.SX, dict[str, ca.SX]]]
+    ) -> BuildContext:
+        """This context for ``owner``, its parameter symbols (and its parts') taken from
+        ``symbols`` (id of each owner → its :meth:`~qpik.parameters.Parametrized.parameter_symbols`)."""
+        parts = {id(p): symbols[id(p)][1] for p in owner.parts() if id(p) in symbols}
+        return self.with_params(symbols[id(owner)][1] if id(owner) in symbols else {}, parts)
+
     def params_of(self, part: Parametrized) -> dict[str, ca.SX]:
         """The parameter symbols of one of the owner's :meth:`~qpik.parameters.Parametrized.parts`."""
         return self.part_params[id(part)]

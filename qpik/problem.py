@@ -109,8 +109,7 @@ class Problem:
         base = BuildContext(robot, chain, chain.q, dt, qd_prev, {})
 
         def context(owner: Parametrized) -> BuildContext:
-            parts = {id(p): symbols[id(p)][1] for p in owner.parts() if id(p) in symbols}
-            return base.with_params(symbols[id(owner)][1] if id(owner) in symbols else {}, parts)
+            return base.for_owner_in(owner, symbols)
 
         terms = {id(t): t.objective(context(t)) for t in self.tasks}
         constraint_rows = [(c, c.build(context(c))) for c in self.constraints]

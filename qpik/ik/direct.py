@@ -18,7 +18,6 @@ from qpik.compiled import CompiledFunction, dense_function
 from qpik.ik.iteration import Attempt
 from qpik.ik.target import Target
 from qpik.robot import Robot
-from qpik.spatial import pose_error
 
 _CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, bool], CompiledFunction]] = (
     weakref.WeakKeyDictionary()
@@ -71,8 +70,6 @@ class DirectSearch:
             options={"maxiter": max_iterations, "ftol": 1e-20, "gtol": 1e-14},
         )
         q = self.target.clip(result.x)
-        e = pose_error(self.target.robot.fk(q, self.target.frame), self.target.pose)
-        position = float(np.linalg.norm(e[:3]))
-        orientation = 0.0 if self.target.position_only else float(np.linalg.norm(e[3:]))
+        position, orientation = self.target.errors(q)
         converged = position <= self.tol and orientation <= self.tol
         return Attempt(q, int(result.nit), converged, position, orientation)

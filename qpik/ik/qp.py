@@ -25,7 +25,6 @@ from qpik.controller import Controller
 from qpik.ik.iteration import Attempt
 from qpik.ik.target import Target
 from qpik.robot import Robot
-from qpik.spatial import pose_error
 from qpik.tasks import DampingTask, FrameTask, PositionTask
 from qpik.tasks.pose_task import PoseTask
 
@@ -60,12 +59,6 @@ class ConstrainedQP:
         self.controller, self.task = cache[key]
         self.task.set_target(target.pose)
 
-    def _errors(self, q: np.ndarray) -> tuple[float, float]:
-        e = pose_error(self.target.robot.fk(q, self.target.frame), self.target.pose)
-        return float(np.linalg.norm(e[:3])), 0.0 if self.target.position_only else float(
-            np.linalg.norm(e[3:])
-        )
-
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
         robot, controller = self.target.robot, self.controller
         controller.reset()
@@ -74,13 +67,13 @@ class ConstrainedQP:
             qd = controller.step(q, 1.0)
             errors = controller.last.errors
             if errors.size and errors[0] <= 2.0 * self.tol and self._admits_rest():  # at q, before the step
-                position, orientation = self._errors(q)
+                position, orientation = self.target.errors(q)
                 if position <= self.tol and orientation <= self.tol:
                     return Attempt(q, k, True, position, orientation)
             q = self.target.clip(robot.integrate(q, qd, 1.0))
             if time.perf_counter() > deadline or not np.any(np.abs(qd) > 1e-14):
                 break
-        position, orientation = self._errors(q)
+        position, orientation = self.target.errors(q)
         controller.step(q, 1.0)  # the rows at the final q
         converged = position <= self.tol and orientation <= self.tol and self._admits_rest()
         return Attempt(q, k + 1, converged, position, orientation)

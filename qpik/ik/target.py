@@ -45,6 +45,11 @@ class Target:
     def clip(self, q: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(q, self.lo), self.hi)
 
+    def errors(self, q: np.ndarray) -> tuple[float, float]:
+        """Position (m) and orientation (rad, 0 with ``position_only``) error of q."""
+        e = spatial.pose_error(self.robot.fk(q, self.frame), self.pose)
+        return float(np.linalg.norm(e[:3])), 0.0 if self.position_only else float(np.linalg.norm(e[3:]))
+
 
 def symbolic_error(robot: Robot, frame: str, position_only: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """``(q, T_target (16, row-major), e, A)`` as SX: the frame task's error and exact

@@ -64,8 +64,7 @@ class StageModel:
         base = BuildContext(robot, chain, q, step, qd_prev, {})
 
         def context(task: Task) -> BuildContext:
-            parts = {id(p): symbols[id(p)][1] for p in task.parts() if id(p) in symbols}
-            return base.with_params(symbols[id(task)][1] if id(task) in symbols else {}, parts)
+            return base.for_owner_in(task, symbols)
 
         levels = sorted({t.priority for t in tasks})
         terms: list[tuple[float, TaskObjective]] = [
