@@ -83,17 +83,22 @@ def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | 
     return library
 
 
-def _compile(function: ca.Function) -> ca.Function | None:
-    """The function compiled to C and loaded back, or None when that is not possible."""
-    if compiler() is None:
-        return None
+def generated_source(function: ca.Function) -> str:
+    """CasADi's C code for ``function``: ``int NAME(const casadi_real** arg, casadi_real**
+    res, casadi_int* iw, casadi_real* w, int mem)`` and its helpers, no header."""
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
         name = f"{function.name()}.c"
         generator = ca.CodeGenerator(name, {"with_header": False})
         generator.add(function)
         generator.generate(tmp + os.sep)
-        source = Path(tmp, name).read_text()
-    library = shared_library(function.name(), source)
+        return Path(tmp, name).read_text()
+
+
+def _compile(function: ca.Function) -> ca.Function | None:
+    """The function compiled to C and loaded back, or None when that is not possible."""
+    if compiler() is None:
+        return None
+    library = shared_library(function.name(), generated_source(function))
     if library is None:
         return None
     try:

@@ -52,16 +52,17 @@ _SECOND_ORDER_PASSES = 3  # re-solves of a step whose staged rows read a differe
 _BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 
 
-@dataclass
+@dataclass(slots=True)
 class StepInfo:
-    """What happened in the last step; the controller overwrites it every step."""
+    """What happened in one step. ``controller.last`` is a new one every step, holding its
+    own copies (``errors`` included), so a log of them keeps every step's values."""
 
     status: str = "not run"
     iterations: int = 0
     solve_time: float = 0.0  # s, summed over levels, as the backends report it
     levels: int = 0
     relaxed: bool = False
-    errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # a view, rewritten each step
+    errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # each error task's ‖e‖
     tasks: tuple[Task, ...] = ()
 
     @property
@@ -153,7 +154,8 @@ class Controller:
         self.solver = self._solver_name
         self._dt = math.nan
         self._unready = [t for t in self._tasks if not t.ready]
-        self.last = StepInfo(errors=self.problem.errors, tasks=tuple(self.problem.error_tasks))
+        self._error_tasks = tuple(self.problem.error_tasks)
+        self.last = StepInfo(errors=self.problem.errors.copy(), tasks=self._error_tasks)
         self._projector = _projector(self.problem)
         self._project = self._projector.trigger
         self._unprojected = self._projector.inputs[0]
@@ -179,6 +181,7 @@ class Controller:
                 constraint.update(q)
         problem.q[...] = q
         problem.trigger()
+        self.last = StepInfo(errors=problem.errors.copy(), tasks=self._error_tasks)
         problem.select_rows()
         if not math.isfinite(problem.check.item()):
             joint_vector(q, self.robot.n)

@@ -8,6 +8,7 @@ compiled CasADi function per frame through preallocated buffers (see
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik._checks import joint_vector, positive, rigid_transform, vector_fast
+from qpik._checks import float_array, joint_vector, positive, rigid_transform, vector_fast
 from qpik.chain import Fixed, Frame, Joint, Move, Step, merge_fixed
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.shapes import Shape
@@ -26,6 +27,25 @@ from qpik.kinematics import FrameEvaluator
 from qpik.mjcf import write_mjcf
 from qpik.symbolic_chain import SymbolicChain
 from qpik.urdf import parse_urdf, write_urdf
+
+_LIMITS = ("q_min", "q_max", "v_max", "a_max")
+
+
+class _Fixed:
+    """A robot's read-only array attribute (a limit or ``q_neutral``): reading gives the
+    array (not writeable), assigning raises and says how to get other limits."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __get__(self, robot: Robot | None, owner: type) -> Any:
+        return self if robot is None else robot._arrays[self.name]
+
+    def __set__(self, robot: Robot, value: Any) -> None:
+        raise AttributeError(
+            f"{self.name} of a robot is read-only (controllers are built on it); "
+            f"robot.with_limits({self.name}=...) gives a robot with other limits"
+        )
 
 
 class Robot:
@@ -66,19 +86,21 @@ class Robot:
         self.tip = self.frame_names[-1] if tip is None else tip
         if self.tip not in self.frame_names:
             raise FrameNotFoundError(self.tip, self.frame_names)
-        self.q_min = np.array([j.q_min for j in self.joints])
-        self.q_max = np.array([j.q_max for j in self.joints])
-        self.v_max = np.array([j.v_max for j in self.joints])
-        self.a_max = np.array([j.a_max for j in self.joints])
+        limits = {key: np.array([getattr(j, key) for j in self.joints]) for key in _LIMITS}
+        lo, hi = limits["q_min"], limits["q_max"]
         if q_neutral is None:
-            finite = np.isfinite(self.q_min) & np.isfinite(self.q_max)
+            finite = np.isfinite(lo) & np.isfinite(hi)
             # mid-range where both limits are finite, otherwise 0 moved inside the one limit
-            centre = 0.5 * (np.where(finite, self.q_min, 0.0) + np.where(finite, self.q_max, 0.0))
-            self.q_neutral = np.clip(centre, self.q_min, self.q_max)
+            centre = 0.5 * (np.where(finite, lo, 0.0) + np.where(finite, hi, 0.0))
+            neutral = np.clip(centre, lo, hi)
         else:
-            self.q_neutral = joint_vector(q_neutral, self.n, "q_neutral")
-            if np.any(self.q_neutral < self.q_min) or np.any(self.q_neutral > self.q_max):
-                raise InvalidInputError(f"q_neutral {self.q_neutral} is outside the joint limits")
+            neutral = joint_vector(q_neutral, self.n, "q_neutral").copy()
+            if np.any(neutral < lo) or np.any(neutral > hi):
+                raise InvalidInputError(f"q_neutral {neutral} is outside the joint limits")
+        limits["q_neutral"] = neutral
+        for array in limits.values():
+            array.setflags(write=False)
+        self._arrays = limits
         self._shape = (self.n,)
         self._geometry: list[LinkGeometry] = []
         self._disabled: set[frozenset[str]] = set()
@@ -99,8 +121,46 @@ class Robot:
             self.convention,
             self.jit,
         )
-        limits = (self.q_min, self.q_max, self.v_max, self.a_max)
-        return _rebuild, (model, limits, tuple(self._geometry), tuple(self._disabled))
+        return _rebuild, (model, tuple(self._geometry), tuple(self._disabled))
+
+    # -- limits -------------------------------------------------------------------------------
+
+    q_min = _Fixed("q_min")
+    q_max = _Fixed("q_max")
+    v_max = _Fixed("v_max")
+    a_max = _Fixed("a_max")
+    q_neutral = _Fixed("q_neutral")
+
+    def with_limits(self, **limits: Any) -> Robot:
+        """A copy of this robot (geometry included) with other limits: any of ``q_min``,
+        ``q_max``, ``v_max``, ``a_max`` (a number for every joint or one per joint; inf
+        for none) and ``q_neutral``. A robot's limits are read-only, so that no
+        controller built on it can miss a change; this is how to change them.
+
+        >>> arm = qpik.robots.ur5e().with_limits(a_max=10.0, v_max=[1.0] * 6)
+        """
+        unknown = set(limits) - {*_LIMITS, "q_neutral"}
+        if unknown:
+            raise InvalidInputError(f"with_limits takes {(*_LIMITS, 'q_neutral')}, got {sorted(unknown)}")
+        values = {}
+        for key in set(limits) - {"q_neutral"}:
+            array = float_array(limits[key], key)
+            if array.shape not in ((), (self.n,)):
+                raise InvalidInputError(f"{key} must be one number or {self.n}, got shape {array.shape}")
+            values[key] = np.broadcast_to(array, (self.n,))
+        joints = [
+            dataclasses.replace(joint, **{key: float(value[i]) for key, value in values.items()})  # type: ignore[arg-type]
+            for i, joint in enumerate(self.joints)
+        ]
+        neutral = limits.get("q_neutral")
+        if neutral is None:
+            lo = np.array([j.q_min for j in joints])
+            hi = np.array([j.q_max for j in joints])
+            neutral = np.clip(self.q_neutral, lo, hi) if {"q_min", "q_max"} & set(values) else self.q_neutral
+        robot = Robot(joints, self.steps, self.tip, self.name, neutral, self.dh, self.convention, self.jit)
+        robot._geometry = list(self._geometry)
+        robot._disabled = set(self._disabled)
+        return robot
 
     # -- construction -------------------------------------------------------------------------
 
@@ -295,15 +355,9 @@ def _check_model(joints: tuple[Joint, ...], steps: tuple[Step, ...]) -> None:
             rigid_transform(s.transform, "fixed transform")
 
 
-def _rebuild(
-    model: tuple[Any, ...],
-    limits: tuple[np.ndarray, ...],
-    geometry: tuple[Any, ...],
-    disabled: tuple[Any, ...],
-) -> Robot:
+def _rebuild(model: tuple[Any, ...], geometry: tuple[Any, ...], disabled: tuple[Any, ...]) -> Robot:
     """A robot from what :meth:`Robot.__reduce__` kept."""
     robot = Robot(*model)
-    robot.q_min, robot.q_max, robot.v_max, robot.a_max = (np.array(x) for x in limits)
     robot._geometry = list(geometry)
     robot._disabled = set(disabled)
     return robot

@@ -99,6 +99,43 @@ def test_results_are_reproducible_and_bad_input_is_named() -> None:
         qpik.solve_ik(robot, T, method="dls", constraints=[qpik.constraints.JointPositionLimits()])
     with pytest.raises(qpik.FrameNotFoundError):
         qpik.solve_ik(robot, T, frame="nowhere")
+    for method in ("dls", "newton", "qp", "direct"):
+        with pytest.raises(qpik.InvalidInputError, match="q0"):
+            qpik.solve_ik(robot, T, q0=np.full(7, np.nan), method=method)
+        with pytest.raises(qpik.InvalidInputError, match="q0"):
+            qpik.solve_ik(robot, T, q0=[0.0, 1.0], method=method)
+
+
+@pytest.mark.parametrize("method", ["dls", "newton"])
+def test_the_loop_in_c_is_the_loop_in_python(method: str) -> None:
+    """The C loop of an attempt (qpik.ik.native) and the Python loop it replaces give the
+    same q, iterations and errors, bit for bit, from starts inside and outside the limits."""
+    from qpik.ik.dls import DampedLeastSquares
+    from qpik.ik.newton import IteratedJacobian
+    from qpik.ik.target import Target
+
+    kind = DampedLeastSquares if method == "dls" else IteratedJacobian
+    robot = qpik.robots.panda()
+    rng = np.random.default_rng(3)
+    outside = robot.q_max + 0.5
+    for i, T in enumerate(_poses(robot, 40, seed=9)):
+        solver = kind(Target(robot, T, None, False), TOL)
+        iteration = solver._iteration
+        if iteration.native is None:
+            pytest.skip("no C compiler")
+        start = outside if i == 0 else rng.uniform(robot.q_min, robot.q_max)
+        native = solver.attempt(start, np.inf, 25)
+        iteration.native, loop = None, iteration.native
+        try:
+            python = solver.attempt(start, np.inf, 25)
+        finally:
+            iteration.native = loop
+        np.testing.assert_array_equal(native.q, python.q)
+        assert (native.iterations, native.converged) == (python.iterations, python.converged)
+        assert (native.position_error, native.orientation_error) == (
+            python.position_error,
+            python.orientation_error,
+        )
 
 
 def test_qp_keeps_a_collision_distance() -> None:

@@ -22,8 +22,9 @@ def _serial(robot: qpik.Robot, targets: np.ndarray) -> np.ndarray:
 
 
 def test_a_robot_travels_pickled() -> None:
-    robot = qpik.robots.panda()
-    robot.q_max[0] = 2.0
+    upper = qpik.robots.panda().q_max.copy()
+    upper[0] = 2.0
+    robot = qpik.robots.panda().with_limits(q_max=upper)
     copy = pickle.loads(pickle.dumps(robot))
     q = robot.q_neutral + 0.1
     np.testing.assert_array_equal(copy.fk(q), robot.fk(q))

@@ -35,8 +35,10 @@ def test_euler_drifts_and_the_corrected_laws_do_not() -> None:
 
 
 def test_only_the_qp_keeps_the_limits() -> None:
-    robot = qpik.robots.ur5e()
-    robot.q_min[0] = robot.q_neutral[0] - 0.1  # the circle needs more base rotation than this
+    ur5e = qpik.robots.ur5e()
+    lower = ur5e.q_min.copy()
+    lower[0] = ur5e.q_neutral[0] - 0.1  # the circle needs more base rotation than this
+    robot = ur5e.with_limits(q_min=lower)
     path = _circle(robot)
     for method in ("euler", "iterated", "error_correction"):
         assert qpik.rmrc.follow(robot, path, DT, method, steps=500).q[:, 0].min() < robot.q_min[0] - 1e-3

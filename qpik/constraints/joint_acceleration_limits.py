@@ -6,16 +6,21 @@ import math
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from qpik._checks import non_negative, positive_limits
 from qpik.constraints.base import Constraint, ConstraintRows
 from qpik.context import BuildContext
+from qpik.exceptions import InvalidInputError
 
 
 class JointAccelerationLimits(Constraint):
     r""":math:`\dot q_{prev} - a\,\Delta t \le \dot q \le \dot q_{prev} + a\,\Delta t`, with
     :math:`\dot q_{prev}` the controller's previous command (zero after ``reset``) and
-    :math:`a` = ``a_max`` (default the robot's; rad/s² or m/s², scalar or per joint).
+    :math:`a` = ``a_max`` (default the robot's; rad/s² or m/s², scalar or per joint). A
+    robot that lacks a limit for some joint (``inf``: most URDFs, and the built-in UR5e,
+    iiwa14 and PUMA 560, whose makers publish none) makes the default an error rather
+    than a bound that bounds nothing; pass ``a_max`` (``inf`` where meant).
 
     A joint that may only decelerate at :math:`a` cannot stop at once, so next to
     position limits these bounds alone can leave no feasible rate. With ``braking``
@@ -39,9 +44,21 @@ class JointAccelerationLimits(Constraint):
         self.braking = bool(braking)
         self.margin = non_negative(margin, "margin")
 
+    def accelerations(self, ctx: BuildContext) -> np.ndarray:
+        """The limit of each joint: ``a_max``, or the robot's when it has one for every joint."""
+        a = self._joint_limits(ctx, "a_max", self.a_max)
+        unlimited = [name for name, limit in zip(ctx.robot.joint_names, a, strict=True) if math.isinf(limit)]
+        if self.a_max is None and unlimited:
+            raise InvalidInputError(
+                f"JointAccelerationLimits(): robot {ctx.robot.name!r} has no acceleration limit for "
+                f"{', '.join(unlimited)}; pass a_max=... (rad/s², one number or one per joint), "
+                "or give the robot limits with robot.with_limits(a_max=...)"
+            )
+        return a
+
     def build(self, ctx: BuildContext) -> ConstraintRows:
         n = ctx.q.numel()
-        a = self._joint_limits(ctx, "a_max", self.a_max)
+        a = self.accelerations(ctx)
         lb = ctx.qd_prev - ca.DM(a) * ctx.dt
         ub = ctx.qd_prev + ca.DM(a) * ctx.dt
         if self.braking:

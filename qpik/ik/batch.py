@@ -63,11 +63,19 @@ def _chunk(
     robot = _ROBOTS.get(key)
     if robot is None:
         robot = _ROBOTS[key] = pickle.loads(model)
-    rows = []
+    n = robot.n
+    rows = np.empty((len(targets), n + 4))
     for i, T in enumerate(targets):
         r = solve_ik(robot, T, seed=None if seed is None else seed + first + i, **options)
-        rows.append(np.r_[r.q, float(r.success), r.position_error, r.orientation_error, float(r.iterations)])
-    return np.array(rows)
+        row = rows[i]
+        row[:n] = r.q
+        row[n], row[n + 1], row[n + 2], row[n + 3] = (
+            r.success,
+            r.position_error,
+            r.orientation_error,
+            r.iterations,
+        )
+    return rows
 
 
 def solve_ik_batch(
@@ -110,13 +118,18 @@ def solve_ik_batch(
     size = chunk_size or max(1, min(500, -(-M // (4 * workers))))
     if not isinstance(size, int) or size < 1:
         raise InvalidInputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    model = pickle.dumps(robot)
+    key = hashlib.sha256(model).digest()
+    # the pool's workers fork from this process after this line, so they find this robot,
+    # already compiled, instead of unpickling and loading it (~0.5 s a worker)
+    _ROBOTS[key] = robot
     pool: Executor = ProcessPoolExecutor(workers) if own else executor  # type: ignore[assignment]
     try:
         starts = range(0, M, size)
-        model = pickle.dumps(robot)
         futures = [pool.submit(_chunk, model, poses[s : s + size], s, seed, options) for s in starts]
         chunks = _gather(futures, M, size, progress and M >= PROGRESS_FROM)
     finally:
+        del _ROBOTS[key]
         if own:
             pool.shutdown()
     data = np.vstack(chunks) if chunks else np.zeros((0, robot.n + 4))

@@ -62,7 +62,7 @@ class DirectSearch:
 
         result = minimize(
             self._fun,
-            q,
+            self.target.start(q),
             jac=True,
             method="L-BFGS-B",
             bounds=bounds,

@@ -34,14 +34,15 @@ class DampedLeastSquares(IterativeMethod):
         e, A = error(q, T)
         energy = 0.5 * ca.dot(e, e)
         damping = (mu * energy + FLOOR) * ca.SX.eye(robot.n)
-        dq = ca.solve(A.T @ A + damping, A.T @ e)
+        H, g = A.T @ A, A.T @ e
+        dq = _spd_solve(H + damping, g)
         # joints at a limit that the step pushes further out are held, and the step is
         # solved again for the others (the limit becomes an active bound, not a clip)
         held = ca.logic_or(
             ca.logic_and(q <= lo + _AT_LIMIT, dq < 0), ca.logic_and(q >= hi - _AT_LIMIT, dq > 0)
         )
         D = ca.diag(1.0 - held)
-        dq = D @ ca.solve(D @ (A.T @ A) @ D + damping, D @ (A.T @ e))
+        dq = D @ _spd_solve(D @ H @ D + damping, D @ g)
         candidate = ca.fmin(ca.fmax(q + dq, lo), hi)
         e_next, _ = error(candidate, T)
         better = 0.5 * ca.dot(e_next, e_next) < energy
@@ -49,3 +50,10 @@ class DampedLeastSquares(IterativeMethod):
         mu_next = ca.if_else(better, ca.fmax(0.5 * mu, 1e-3), 10.0 * mu)
         size = ca.if_else(mu_next > _GIVE_UP, 0.0, ca.norm_inf(candidate - q) + ca.if_else(better, 0.0, 1.0))
         return q_next, mu_next, size
+
+
+def _spd_solve(M: ca.SX, b: ca.SX) -> ca.SX:
+    """:math:`M^{-1}b` for a symmetric positive definite M (the damping makes it so), by
+    Cholesky, :math:`M = R^TR`: a third of the arithmetic of CasADi's QR-based ``solve``."""
+    R = ca.chol(M)
+    return ca.solve(R, ca.solve(R.T, b))

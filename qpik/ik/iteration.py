@@ -5,7 +5,8 @@ A method gives an SX step (:meth:`IterativeMethod.step`) from ``q`` and a dampin
 ``mu`` to the next ``q`` (within the limits) and ``mu``, and the step's size; this class
 adds the errors at ``q``, compiles the whole iteration once per robot, frame and mode,
 binds its buffers, and runs attempts: call, stop when the errors at ``q`` are within
-tolerance (or the step vanished, or time is up), else move to the next ``q``.
+tolerance (or the step vanished, or time is up), else move to the next ``q``. With a C
+compiler the same loop runs in C (:mod:`qpik.ik.native`): one call per attempt.
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ import casadi as ca
 import numpy as np
 
 from qpik.compiled import CompiledFunction, dense_function
+from qpik.ik.native import Workspace, native_loop
 from qpik.ik.target import Target, symbolic_error
 from qpik.robot import Robot
 
-_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, str, bool], CompiledFunction]] = (
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, str, bool], _Iteration]] = (
     weakref.WeakKeyDictionary()
 )
 _STALLED = 1e-14  # rad: a step this small ends an attempt
@@ -39,6 +41,49 @@ class Attempt:
         self.position_error, self.orientation_error = position, orientation
 
 
+class _Iteration:
+    """One method's compiled iteration for one robot, frame and mode, with its buffers
+    (a :class:`~qpik.ik.native.Workspace`) and, with a C compiler, its loop in C."""
+
+    def __init__(self, function: ca.Function, robot: Robot) -> None:
+        self.workspace = Workspace(robot.n)
+        self.call = CompiledFunction(function, jit=robot.jit, inputs=self.workspace.inputs)
+        self.native = native_loop(function, self.workspace) if self.call.mode == "compiled" else None
+        self.q, self.T, lo, hi, self.mu = self.call.inputs
+        lo[...], hi[...] = robot.q_min, robot.q_max  # read-only on the robot: written once
+        out = self.call.outputs
+        self.out = (out["q"][:, 0], out["mu"][:, 0], out["p"][:, 0], out["R"][:, 0], out["step"][:, 0])
+
+    def run(self, target: Target, q: np.ndarray, tol: float, deadline: float, max_iterations: int) -> Attempt:
+        """Iterate from ``q`` (clipped to the limits) until converged, stalled, out of
+        iterations or past ``deadline`` (a ``time.perf_counter`` value)."""
+        q_in, mu_in = self.q, self.mu
+        self.T[...] = target.T
+        if self.native is not None:
+            q_in[...] = q  # clipped, and checked finite, in C
+            workspace = self.workspace
+            workspace.settings(tol, _STALLED, max_iterations, deadline)
+            k = self.native(workspace.address)
+            if k < 0:
+                target.start(q)  # raises, naming the bad start
+            converged, p_end, R_end = workspace.result()
+            return Attempt(q_in.copy(), k, converged, p_end, R_end)
+        trigger, clock = self.call.trigger, time.perf_counter
+        q_next, mu_next, p, R, size = self.out
+        q_in[...] = target.start(q)
+        mu_in[0] = 1.0
+        k = 0
+        while True:
+            trigger()
+            if p[0] <= tol and R[0] <= tol:
+                return Attempt(q_in.copy(), k, True, float(p[0]), float(R[0]))
+            k += 1
+            if k > max_iterations or size[0] < _STALLED or clock() > deadline:
+                return Attempt(q_in.copy(), k - 1, False, float(p[0]), float(R[0]))
+            q_in[...] = q_next
+            mu_in[0] = mu_next[0]
+
+
 class IterativeMethod(ABC):
     """Base of the methods that iterate a compiled step (``"dls"``, ``"newton"``)."""
 
@@ -49,7 +94,8 @@ class IterativeMethod(ABC):
         robot = target.robot
         key = (self.name, target.frame, target.position_only)
         cache = _CACHE.setdefault(robot, {})
-        if key not in cache:
+        iteration = cache.get(key)
+        if iteration is None:
             q, T, e, A = symbolic_error(robot, target.frame, target.position_only)
             lo, hi, mu = ca.SX.sym("lo", robot.n), ca.SX.sym("hi", robot.n), ca.SX.sym("mu")
             error = ca.Function("error", [q, T], [e, A])
@@ -64,12 +110,8 @@ class IterativeMethod(ABC):
             function = dense_function(
                 f"ik_{self.name}_{robot.name}_{target.frame}", [q, T, lo, hi, mu], outputs
             )
-            cache[key] = CompiledFunction(function, jit=robot.jit)
-        self.call = cache[key]
-        self._q, T_in, lo_in, hi_in, self._mu = self.call.inputs
-        T_in[...], lo_in[...], hi_in[...] = target.T, target.lo, target.hi
-        out = self.call.outputs
-        self._out = (out["q"][:, 0], out["mu"][:, 0], out["p"][:, 0], out["R"][:, 0], out["step"][:, 0])
+            iteration = cache[key] = _Iteration(function, robot)
+        self._iteration = iteration
 
     @abstractmethod
     def step(
@@ -79,19 +121,6 @@ class IterativeMethod(ABC):
         the error and its task matrix at any q."""
 
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
-        """Iterate from ``q`` (within the limits) until converged, stalled, out of
+        """Iterate from ``q`` (clipped to the limits) until converged, stalled, out of
         iterations or past ``deadline`` (a ``time.perf_counter`` value)."""
-        q_in, mu_in, trigger, tol, clock = self._q, self._mu, self.call.trigger, self.tol, time.perf_counter
-        q_next, mu_next, p, R, size = self._out
-        q_in[...] = q
-        mu_in[0] = 1.0
-        k = 0
-        while True:
-            trigger()
-            if p[0] <= tol and R[0] <= tol:
-                return Attempt(q_in.copy(), k, True, float(p[0]), float(R[0]))
-            k += 1
-            if k > max_iterations or size[0] < _STALLED or clock() > deadline:
-                return Attempt(q_in.copy(), k - 1, False, float(p[0]), float(R[0]))
-            q_in[...] = q_next
-            mu_in[0] = mu_next[0]
+        return self._iteration.run(self.target, q, self.tol, deadline, max_iterations)

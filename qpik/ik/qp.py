@@ -62,7 +62,7 @@ class ConstrainedQP:
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
         robot, controller = self.target.robot, self.controller
         controller.reset()
-        q = q.copy()
+        q = self.target.start(q)
         for k in range(max_iterations):
             qd = controller.step(q, 1.0)
             errors = controller.last.errors

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class IKResult:
+class IKResult(NamedTuple):
     """The outcome of :func:`qpik.solve_ik`: ``q`` (within the joint limits; the best found
     when ``success`` is False), ``iterations`` over all attempts, ``restarts`` (attempts
     after the first), the final ``position_error`` (m) and ``orientation_error`` (rad, 0
-    with ``position_only``), the wall ``time`` (s) and the ``method``."""
+    with ``position_only``), the wall ``time`` (s) and the ``method``. Immutable (a named
+    tuple: a tenth of a frozen dataclass's construction time, which counted here)."""
 
     q: np.ndarray
     success: bool

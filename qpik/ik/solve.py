@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik._checks import joint_vector, positive
+from qpik._checks import positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InvalidInputError
 from qpik.ik.direct import DirectSearch
@@ -77,7 +77,7 @@ def solve_ik(
         solver = ConstrainedQP(goal, tol, list(constraints or ()))
     else:
         solver = DirectSearch(goal, tol)
-    q = goal.clip(robot.q_neutral if q0 is None else joint_vector(q0, robot.n, "q0"))
+    q = robot.q_neutral if q0 is None else vector_fast(q0, (robot.n,), "q0")  # each attempt clips it
     deadline = time.perf_counter() + budget_time  # a first solve's compilation does not count
     rng: np.random.Generator | None = None  # made on the first restart (it costs ~30 µs)
     best: Attempt | None = None

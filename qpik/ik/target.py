@@ -15,7 +15,7 @@ import numpy as np
 
 from qpik import spatial
 from qpik._checks import rigid_transform
-from qpik.exceptions import FrameNotFoundError
+from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.robot import Robot
 
 UNLIMITED = np.pi  # seeds for a joint without limits are drawn from [-π, π]
@@ -41,6 +41,12 @@ class Target:
         lo = np.where(np.isfinite(self.lo), self.lo, -UNLIMITED)
         hi = np.where(np.isfinite(self.hi), self.hi, UNLIMITED)
         return rng.uniform(lo, hi)
+
+    def start(self, q: np.ndarray) -> np.ndarray:
+        """A start ``q`` (a float64 vector of n) clipped to the limits; raises if not finite."""
+        if not np.all(np.isfinite(q)):
+            raise InvalidInputError(f"q0 contains NaN or inf: {q}")
+        return self.clip(q)
 
     def clip(self, q: np.ndarray) -> np.ndarray:
         return np.minimum(np.maximum(q, self.lo), self.hi)

@@ -64,7 +64,7 @@ def horizon_limits(robot: Robot, constraints: Sequence[Constraint]) -> HorizonLi
         elif isinstance(c, JointVelocityLimits):
             v = np.minimum(v, c._joint_limits(ctx, "v_max", c.v_max))
         else:
-            a = np.minimum(a, c._joint_limits(ctx, "a_max", c.a_max))
+            a = np.minimum(a, c.accelerations(ctx))
     if np.any(lo > hi):
         j = int(np.argmax(lo > hi))
         raise InvalidInputError(f"the position limits leave no room on {robot.joint_names[j]}")

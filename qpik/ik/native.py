@@ -1,0 +1,129 @@
+"""An IK attempt's whole loop in C: the compiled iteration called from a C loop, so one
+attempt is one call from Python.
+
+An iteration costs about 2 µs of arithmetic; called from Python through CasADi's
+buffers it costs 3 µs plus ~2.5 µs of loop (the tests and the copy of the next q), so
+a 10-iteration solve spent more than half its time outside the arithmetic. Here the
+loop of :meth:`qpik.ik.iteration.IterativeMethod.attempt` is written once more in C,
+beside CasADi's generated code for the iteration, with the same tests in the same
+order (converged, then out of iterations, stalled or past the deadline), so both give
+the same q bit for bit (tested). The deadline is a ``time.perf_counter`` value: on
+Linux both read ``CLOCK_MONOTONIC``. Without a C compiler :func:`native_loop` returns
+None and the Python loop runs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import sys
+
+import casadi as ca
+import numpy as np
+
+from qpik.compiled import compiler, generated_source, shared_library
+
+_DRIVER = r"""
+#include <math.h>
+#include <time.h>
+
+static double qpik_now(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Iterate from io[Q..] (clipped to the limits, then overwritten with the attempt's end)
+   until the errors are within tol, or max_iterations steps were taken, or the step fell
+   below stalled, or the clock passed deadline; io holds the layout of Workspace.
+   Returns the number of steps, or -1 when the start is not finite. */
+long qpik_ik_attempt(double* io) {
+  double* q = io + Q;
+  double* settings = io + SETTINGS;
+  double* out = io + OUT;
+  const double tol = settings[0], stalled = settings[1], deadline = settings[3];
+  const long max_iterations = (long)settings[2];
+  casadi_real mu_next, p, R, size, q_next[NQ];
+  const casadi_real* arg[SZ_ARG + 1];
+  casadi_real* res[SZ_RES + 1];
+  casadi_int iw[SZ_IW + 1];
+  casadi_real w[SZ_W + 1];
+  arg[0] = q; arg[1] = io + TARGET; arg[2] = io + LO; arg[3] = io + HI; arg[4] = io + MU;
+  res[0] = q_next; res[1] = &mu_next; res[2] = &p; res[3] = &R; res[4] = &size;
+  for (long i = 0; i < NQ; ++i) {
+    if (!isfinite(q[i])) return -1;
+    q[i] = fmin(fmax(q[i], io[LO + i]), io[HI + i]);
+  }
+  io[MU] = 1.0;
+  long k = 0;
+  for (;;) {
+    ITERATION(arg, res, iw, w, 0);
+    out[0] = p; out[1] = R;
+    if (p <= tol && R <= tol) { out[2] = 1.0; return k; }
+    ++k;
+    if (k > max_iterations || size < stalled || qpik_now() > deadline) { out[2] = 0.0; return k - 1; }
+    for (long i = 0; i < NQ; ++i) q[i] = q_next[i];
+    io[MU] = mu_next;
+  }
+}
+"""
+
+
+class Workspace:
+    """One float64 buffer for an iteration and its loop: the iteration's inputs ``q``
+    (n), ``T`` (16), ``lo``, ``hi`` (n each), ``mu`` (1), then the loop's settings
+    (tol, stalled, max_iterations, deadline) and its outputs (p, R, converged), so that
+    the C loop takes a single pointer. ``inputs`` are the five input views, for
+    :class:`qpik.compiled.CompiledFunction` to bind."""
+
+    def __init__(self, n: int) -> None:
+        sizes = {"Q": n, "TARGET": 16, "LO": n, "HI": n, "MU": 1, "SETTINGS": 4, "OUT": 3}
+        self.offsets: dict[str, int] = {}
+        end = 0
+        for name, size in sizes.items():
+            self.offsets[name] = end
+            end += size
+        self.data = np.zeros(end)
+        views = [self.data[self.offsets[key] : self.offsets[key] + sizes[key]] for key in sizes]
+        self.inputs: list[np.ndarray | None] = list(views[:5])
+        self._settings, self._out = views[5], views[6]
+        self.address = self.data.ctypes.data
+
+    def settings(self, tol: float, stalled: float, max_iterations: int, deadline: float) -> None:
+        s = self._settings
+        s[0], s[1], s[2], s[3] = tol, stalled, max_iterations, deadline
+
+    def result(self) -> tuple[bool, float, float]:
+        """``(converged, p, R)`` of the last attempt."""
+        out = self._out
+        return bool(out[2]), float(out[0]), float(out[1])
+
+
+def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
+    """The C loop around ``function`` (inputs q, T, lo, hi, mu; outputs q, mu, p, R, step,
+    as :class:`qpik.ik.iteration.IterativeMethod` builds it), called with
+    ``workspace.address``; None without a compiler or off Linux (where
+    ``perf_counter`` may not read ``CLOCK_MONOTONIC``)."""
+    if compiler() is None or not sys.platform.startswith("linux"):
+        return None
+    sizes = {
+        "NQ": workspace.offsets["TARGET"],
+        "SZ_ARG": function.sz_arg(),
+        "SZ_RES": function.sz_res(),
+        "SZ_IW": function.sz_iw(),
+        "SZ_W": function.sz_w(),
+        "ITERATION": function.name(),
+        **workspace.offsets,
+    }
+    defines = "".join(f"#define {key} {value}\n" for key, value in sizes.items())
+    library = shared_library(
+        f"{function.name()}_loop", generated_source(function) + defines + _DRIVER, ("-O3",)
+    )
+    if library is None:
+        return None
+    try:
+        attempt = ctypes.CDLL(str(library)).qpik_ik_attempt
+    except OSError:
+        return None
+    attempt.restype = ctypes.c_long
+    attempt.argtypes = (ctypes.c_void_p,)
+    return attempt
