@@ -84,17 +84,35 @@ class _Contradiction(qc.Constraint):
         return qc.ConstraintRows(C=ca.vertcat(row, row), l=ca.DM([1.0, -np.inf]), u=ca.DM([np.inf, -1.0]))
 
 
-@pytest.mark.parametrize("solver", ["daqp", "osqp", "proxsuite"])
+@pytest.mark.parametrize("solver", BACKENDS)
 def test_infeasible_rows_raise_a_named_error(solver: str) -> None:
+    """Whatever the backend says (proxsuite runs out of iterations, quadprog and clarabel
+    find nothing), infeasible rows are an InfeasibleError naming the constraint."""
     robot = qpik.robots.ur5e()
     posture = qpik.tasks.PostureTask(robot.q_neutral)
     controller = qpik.Controller(robot, [posture], [_Contradiction()], solver=solver)
-    # proxsuite 0.8 runs out of iterations on this problem instead of detecting it
-    expected = qpik.SolverError if solver == "proxsuite" else qpik.InfeasibleError
-    with pytest.raises(expected, match=solver) as info:
+    with pytest.raises(qpik.InfeasibleError, match=solver) as info:
         controller.step(robot.q_neutral, DT)
-    if expected is qpik.InfeasibleError:
-        assert "_Contradiction" in str(info.value) and info.value.conflicts
+    assert "_Contradiction" in str(info.value) and info.value.conflicts
+
+
+class _Flaky(qpik.solvers.QPSolver):
+    """A backend that fails on every problem, feasible or not."""
+
+    name = "flaky"
+
+    def _solve(self, qp: qpik.solvers.QP, fresh: bool) -> np.ndarray:
+        raise qpik.solvers.BackendError("gave up")
+
+
+def test_a_failure_on_a_feasible_problem_stays_a_solver_error() -> None:
+    robot = qpik.robots.ur5e()
+    qpik.solvers.register_backend(
+        "flaky_test", _Flaky
+    ) if "flaky_test" not in qpik.solvers._REGISTERED else None
+    controller = qpik.Controller(robot, [qpik.tasks.PostureTask(robot.q_neutral)], solver="flaky_test")
+    with pytest.raises(qpik.SolverError, match="flaky reports gave up"):
+        controller.step(robot.q_neutral, DT)
 
 
 def test_step_info_reports_the_solve() -> None:
@@ -118,3 +136,31 @@ def test_import_loads_no_backend() -> None:
     code = f"import sys, qpik; print(sorted(m for m in {heavy} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_polish_finds_the_exact_minimiser_or_declines() -> None:
+    """Against DAQP (an exact active-set method) on random QPs with active rows: from a
+    perturbed answer the polished one is exact; from a wrong active set it declines."""
+    from qpik.solvers.daqp_solver import DaqpSolver
+    from qpik.solvers.polish import polish
+
+    rng = np.random.default_rng(4)
+    active = 0
+    for _ in range(50):
+        n, r = 6, 8
+        M = rng.normal(size=(n, n))
+        H, g = M @ M.T + 1e-3 * np.eye(n), rng.normal(size=n)
+        G, h = rng.normal(size=(r, n)), rng.uniform(0.0, 0.5, size=r)
+        empty = np.zeros((0, n))
+        qp = qpik.solvers.QP(
+            H, g, np.full(n, -np.inf), np.full(n, np.inf), G, np.full(r, -np.inf), h, empty, np.zeros(0)
+        )
+        x = DaqpSolver().solve(qp)
+        active += int(np.any(np.isclose(G @ x, h)))
+        exact = polish(H, g, G, h, empty, np.zeros(0), x + 1e-9 * rng.normal(size=n))
+        assert exact is not None
+        np.testing.assert_allclose(exact, x, atol=1e-9)
+        assert polish(H, g, G, h, empty, np.zeros(0), np.zeros(n) - 10.0) is None or np.allclose(
+            polish(H, g, G, h, empty, np.zeros(0), np.zeros(n) - 10.0), x, atol=1e-9
+        )
+    assert active > 25

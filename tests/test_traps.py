@@ -74,3 +74,24 @@ def test_last_holds_copies_a_log_can_keep() -> None:
     errors = [info.errors[0] for info in log]
     assert len(set(errors)) == 5 and errors == sorted(errors, reverse=True)
     assert log[0] is not log[1]
+
+
+def test_every_backend_solves_the_trivial_case() -> None:
+    """The Panda's frame task at its current pose under position limits only: the answer
+    is q̇ = 0. Clarabel gave 0.68 rad/s (the centre of the wide bounds: its cost is flat
+    along the nullspace), or "not found" with tighter tolerances."""
+    robot = qpik.robots.panda()
+    backends = [
+        "daqp",
+        "proxsuite",
+        "osqp",
+        "qpoases",
+        *(f"qpsolvers:{b}" for b in __import__("qpsolvers").available_solvers),
+    ]
+    rng = np.random.default_rng(0)
+    for q in (robot.q_neutral, rng.uniform(robot.q_min, robot.q_max)):
+        for solver in backends:
+            task = tasks.FrameTask(robot.tip)
+            task.set_target(robot.fk(q))
+            controller = qpik.Controller(robot, [task], [qc.JointPositionLimits()], solver=solver)
+            np.testing.assert_allclose(controller.step(q, DT), 0.0, atol=1e-6, err_msg=solver)

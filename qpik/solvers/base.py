@@ -13,7 +13,10 @@ change.
 Failure is never fatal: whatever a backend raises or returns (an exception, a
 failed setup, an exit flag, no solution) becomes :class:`~qpik.SolverError` or
 :class:`~qpik.InfeasibleError` with the backend's words, the workspace is dropped,
-and the next :meth:`QPSolver.solve` sets it up from scratch.
+and the next :meth:`QPSolver.solve` sets it up from scratch. A failure the backend
+does not call infeasible is checked (:mod:`qpik.solvers.feasibility`): when the
+constraints admit nothing it is an :class:`~qpik.InfeasibleError` too, whatever the
+backend's words were (ProxQP's iteration limit, quadprog's "not found").
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ class QPSolver(ABC):
     """One backend workspace. After :meth:`solve`: ``status``, ``iterations``, ``solve_time`` (s)."""
 
     name: str = "abstract"
+    second_opinion = True  # a failure other than "infeasible" is checked (qpik.solvers.feasibility)
 
     def __init__(self) -> None:
         self.status = "not run"
@@ -86,6 +90,12 @@ class QPSolver(ABC):
             message = f"{self.name} reports {failure.status}"
             if failure.infeasible:
                 raise InfeasibleError(message + ": the constraints admit no joint velocity") from None
+            from qpik.solvers.feasibility import admits_solution  # (it builds on this module)
+
+            if self.second_opinion and admits_solution(qp) is False:
+                raise InfeasibleError(
+                    message + "; DAQP confirms that the constraints admit no joint velocity"
+                ) from None
             raise SolverError(message) from None
         except QpikError:
             self.reset()

@@ -30,6 +30,10 @@ _OPTIONS: dict[str, Any] = {
     "sparse": False,
     "hessian_type": "posdef",
     "error_on_fail": False,
+    # the first solve starts with every bound inactive, as most are in a control step; from
+    # qpOASES's default (all at their lower side) its homotopy left 1.6e-5 rad/s along a
+    # redundant arm's flat nullspace where the minimiser is 0
+    "initialStatusBounds": "inactive",
 }
 
 

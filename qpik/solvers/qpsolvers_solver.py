@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,7 @@ import scipy.sparse as sp
 
 from qpik.exceptions import InvalidInputError
 from qpik.solvers.base import QP, BackendError, QPSolver
+from qpik.solvers.polish import polish
 
 # tolerances tighter than the backends' defaults, so that every backend agrees to ~1e-6
 _TIGHT: dict[str, dict[str, Any]] = {
@@ -31,7 +33,10 @@ class QpsolversSolver(QPSolver):
     r"""Through ``qpsolvers.solve_problem``: the equality rows and the joints whose bounds are
     a point become :math:`A x = b`; the inequality rows and the other bounds
     :math:`G x \le h` (finite sides only). ``options`` go to the backend
-    (defaults: tight tolerances where it has them)."""
+    (defaults: tight tolerances where it has them). The backend's answer is then polished
+    to the exact minimiser of its active set (:mod:`qpik.solvers.polish`), so that every
+    backend gives the same q̇ where the cost is flat, and an "almost solved" verdict whose
+    active set is right counts as solved."""
 
     def __init__(self, backend: str, **options: Any) -> None:
         super().__init__()
@@ -68,14 +73,21 @@ class QpsolversSolver(QPSolver):
             b if b.size else None,
         )
         start = time.perf_counter()
-        solution = qpsolvers.solve_problem(problem, solver=self.backend, **self.options)
+        with warnings.catch_warnings():  # a backend's warning about its verdict: the verdict is enough
+            warnings.simplefilter("ignore")
+            solution = qpsolvers.solve_problem(problem, solver=self.backend, **self.options)
         self.solve_time = time.perf_counter() - start
         self.iterations = int(getattr(solution.extras.get("info", None), "iter", 0) or 0)
-        if not solution.found or solution.x is None:
+        x = None if solution.x is None else np.asarray(solution.x, dtype=float)
+        exact = None if x is None or not np.all(np.isfinite(x)) else polish(qp.H, qp.g, G, h, A, b, x)
+        if exact is not None:
+            self.status = "optimal" if solution.found else "optimal (polished)"
+            return exact
+        if not solution.found or x is None:
             self.status = "not found"
             raise BackendError(self.status)
         self.status = "optimal"
-        return np.asarray(solution.x, dtype=float)
+        return x
 
     def __repr__(self) -> str:
         return f"QpsolversSolver({self.backend!r})"
