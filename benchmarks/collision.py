@@ -52,7 +52,9 @@ def _target(T0: np.ndarray, k: int) -> np.ndarray:
 
 
 def qpik_stepper(robot: qpik.Robot, box: Obstacle | None) -> Stepper:
-    track = qpik.tasks.FrameTask(position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2)
+    track = qpik.tasks.FrameTask(
+        position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2, lm_damping=0.0
+    )
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=POSTURE_COST**2)
     limits: list[qc.Constraint] = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
     if box is not None:

@@ -45,7 +45,9 @@ def _circle(T0: np.ndarray, k: int) -> np.ndarray:
 
 
 def qpik_stepper(robot: qpik.Robot, solver: str, hierarchy: bool = False) -> Stepper:
-    track = qpik.tasks.FrameTask(position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2)
+    track = qpik.tasks.FrameTask(
+        position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2, lm_damping=0.0
+    )
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=POSTURE_COST**2, priority=1 if hierarchy else 0)
     controller = qpik.Controller(
         robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver

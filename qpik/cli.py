@@ -1,9 +1,12 @@
-"""The ``qpik`` command: ``qpik demo`` runs the main demo; ``qpik info ROBOT`` reports on an arm."""
+"""The ``qpik`` command: ``qpik robots`` lists the built-in arms, ``qpik info ROBOT``
+reports on one (or on a URDF), ``qpik demo`` runs the demos, ``qpik ik`` solves IK.
+Every bad argument is one line on stderr and exit status 2, never a traceback."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -13,15 +16,50 @@ import numpy as np
 import qpik
 
 
-def _robot(name: str) -> qpik.Robot:
+class UsageError(Exception):
+    """A bad argument: printed as one line, exit status 2."""
+
+
+def _robot(name: str, tip: str | None = None) -> qpik.Robot:
+    """A built-in robot (``planar_chain:N`` for N links) or a URDF file (``tip`` picks the
+    chain's end where the tree branches)."""
+    if name.endswith(".urdf") or Path(name).is_file():
+        if not Path(name).is_file():
+            raise UsageError(f"no URDF file {name!r}")
+        return qpik.Robot.from_urdf(name, tip=tip)
+    if tip is not None:
+        raise UsageError("--tip is for URDF files; a built-in robot has its own tip")
     if name.startswith("planar_chain"):
-        _, _, n = name.partition(":")
-        return qpik.robots.planar_chain(int(n or 5))
-    try:
-        return qpik.robots.BUILTIN[name]()
-    except KeyError:
-        known = ", ".join([*qpik.robots.BUILTIN, "planar_chain[:N]"])
-        raise SystemExit(f"qpik: unknown robot {name!r}; built-in robots: {known}") from None
+        _, _, count = name.partition(":")
+        if not (count or "5").isdigit() or int(count or 5) < 1:
+            raise UsageError(f"planar_chain takes a number of links, e.g. planar_chain:4, got {name!r}")
+        return qpik.robots.planar_chain(int(count or 5))
+    if name not in qpik.robots.BUILTIN:
+        raise UsageError(f"unknown robot {name!r}; built-in robots: {_ROBOTS}, or a URDF file path")
+    return qpik.robots.BUILTIN[name]()
+
+
+_ROBOTS = ", ".join([*qpik.robots.BUILTIN, "planar_chain:N"])
+
+
+def robots_table() -> str:
+    """The built-in robots, one line each: joints, their kinds, the tip, the limits known."""
+    lines = [f"  {'name':<16}{'joints':>6}  {'kinds':<9}{'tip':<7}{'v_max (rad/s)':<15}a_max"]
+    arms = [*qpik.robots.BUILTIN.items(), ("planar_chain:N", lambda: qpik.robots.planar_chain(5))]
+    for name, make in arms:
+        robot = make()
+        chain = name.endswith(":N")
+        kinds = "R × N" if chain else "".join("R" if j.kind == "revolute" else "P" for j in robot.joints)
+        speeds = f"{robot.v_max.min():.2f}–{robot.v_max.max():.2f}"
+        accelerations = (
+            "none (pass a_max)"
+            if np.any(np.isinf(robot.a_max))
+            else f"{robot.a_max.min():g}–{robot.a_max.max():g}"
+        )
+        lines.append(
+            f"  {name:<16}{'N' if chain else robot.n:>6}  {kinds:<9}{robot.tip:<7}{speeds:<15}{accelerations}"
+        )
+    return "\n".join(lines)
 
 
 def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -> str:
@@ -40,6 +78,13 @@ def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -
                 f"{math.degrees(row.theta):>8.1f}  {math.degrees(row.q_min):>7.1f}"
                 f"{math.degrees(row.q_max):>7.1f}{math.degrees(row.v_max):>7.1f}"
             )
+    elif table:
+        lines.append("  joint limits (deg, deg/s; m, m/s for a prismatic joint):")
+        lines.append(f"  {'joint':<16}{'q_min':>9}{'q_max':>9}{'v_max':>9}")
+        for joint in robot.joints:
+            scale = math.degrees(1.0) if joint.kind == "revolute" else 1.0
+            low, high, speed = (scale * value for value in (joint.q_min, joint.q_max, joint.v_max))
+            lines.append(f"  {joint.name:<16}{low:>9.1f}{high:>9.1f}{speed:>9.1f}")
     T, J = robot.fk_jacobian(q)
     rpy = np.degrees(qpik.spatial.matrix_to_rpy(T[:3, :3]))
     lines += [
@@ -47,35 +92,64 @@ def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -
         f"  {robot.tip} position {np.array2string(T[:3, 3], precision=4)} m, "
         f"rpy {np.array2string(rpy, precision=1)} deg",
     ]
-    for kind in ("yoshikawa", "inverse_condition", "min_singular_value"):
-        lines.append(f"  manipulability ({kind}): {qpik.manipulability(J, kind):.4g}")
-    directions = qpik.singular_directions(J, tol=1e-6)
+    names = ("vx", "vy", "vz", "wx", "wy", "wz")
+    moving = list(robot.twist_rows())
+    if len(moving) < 6:
+        lines.append(
+            f"  the tip moves along {', '.join(names[i] for i in moving)} only; measures on those rows"
+        )
+    for rows, label in ((moving, "twist"), ([i for i in moving if i < 3], "position")):
+        if len(rows) <= robot.n:  # more rows than joints: Yoshikawa's measure is 0 by definition
+            lines.append(f"  manipulability (yoshikawa, {label}): {qpik.manipulability(J[rows]):.4g}")
+    for kind in ("inverse_condition", "min_singular_value"):
+        lines.append(f"  manipulability ({kind}): {qpik.manipulability(J[moving], kind):.4g}")
+    directions = qpik.singular_directions(J[moving], tol=1e-6)
     if directions.shape[1] == 0:
-        lines.append("  no singular direction: the tip can move along every twist direction")
+        lines.append("  no singular direction: the tip can move along every one of those directions")
     for k in range(directions.shape[1]):
-        lines.append(f"  cannot move along [v; w] = {np.array2string(directions[:, k], precision=3)}")
+        axis = " ".join(f"{value:+.3f}{names[i]}" for value, i in zip(directions[:, k], moving, strict=True))
+        lines.append(f"  cannot move along {axis}")
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="qpik", description="qpik: constrained-QP motion control")
-    commands = parser.add_subparsers(dest="command", required=True)
-    info = commands.add_parser("info", help="report on a built-in robot")
-    info.add_argument("robot", nargs="?", default="ur5e")
-    info.add_argument("--q", type=float, nargs="+", help="joint values (rad); default neutral")
+_EXAMPLES = """examples:
+  qpik robots                                  the built-in arms
+  qpik info panda --q 0 -0.8 0 -2.4 0 1.6 0.8  limits, pose, manipulability at q
+  qpik info my_arm.urdf --tip tool0            the same for a URDF
+  qpik demo --robot iiwa14 --solver osqp       the circle demo on another arm and backend
+  qpik demo --scene obstacle                   the Panda reaching around a box
+  qpik demo --mpc                              per-step controller against the MPC
+  qpik ik ur5e --xyz 0.4 0.1 0.3 --rpy 3.14 0 0
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="qpik",
+        description="qpik: constrained-QP motion control for robot arms",
+        epilog=_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands.add_parser("robots", help="list the built-in robots")
+    robot_help = f"a built-in robot ({_ROBOTS}) or a URDF file"
+    info = commands.add_parser("info", help="report on a robot: DH table, limits, pose, manipulability")
+    info.add_argument("robot", nargs="?", default="ur5e", help=robot_help + " (default ur5e)")
+    info.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    info.add_argument("--q", type=float, nargs="+", help="joint values (rad or m); default neutral")
     demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
     demo.add_argument("--scene", choices=("circle", "obstacle"), default="circle")
     demo.add_argument(
         "--mpc", action="store_true", help="the UR5e on a square: per-step controller against the MPC"
     )
-    demo.add_argument(
-        "--robot", default="ur5e", help="for the circle scene (the obstacle scene is the Panda's)"
-    )
-    demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp or qpsolvers:<name>")
+    demo.add_argument("--robot", default="ur5e", help=robot_help + "; the circle scene only (default ur5e)")
+    demo.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp, qpoases or qpsolvers:<name>")
     demo.add_argument("--steps", type=int, default=1000)
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
     ik = commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
-    ik.add_argument("robot", help="a built-in robot")
+    ik.add_argument("robot", help=robot_help)
+    ik.add_argument("--tip", help="for a URDF: the link that ends the chain")
     ik.add_argument("--xyz", type=float, nargs=3, required=True, metavar=("X", "Y", "Z"), help="position (m)")
     ik.add_argument(
         "--rpy",
@@ -86,12 +160,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ik.add_argument("--method", default="dls", choices=("dls", "newton", "qp", "direct"))
     ik.add_argument("--frame", default=None, help="the frame to place (default the tip)")
-    args = parser.parse_args(argv)
-    robot = _robot(args.robot)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; a bad argument or a qpik error is one line on stderr and exit status 2."""
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except (UsageError, qpik.QpikError) as exc:
+        print(f"qpik: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.command == "robots":
+        print(robots_table())
+        return 0
+    if args.command == "demo" and (args.mpc or args.scene == "obstacle") and args.robot != "ur5e":
+        raise UsageError(
+            "--robot is for the circle scene; the obstacle scene is the Panda's, the MPC's the UR5e's"
+        )
+    if getattr(args, "plot", ""):
+        _check_writable(args.plot)
+    robot = _robot(args.robot, args.tip)
     if args.command == "ik":
         return _ik(robot, args)
     if args.command == "info":
-        q = None if args.q is None else np.array(args.q)
+        q = None
+        if args.q is not None:
+            if len(args.q) != robot.n:
+                raise UsageError(f"--q needs {robot.n} values for {robot.name}, got {len(args.q)}")
+            q = np.array(args.q)
         print(report(robot, q))
     elif args.mpc:
         return _mpc_demo(args.plot)
@@ -102,16 +202,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _check_writable(path: str) -> None:
+    """Fail before a demo runs, not after, when its plot cannot be saved."""
+    folder = Path(path).expanduser().resolve().parent
+    if not folder.is_dir():
+        raise UsageError(f"cannot save the plot to {path!r}: there is no folder {str(folder)!r}")
+    if not os.access(folder, os.W_OK):
+        raise UsageError(f"cannot save the plot to {path!r}: the folder {str(folder)!r} is not writable")
+
+
 def _demo(robot: qpik.Robot, solver: str, steps: int, plot: str) -> int:
     from qpik.demo import report as demo_report
     from qpik.demo import run_circle
 
     if steps < 1:
-        raise SystemExit(f"qpik: --steps must be >= 1, got {steps}")
-    try:
-        run = run_circle(robot, solver=solver, steps=steps)
-    except qpik.QpikError as exc:
-        raise SystemExit(f"qpik: {exc}") from None
+        raise UsageError(f"--steps must be >= 1, got {steps}")
+    run = run_circle(robot, solver=solver, steps=steps)
     print(demo_report(run))
     if plot:
         from qpik.plotting import plot_run
@@ -125,7 +231,7 @@ def _obstacle_demo(steps: int, plot: str) -> int:
     from qpik.obstacle_demo import report as obstacle_report
 
     if steps < len(TARGETS):
-        raise SystemExit(f"qpik: --steps must be >= {len(TARGETS)} for the obstacle scene, got {steps}")
+        raise UsageError(f"--steps must be >= {len(TARGETS)} for the obstacle scene, got {steps}")
     run = run_obstacle(steps_per_target=steps // len(TARGETS))
     print(obstacle_report(run))
     if plot:
@@ -140,13 +246,10 @@ def _ik(robot: qpik.Robot, args: argparse.Namespace) -> int:
 
     rotation = np.eye(3) if args.rpy is None else spatial.rpy_to_matrix(np.array(args.rpy))
     target = spatial.transform(rotation, np.array(args.xyz))
-    try:
-        for _ in range(2):  # the first solve builds (or loads) the compiled iteration; time the second
-            result = qpik.solve_ik(
-                robot, target, frame=args.frame, method=args.method, position_only=args.rpy is None, seed=0
-            )
-    except qpik.QpikError as exc:
-        raise SystemExit(f"qpik: {exc}") from None
+    for _ in range(2):  # the first solve builds (or loads) the compiled iteration; time the second
+        result = qpik.solve_ik(
+            robot, target, frame=args.frame, method=args.method, position_only=args.rpy is None, seed=0
+        )
     verdict = "solved" if result.success else "NOT solved (the best configuration found)"
     print(
         f"{robot.name}, {args.method}: {verdict} in {result.time * 1e3:.3f} ms, "

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import casadi as ca
 
+from qpik.parameters import ParameterSymbols
 from qpik.symbolic_chain import SymbolicChain
 
 if TYPE_CHECKING:
@@ -39,12 +41,13 @@ class BuildContext:
         return BuildContext(self.robot, self.chain, self.q, self.dt, self.qd_prev, params, part_params or {})
 
     def for_owner_in(
-        self, owner: Parametrized, symbols: dict[int, tuple[ca.SX, dict[str, ca.SX]]]
+        self, owner: Parametrized, symbols: Mapping[int, tuple[ca.SX, dict[str, ca.SX]]]
     ) -> BuildContext:
         """This context for ``owner``, its parameter symbols (and its parts') taken from
         ``symbols`` (id of each owner → its :meth:`~qpik.parameters.Parametrized.parameter_symbols`)."""
         parts = {id(p): symbols[id(p)][1] for p in owner.parts() if id(p) in symbols}
-        return self.with_params(symbols[id(owner)][1] if id(owner) in symbols else {}, parts)
+        own = symbols[id(owner)][1] if id(owner) in symbols else ParameterSymbols(owner, {})
+        return self.with_params(own, parts)
 
     def params_of(self, part: Parametrized) -> dict[str, ca.SX]:
         """The parameter symbols of one of the owner's :meth:`~qpik.parameters.Parametrized.parts`."""

@@ -253,11 +253,35 @@ class Controller:
         if not self._moved.item() <= _BOUND_TOL2:  # also catches NaN
             solver.reset()
             if not np.all(np.isfinite(qd)):
+                self._name_non_finite()
                 raise SolverError(f"{solver.name} returned a non-finite q̇: {qd}")
             raise SolverError(
                 f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
             )
         return self._projected.copy()
+
+    def _name_non_finite(self) -> None:
+        """After a non-finite answer: raise :class:`~qpik.InvalidInputError` naming the task
+        or constraint whose terms are NaN or inf at this q (a custom one's mistake, say),
+        if any is; return when all are finite (then the backend is to blame)."""
+        problem = self.problem
+        q, dt, qd_prev = problem.q.copy(), float(problem.dt[0]), problem.qd_prev.copy()
+        for task in self._tasks:
+            terms = task.evaluate(self.robot, q, dt, qd_prev)
+            for name in ("A", "b", "weight", "damping"):
+                if not np.all(np.isfinite(getattr(terms, name))):
+                    raise InvalidInputError(f"{task!r} gives a non-finite {name} at q = {q}")
+        for column, owner in enumerate(problem.bounding):
+            if np.any(np.isnan(problem.bounds_lb[:, column])) or np.any(
+                np.isnan(problem.bounds_ub[:, column])
+            ):
+                raise InvalidInputError(f"{owner!r} gives NaN bounds at q = {q}")
+        qp = problem.levels[0].qp
+        bad = ~np.all(np.isfinite(qp.C), axis=1) | np.isnan(qp.l) | np.isnan(qp.u)
+        if bad.any():
+            rows = problem.qp_rows()
+            label = problem.row_labels[rows[int(np.argmax(bad))]] if rows.size else "a row"
+            raise InvalidInputError(f"{label} gives a NaN row at q = {q}")
 
     def _solve_again(self, qd: np.ndarray) -> np.ndarray:
         """Staged rows that correct their linearisation at second order read the last

@@ -29,11 +29,13 @@ class CircleRun:
     robot: Robot
     solver: str
     dt: float
+    radius: float  # m
+    period: float  # s
     t: np.ndarray
     q: np.ndarray  # steps × n, after each step
     qd: np.ndarray  # steps × n
     error: np.ndarray  # m, tip position error after each step
-    manipulability: np.ndarray
+    manipulability: np.ndarray  # Yoshikawa's, of the position rows the tip can move along
     step_time: np.ndarray  # s, wall time of Controller.step
     solve_time: np.ndarray  # s, as the backend reports it
 
@@ -63,6 +65,7 @@ def run_circle(
     controller = Controller(
         robot, [track, posture], [JointPositionLimits(), JointVelocityLimits()], solver=solver
     )
+    moving = list(robot.twist_rows(position_only=True))  # a planar arm's x and y
     rows: dict[str, list[Any]] = {
         k: [] for k in ("q", "qd", "error", "manipulability", "step_time", "solve_time")
     }
@@ -78,9 +81,10 @@ def run_circle(
         rows["q"].append(q)
         rows["qd"].append(qd)
         rows["error"].append(np.linalg.norm(T[:3, 3] - circle(center, radius, period, (k + 1) * dt)[0]))
-        rows["manipulability"].append(manipulability(J))
+        rows["manipulability"].append(manipulability(J[moving]))
     arrays = {name: np.array(values) for name, values in rows.items()}
-    return CircleRun(robot=robot, solver=solver, dt=dt, t=dt * np.arange(1, steps + 1), **arrays)
+    t = dt * np.arange(1, steps + 1)
+    return CircleRun(robot=robot, solver=solver, dt=dt, radius=radius, period=period, t=t, **arrays)
 
 
 def report(run: CircleRun) -> str:
@@ -92,8 +96,9 @@ def report(run: CircleRun) -> str:
     j_room = int(np.unravel_index(np.argmin(room), room.shape)[1])
     us = 1e6
     lines = [
-        f"{robot.name} tracks a {len(run.t) * run.dt:.1f} s circle with '{run.solver}' "
-        f"({len(run.t)} steps of {run.dt * 1e3:.0f} ms); posture at priority 1",
+        f"{robot.name} tracks a circle (radius {run.radius:g} m, one lap in {run.period:g} s) for "
+        f"{len(run.t) * run.dt:.1f} s with '{run.solver}' ({len(run.t)} steps of {run.dt * 1e3:.0f} ms); "
+        "posture at priority 1",
         f"  {'quantity':<38}{'value':>14}",
         f"  {'tracking error RMS':<38}{np.sqrt(np.mean(run.error**2)) * 1e3:>11.4f} mm",
         f"  {'tracking error max':<38}{np.max(run.error) * 1e3:>11.4f} mm",
@@ -101,7 +106,7 @@ def report(run: CircleRun) -> str:
         f"  ({robot.joint_names[j_speed]}: {np.abs(run.qd[:, j_speed]).max():.3f} of "
         f"{robot.v_max[j_speed]:.3f} rad/s)",
         f"  {'closest approach to a joint limit':<38}{room.min():>10.4f} rad  ({robot.joint_names[j_room]})",
-        f"  {'manipulability min / max':<38}{run.manipulability.min():>7.4f} / "
+        f"  {'manipulability (position) min / max':<38}{run.manipulability.min():>7.4f} / "
         f"{run.manipulability.max():.4f}",
         f"  {'step time median / p99':<38}{np.median(run.step_time) * us:>7.1f} / "
         f"{np.percentile(run.step_time, 99) * us:.1f} µs",

@@ -74,10 +74,10 @@ class Parametrized:
                 f"{type(self).__name__} has no parameter {name!r}; it has {', '.join(self._views) or 'none'}"
             ) from None
 
-    def parameter_symbols(self, prefix: str = "p") -> tuple[ca.SX, dict[str, ca.SX]]:
+    def parameter_symbols(self, prefix: str = "p") -> tuple[ca.SX, ParameterSymbols]:
         """A fresh SX symbol of the flat array and its named slices, for building."""
         symbol = ca.SX.sym(prefix, self._values.size)
-        return symbol, {name: symbol[s] for name, s in self._slices.items()}
+        return symbol, ParameterSymbols(self, {name: symbol[s] for name, s in self._slices.items()})
 
     @property
     def parameter_count(self) -> int:
@@ -134,3 +134,18 @@ class GainParameter(ScalarParameter):
 def gain_symbol(gain: ca.SX, dt: ca.SX) -> ca.SX:
     """The gain parameter's value, where a negative value stands for ``None`` (= 1/dt)."""
     return ca.if_else(gain < 0, 1.0 / dt, gain)
+
+
+class ParameterSymbols(dict[str, ca.SX]):
+    """An owner's parameter symbols by name (``ctx.params``); asking for one it never
+    declared names the owner and what it has."""
+
+    def __init__(self, owner: Parametrized, symbols: dict[str, ca.SX]) -> None:
+        super().__init__(symbols)
+        self.owner = owner
+
+    def __missing__(self, name: str) -> ca.SX:
+        raise InvalidInputError(
+            f"{self.owner!r} has no parameter {name!r} (it has {sorted(self) or 'none'}); "
+            f"declare it in __init__ with self.parameter({name!r}, value)"
+        )

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -112,7 +113,7 @@ class Problem:
             return base.for_owner_in(owner, symbols)
 
         terms = {id(t): t.objective(context(t)) for t in self.tasks}
-        constraint_rows = [(c, c.build(context(c))) for c in self.constraints]
+        constraint_rows = [(c, _checked(c, c.build(context(c)), n)) for c in self.constraints]
         self.priorities = sorted({t.priority for t in self.tasks})
         bounds = _combine_bounds(constraint_rows, n)
         self.bounding = bounds.owners  # constraints with bounds, in column order
@@ -312,6 +313,38 @@ def _reduce(op: Callable[[Expr, Expr], Expr], items: list[Expr]) -> Expr:
     for item in items[1:]:
         result = op(result, item)
     return result
+
+
+def _checked(constraint: Constraint, rows: Any, n: int) -> ConstraintRows:
+    """``constraint.build``'s result, or a named error when it is not rows of the right sizes."""
+    if not isinstance(rows, ConstraintRows):
+        raise InvalidInputError(
+            f"{constraint!r}: build() must return ConstraintRows, got {type(rows).__name__}"
+        )
+
+    def shape(value: Any) -> tuple[int, ...]:
+        return tuple(value.shape) if hasattr(value, "shape") else np.shape(value)
+
+    for name in ("lb", "ub"):
+        value = getattr(rows, name)
+        if value is not None and shape(value) not in ((n,), (n, 1), (), (1,), (1, 1)):
+            raise InvalidInputError(
+                f"{constraint!r}: {name} must have {n} values (one per joint), got shape {shape(value)}"
+            )
+    if rows.C is not None:
+        r = shape(rows.C)[0] if len(shape(rows.C)) == 2 else -1
+        if len(shape(rows.C)) != 2 or shape(rows.C)[1] != n:
+            raise InvalidInputError(
+                f"{constraint!r}: C must have {n} columns (one per joint), got shape {shape(rows.C)}"
+            )
+        for name in ("l", "u"):
+            value = getattr(rows, name)
+            if value is not None and shape(value) not in ((r,), (r, 1), (), (1,), (1, 1)):
+                raise InvalidInputError(
+                    f"{constraint!r}: {name} must have {r} values (one per row of C), "
+                    f"got shape {shape(value)}"
+                )
+    return rows
 
 
 def _combine_bounds(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> _Bounds:

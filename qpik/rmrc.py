@@ -123,7 +123,7 @@ def follow(
     q = robot.q_neutral.copy() if q0 is None else joint_vector(q0, robot.n, "q0")
     controller, task = None, None
     if method == "qp":
-        task = FrameTask(frame, gain=gain)
+        task = FrameTask(frame, gain=gain, lm_damping=0.0)  # the notes' QP, undamped
         controller = Controller(robot, [task], [JointPositionLimits(), JointVelocityLimits()])
     qs, qds, errors = [q.copy()], [], [_errors(robot, q, frame, sample(0.0)[0])]
     for k in range(count):

@@ -301,6 +301,16 @@ class Robot:
         """6×n geometric Jacobian ``[linear; angular]`` of ``frame``'s origin, world-aligned."""
         return self._evaluate(q, frame).jac.copy()
 
+    def twist_rows(self, frame: str | None = None, position_only: bool = False) -> tuple[int, ...]:
+        """The rows of ``frame``'s twist ``[v; ω]`` (0–5) it can move along at all: the rows
+        of its Jacobian that are not zero in every configuration (symbolically). A planar
+        arm in the xy plane gives (0, 1, 5); with ``position_only``, (0, 1). Measures of a
+        Jacobian (Yoshikawa's manipulability, singular directions) are meant on these rows:
+        on all six, a planar arm's manipulability is 0 everywhere."""
+        J = self.symbolic.jacobian(self.tip if frame is None else frame)
+        rows = range(3) if position_only else range(6)
+        return tuple(i for i in rows if not all(J[i, j].is_zero() for j in range(self.n)))
+
     def fk_jacobian(self, q: Any, frame: str | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(fk(q, frame), jacobian(q, frame))`` from one evaluation."""
         evaluator = self._evaluate(q, frame)

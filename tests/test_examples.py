@@ -45,11 +45,52 @@ def test_demo_run_tracks_the_circle_within_limits() -> None:
     assert np.all((run.q >= robot.q_min) & (run.q <= robot.q_max))
 
 
-def test_bad_demo_arguments_exit_with_a_message() -> None:
-    with pytest.raises(SystemExit, match="unknown robot 'ur10'"):
-        main(["demo", "--robot", "ur10"])
-    with pytest.raises(SystemExit, match="unknown solver"):
-        main(["demo", "--solver", "cplex", "--steps", "5", "--plot", ""])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["demo", "--robot", "ur10"], "unknown robot 'ur10'; built-in robots: planar_2link, puma560"),
+        (["demo", "--solver", "cplex", "--steps", "5", "--plot", ""], "unknown solver 'cplex'"),
+        (["info", "panda", "--q", "0", "0", "0"], "--q needs 7 values for panda, got 3"),
+        (["demo", "--robot", "planar_chain:x"], "planar_chain takes a number of links"),
+        (["demo", "--plot", "/nonexistent/x.png"], "there is no folder '/nonexistent'"),
+        (["info", "/nonexistent/arm.urdf"], "no URDF file"),
+        (["info", "panda", "--tip", "tool"], "--tip is for URDF files"),
+        (["demo", "--steps", "0", "--plot", ""], "--steps must be >= 1"),
+        (["ik", "panda", "--xyz", "0.3", "0", "0.5", "--frame", "nowhere"], "nowhere"),
+    ],
+)
+def test_a_bad_argument_is_one_line_and_a_nonzero_exit(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture
+) -> None:
+    """Each of these printed a raw traceback (the missing plot folder only after the whole
+    demo had run); now one line on stderr, exit status 2, and nothing run."""
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("qpik: ") and message in lines[0]
+
+
+def test_the_command_line_from_a_shell(tmp_path: Path) -> None:
+    """``qpik robots``, ``qpik info`` on a URDF path, ``--help`` with examples: run as a user would."""
+
+    def qpik_command(*argv: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "qpik.cli", *argv], capture_output=True, text=True, timeout=300
+        )
+
+    listing = qpik_command("robots")
+    assert listing.returncode == 0
+    for name in (*qpik.robots.BUILTIN, "planar_chain:N"):
+        assert name in listing.stdout
+    assert "none (pass a_max)" in listing.stdout  # the arms whose makers publish no acceleration limits
+    urdf = tmp_path / "panda.urdf"
+    urdf.write_text(qpik.robots.panda().to_urdf())
+    info = qpik_command("info", str(urdf), "--tip", "tool")
+    assert info.returncode == 0 and "panda: 7 joints" in info.stdout and "joint limits" in info.stdout
+    assert "examples:" in qpik_command("--help").stdout
+    bad = qpik_command("info", "panda", "--q", "1")
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.count("\n") == 1
 
 
 def test_info_reports_dh_table_and_singular_directions(capsys: pytest.CaptureFixture) -> None:

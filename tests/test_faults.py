@@ -42,7 +42,7 @@ class FaultyBackend(QPSolver):
 
 def _panda_controller(solver: str, hierarchy: bool = False) -> tuple[qpik.Controller, qpik.Robot]:
     robot = qpik.robots.panda()
-    track = qpik.tasks.FrameTask(gain=10.0)
+    track = qpik.tasks.FrameTask(gain=10.0, lm_damping=0.0)  # undamped, so that
     T = robot.fk(robot.q_neutral)
     T[:3, 3] += [0.3, -0.2, 0.1]  # far: velocity limits bind
     track.set_target(T)

@@ -57,13 +57,15 @@ def test_equal_priorities_trade_off_as_the_weights_say() -> None:
     posture = qpik.tasks.PostureTask(q_ref, weight=0.3)
     controller = qpik.Controller(robot, [track, posture])  # no constraints: closed form exists
     qd = controller.step(q, DT)
-    # closed form: (Σ Aᵀ W A + ε I) q̇ = Σ Aᵀ W b
+    # closed form: (Σ (Aᵀ W A + μ eᵀWe I) + ε I) q̇ = Σ Aᵀ W b, the frame task's default
+    # Levenberg–Marquardt damping μ eᵀWe included
     H = controller.regularization * np.eye(robot.n)
     rhs = np.zeros(robot.n)
+    assert track.evaluate(robot, q, DT).damping > 0.0
     for task in (track, posture):
         rows = task.evaluate(robot, q, DT)
         WA = rows.weight[:, None] * rows.A
-        H += rows.A.T @ WA
+        H += rows.A.T @ WA + rows.damping * np.eye(robot.n)
         rhs += WA.T @ rows.b
     np.testing.assert_allclose(qd, np.linalg.solve(H, rhs), atol=1e-9)
     # a heavier posture weight moves the answer toward the posture rates

@@ -15,7 +15,7 @@ DT = 0.01
 def _scenario(
     robot: qpik.Robot, solver: str, hierarchy: bool
 ) -> tuple[qpik.Controller, qpik.tasks.FrameTask]:
-    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.5, gain=10.0)
+    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.5, gain=10.0, lm_damping=0.0)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2, priority=1 if hierarchy else 0)
     controller = qpik.Controller(
         robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver

@@ -95,3 +95,130 @@ def test_every_backend_solves_the_trivial_case() -> None:
             task.set_target(robot.fk(q))
             controller = qpik.Controller(robot, [task], [qc.JointPositionLimits()], solver=solver)
             np.testing.assert_allclose(controller.step(q, DT), 0.0, atol=1e-6, err_msg=solver)
+
+
+def _unreachable_example():  # type: ignore[no-untyped-def]
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "unreachable_target.py"
+    spec = importlib.util.spec_from_file_location("unreachable_target", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5e"])
+def test_an_unreachable_target_brings_the_arm_to_rest(name: str) -> None:
+    """3.35 m away: by default the arm gets as close as it can and stops (‖q̇‖ < 1e-3
+    within 3 s of getting no closer, no sign flip in the last second); the undamped QP
+    (pink's problem) chatters at the velocity limits instead."""
+    example = _unreachable_example()
+    robot = qpik.robots.BUILTIN[name]()
+    rates, distances = example.run_qpik(robot)
+    closest = int(np.argmax(distances <= distances.min() + 1e-3))  # no closer than 1 mm from here
+    settled = closest + round(3.0 / example.DT)
+    assert settled < len(rates)
+    assert np.all(np.linalg.norm(rates[settled:], axis=1) < 1e-3)
+    assert example.sign_flips(rates[-100:]) == 0
+    # it rests where the frame task's error (position and orientation) is least, which is
+    # within a few mm of the closest position the hand passed
+    assert distances[-1] <= distances.min() + 5e-3
+    undamped, _ = example.run_qpik(robot, lm_damping=0.0)
+    assert example.sign_flips(undamped[-100:]) > 100
+
+
+def test_pink_chatters_or_fails_on_the_same_target() -> None:
+    pytest.importorskip("pink")
+    example = _unreachable_example()
+    for name in ("panda", "ur5e"):
+        rates, _ = example.run_pink(qpik.robots.BUILTIN[name]())
+        assert example.sign_flips(rates[-100:]) > 20, name  # (on the Panda pink stops after 0.25 s)
+
+
+class _Constant(tasks.Task):
+    def error(self, ctx):  # type: ignore[no-untyped-def]
+        return np.ones(3)  # not built from ctx.q
+
+
+class _Text(tasks.Task):
+    def error(self, ctx):  # type: ignore[no-untyped-def]
+        return "abc"
+
+
+class _Square(tasks.Task):
+    def error(self, ctx):  # type: ignore[no-untyped-def]
+        return ctx.q[:4].reshape((2, 2))
+
+
+class _NaN(tasks.Task):
+    def error(self, ctx):  # type: ignore[no-untyped-def]
+        return ctx.q[:2] * np.nan
+
+
+class _Undeclared(tasks.Task):
+    def error(self, ctx):  # type: ignore[no-untyped-def]
+        return ctx.q[:2] - ctx.params["goal"]
+
+
+class _NotAPair(tasks.RateTask):
+    def rates(self, ctx):  # type: ignore[no-untyped-def]
+        return 1.0
+
+
+class _NarrowRows(qc.Constraint):
+    def build(self, ctx):  # type: ignore[no-untyped-def]
+        import casadi as ca
+
+        return qc.ConstraintRows(C=ca.DM.ones(2, 3), l=ca.DM.zeros(2), u=ca.DM.ones(2))
+
+
+class _NoRows(qc.Constraint):
+    def build(self, ctx):  # type: ignore[no-untyped-def]
+        return 5
+
+
+class _ShortBounds(qc.Constraint):
+    def build(self, ctx):  # type: ignore[no-untyped-def]
+        import casadi as ca
+
+        return qc.ConstraintRows(lb=-ca.DM.ones(2))
+
+
+@pytest.mark.parametrize(
+    ("task", "constraint", "message"),
+    [
+        (_Constant(), None, "does not depend on q"),
+        (_Text(), None, "must be a CasADi SX expression.*got str"),
+        (_Square(), None, "error must be a column"),
+        (_NaN(), None, "_NaN.*non-finite A"),
+        (_Undeclared(), None, "no parameter 'goal'.*self.parameter"),
+        (_NotAPair(), None, r"rates\(\) must return a pair"),
+        (None, _NarrowRows(), "C must have 6 columns"),
+        (None, _NoRows(), "must return ConstraintRows, got int"),
+        (None, _ShortBounds(), "lb must have 6 values"),
+    ],
+)
+def test_a_custom_task_or_constraint_mistake_is_named(task, constraint, message) -> None:  # type: ignore[no-untyped-def]
+    """Each of these gave numpy's, CasADi's or daqp's words ('float' object has no
+    attribute 'shape', a dimension mismatch, a NaN q̇), not the culprit's name."""
+    robot = qpik.robots.ur5e()
+    chosen = [task or tasks.PostureTask(robot.q_neutral)]
+    with pytest.raises(qpik.InvalidInputError, match=message):
+        qpik.Controller(robot, chosen, [] if constraint is None else [constraint]).step(robot.q_neutral, DT)
+
+
+def test_planar_manipulability_is_measured_on_the_rows_it_moves_in() -> None:
+    """The notes' two-link arm: w = l1 l2 |sin θ2| on its position rows; on all six twist
+    rows Yoshikawa's measure was 0 everywhere."""
+    robot = qpik.robots.planar_2link()
+    assert robot.twist_rows() == (0, 1, 5) and robot.twist_rows(position_only=True) == (0, 1)
+    assert qpik.robots.ur5e().twist_rows() == tuple(range(6))
+    rows = list(robot.twist_rows(position_only=True))
+    for theta2 in (0.3, 1.0, 2.5):
+        J = robot.jacobian(np.array([0.4, theta2]))
+        assert qpik.manipulability(J) == 0.0
+        assert qpik.manipulability(J[rows]) == pytest.approx(abs(np.sin(theta2)), rel=1e-12)
+    run = __import__("qpik.demo", fromlist=["run_circle"]).run_circle(qpik.robots.planar_chain(4), steps=50)
+    assert run.manipulability.min() > 0.0

@@ -6,8 +6,8 @@ with an error contributes :math:`\tfrac12 w\|e(q_k)\|^2` at stages 1..N (the ter
 stage times ``terminal_weight``), rate tasks (:class:`~qpik.tasks.DampingTask`, …)
 their per-step terms on every input, and the joint limits hold on every stage
 (:mod:`qpik.mpc.limits`, :mod:`qpik.mpc.condensed`). Priorities become weight ratios
-(:data:`~qpik.mpc.stage.PRIORITY_RATIO` per level). A task's ``gain`` and
-feed-forward twist belong to the per-step controller: the horizon itself decides how
+(:data:`~qpik.mpc.stage.PRIORITY_RATIO` per level). A task's ``gain``,
+``lm_damping`` and feed-forward twist belong to the per-step controller: the horizon itself decides how
 fast an error closes, and :meth:`MPC.set_reference` tells it where targets go.
 
 Methods:

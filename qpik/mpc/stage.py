@@ -3,17 +3,18 @@ r"""The tasks' terms at one stage of the horizon, compiled once, evaluated at ev
 At stage k of a plan (state :math:`x_k`, input :math:`u_k`) every task with an error
 contributes the state cost :math:`\tfrac12\, s\, e(x_k)^T W e(x_k)` and every rate task
 (:class:`~qpik.tasks.RateTask`: damping, …) the input cost
-:math:`\tfrac12\, s\,\|W^{1/2}(A(x_k) u_k - b(x_k))\|^2`; the Levenberg–Marquardt damping
-of the error tasks and the regularisation add :math:`\tfrac12(\varepsilon + \lambda(x_k))
-\|u_k\|^2`. Here :math:`s = r^{p}` for a task at the p-th priority level counted from the
-top (:data:`PRIORITY_RATIO` :math:`r`): a horizon has no strict hierarchy, so levels
-become weight ratios.
+:math:`\tfrac12\, s\,\|W^{1/2}(A(x_k) u_k - b(x_k))\|^2`; the regularisation adds
+:math:`\tfrac12\varepsilon\|u_k\|^2`. The error tasks' Levenberg–Marquardt damping (like
+their gain) belongs to the per-step controller, which takes one step towards a target
+it cannot see beyond; a plan over the horizon has no use for it. Here :math:`s = r^{p}`
+for a task at the p-th priority level counted from the top (:data:`PRIORITY_RATIO`
+:math:`r`): a horizon has no strict hierarchy, so levels become weight ratios.
 
 For the Gauss–Newton QP the compiled stage function returns, at :math:`x_k`,
 
 .. math::
    M = \sum s A^T W A,\quad v = \sum s A^T W e,\quad c = \tfrac12\sum s\, e^T W e,\quad
-   \lambda,\quad R = \sum_{rate} s A^T W A,\quad r = \sum_{rate} s A^T W b
+   R = \sum_{rate} s A^T W A,\quad r = \sum_{rate} s A^T W b
 
 with :math:`A = -\partial e/\partial q` from each task (exact where the task gives it), so
 that :math:`\tfrac12 s\,e(x)^T W e(x) \approx c - v^T\delta + \tfrac12\delta^T M \delta` for
@@ -84,7 +85,6 @@ class StageModel:
                 M += s * (term.A.T @ WA)
                 v += s * (WA.T @ term.error)
                 cost += 0.5 * s * ca.dot(term.weight * term.error, term.error)
-                damping += s * term.damping
                 errors.append(ca.norm_2(term.error))
         input_cost += 0.5 * damping * ca.dot(u, u)
         scale = ca.SX.sym("scale")

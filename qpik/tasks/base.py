@@ -152,6 +152,11 @@ class Task(Parametrized, ABC):
         e = _column(self, self.error(ctx), "error")
         m, n = e.numel(), ctx.q.numel()
         A = _matrix(self, self.jacobian(ctx, e), m, n)
+        if A.is_zero() and type(self).jacobian is Task.jacobian:
+            raise InvalidInputError(
+                f"{self!r}: its error does not depend on q (build it from ctx.q), "
+                "so no joint rate can change it"
+            )
         b = self.feedforward(ctx, e) + gain_symbol(ctx.params["gain"], ctx.dt) * e
         W = self.weights(ctx, m)
         return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm"] * ca.dot(W * e, e), e)
@@ -224,7 +229,13 @@ class RateTask(Task):
         """``(A, b)``: the rows and the desired value of :math:`A\\dot q`."""
 
     def objective(self, ctx: BuildContext) -> TaskObjective:
-        A, b = self.rates(ctx)
+        rates = self.rates(ctx)
+        if not (isinstance(rates, tuple) and len(rates) == 2):
+            raise InvalidInputError(
+                f"{self!r}: rates() must return a pair (A, b), got {type(rates).__name__}"
+            )
+        A = _symbolic(self, rates[0], "A")
+        b = rates[1]
         m, n = A.shape[0], ctx.q.numel()
         return TaskObjective(
             _matrix(self, A, m, n), _column(self, b, "b", m), self.weights(ctx, m), ca.SX(0.0), None
@@ -251,8 +262,25 @@ def _broadcast(task: Task, weight: ca.SX, rows: int) -> ca.SX:
     return weight
 
 
+def _symbolic(task: Task, value: Any, what: str) -> ca.SX:
+    """``value`` (SX, DM, numbers) as SX, or a named error."""
+    if isinstance(value, ca.SX):
+        return value
+    if isinstance(value, ca.MX):
+        raise InvalidInputError(
+            f"{task!r}: {what} must be built in SX from ctx.q (an MX expression was given)"
+        )
+    try:
+        return ca.SX(np.asarray(value, dtype=float) if not isinstance(value, ca.DM) else value)
+    except (TypeError, ValueError, NotImplementedError, RuntimeError):
+        raise InvalidInputError(
+            f"{task!r}: {what} must be a CasADi SX expression of ctx.q (or numbers), "
+            f"got {type(value).__name__}"
+        ) from None
+
+
 def _column(task: Task, value: Any, what: str, rows: int | None = None) -> ca.SX:
-    column = value if isinstance(value, ca.SX) else ca.SX(value)
+    column = _symbolic(task, value, what)
     if not column.is_column() or (rows is not None and column.numel() != rows):
         raise InvalidInputError(
             f"{task!r}: {what} must be a column of {rows or 'm'} values, got shape {column.shape}"
@@ -261,7 +289,7 @@ def _column(task: Task, value: Any, what: str, rows: int | None = None) -> ca.SX
 
 
 def _matrix(task: Task, value: Any, rows: int, cols: int) -> ca.SX:
-    matrix = value if isinstance(value, ca.SX) else ca.SX(value)
+    matrix = _symbolic(task, value, "A")
     if matrix.shape != (rows, cols):
         raise InvalidInputError(f"{task!r}: A must be {rows}×{cols}, got {matrix.shape}")
     return matrix

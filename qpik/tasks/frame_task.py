@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from qpik._checks import non_negative
-from qpik.tasks.pose_task import PoseTask
+from qpik.tasks.pose_task import LM_DAMPING, PoseTask
 
 
 class FrameTask(PoseTask):
@@ -19,8 +19,9 @@ class FrameTask(PoseTask):
 
     with ``position_weight`` on the three position rows and ``orientation_weight`` on the
     three orientation rows of W (a pink/mink ``cost`` c is a weight c²), gain
-    :math:`\gamma` in 1/s (``None`` = 1/dt) and ``lm_damping`` :math:`\mu`, which keeps
-    joint rates small when the target is out of reach.
+    :math:`\gamma` in 1/s (``None`` = 1/dt) and ``lm_damping`` :math:`\mu` (default
+    :data:`~qpik.tasks.pose_task.LM_DAMPING`), which brings the arm to rest when the
+    target is out of reach.
     """
 
     def __init__(
@@ -29,7 +30,7 @@ class FrameTask(PoseTask):
         position_weight: float = 1.0,
         orientation_weight: float = 1.0,
         gain: float | None = None,
-        lm_damping: float = 0.0,
+        lm_damping: float = LM_DAMPING,
         priority: int = 0,
         orientation: str = "rotation_vector",
     ) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 
 from qpik import spatial
 from qpik._checks import finite_array
-from qpik.tasks.pose_task import PoseTask
+from qpik.tasks.pose_task import LM_DAMPING, PoseTask
 
 
 class OrientationTask(PoseTask):
@@ -23,7 +23,7 @@ class OrientationTask(PoseTask):
         frame: str | None = None,
         weight: float = 1.0,
         gain: float | None = None,
-        lm_damping: float = 0.0,
+        lm_damping: float = LM_DAMPING,
         priority: int = 0,
         orientation: str = "rotation_vector",
     ) -> None:
