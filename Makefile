@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint gallery clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,15 @@ bench: $(STAMP)
 	$(PY) benchmarks/kinematics.py
 	$(PY) benchmarks/step_time.py
 	$(PY) benchmarks/soak.py --steps 10000
+
+# the notes' gallery: every figure the README shows, regenerated (docs/gallery/*.png)
+GALLERY := notes_2_direct_search notes_3_rmrc_inverse notes_3_0_1_self_motion notes_4_manipulability \
+	notes_4_2_puma_wrist notes_4_3_pseudo_inverses notes_4_4_euler_drift notes_4_4_1_iterated_jacobian \
+	notes_4_4_2_error_correction notes_4_4_3_qp_limits_drift mpc_preview avoid_obstacle unreachable_target
+
+gallery: $(STAMP)
+	mkdir -p docs/gallery
+	for name in $(GALLERY); do MPLBACKEND=Agg $(PY) examples/$$name.py --plot docs/gallery/$$name.png || exit 1; done
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check qpik tests examples benchmarks

@@ -1,11 +1,17 @@
-"""The Panda reaches for targets behind a box, never closer to it (or to itself) than 1 cm.
+"""Notes §4.4.3, "constraints that depend on q, not q̇, such as collision constraints":
+the Panda reaches for targets behind a box, never closer to it (or to itself) than 1 cm.
+
+    python examples/avoid_obstacle.py [--quick] [--plot FILE]
 
 The same scene runs as ``qpik demo --scene obstacle``; see :mod:`qpik.obstacle_demo`.
 """
 
+from qpik import gallery
 from qpik.obstacle_demo import report, run_obstacle
 from qpik.plotting import plot_obstacle_run
 
-run = run_obstacle()
+args = gallery.arguments(__doc__, "avoid_obstacle")
+run = run_obstacle(steps_per_target=150 if args.quick else 300)
 print(report(run))
-print(f"plot saved to {plot_obstacle_run(run, 'avoid-obstacle.png')}")
+if args.plot:
+    print(f"plot saved to {plot_obstacle_run(run, args.plot)}")

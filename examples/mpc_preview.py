@@ -1,12 +1,18 @@
-"""The UR5e follows a square with sharp corners under tight joint velocity and
-acceleration limits: the per-step controller against the MPC, which previews the path.
+"""Notes §4.4.3, "thinking along these lines eventually leads you to model-predictive
+control": the UR5e follows a square with sharp corners under tight joint velocity and
+acceleration limits, the per-step controller against the MPC, which previews the path.
+
+    python examples/mpc_preview.py [--quick] [--plot FILE]
 
 The same scene runs as ``qpik demo --mpc``; see :mod:`qpik.mpc_demo`.
 """
 
+from qpik import gallery
 from qpik.mpc_demo import report, run_square
 from qpik.plotting import plot_square_runs
 
-runs = run_square(laps=1.0)
+args = gallery.arguments(__doc__, "mpc_preview")
+runs = run_square(laps=0.5 if args.quick else 1.0)
 print(report(runs))
-print(f"plot saved to {plot_square_runs(runs, 'mpc-preview.png')}")
+if args.plot:
+    print(f"plot saved to {plot_square_runs(runs, args.plot)}")

@@ -54,6 +54,21 @@ class Trajectory:
     method: str
 
 
+def circle(start: Any, radius: float, period: float) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
+    """A path for :func:`follow`: from the pose ``start`` (4×4), a horizontal circle of
+    ``radius`` (m) run once every ``period`` (s), counter-clockwise seen from above, the
+    orientation held; ``t -> (pose, twist)``."""
+    T0 = rigid_transform(start, "start")
+    r, w = positive(radius, "radius"), 2.0 * np.pi / positive(period, "period")
+
+    def path(t: float) -> tuple[np.ndarray, np.ndarray]:
+        pose = T0.copy()
+        pose[:3, 3] += r * np.array([np.cos(w * t) - 1.0, np.sin(w * t), 0.0])
+        return pose, np.r_[r * w * np.array([-np.sin(w * t), np.cos(w * t), 0.0]), np.zeros(3)]
+
+    return path
+
+
 def _sampler(
     path: Any, dt: float, steps: int | None
 ) -> tuple[Callable[[float], tuple[np.ndarray, np.ndarray]], int]:

@@ -133,8 +133,10 @@ def test_obstacle_example_reaches_the_free_targets() -> None:
 
 @pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
 def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
+    source = (ROOT / "examples" / script).read_text()
+    quick = ["--quick"] if "--quick" in source else []  # the gallery's scripts take a smaller case
     result = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / script)],
+        [sys.executable, str(ROOT / "examples" / script), *quick],
         capture_output=True,
         text=True,
         timeout=600,
@@ -144,6 +146,7 @@ def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
     )
     saved = [line.rsplit(" ", 1)[-1] for line in result.stdout.splitlines() if "saved to" in line]
     assert result.stdout.strip() and all((tmp_path / name).stat().st_size > 10_000 for name in saved)
+    assert saved or not quick  # every script of the gallery saves its figure
 
 
 def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -16,3 +16,12 @@ def test_readme_python_blocks_run() -> None:
         exec(compile(block, str(README), "exec"), namespace)
     robot = namespace["robot"]
     assert robot.n == 7  # type: ignore[attr-defined]
+
+
+def test_every_figure_the_readme_shows_is_committed() -> None:
+    """``make gallery`` writes them; the README points at each."""
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", README.read_text())
+    assert len(images) >= 13
+    for image in images:
+        path = README.parent / image
+        assert path.is_file() and path.stat().st_size > 10_000, image

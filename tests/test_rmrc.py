@@ -11,15 +11,17 @@ DT = 0.01
 
 
 def _circle(robot: qpik.Robot, radius: float = 0.1, period: float = 5.0):  # type: ignore[no-untyped-def]
-    T0 = robot.fk(robot.q_neutral)
-    w = 2 * np.pi / period
+    return qpik.rmrc.circle(robot.fk(robot.q_neutral), radius, period)
 
-    def path(t: float) -> tuple[np.ndarray, np.ndarray]:
-        T = T0.copy()
-        T[:3, 3] += radius * np.array([np.cos(w * t) - 1, np.sin(w * t), 0.0])
-        return T, np.r_[radius * w * np.array([-np.sin(w * t), np.cos(w * t), 0.0]), np.zeros(3)]
 
-    return path
+def test_the_circle_path_is_a_circle_with_its_own_twist() -> None:
+    path = qpik.rmrc.circle(qpik.spatial.translation([0.5, 0.0, 0.3]), 0.1, 4.0)
+    for t in np.linspace(0.0, 4.0, 9):
+        pose, twist = path(t)
+        np.testing.assert_allclose(np.linalg.norm(pose[:3, 3] - [0.4, 0.0, 0.3]), 0.1, atol=1e-15)
+        ahead, behind = path(t + 1e-6)[0][:3, 3], path(t - 1e-6)[0][:3, 3]
+        np.testing.assert_allclose(twist[:3], (ahead - behind) / 2e-6, atol=1e-8)  # central difference
+    np.testing.assert_allclose(path(4.0)[0], path(0.0)[0], atol=1e-15)
 
 
 def test_euler_drifts_and_the_corrected_laws_do_not() -> None:

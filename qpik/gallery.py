@@ -1,0 +1,43 @@
+"""What the scripts of the notes' gallery (``examples/notes_*.py``) share: their command
+line and their figure (needs the ``plot`` extra, matplotlib).
+
+Each script reproduces one claim of the lecture notes, prints its numbers and saves one
+figure; ``make gallery`` writes them all under ``docs/gallery/``, where the README shows
+them. ``--quick`` runs a smaller case (the test suite runs every script that way).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def arguments(doc: str | None, name: str) -> argparse.Namespace:
+    """``--plot PATH`` (default ``NAME.png`` here; '' for none) and ``--quick``."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--plot", default=f"{name}.png", help="where to save the figure ('' for none)")
+    parser.add_argument("--quick", action="store_true", help="a smaller run (for the tests)")
+    return parser.parse_args()
+
+
+def figure(rows: int = 1, cols: int = 2, width: float = 10.0, height: float = 4.0) -> tuple[Any, Any]:
+    """A figure of rows × cols panels (an array of axes, always 2-D), drawn without a display."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(rows, cols, figsize=(width, height), squeeze=False)
+
+
+def save(fig: Any, title: str, path: str) -> None:
+    """Title, lay out and save ``fig`` to ``path`` (nothing when it is ''), and say where."""
+    import matplotlib.pyplot as plt
+
+    if path:
+        fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(Path(path), dpi=110)
+        print(f"saved to {path}")
+    plt.close(fig)
