@@ -158,3 +158,26 @@ def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.Ca
     assert "solved" in capsys.readouterr().out
     assert main(["ik", "ur5e", "--xyz", "3", "0", "0"]) == 1
     assert "NOT solved" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("actuators", ["velocity", "position"])
+def test_mujoco_in_the_loop_tracks_on_the_measured_state(actuators: str, tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    result = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / "mujoco_closed_loop.py"),
+            "--quick",
+            "--actuators",
+            actuators,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+        cwd=tmp_path,
+        env={"MPLBACKEND": "Agg", "PATH": "", "HOME": str(Path.home())},
+    )
+    rms = float(result.stdout.split("RMS ")[1].split(" mm")[0])
+    gap = float(result.stdout.split("MuJoCo's own site: ")[1].split(" m")[0])
+    assert rms < 1.0 and gap < 1e-9  # mm; and qpik's fk of the simulated q is MuJoCo's site
