@@ -4,12 +4,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint gallery clean
+.PHONY: demo test bench lint gallery view-check clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,plot,sim,mesh]'
+	$(PY) -m pip install --quiet -e '.[dev,plot,sim,mesh,view]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -31,6 +31,17 @@ GALLERY := notes_2_direct_search notes_3_rmrc_inverse notes_3_0_1_self_motion no
 gallery: $(STAMP)
 	mkdir -p docs/gallery
 	for name in $(GALLERY); do MPLBACKEND=Agg $(PY) examples/$$name.py --plot docs/gallery/$$name.png || exit 1; done
+
+# what a person sees in the viewer: a headless Chromium screenshot of `qpik view` (docs/viewer.png)
+VIEW_PORT ?= 8097
+view-check: $(STAMP)
+	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
+	$(VENV)/bin/qpik view panda --obstacle --seconds 45 --port $(VIEW_PORT) & \
+	sleep 10; \
+	chromium --headless=new --no-sandbox --disable-gpu --use-gl=angle --use-angle=swiftshader \
+		--enable-unsafe-swiftshader --window-size=1280,800 --virtual-time-budget=15000 \
+		--screenshot=docs/viewer.png http://127.0.0.1:$(VIEW_PORT) 2>/dev/null; \
+	status=$$?; wait; test $$status -eq 0 && test -s docs/viewer.png && echo "screenshot: docs/viewer.png"
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check qpik tests examples benchmarks

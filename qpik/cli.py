@@ -1,5 +1,6 @@
 """The ``qpik`` command: ``qpik robots`` lists the built-in arms, ``qpik info ROBOT``
-reports on one (or on a URDF), ``qpik demo`` runs the demos, ``qpik ik`` solves IK.
+reports on one (or on a URDF), ``qpik demo`` runs the demos, ``qpik ik`` solves IK,
+``qpik view`` opens the live 3D viewer.
 Every bad argument is one line on stderr and exit status 2, never a traceback."""
 
 from __future__ import annotations
@@ -120,6 +121,7 @@ _EXAMPLES = """examples:
   qpik demo --scene obstacle                   the Panda reaching around a box
   qpik demo --mpc                              per-step controller against the MPC
   qpik ik ur5e --xyz 0.4 0.1 0.3 --rpy 3.14 0 0
+  qpik view panda --obstacle                   open http://127.0.0.1:8080 and drag the target
 """
 
 
@@ -147,6 +149,14 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp, qpoases or qpsolvers:<name>")
     demo.add_argument("--steps", type=int, default=1000)
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
+    view = commands.add_parser("view", help="a live 3D view in the browser: drag the target, the arm follows")
+    view.add_argument("robot", nargs="?", default="panda", help=robot_help + " (default panda)")
+    view.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    view.add_argument(
+        "--port", type=int, default=8080, help="the page is http://127.0.0.1:PORT (default 8080)"
+    )
+    view.add_argument("--obstacle", action="store_true", help="a box in front of the arm, kept 1 cm away")
+    view.add_argument("--seconds", type=float, default=None, help="stop after this long (default: Ctrl-C)")
     ik = commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
     ik.add_argument("robot", help=robot_help)
     ik.add_argument("--tip", help="for a URDF: the link that ends the chain")
@@ -186,6 +196,8 @@ def _run(args: argparse.Namespace) -> int:
     robot = _robot(args.robot, args.tip)
     if args.command == "ik":
         return _ik(robot, args)
+    if args.command == "view":
+        return _view(robot, args.port, args.obstacle, args.seconds)
     if args.command == "info":
         q = None
         if args.q is not None:
@@ -259,6 +271,44 @@ def _ik(robot: qpik.Robot, args: argparse.Namespace) -> int:
     orientation = "" if args.rpy is None else f", orientation error {result.orientation_error:.2e} rad"
     print(f"  position error {result.position_error:.2e} m{orientation}")
     return 0 if result.success else 1
+
+
+def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None) -> int:
+    """The viewer with a controller on its gizmo: frame task, posture in the null space,
+    joint limits, and the box (and the arm itself) kept 1 cm away with ``--obstacle``."""
+    from qpik import constraints as qc
+    from qpik import tasks
+    from qpik.collision import Box, Obstacle
+    from qpik.viewer import Viewer
+
+    if seconds is not None and seconds <= 0:
+        raise UsageError(f"--seconds must be > 0, got {seconds}")
+    limits: list[qc.Constraint] = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    obstacles = []
+    if obstacle:
+        hand = robot.fk(robot.q_neutral)[:3, 3]
+        box = Obstacle(
+            Box([0.1, 0.3, 0.3]), pose=qpik.spatial.translation(hand + [0.25, 0.0, 0.0]), name="box"
+        )
+        obstacles.append(box)
+        limits.append(qc.CollisionAvoidance([box], min_distance=0.01))
+    track = tasks.FrameTask(robot.tip, orientation_weight=0.3)
+    posture = tasks.PostureTask(robot.q_neutral, gain=1.0, priority=1)
+    controller = qpik.Controller(robot, [track, posture], limits)
+    viewer = Viewer(robot, obstacles, port=port)
+
+    def step(q: np.ndarray, target: np.ndarray, dt: float) -> np.ndarray:
+        track.set_target(target)
+        return controller.step(q, dt)
+
+    print(f"qpik view: {robot.name} at {viewer.url} (drag the gizmo; Ctrl-C to stop)", flush=True)
+    try:
+        viewer.follow(step, duration=seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.close()
+    return 0
 
 
 def _mpc_demo(plot: str) -> int:

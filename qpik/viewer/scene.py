@@ -1,0 +1,166 @@
+r"""A live 3D view of a robot in the browser (viser, the optional ``view`` extra).
+
+:class:`Viewer` draws the arm from its collision geometry (every shape of
+``robot.geometry`` in its link's pose), the obstacles, a grid, and a gizmo for the
+target that a person drags in the page. :meth:`Viewer.show` moves the links to a
+configuration and colours the hand by the manipulability there (green when far from a
+singularity, red at one: the inverse condition number of J on the twist rows the hand
+moves along), also printed in the side panel. :meth:`Viewer.follow` runs a controller
+on the gizmo in real time; ``qpik view ROBOT`` does that from the command line.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from qpik import spatial
+from qpik.collision.obstacle import Obstacle
+from qpik.collision.pairs import placed
+from qpik.exceptions import InvalidInputError
+from qpik.manipulability import manipulability
+from qpik.robot import Robot
+from qpik.viewer.meshes import triangles
+
+_ARM, _OBSTACLE = (170, 180, 195), (230, 150, 60)
+
+
+def _colour(score: float) -> tuple[int, int, int]:
+    """Red (0, singular) to green (≥ 0.2, well conditioned)."""
+    s = float(np.clip(score / 0.2, 0.0, 1.0))
+    return int(220 * (1 - s) + 40 * s), int(60 * (1 - s) + 190 * s), 60
+
+
+class Viewer:
+    """The robot, its obstacles and a target gizmo in a viser scene at ``http://host:port``.
+
+    ``frame`` is the hand (default the tip): its shapes take the manipulability colour and
+    the gizmo starts at its pose. ``port`` 0 picks a free port (``url`` says which).
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        obstacles: Sequence[Obstacle] = (),
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        frame: str | None = None,
+    ) -> None:
+        try:
+            import viser
+        except ImportError:
+            raise InvalidInputError("the viewer needs viser: pip install -e '.[view]'") from None
+        if not robot.geometry:
+            raise InvalidInputError(f"robot {robot.name!r} has no geometry to draw (see robot.attach)")
+        self.robot = robot
+        self.frame = robot.tip if frame is None else frame
+        if self.frame not in robot.frame_names:
+            raise InvalidInputError(f"frame {self.frame!r} is not one of {robot.frame_names}")
+        self.server = viser.ViserServer(host=host, port=port or _free_port(), verbose=False)
+        self.url = f"http://{host}:{self.server.get_port()}"
+        scene = self.server.scene
+        middle = 0.5 * robot.fk(robot.q_neutral, self.frame)[:3, 3]  # between the base and the hand
+
+        @self.server.on_client_connect
+        def _aim(client: Any) -> None:  # each page opens looking at the arm from the front right
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+            client.camera.position = tuple(middle + np.array([1.3, -1.3, 0.6]))
+            client.camera.look_at = tuple(middle)
+
+        scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        self._rows = list(robot.twist_rows(self.frame))
+        self._hand = {g.name for g in robot.geometry if g.frame == self.frame}
+        self._links: dict[str, Any] = {}
+        for item in robot.geometry:
+            vertices, faces = triangles(item.shape)
+            self._links[item.name] = scene.add_mesh_simple(
+                f"/robot/{item.name}", vertices, faces, color=_ARM, side="double"
+            )
+        for obstacle in obstacles:
+            vertices, faces = triangles(obstacle.shape)
+            handle = scene.add_mesh_simple(
+                f"/obstacles/{obstacle.name}", vertices, faces, color=_OBSTACLE, opacity=0.7, side="double"
+            )
+            _place(handle, obstacle.pose)
+        self.obstacles = tuple(obstacles)
+        self.gizmo = scene.add_transform_controls("/target", scale=0.15)
+        self._readout = self.server.gui.add_markdown("manipulability: –")
+        self.q = robot.q_neutral.copy()
+        self.show(self.q)
+        self.set_target(robot.fk(self.q, self.frame))
+
+    def show(self, q: Any) -> float:
+        """Move the links to ``q``; colour the hand and print the manipulability there, which
+        is returned."""
+        self.q = np.array(q, dtype=float)
+        J = self.robot.jacobian(self.q, self.frame)[self._rows]
+        score = manipulability(J, "inverse_condition")
+        with self.server.atomic():
+            for item in self.robot.geometry:
+                handle = self._links[item.name]
+                _place(handle, placed(self.robot, item, self.q))
+                if item.name in self._hand:
+                    handle.color = _colour(score)
+        self._readout.content = f"**{self.robot.name}**  \nmanipulability (inverse condition): {score:.3f}"
+        return score
+
+    @property
+    def target(self) -> np.ndarray:
+        """The gizmo's pose (4×4): where a person dragged it."""
+        w, x, y, z = self.gizmo.wxyz
+        return spatial.transform(
+            spatial.matrix_from_quat(np.array([w, x, y, z])), np.array(self.gizmo.position)
+        )
+
+    def set_target(self, T: Any) -> None:
+        """Put the gizmo at the pose ``T`` (4×4)."""
+        T = np.asarray(T, dtype=float)
+        self.gizmo.position = tuple(T[:3, 3])
+        self.gizmo.wxyz = tuple(spatial.quat_from_matrix(T[:3, :3]))
+
+    def link_poses(self) -> dict[str, np.ndarray]:
+        """Each shape's pose (4×4) as the scene holds it now."""
+        out = {}
+        for name, handle in self._links.items():
+            w, x, y, z = handle.wxyz
+            out[name] = spatial.transform(
+                spatial.matrix_from_quat(np.array([w, x, y, z])), np.array(handle.position)
+            )
+        return out
+
+    def follow(
+        self,
+        step: Callable[[np.ndarray, np.ndarray, float], np.ndarray],
+        rate: float = 100.0,
+        duration: float | None = None,
+    ) -> np.ndarray:
+        """Run in real time at ``rate`` Hz: every tick, ``q̇ = step(q, target, dt)`` (a
+        controller given the gizmo's pose), integrate, show. Until ``duration`` seconds
+        have passed (None: until interrupted); returns the last q."""
+        dt, start = 1.0 / rate, time.perf_counter()
+        tick = start
+        while duration is None or time.perf_counter() - start < duration:
+            q = self.robot.integrate(self.q, step(self.q, self.target, dt), dt)
+            self.show(q)
+            tick += dt
+            time.sleep(max(0.0, tick - time.perf_counter()))
+        return self.q
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+def _place(handle: Any, T: np.ndarray) -> None:
+    handle.position = tuple(T[:3, 3])
+    handle.wxyz = tuple(spatial.quat_from_matrix(T[:3, :3]))
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
