@@ -99,7 +99,8 @@ def main() -> None:
         f"Panda in MuJoCo, {args.actuators} servos, qpik at {1 / DT:g} Hz on the measured state, {t[-1]:g} s"
     )
     print(
-        f"  hand position error after the first 0.5 s: RMS {np.sqrt(np.mean(errors[settled] ** 2)) * 1e3:.3f} mm, "
+        f"  hand position error after the first 0.5 s: "
+        f"RMS {np.sqrt(np.mean(errors[settled] ** 2)) * 1e3:.3f} mm, "
         f"max {errors[settled].max() * 1e3:.3f} mm"
     )
     print(f"  servo lag (|q_sim − q_commanded|, largest joint): median {np.median(lag) * 1e3:.3f} mrad")

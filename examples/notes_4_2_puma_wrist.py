@@ -52,14 +52,14 @@ for name in methods:
     )
 
 fig, axes = gallery.figure(1, 2, 11, 4)
-for name in methods:
-    axes[0, 0].loglog(theta5, rates[name], label=name)
-    axes[0, 1].semilogx(theta5, misses[name], label=name)
 axes[0, 0].loglog(theta5, 0.2 / np.sin(theta5), "k:", lw=0.8, label="0.2 / sin θ5")
-axes[0, 0].set_ylabel("largest joint rate (rad/s)")
-axes[0, 1].set_ylabel("‖J q̇ − ẋ‖ (twist not delivered)")
-for ax in axes[0]:
-    ax.set_xlabel("θ5 (rad)")
-    ax.invert_xaxis()
-    ax.legend(fontsize=8)
+gallery.towards_singularity(
+    axes[0],
+    theta5,
+    rates,
+    misses,
+    "θ5 (rad)",
+    "largest joint rate (rad/s)",
+    "‖J q̇ − ẋ‖ (twist not delivered)",
+)
 gallery.save(fig, "§4.2: the PUMA wrist singularity at θ5 = 0", args.plot)

@@ -57,14 +57,7 @@ print(f"the damped bound ‖ẋ‖/(2√λ) = {SPEED / (2 * np.sqrt(LAMBDA)):.3f
 
 fig, axes = gallery.figure(1, 2, 11, 4)
 shown = np.maximum(angles, 1e-8)  # θ = 0 drawn at the right edge of the (reversed) log axis
-for name in rates:
-    axes[0, 0].loglog(shown, rates[name], label=name)
-    axes[0, 1].semilogx(shown, missed[name], label=name)
 axes[0, 0].axhline(SPEED / (2 * np.sqrt(LAMBDA)), color="k", ls=":", lw=0.8, label="‖ẋ‖ / (2√λ)")
-axes[0, 0].set_ylabel("‖q̇‖ (rad/s)")
-axes[0, 1].set_ylabel("‖J q̇ − ẋ‖ (m/s)")
-for ax in axes[0]:
-    ax.set_xlabel("θ2 = θ3 (rad; θ = 0 at the right edge)")
-    ax.invert_xaxis()
-    ax.legend(fontsize=8)
+axis = "θ2 = θ3 (rad; θ = 0 at the right edge)"
+gallery.towards_singularity(axes[0], shown, rates, missed, axis, "‖q̇‖ (rad/s)", "‖J q̇ − ẋ‖ (m/s)")
 gallery.save(fig, "§4.3: three pseudo-inverses as the three-link arm stretches out", args.plot)

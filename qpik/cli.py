@@ -288,7 +288,7 @@ def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None) -
     if obstacle:
         hand = robot.fk(robot.q_neutral)[:3, 3]
         box = Obstacle(
-            Box([0.1, 0.3, 0.3]), pose=qpik.spatial.translation(hand + [0.25, 0.0, 0.0]), name="box"
+            Box([0.1, 0.3, 0.3]), pose=qpik.spatial.translation(hand + np.array([0.25, 0.0, 0.0])), name="box"
         )
         obstacles.append(box)
         limits.append(qc.CollisionAvoidance([box], min_distance=0.01))

@@ -31,6 +31,29 @@ def figure(rows: int = 1, cols: int = 2, width: float = 10.0, height: float = 4.
     return plt.subplots(rows, cols, figsize=(width, height), squeeze=False)
 
 
+def towards_singularity(
+    axes: Any,
+    x: Any,
+    rates: dict[str, Any],
+    missed: dict[str, Any],
+    xlabel: str,
+    rate_label: str,
+    miss_label: str,
+) -> None:
+    """Two panels against a parameter that shrinks towards a singularity (reversed log
+    axis): each method's joint rates (log) on the left, what it fails to deliver on the
+    right."""
+    for name in rates:
+        axes[0].loglog(x, rates[name], label=name)
+        axes[1].semilogx(x, missed[name], label=name)
+    axes[0].set_ylabel(rate_label)
+    axes[1].set_ylabel(miss_label)
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.invert_xaxis()
+        ax.legend(fontsize=8)
+
+
 def save(fig: Any, title: str, path: str) -> None:
     """Title, lay out and save ``fig`` to ``path`` (nothing when it is ''), and say where."""
     import matplotlib.pyplot as plt

@@ -131,19 +131,24 @@ def test_obstacle_example_reaches_the_free_targets() -> None:
     assert run.to_box.min() < run.min_distance + 1e-3  # and the box was pressed against
 
 
-@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
-def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
-    source = (ROOT / "examples" / script).read_text()
-    quick = ["--quick"] if "--quick" in source else []  # the gallery's scripts take a smaller case
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / script), *quick],
+def _example(script: str, arguments: list[str], folder: Path) -> subprocess.CompletedProcess[str]:
+    """``examples/script`` run headless in ``folder``, as a user would from a shell."""
+    return subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script), *arguments],
         capture_output=True,
         text=True,
         timeout=600,
         check=True,
-        cwd=tmp_path,
+        cwd=folder,
         env={"MPLBACKEND": "Agg", "PATH": "", "HOME": str(Path.home())},
     )
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
+def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
+    source = (ROOT / "examples" / script).read_text()
+    quick = ["--quick"] if "--quick" in source else []  # the gallery's scripts take a smaller case
+    result = _example(script, quick, tmp_path)
     saved = [line.rsplit(" ", 1)[-1] for line in result.stdout.splitlines() if "saved to" in line]
     assert result.stdout.strip() and all((tmp_path / name).stat().st_size > 10_000 for name in saved)
     assert saved or not quick  # every script of the gallery saves its figure
@@ -163,21 +168,7 @@ def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.Ca
 @pytest.mark.parametrize("actuators", ["velocity", "position"])
 def test_mujoco_in_the_loop_tracks_on_the_measured_state(actuators: str, tmp_path: Path) -> None:
     pytest.importorskip("mujoco")
-    result = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "examples" / "mujoco_closed_loop.py"),
-            "--quick",
-            "--actuators",
-            actuators,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=True,
-        cwd=tmp_path,
-        env={"MPLBACKEND": "Agg", "PATH": "", "HOME": str(Path.home())},
-    )
+    result = _example("mujoco_closed_loop.py", ["--quick", "--actuators", actuators], tmp_path)
     rms = float(result.stdout.split("RMS ")[1].split(" mm")[0])
     gap = float(result.stdout.split("MuJoCo's own site: ")[1].split(" m")[0])
     assert rms < 1.0 and gap < 1e-9  # mm; and qpik's fk of the simulated q is MuJoCo's site

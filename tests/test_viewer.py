@@ -65,3 +65,19 @@ def test_qpik_view_runs_headless_and_names_bad_arguments() -> None:
         [sys.executable, "-m", "qpik.cli", "view", "panda", "--seconds", "-1"], capture_output=True, text=True
     )
     assert bad.returncode == 2 and bad.stderr.strip().startswith("qpik: --seconds must be > 0")
+
+
+def test_a_robot_without_geometry_is_drawn_as_capsules_between_its_frames() -> None:
+    bare = qpik.Robot.from_urdf(qpik.robots.ur5e().to_urdf(), geometry=False)
+    assert not bare.geometry
+    viewer = Viewer(bare, port=0)
+    try:
+        assert len(viewer.drawn) >= 4
+        q = bare.q_neutral + 0.2
+        viewer.show(q)
+        for item in viewer.drawn:
+            np.testing.assert_allclose(
+                viewer.link_poses()[item.name], bare.fk(q, item.frame) @ item.offset, atol=1e-6
+            )
+    finally:
+        viewer.close()

@@ -55,7 +55,7 @@ def _cylinder(radius: float, length: float) -> Triangles:
     around = np.linspace(0.0, 2 * np.pi, _AROUND, endpoint=False)
     circle = np.column_stack((radius * np.cos(around), radius * np.sin(around)))
     bottom = np.column_stack((circle, np.full(_AROUND, -0.5 * length)))
-    top = bottom + [0.0, 0.0, length]
+    top = bottom + np.array([0.0, 0.0, length])
     vertices, faces = _bands(np.vstack((bottom, top)), 2)
     centres = np.array([[0.0, 0.0, -0.5 * length], [0.0, 0.0, 0.5 * length]])
     c0, c1 = len(vertices), len(vertices) + 1

@@ -1,7 +1,8 @@
 r"""A live 3D view of a robot in the browser (viser, the optional ``view`` extra).
 
 :class:`Viewer` draws the arm from its collision geometry (every shape of
-``robot.geometry`` in its link's pose), the obstacles, a grid, and a gizmo for the
+``robot.geometry`` in its link's pose; capsules between its frames when it has none),
+the obstacles, a grid, and a gizmo for the
 target that a person drags in the page. :meth:`Viewer.show` moves the links to a
 configuration and colours the hand by the manipulability there (green when far from a
 singularity, red at one: the inverse condition number of J on the twist rows the hand
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from qpik import spatial
+from qpik.collision.geometry import capsules_between_origins
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import placed
 from qpik.exceptions import InvalidInputError
@@ -53,9 +55,10 @@ class Viewer:
             import viser
         except ImportError:
             raise InvalidInputError("the viewer needs viser: pip install -e '.[view]'") from None
-        if not robot.geometry:
-            raise InvalidInputError(f"robot {robot.name!r} has no geometry to draw (see robot.attach)")
         self.robot = robot
+        # what is drawn: the collision model, or for a robot without one (a URDF without
+        # <collision>) 3 cm capsules between its frames' origins, for the eye only
+        self.drawn = robot.geometry or tuple(capsules_between_origins(robot, 0.03))
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise InvalidInputError(f"frame {self.frame!r} is not one of {robot.frame_names}")
@@ -72,9 +75,9 @@ class Viewer:
 
         scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
         self._rows = list(robot.twist_rows(self.frame))
-        self._hand = {g.name for g in robot.geometry if g.frame == self.frame}
+        self._hand = {g.name for g in self.drawn if g.frame == self.frame}
         self._links: dict[str, Any] = {}
-        for item in robot.geometry:
+        for item in self.drawn:
             vertices, faces = triangles(item.shape)
             self._links[item.name] = scene.add_mesh_simple(
                 f"/robot/{item.name}", vertices, faces, color=_ARM, side="double"
@@ -99,7 +102,7 @@ class Viewer:
         J = self.robot.jacobian(self.q, self.frame)[self._rows]
         score = manipulability(J, "inverse_condition")
         with self.server.atomic():
-            for item in self.robot.geometry:
+            for item in self.drawn:
                 handle = self._links[item.name]
                 _place(handle, placed(self.robot, item, self.q))
                 if item.name in self._hand:
