@@ -54,8 +54,9 @@ _BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that 
 
 @dataclass(slots=True)
 class StepInfo:
-    """What happened in one step. ``controller.last`` is a new one every step, holding its
-    own copies (``errors`` included), so a log of them keeps every step's values."""
+    """What happened in one step. ``controller.last`` gives a new one each time it is read,
+    holding its own copies (``errors`` included), so a log of them keeps every step's
+    values."""
 
     status: str = "not run"
     iterations: int = 0
@@ -142,6 +143,14 @@ class Controller:
             level.solver = solver
         self._solver_name = name
 
+    @property
+    def last(self) -> StepInfo:
+        """What happened in the last step, as a copy that later steps leave alone."""
+        info = self._info
+        return StepInfo(
+            info.status, info.iterations, info.solve_time, info.levels, info.relaxed, info.errors.copy(), info.tasks
+        )
+
     def reset(self) -> None:
         """Forget the previous command (acceleration limits start from rest again)."""
         self.problem.qd_prev[...] = 0.0
@@ -155,7 +164,7 @@ class Controller:
         self._dt = math.nan
         self._unready = [t for t in self._tasks if not t.ready]
         self._error_tasks = tuple(self.problem.error_tasks)
-        self.last = StepInfo(errors=self.problem.errors.copy(), tasks=self._error_tasks)
+        self._info = StepInfo(errors=self.problem.errors, tasks=self._error_tasks)  # rewritten every step
         self._projector = _projector(self.problem)
         self._project = self._projector.trigger
         self._unprojected = self._projector.inputs[0]
@@ -181,7 +190,6 @@ class Controller:
                 constraint.update(q)
         problem.q[...] = q
         problem.trigger()
-        self.last = StepInfo(errors=problem.errors.copy(), tasks=self._error_tasks)
         problem.select_rows()
         if not math.isfinite(problem.check.item()):
             joint_vector(q, self.robot.n)
@@ -201,11 +209,11 @@ class Controller:
             qd = self._relax_rows(exc)
             relaxed = True
         problem.qd_prev[...] = qd
-        self.last.relaxed = relaxed
+        self._info.relaxed = relaxed
         return qd
 
     def _solve(self) -> np.ndarray:
-        last = self.last
+        last = self._info
         levels = self.problem.levels
         top = levels[0]
         qd = self._solve_level(top)

@@ -50,7 +50,9 @@ class HorizonLQ:
             self.box.lo[...], self.box.hi[...] = -step, step
         stop = np.isfinite(limits.v) & (np.isfinite(limits.lo) | np.isfinite(limits.hi))
         self._stop = np.where(stop, limits.v / np.where(finite, limits.a, 1.0), 0.0)
-        self._implied_args = [x.ctypes.data for x in (limits.lo, limits.hi, limits.v, limits.a, self._stop)]
+        self._state, self._rate = np.zeros(n), np.zeros(n)  # implied()'s inputs, bound once
+        arrays = (limits.lo, limits.hi, limits.v, limits.a, self._stop, self._state, self._rate)
+        self._implied_args = [x.ctypes.data for x in arrays]
 
     def implied(self, q0: np.ndarray, qd_prev: np.ndarray) -> bool:
         r"""Whether every row of the horizon besides the input bounds holds for every input
@@ -61,18 +63,8 @@ class HorizonLQ:
         :math:`|\dot q_{prev}| + N a \Delta t`."""
         library = self.box.library
         assert library is not None
-        q0, qd_prev = np.ascontiguousarray(q0), np.ascontiguousarray(qd_prev)
-        return bool(
-            library.qpik_box_implied(
-                self.n,
-                self.N,
-                self.dt,
-                int(self.braked),
-                *self._implied_args,
-                q0.ctypes.data,
-                qd_prev.ctypes.data,
-            )
-        )
+        self._state[...], self._rate[...] = q0, qd_prev
+        return bool(library.qpik_box_implied(self.n, self.N, self.dt, int(self.braked), *self._implied_args))
 
     def solve(
         self, q0: np.ndarray, qd_prev: np.ndarray, guess: np.ndarray, stage: StageModel

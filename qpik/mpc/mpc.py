@@ -54,7 +54,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from qpik._checks import joint_vector, positive
+from qpik._checks import joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.constraints.collision_avoidance import CollisionAvoidance
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
@@ -133,6 +133,8 @@ class MPC:
         if method not in METHODS:
             raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
         self.tasks, self.constraints = list(tasks), list(constraints)
+        self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
+        self._shape = (robot.n,)
         if not self.tasks:
             raise InvalidInputError("an MPC needs at least one task")
         for task in self.tasks:
@@ -223,10 +225,13 @@ class MPC:
 
     def step(self, q: Any) -> np.ndarray:
         """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``."""
-        q = joint_vector(q, self.robot.n)
-        for task in self.tasks:
-            if not task.ready:
-                raise InvalidInputError(f"{task!r} has no target yet: set it before step()")
+        q = vector_fast(q, self._shape, "q")
+        if not math.isfinite(float(q @ q)):  # NaN or inf somewhere: say where
+            joint_vector(q, self.robot.n)
+        if self._unready:
+            self._unready = [t for t in self._unready if not t.ready]
+            if self._unready:
+                raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
         start = time.perf_counter()
         last = self.last
         last.iterations, last.qps, last.structured, last.relaxed = 0, 0, 0, False
