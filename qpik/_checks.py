@@ -49,8 +49,12 @@ def vector_fast(value: Any, shape: tuple[int], name: str) -> np.ndarray:
     scalar that any NaN or inf would reach (a sum, a dot product) and call
     :func:`finite_array` only when that scalar is not finite.
     """
-    if type(value) is np.ndarray and value.shape == shape and value.dtype is FLOAT64:
-        return value
+    if (
+        type(value) is np.ndarray
+        and value.shape == shape
+        and (value.dtype is FLOAT64 or value.dtype == FLOAT64)
+    ):
+        return value  # (an unpickled array's float64 is equal to numpy's but not the same object)
     return finite_array(value, name, shape)
 
 

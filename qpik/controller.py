@@ -148,7 +148,13 @@ class Controller:
         """What happened in the last step, as a copy that later steps leave alone."""
         info = self._info
         return StepInfo(
-            info.status, info.iterations, info.solve_time, info.levels, info.relaxed, info.errors.copy(), info.tasks
+            info.status,
+            info.iterations,
+            info.solve_time,
+            info.levels,
+            info.relaxed,
+            info.errors.copy(),
+            info.tasks,
         )
 
     def reset(self) -> None:
