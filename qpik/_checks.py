@@ -42,7 +42,7 @@ def positive_limits(value: Any, name: str) -> np.ndarray:
 FLOAT64 = np.dtype(np.float64)
 
 
-def vector_fast(value: Any, shape: tuple[int], name: str) -> np.ndarray:
+def vector_fast(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     """``value`` itself when it already is a float64 array of ``shape``, else a checked copy.
 
     The fast path does not look for NaN or inf: hot paths call it and then test one
@@ -90,27 +90,36 @@ def non_negative(value: Any, name: str) -> float:
     return number
 
 
-@functools.cache
-def _transform_checker() -> CompiledFunction:
-    """Compiled ``T (row-major 16) -> (‖RRᵀ-I‖² + ‖last row - e4‖² + [det R < 0], sum T)``."""
-    flat = ca.SX.sym("T", 16)
+RIGID_TOL = 1e-6  # how far from a rotation (orthonormal, det +1) a transform's block may be
+
+
+def rigidity_error(flat: ca.SX) -> ca.SX:
+    """``‖RRᵀ-I‖² + ‖last row - e4‖² + [det R < 0]`` of ``T`` (row-major 16, SX): at most
+    ``RIGID_TOL²`` for a rigid transform."""
     T = ca.reshape(flat, 4, 4).T
     R = T[:3, :3]
-    err = (
+    return (
         ca.sumsqr(R @ R.T - ca.DM.eye(3))
         + ca.sumsqr(T[3, :] - ca.DM([[0, 0, 0, 1]]))
         + ca.if_else(ca.det(R) < 0, 1.0, 0.0)
     )
-    return CompiledFunction(dense_function("qpik_rigid_check", [flat], {"error": err, "sum": ca.sum1(flat)}))
 
 
-def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
+@functools.cache
+def _transform_checker() -> CompiledFunction:
+    """Compiled ``T (row-major 16) -> (rigidity_error(T), sum T)``."""
+    flat = ca.SX.sym("T", 16)
+    outputs = {"error": rigidity_error(flat), "sum": ca.sum1(flat)}
+    return CompiledFunction(dense_function("qpik_rigid_check", [flat], outputs))
+
+
+def rigid_transform(value: Any, name: str, tol: float = RIGID_TOL) -> np.ndarray:
     """A 4×4 homogeneous transform whose rotation block is orthonormal with det +1.
 
     ``set_target`` calls this every control step, so the test is one compiled call;
     only a failing matrix is examined in numpy, to say what is wrong with it.
     """
-    T = vector_fast(value, (4, 4), name)  # type: ignore[arg-type]
+    T = vector_fast(value, (4, 4), name)
     check = _transform_checker()
     check.inputs[0][...] = T.reshape(-1)
     check.trigger()
@@ -124,7 +133,7 @@ def rigid_transform(value: Any, name: str, tol: float = 1e-6) -> np.ndarray:
     )
 
 
-def rigid_transforms(values: Any, name: str, count: int, tol: float = 1e-6) -> np.ndarray:
+def rigid_transforms(values: Any, name: str, count: int, tol: float = RIGID_TOL) -> np.ndarray:
     """``count`` 4×4 transforms at once (count, 4, 4), each checked as :func:`rigid_transform`
     does (one compiled call for all of them); the first bad one is named by its index."""
     T = np.asarray(values, dtype=float)

@@ -197,7 +197,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.command == "ik":
         return _ik(robot, args)
     if args.command == "view":
-        return _view(robot, args.port, args.obstacle, args.seconds)
+        return _view(robot, args.port, args.obstacle, args.seconds, args.robot)
     if args.command == "info":
         q = None
         if args.q is not None:
@@ -273,13 +273,14 @@ def _ik(robot: qpik.Robot, args: argparse.Namespace) -> int:
     return 0 if result.success else 1
 
 
-def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None) -> int:
+def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None, source: str) -> int:
     """The viewer with a controller on its gizmo: frame task, posture in the null space,
-    joint limits, and the box (and the arm itself) kept 1 cm away with ``--obstacle``."""
+    joint limits, and the box (and the arm itself) kept 1 cm away with ``--obstacle``. A
+    URDF's ``<visual>`` shapes are drawn when it has some."""
     from qpik import constraints as qc
     from qpik import tasks
     from qpik.collision import Box, Obstacle
-    from qpik.viewer import Viewer
+    from qpik.viewer import Viewer, visual_shapes
 
     if seconds is not None and seconds <= 0:
         raise UsageError(f"--seconds must be > 0, got {seconds}")
@@ -295,7 +296,8 @@ def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None) -
     track = tasks.FrameTask(robot.tip, orientation_weight=0.3)
     posture = tasks.PostureTask(robot.q_neutral, gain=1.0, priority=1)
     controller = qpik.Controller(robot, [track, posture], limits)
-    viewer = Viewer(robot, obstacles, port=port)
+    shapes = visual_shapes(source, robot) if Path(source).is_file() else None
+    viewer = Viewer(robot, obstacles, port=port, shapes=shapes)
 
     def step(q: np.ndarray, target: np.ndarray, dt: float) -> np.ndarray:
         track.set_target(target)

@@ -88,6 +88,12 @@ def test_the_command_line_from_a_shell(tmp_path: Path) -> None:
     urdf.write_text(qpik.robots.panda().to_urdf())
     info = qpik_command("info", str(urdf), "--tip", "tool")
     assert info.returncode == 0 and "panda: 7 joints" in info.stdout and "joint limits" in info.stdout
+    demo = qpik_command("demo", "--robot", str(urdf), "--tip", "tool", "--steps", "60", "--plot", "")
+    assert (
+        demo.returncode == 0
+        and "panda tracks a circle (radius 0.1 m, one lap in 4 s) for 0.6 s" in demo.stdout
+    )
+    assert "manipulability (position) min / max" in demo.stdout
     assert "examples:" in qpik_command("--help").stdout
     bad = qpik_command("info", "panda", "--q", "1")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.count("\n") == 1

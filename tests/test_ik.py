@@ -132,6 +132,16 @@ def test_the_loop_in_c_is_the_loop_in_python(method: str) -> None:
             iteration.native = loop
         np.testing.assert_array_equal(native.q, python.q)
         assert (native.iterations, native.converged) == (python.iterations, python.converged)
+    for bad in (np.full((4, 4), np.nan), 2.0 * np.eye(4)):  # both loops refuse a target that is no pose
+        solver = kind(Target(robot, bad, None, False, checked=False), TOL)
+        iteration = solver._iteration
+        for loop in (iteration.native, None):
+            saved, iteration.native = iteration.native, loop
+            try:
+                with pytest.raises(qpik.InvalidInputError, match="target"):
+                    solver.attempt(robot.q_neutral, np.inf, 25)
+            finally:
+                iteration.native = saved
         assert (native.position_error, native.orientation_error) == (
             python.position_error,
             python.orientation_error,

@@ -81,3 +81,42 @@ def test_a_robot_without_geometry_is_drawn_as_capsules_between_its_frames() -> N
             )
     finally:
         viewer.close()
+
+
+def test_a_urdf_with_visual_meshes_is_drawn_from_them(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``<visual>`` meshes are drawn as their own triangles (here a tetrahedron fanned from
+    an inner point, which a convex hull would drop), on the link they belong to."""
+    import xml.etree.ElementTree as ET
+
+    pytest.importorskip("trimesh")
+    from qpik.viewer import visual_shapes
+
+    points = ["0 0 0", "0.1 0 0", "0 0.1 0", "0 0 0.1", "0.02 0.02 0.02"]
+    faces = ["1 2 5", "1 5 4", "2 3 5", "3 4 5", "1 4 3", "1 3 2"]
+    (tmp_path / "part.obj").write_text(
+        "".join(f"v {p}\n" for p in points) + "".join(f"f {f}\n" for f in faces)
+    )
+    root = ET.fromstring(qpik.robots.ur5e().to_urdf())
+    link = next(x for x in root.iter("link") if x.get("name") == "link3")
+    visual = ET.SubElement(link, "visual", name="part")
+    ET.SubElement(ET.SubElement(visual, "geometry"), "mesh", filename="part.obj")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(ET.tostring(root, encoding="unicode"))
+    robot = qpik.Robot.from_urdf(urdf)
+    shapes = visual_shapes(urdf, robot)
+    assert [(s.name, s.frame) for s in shapes] == [("part", "link3")] and len(shapes[0].shape.vertices) == 5
+    viewer = Viewer(robot, port=0, shapes=shapes)
+    try:
+        assert [item.name for item in viewer.drawn] == ["part"]
+        q = robot.q_neutral + 0.3
+        viewer.show(q)
+        np.testing.assert_allclose(viewer.link_poses()["part"], robot.fk(q, "link3"), atol=1e-6)
+    finally:
+        viewer.close()
+    run = subprocess.run(
+        [sys.executable, "-m", "qpik.cli", "view", str(urdf), "--seconds", "0.5", "--port", "0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr

@@ -1,5 +1,5 @@
 r"""A robot's collision geometry in URDF: ``<collision>`` elements read and written, and
-the ``<disable_collisions>`` of an SRDF.
+the ``<disable_collisions>`` of an SRDF; ``<visual>`` elements read for the viewer.
 
 Reading: ``<box size>``, ``<sphere radius>`` and ``<cylinder radius length>`` become
 :class:`~qpik.collision.Box`, :class:`~qpik.collision.Sphere` and a capsule: a
@@ -34,22 +34,28 @@ from qpik.urdf import floats, origin, read
 
 
 def read_geometry(
-    source: str | Path, links: Iterable[str], package_dirs: Sequence[str | Path] = ()
+    source: str | Path,
+    links: Iterable[str],
+    package_dirs: Sequence[str | Path] = (),
+    element: str = "collision",
 ) -> list[LinkGeometry]:
     """The collision shapes of the URDF's ``links`` (each attached to the frame of its link's
-    name), named ``<collision name>`` or ``<link>_<k>``."""
+    name), named ``<collision name>`` or ``<link>_<k>``. With ``element="visual"``, the
+    ``<visual>`` shapes instead, for drawing: the same primitives, and meshes as their
+    triangles (not their hulls)."""
     root = read(source)
     folder = _folder(source)
     wanted = set(links)
+    visual = element == "visual"
     model: list[LinkGeometry] = []
     for link in root.findall("link"):
         name = link.get("name") or ""
         if name in wanted:
             found = [
-                _collision(name, k, element, folder, package_dirs)
-                for k, element in enumerate(link.findall("collision"))
+                _collision(name, k, node, folder, package_dirs, element, convex=not visual)
+                for k, node in enumerate(link.findall(element))
             ]
-            model += _capsules(name, found)
+            model += found if visual else _capsules(name, found)
     return model
 
 
@@ -81,9 +87,15 @@ def _resolve(filename: str, folder: Path | None, package_dirs: Sequence[str | Pa
 
 
 def _collision(
-    link: str, k: int, element: ET.Element, folder: Path | None, package_dirs: Sequence[str | Path]
+    link: str,
+    k: int,
+    element: ET.Element,
+    folder: Path | None,
+    package_dirs: Sequence[str | Path],
+    kind: str = "collision",
+    convex: bool = True,
 ) -> LinkGeometry:
-    where = f"link {link!r} collision {k}"
+    where = f"link {link!r} {kind} {k}"
     name = element.get("name") or f"{link}_{k}"
     geometry = element.find("geometry")
     shapes = [] if geometry is None else list(geometry)
@@ -101,7 +113,7 @@ def _collision(
     elif node.tag == "mesh":
         path = _resolve(node.get("filename") or "", folder, package_dirs, where)
         scale = floats(node.get("scale"), 3, 1.0, f"{where} mesh scale")
-        shape = Mesh.load(path, scale=scale)
+        shape = Mesh.load(path, scale=scale, convex=convex)
     else:
         raise InvalidInputError(f"URDF {where}: unknown shape <{node.tag}>")
     return LinkGeometry(name, link, shape, origin(element, where))

@@ -18,7 +18,9 @@ from abc import ABC, abstractmethod
 import casadi as ca
 import numpy as np
 
+from qpik._checks import RIGID_TOL, rigid_transform, rigidity_error
 from qpik.compiled import CompiledFunction, dense_function
+from qpik.exceptions import InvalidInputError
 from qpik.ik.native import Workspace, native_loop
 from qpik.ik.target import Target, symbolic_error
 from qpik.robot import Robot
@@ -27,6 +29,13 @@ _CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, str, bool], _Iteration]
     weakref.WeakKeyDictionary()
 )
 _STALLED = 1e-14  # rad: a step this small ends an attempt
+_BAD_START, _BAD_TARGET = -1, -2  # what the C loop returns for a start or a target it refuses
+
+
+def _reject(target: Target) -> None:
+    """Raise the named error for a target the iteration found not rigid (or not finite)."""
+    rigid_transform(target.pose, "target")
+    raise InvalidInputError(f"target is not a rigid transform:\n{target.pose}")  # (at the tolerance's edge)
 
 
 class Attempt:
@@ -53,6 +62,7 @@ class _Iteration:
         lo[...], hi[...] = robot.q_min, robot.q_max  # read-only on the robot: written once
         out = self.call.outputs
         self.out = (out["q"][:, 0], out["mu"][:, 0], out["p"][:, 0], out["R"][:, 0], out["step"][:, 0])
+        self.rigid = out["rigid"][:, 0]
 
     def run(self, target: Target, q: np.ndarray, tol: float, deadline: float, max_iterations: int) -> Attempt:
         """Iterate from ``q`` (clipped to the limits) until converged, stalled, out of
@@ -64,8 +74,10 @@ class _Iteration:
             workspace = self.workspace
             workspace.settings(tol, _STALLED, max_iterations, deadline)
             k = self.native(workspace.address)
-            if k < 0:
+            if k == _BAD_START:
                 target.start(q)  # raises, naming the bad start
+            if k == _BAD_TARGET:
+                _reject(target)
             converged, p_end, R_end = workspace.result()
             return Attempt(q_in.copy(), k, converged, p_end, R_end)
         trigger, clock = self.call.trigger, time.perf_counter
@@ -75,6 +87,8 @@ class _Iteration:
         k = 0
         while True:
             trigger()
+            if k == 0 and not self.rigid[0] <= RIGID_TOL**2:
+                _reject(target)
             if p[0] <= tol and R[0] <= tol:
                 return Attempt(q_in.copy(), k, True, float(p[0]), float(R[0]))
             k += 1
@@ -106,6 +120,8 @@ class IterativeMethod(ABC):
                 "p": ca.norm_2(e[:3]),
                 "R": ca.norm_2(e[3:]) if e.numel() > 3 else ca.SX(0.0),
                 "step": size,
+                # the target's own check, on the first call (NaN or inf anywhere makes it NaN)
+                "rigid": rigidity_error(T) + 0.0 * ca.sum1(T),
             }
             function = dense_function(
                 f"ik_{self.name}_{robot.name}_{target.frame}", [q, T, lo, hi, mu], outputs

@@ -20,6 +20,7 @@ import sys
 import casadi as ca
 import numpy as np
 
+from qpik._checks import RIGID_TOL
 from qpik.compiled import compiler, generated_source, shared_library
 
 _DRIVER = r"""
@@ -35,20 +36,21 @@ static double qpik_now(void) {
 /* Iterate from io[Q..] (clipped to the limits, then overwritten with the attempt's end)
    until the errors are within tol, or max_iterations steps were taken, or the step fell
    below stalled, or the clock passed deadline; io holds the layout of Workspace.
-   Returns the number of steps, or -1 when the start is not finite. */
+   Returns the number of steps, -1 when the start is not finite, -2 when the target is not
+   a rigid transform (the iteration's own check, on its first call). */
 long qpik_ik_attempt(double* io) {
   double* q = io + Q;
   double* settings = io + SETTINGS;
   double* out = io + OUT;
   const double tol = settings[0], stalled = settings[1], deadline = settings[3];
   const long max_iterations = (long)settings[2];
-  casadi_real mu_next, p, R, size, q_next[NQ];
+  casadi_real mu_next, p, R, size, rigid, q_next[NQ];
   const casadi_real* arg[SZ_ARG + 1];
   casadi_real* res[SZ_RES + 1];
   casadi_int iw[SZ_IW + 1];
   casadi_real w[SZ_W + 1];
   arg[0] = q; arg[1] = io + TARGET; arg[2] = io + LO; arg[3] = io + HI; arg[4] = io + MU;
-  res[0] = q_next; res[1] = &mu_next; res[2] = &p; res[3] = &R; res[4] = &size;
+  res[0] = q_next; res[1] = &mu_next; res[2] = &p; res[3] = &R; res[4] = &size; res[5] = &rigid;
   for (long i = 0; i < NQ; ++i) {
     if (!isfinite(q[i])) return -1;
     q[i] = fmin(fmax(q[i], io[LO + i]), io[HI + i]);
@@ -57,6 +59,7 @@ long qpik_ik_attempt(double* io) {
   long k = 0;
   for (;;) {
     ITERATION(arg, res, iw, w, 0);
+    if (k == 0 && !(rigid <= RIGID2)) return -2;  /* the target is no rigid transform */
     out[0] = p; out[1] = R;
     if (p <= tol && R <= tol) { out[2] = 1.0; return k; }
     ++k;
@@ -99,7 +102,7 @@ class Workspace:
 
 
 def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
-    """The C loop around ``function`` (inputs q, T, lo, hi, mu; outputs q, mu, p, R, step,
+    """The C loop around ``function`` (inputs q, T, lo, hi, mu; outputs q, mu, p, R, step, rigid,
     as :class:`qpik.ik.iteration.IterativeMethod` builds it), called with
     ``workspace.address``; None without a compiler or off Linux (where
     ``perf_counter`` may not read ``CLOCK_MONOTONIC``)."""
@@ -112,6 +115,7 @@ def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr
         "SZ_IW": function.sz_iw(),
         "SZ_W": function.sz_w(),
         "ITERATION": function.name(),
+        "RIGID2": repr(RIGID_TOL**2),
         **workspace.offsets,
     }
     defines = "".join(f"#define {key} {value}\n" for key, value in sizes.items())

@@ -23,6 +23,7 @@ from qpik.ik.target import Target
 from qpik.robot import Robot
 
 METHODS = ("dls", "newton", "qp", "direct")
+ITERATED = ("dls", "newton")  # their compiled iteration checks the target itself
 ITERATIONS = {"dls": 25, "newton": 30, "qp": 50, "direct": 500}  # per attempt, by default
 MAX_RESTARTS = 100  # without a time limit, unless restarts= says how many
 
@@ -67,7 +68,7 @@ def solve_ik(
     limit = _restarts(restarts, timeout)
     budget_time = math.inf if timeout is None else positive(timeout, "timeout")
     budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
-    goal = Target(robot, target, frame, position_only)
+    goal = Target(robot, target, frame, position_only, checked=method not in ITERATED)
     solver: Any
     if method == "dls":
         solver = DampedLeastSquares(goal, tol)

@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from qpik import spatial
-from qpik._checks import rigid_transform
+from qpik._checks import rigid_transform, vector_fast
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.robot import Robot
 
@@ -25,12 +25,16 @@ class Target:
     """The target pose of one solve on ``robot``'s ``frame`` and the arrays its methods share:
     ``lo``/``hi`` (the limits), ``T`` (the target, row-major, 16), the error and its rows."""
 
-    def __init__(self, robot: Robot, target: Any, frame: str | None, position_only: bool) -> None:
+    def __init__(
+        self, robot: Robot, target: Any, frame: str | None, position_only: bool, checked: bool = True
+    ) -> None:
         self.robot = robot
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise FrameNotFoundError(self.frame, robot.frame_names)
-        self.pose = rigid_transform(target, "target")
+        # checked=False: only shape and type here; the method's compiled iteration checks
+        # that the pose is rigid and finite on its first call (qpik.ik.iteration)
+        self.pose = rigid_transform(target, "target") if checked else vector_fast(target, (4, 4), "target")
         self.position_only = bool(position_only)
         self.rows = 3 if position_only else 6
         self.lo, self.hi = robot.q_min, robot.q_max

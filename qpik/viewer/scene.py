@@ -14,14 +14,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from qpik import spatial
-from qpik.collision.geometry import capsules_between_origins
+from qpik.collision.geometry import LinkGeometry, capsules_between_origins
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import placed
+from qpik.collision.urdf_geometry import read_geometry
 from qpik.exceptions import InvalidInputError
 from qpik.manipulability import manipulability
 from qpik.robot import Robot
@@ -40,7 +42,9 @@ class Viewer:
     """The robot, its obstacles and a target gizmo in a viser scene at ``http://host:port``.
 
     ``frame`` is the hand (default the tip): its shapes take the manipulability colour and
-    the gizmo starts at its pose. ``port`` 0 picks a free port (``url`` says which).
+    the gizmo starts at its pose. ``shapes`` replaces what is drawn (default the collision
+    geometry), e.g. ``visual_shapes(urdf, robot)``. ``port`` 0 picks a free port (``url``
+    says which).
     """
 
     def __init__(
@@ -50,15 +54,16 @@ class Viewer:
         host: str = "127.0.0.1",
         port: int = 8080,
         frame: str | None = None,
+        shapes: Sequence[LinkGeometry] | None = None,
     ) -> None:
         try:
             import viser
         except ImportError:
             raise InvalidInputError("the viewer needs viser: pip install -e '.[view]'") from None
         self.robot = robot
-        # what is drawn: the collision model, or for a robot without one (a URDF without
-        # <collision>) 3 cm capsules between its frames' origins, for the eye only
-        self.drawn = robot.geometry or tuple(capsules_between_origins(robot, 0.03))
+        # what is drawn: ``shapes`` (a URDF's visual meshes, say), else the collision model,
+        # else (a URDF without <collision>) 3 cm capsules between the frames, for the eye only
+        self.drawn = tuple(shapes or robot.geometry or capsules_between_origins(robot, 0.03))
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise InvalidInputError(f"frame {self.frame!r} is not one of {robot.frame_names}")
@@ -167,3 +172,11 @@ def _free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return int(probe.getsockname()[1])
+
+
+def visual_shapes(
+    source: str | Path, robot: Robot, package_dirs: Sequence[str | Path] = ()
+) -> list[LinkGeometry]:
+    """The ``<visual>`` shapes of a URDF file (or text) on ``robot``'s links, meshes as their
+    triangles (trimesh reads them, the ``mesh`` extra): what to draw for a robot read from it."""
+    return read_geometry(source, robot.frame_names, package_dirs, element="visual")
