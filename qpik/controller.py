@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import casadi as ca
@@ -146,16 +146,7 @@ class Controller:
     @property
     def last(self) -> StepInfo:
         """What happened in the last step, as a copy that later steps leave alone."""
-        info = self._info
-        return StepInfo(
-            info.status,
-            info.iterations,
-            info.solve_time,
-            info.levels,
-            info.relaxed,
-            info.errors.copy(),
-            info.tasks,
-        )
+        return replace(self._info, errors=self._info.errors.copy())
 
     def reset(self) -> None:
         """Forget the previous command (acceleration limits start from rest again)."""

@@ -332,11 +332,12 @@ def _checked(constraint: Constraint, rows: Any, n: int) -> ConstraintRows:
                 f"{constraint!r}: {name} must have {n} values (one per joint), got shape {shape(value)}"
             )
     if rows.C is not None:
-        r = shape(rows.C)[0] if len(shape(rows.C)) == 2 else -1
-        if len(shape(rows.C)) != 2 or shape(rows.C)[1] != n:
+        size = shape(rows.C)
+        if len(size) != 2 or size[1] != n:
             raise InvalidInputError(
-                f"{constraint!r}: C must have {n} columns (one per joint), got shape {shape(rows.C)}"
+                f"{constraint!r}: C must have {n} columns (one per joint), got shape {size}"
             )
+        r = size[0]
         for name in ("l", "u"):
             value = getattr(rows, name)
             if value is not None and shape(value) not in ((r,), (r, 1), (), (1,), (1, 1)):

@@ -153,10 +153,8 @@ class Robot:
             for i, joint in enumerate(self.joints)
         ]
         neutral = limits.get("q_neutral")
-        if neutral is None:
-            lo = np.array([j.q_min for j in joints])
-            hi = np.array([j.q_max for j in joints])
-            neutral = np.clip(self.q_neutral, lo, hi) if {"q_min", "q_max"} & set(values) else self.q_neutral
+        if neutral is None:  # the old one, moved inside new position limits if need be
+            neutral = np.clip(self.q_neutral, [j.q_min for j in joints], [j.q_max for j in joints])
         robot = Robot(joints, self.steps, self.tip, self.name, neutral, self.dh, self.convention, self.jit)
         robot._geometry = list(self._geometry)
         robot._disabled = set(self._disabled)
