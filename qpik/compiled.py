@@ -4,7 +4,7 @@
 output of a CasADi ``Function`` through CasADi's buffer interface, so a call is
 "write inputs in place, trigger, read outputs in place": no argument conversion,
 no allocation. With a C compiler on the machine the function is first turned
-into C, compiled with ``-O2`` into a shared library and loaded with
+into C, compiled with ``-O3`` into a shared library and loaded with
 ``casadi.external``; the library is cached on disk under a hash of the generated
 code, so the same model compiles once per machine. Without a compiler (or with
 ``QPIK_JIT=0``) the same buffers drive CasADi's virtual machine.
@@ -32,7 +32,10 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 Mode = Literal["compiled", "vm"]
-_FLAGS = ("-O2", "-fPIC", "-shared")
+# -fno-semantic-interposition: CasADi's helpers (casadi_fmax, casadi_copy, ...) are global
+# functions, which a shared library must otherwise call through the PLT and may not
+# inline; measured on the collision rows of the Panda: 18 µs at -O2, 10 µs with these
+_FLAGS = ("-O3", "-fno-semantic-interposition", "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -53,7 +56,7 @@ def compiler() -> str | None:
 def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | None:
     """C ``source`` compiled into a shared library (cached on disk under a hash of the
     source, the flags and CasADi's version), or None when there is no compiler or the
-    build fails. ``flags`` go to the compiler after the default ones (``-O2``)."""
+    build fails. ``flags`` go to the compiler after the default ones (``_FLAGS``)."""
     compiler_path = compiler()
     if compiler_path is None:
         return None
@@ -83,15 +86,27 @@ def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | 
     return library
 
 
+# C99's fmax/fmin are library calls unless NaNs are ruled out (-ffinite-math-only, which
+# qpik cannot use: its bounds are ±inf). These inline versions keep their NaN rule (a
+# NaN argument yields the other one) and differ from them at most in the sign of a zero.
+_INLINE_MINMAX = """#include <math.h>
+static inline double qpik_fmax(double x, double y) { return (x > y || y != y) ? x : y; }
+static inline double qpik_fmin(double x, double y) { return (x < y || y != y) ? x : y; }
+#define fmax qpik_fmax
+#define fmin qpik_fmin
+"""
+
+
 def generated_source(function: ca.Function) -> str:
     """CasADi's C code for ``function``: ``int NAME(const casadi_real** arg, casadi_real**
-    res, casadi_int* iw, casadi_real* w, int mem)`` and its helpers, no header."""
+    res, casadi_int* iw, casadi_real* w, int mem)`` and its helpers, no header; ``fmax``
+    and ``fmin`` inline."""
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
         name = f"{function.name()}.c"
         generator = ca.CodeGenerator(name, {"with_header": False})
         generator.add(function)
         generator.generate(tmp + os.sep)
-        return Path(tmp, name).read_text()
+        return _INLINE_MINMAX + Path(tmp, name).read_text()
 
 
 def _compile(function: ca.Function) -> ca.Function | None:

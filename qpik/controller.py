@@ -49,6 +49,7 @@ from qpik.tasks.base import Task
 
 OnInfeasible = Literal["raise", "relax"]
 _SECOND_ORDER_PASSES = 3  # re-solves of a step whose staged rows read a different command
+_SAME_COMMAND = 1e-4  # rad (or m) per step: commands closer than this leave those rows as they are
 _BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 
 
@@ -167,6 +168,8 @@ class Controller:
         self._unprojected = self._projector.inputs[0]
         self._projected = self._projector.outputs["inside"][:, 0]
         self._moved = self._projector.outputs["moved"]
+        self._changes = self._projector.outputs["change"]
+        self._change = 0.0  # max |q̇ - q̇_prev| of the last level solved
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -196,11 +199,11 @@ class Controller:
         previous = problem.qd_prev.copy() if problem.stepwise else problem.qd_prev
         try:
             qd = self._solve()
-            used = previous
             for _ in range(_SECOND_ORDER_PASSES):
-                if not (problem.stepwise and problem.touching() and _changed(qd, used, dt)):
+                # the projection compared the answer with qd_prev, the command the rows read
+                if not (problem.stepwise and problem.touching() and self._change * dt > _SAME_COMMAND):
                     break
-                used, qd = qd, self._solve_again(qd)
+                qd = self._solve_again(qd)
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             problem.qd_prev[...] = previous
             qd = self._relax_rows(exc)
@@ -263,6 +266,7 @@ class Controller:
             raise SolverError(
                 f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
             )
+        self._change = self._changes.item()
         return self._projected.copy()
 
     def _name_non_finite(self) -> None:
@@ -360,11 +364,6 @@ class Controller:
         )
 
 
-def _changed(qd: np.ndarray, previous: np.ndarray, dt: float) -> bool:
-    """Whether this step moves some joint more than 0.1 mrad (or mm) differently from the last."""
-    return float(np.max(np.abs(qd - previous))) * dt > 1e-4
-
-
 def _without(items: list[Any], item: object) -> list[Any]:
     if not any(x is item for x in items):
         raise InvalidInputError(f"{item!r} is not part of this controller")
@@ -372,15 +371,17 @@ def _without(items: list[Any], item: object) -> list[Any]:
 
 
 def _projector(problem: Problem) -> CompiledFunction:
-    r"""Compiled :math:`(\dot q) \mapsto (\min(\max(\dot q, lb), ub),\ \|\text{moved}\|^2)`,
-    reading lb and ub straight from the problem's output buffers."""
+    r"""Compiled :math:`\dot q \mapsto` (``inside`` :math:`= \min(\max(\dot q, lb), ub)`,
+    ``moved`` :math:`= \|\dot q - \text{inside}\|^2`, ``change`` :math:`= \max_j
+    |\text{inside}_j - \dot q_{prev,j}|`), reading lb, ub and the last command straight from
+    the problem's buffers."""
     n = problem.robot.n
-    qd, lb, ub = ca.SX.sym("qd", n), ca.SX.sym("lb", n), ca.SX.sym("ub", n)
+    qd, lb, ub, last = (ca.SX.sym(name, n) for name in ("qd", "lb", "ub", "last"))
     inside = ca.fmin(ca.fmax(qd, lb), ub)
-    function = dense_function(
-        f"qpik_project_{n}", [qd, lb, ub], {"inside": inside, "moved": ca.sumsqr(qd - inside)}
-    )
-    return CompiledFunction(function, jit=problem.robot.jit, inputs=[None, problem.lb, problem.ub])
+    outputs = {"inside": inside, "moved": ca.sumsqr(qd - inside), "change": ca.mmax(ca.fabs(inside - last))}
+    function = dense_function(f"qpik_project_{n}", [qd, lb, ub, last], outputs)
+    inputs = [None, problem.lb, problem.ub, problem.qd_prev]
+    return CompiledFunction(function, jit=problem.robot.jit, inputs=inputs)
 
 
 def _freeze(level: Level, qd: np.ndarray) -> bool:

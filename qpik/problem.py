@@ -133,6 +133,8 @@ class Problem:
         self.q, self.dt, self.qd_prev = self.function.inputs[:3]
         self._read_outputs()
         self.stages = self._bind_stages(constraint_rows)
+        self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
+        self._contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
         self.trigger = self._trigger_all if self.stages or self.numeric else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
 
@@ -177,8 +179,7 @@ class Problem:
     def touching(self) -> bool:
         """Whether a staged constraint reports pairs in contact (its ``contact`` output):
         then its rows depend on ``qd_prev`` (see :meth:`restage`)."""
-        staged = any(s.outputs["contact"][0, 0] > 0 for s in self.stages if "contact" in s.outputs)
-        return staged or self._numeric_touching
+        return self._numeric_touching or any(contact[0, 0] > 0 for contact in self._contacts)
 
     def qp_rows(self) -> np.ndarray:
         """Which general rows of the problem the QPs' rows are, in order."""
@@ -199,10 +200,10 @@ class Problem:
         self.select_rows()
 
     def _trigger_all(self) -> None:
-        self.function.trigger()
-        for stage in self.stages:
-            stage.trigger()
-        self._fill_numeric()
+        for trigger in self._triggers:
+            trigger()
+        if self.numeric:
+            self._fill_numeric()
 
     def _fill_numeric(self) -> None:
         out = self.function.outputs

@@ -211,6 +211,54 @@ def test_a_reachable_target_beside_the_obstacle_is_still_reached() -> None:
     assert np.linalg.norm(robot.fk(q)[:3, 3] - goal[:3, 3]) < 1e-3
 
 
+def test_a_robot_with_a_single_shape_holds_the_distance() -> None:
+    """One robot shape against one obstacle: the compiled rows have a single shape's pose."""
+    robot = qpik.robots.planar_2link()
+    robot.clear_geometry()
+    robot.attach("tool", Sphere(0.05))
+    ball = Obstacle(Sphere(0.1), pose=qpik.spatial.translation(np.array([0.9, 0.9, 0.0])), name="ball")
+    avoid = CollisionAvoidance([ball], self_collision=False, min_distance=0.01)
+    task = qpik.tasks.PositionTask(frame="tool")
+    task.set_target(np.array([0.9, 0.9, 0.0]))  # the ball's centre
+    controller = qpik.Controller(robot, [task], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    monitor = PairDistances(robot, [ball], self_collision=False, min_distance=0.01)
+    q = np.array([0.1, 0.2])
+    for _ in range(300):
+        q = q + DT * controller.step(q, DT)
+        assert monitor.values(q).min() >= 0.01 - 1e-4
+    assert monitor.values(q).min() < 0.011  # it pressed against the ball
+
+
+def test_the_screening_bounds_never_exceed_the_distance() -> None:
+    """The broad phase's lower bounds (qpik.collision.screening) below the exact distance,
+    and those against a box tighter than a bounding ball's, on random poses."""
+    from qpik.collision.screening import _lower_bound, bounding_radius
+
+    rng = np.random.default_rng(7)
+    shapes = [Sphere(0.05), Capsule(0.04, 0.3), Box([0.1, 0.4, 0.05])]
+    tighter = 0
+    for _ in range(300):
+        a, b = shapes[rng.integers(3)], shapes[rng.integers(2)]  # b round: a closed form
+        T_a = qpik.spatial.translation(rng.uniform(-0.4, 0.4, 3)) @ _random_rotation(rng)
+        T_b = qpik.spatial.translation(rng.uniform(-0.4, 0.4, 3)) @ _random_rotation(rng)
+        bound = float(_lower_bound(a, ca.DM(T_a), b, ca.DM(T_b)))
+        exact = distance(a, T_a, b, T_b).distance
+        assert bound <= exact + 1e-12
+        balls = np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]) - bounding_radius(a) - bounding_radius(b)
+        if isinstance(a, Box):
+            assert bound >= balls - 1e-12
+            tighter += bound > balls + 1e-3
+    assert tighter > 20
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = np.linalg.qr(rng.standard_normal((3, 3)))[0] * [1, 1, 1]
+    if np.linalg.det(T[:3, :3]) < 0:
+        T[:3, 0] *= -1
+    return T
+
+
 @pytest.mark.parametrize("relax", [False, True])
 def test_an_obstacle_moving_into_the_arm(relax: bool) -> None:
     """A ball at 0.3 m/s into the resting Panda's forearm: the arm gets out of the way,

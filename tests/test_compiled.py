@@ -80,3 +80,24 @@ def test_robot_without_jit_gives_the_same_numbers() -> None:
     np.testing.assert_allclose(vm.fk(q), robot.fk(q), atol=1e-14)
     np.testing.assert_allclose(vm.jacobian(q), robot.jacobian(q), atol=1e-14)
     assert vm._evaluators["tool"].run.mode == "vm"
+
+
+@requires_compiler
+def test_compiled_fmax_and_fmin_keep_c99s_nan_and_infinity_rules(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The generated code's inline fmax/fmin (qpik.compiled) against numpy's, which follow
+    C99: a NaN argument yields the other one; infinities order as numbers."""
+    monkeypatch.setenv("QPIK_CACHE_DIR", str(tmp_path))
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    function = CompiledFunction(
+        dense_function("minmax", [x, y], {"max": ca.fmax(x, y), "min": ca.fmin(x, y)})
+    )
+    assert function.mode == "compiled"
+    values = [np.nan, -np.inf, -1.5, 0.0, 2.0, np.inf]
+    for a in values:
+        for b in values:
+            function.inputs[0][...], function.inputs[1][...] = a, b
+            function()
+            np.testing.assert_equal(function.outputs["max"][0, 0], np.fmax(a, b))
+            np.testing.assert_equal(function.outputs["min"][0, 0], np.fmin(a, b))

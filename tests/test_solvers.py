@@ -164,3 +164,36 @@ def test_polish_finds_the_exact_minimiser_or_declines() -> None:
             polish(H, g, G, h, empty, np.zeros(0), np.zeros(n) - 10.0), x, atol=1e-9
         )
     assert active > 25
+
+
+def test_daqp_through_its_c_interface_matches_its_python_wrapper() -> None:
+    """qpik.solvers.daqp_native drives the same C solver as daqp.Model: the same answers and
+    iteration counts over a warm-started sequence, with bounds only, rows, and rows plus
+    equalities."""
+    from qpik.solvers import daqp_native
+    from qpik.solvers.base import QP
+    from qpik.solvers.daqp_solver import DaqpSolver
+
+    if not daqp_native.available():
+        pytest.skip("DAQP's C interface is not usable here (no compiler)")
+    rng = np.random.default_rng(3)
+    n = 7
+    for rows, equalities in ((0, 0), (12, 0), (6, 2)):
+        native, wrapped = DaqpSolver(native=True), DaqpSolver(native=False)
+        C, A = rng.standard_normal((rows, n)), rng.standard_normal((equalities, n))
+        l, u, b = np.full(rows, -np.inf), np.full(rows, np.inf), np.zeros(equalities)
+        H, g = np.eye(n), np.zeros(n)
+        lb, ub = -np.ones(n), np.ones(n)
+        qp = QP(H, g, lb, ub, C, l, u, A, b)
+        for _ in range(30):  # the QP's arrays are rewritten in place, as a controller does
+            M = rng.standard_normal((n, n))
+            H[...] = M @ M.T + 0.1 * np.eye(n)
+            g[...] = 3 * rng.standard_normal(n)
+            C[...] = rng.standard_normal((rows, n))
+            l[...] = np.where(rng.random(rows) < 0.5, -0.3 * rng.random(rows), -np.inf)
+            b[...] = 0.1 * rng.standard_normal(equalities)
+            x_native, x_wrapped = native.solve(qp), wrapped.solve(qp)
+            np.testing.assert_array_equal(x_native, x_wrapped)
+            assert native.iterations == wrapped.iterations
+            assert native.status == wrapped.status == "optimal"
+        assert isinstance(native._model, daqp_native.NativeDaqp)

@@ -1,15 +1,20 @@
 r"""Collision rows in one compiled call that works only on the pairs near contact.
 
 Most watched pairs are far apart at any moment, so the rows function screens them
-first: every shape's bounding sphere (a capsule's: centre, radius :math:`r + L/2`;
-a box's: centre, half its diagonal) gives a lower bound on each pair's distance,
-and only pairs whose bound is below the influence distance evaluate their exact
-pieces (:func:`~qpik.collision.distance.pieces`) and rows. The choice is a CasADi
-``Switch`` in an MX graph, which the generated C code turns into a real branch:
-a far pair costs a dozen operations, not the ~600–2500 of its narrow phase. The
-narrow phase is one small function per kind of pair (shapes and whether b is an
-obstacle), shared by every pair of that kind, so the generated code stays small
-and compiles in seconds.
+twice. First a bound: every shape's bounding sphere (a capsule's: centre, radius
+:math:`r + L/2`) against the other's sphere, or against a box or a half-space itself,
+gives a lower bound on the pair's distance (:func:`_lower_bound`). A pair whose bound
+is below the influence distance then computes its exact distance alone (no witness
+points or rows), and only a pair within the influence distance evaluates its pieces
+(:func:`~qpik.collision.distance.pieces`) and rows. Each choice is a CasADi ``Switch``
+in an MX graph, which the generated C code turns into a real branch: a far pair costs
+a dozen operations, not the ~600–2500 of its narrow phase. The narrow phase is one
+small function per kind of pair (shapes and whether b is an obstacle), shared by
+every pair of that kind, so the generated code stays small and compiles in seconds.
+Measured on the Panda pressing on a box (51 pairs, ``benchmarks/collision.py``): on
+average 5.7 pairs pass the bound and 2.0 are within the influence distance; a call
+takes 5.9 µs (16.8 µs with the sphere bound alone, no exact screen and CasADi's
+helpers not inlined; see :mod:`qpik.compiled`).
 
 Second order: the rows are the distance's linearisation, which a fast arm outruns
 (a capsule turning while its witness point slides along it loses distance at
@@ -36,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from qpik.collision.distance import Contact, pieces
+from qpik.collision.distance import contact as contact_of
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
@@ -67,14 +73,22 @@ def bounding_radius(shape: Shape) -> float:
 
 
 def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
-    """A lower bound on the distance of the two shapes from their bounding balls (for a
-    half-space, the other ball's height above its plane). Measured: the tighter bound
-    from a capsule's segment to the other ball screens out more pairs but costs more,
-    over 51 pairs, than the narrow phases it saves."""
+    """A lower bound on the distance of the two shapes from the bounding ball of one: its
+    distance to the other's bounding ball, to a box (the ball's centre clamped into the
+    box, in the box's frame) or to a half-space's plane. A box's own ball is a poor fit
+    (an arm's obstacle is often a long slab): on the Panda pressing on a 0.1×0.4×0.1 m box,
+    the ball passes 5.1 of the 12 capsule–box pairs on average, the box itself 1.5
+    (1.0 are within the influence distance). Measured too: the tighter bound from a
+    capsule's segment to the other ball screens out more pairs but costs more, over 51
+    pairs, than the narrow phases it saves."""
     if isinstance(a, HalfSpace):
         return ca.dot(T_a[:3, 2], T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(b)
-    if isinstance(b, HalfSpace):
+    if isinstance(b, (HalfSpace, Box)):
         return _lower_bound(b, T_b, a, T_a)
+    if isinstance(a, Box):
+        centre = T_a[:3, :3].T @ (T_b[:3, 3] - T_a[:3, 3])
+        half = ca.DM(a.half)
+        return ca.norm_2(centre - ca.fmin(ca.fmax(centre, -half), half)) - bounding_radius(b)
     return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
 
 
@@ -179,7 +193,12 @@ def _narrow(
         inputs,
         [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows)), ca.DM(0.0)],
     )
-    cache[key] = ca.Function.conditional(f"pair_{kind}", [far], near)
+    # the exact distance (no witness points, rows or pieces) decides between the two
+    measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
+    within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
+    exact = ca.Function.conditional(f"exact_{kind}", [far], near)
+    screened = ca.Function(f"screened_{kind}", inputs, exact.call([within, *inputs]))
+    cache[key] = ca.Function.conditional(f"pair_{kind}", [far], screened)
     return cache[key]
 
 
@@ -207,7 +226,7 @@ def rows_function(
     screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
     step, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
     placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
-    ahead = placed(chain.q + step * qd_prev) if shapes else []
+    ahead = placed.call([chain.q + step * qd_prev]) if shapes else []  # a list, even of one
     kinematics = ca.Function(
         "screen",
         [chain.q, step, qd_prev, *obstacle_params],

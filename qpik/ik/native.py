@@ -119,9 +119,7 @@ def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr
         **workspace.offsets,
     }
     defines = "".join(f"#define {key} {value}\n" for key, value in sizes.items())
-    library = shared_library(
-        f"{function.name()}_loop", generated_source(function) + defines + _DRIVER, ("-O3",)
-    )
+    library = shared_library(f"{function.name()}_loop", generated_source(function) + defines + _DRIVER)
     if library is None:
         return None
     try:

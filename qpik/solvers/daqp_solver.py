@@ -1,13 +1,13 @@
-"""DAQP (dual active set) with a persistent ``daqp.Model``: the active set carries over."""
+"""DAQP (dual active set) with a persistent workspace: the active set carries over."""
 
 from __future__ import annotations
 
 import daqp
 import numpy as np
 
+from qpik.solvers import daqp_native
 from qpik.solvers.base import QP, BackendError, QPSolver
 
-_EQUALITY = 5  # DAQP's sense flags: ACTIVE | IMMUTABLE
 _INFINITE = 1e30  # DAQP's own infinity: bounds beyond it are ignored
 _STATUS = {
     1: "optimal",
@@ -30,13 +30,18 @@ class DaqpSolver(QPSolver):
     inequality rows, then the equality rows (sense ``ACTIVE | IMMUTABLE``). With rows,
     infinite bounds become DAQP's own infinity (1e30): a row that was active at the last
     solve and has since been switched off (a collision pair out of range) would otherwise
-    reach the warm-started active set with an infinite bound and give NaN."""
+    reach the warm-started active set with an infinite bound and give NaN.
+
+    ``native`` (default: whenever it works here) drives DAQP through its C interface
+    (:mod:`qpik.solvers.daqp_native`); otherwise, or with ``native=False``, through the
+    ``daqp.Model`` wrapper. Both give the same iterates: the same C code solves."""
 
     name = "daqp"
 
-    def __init__(self) -> None:
+    def __init__(self, native: bool | None = None) -> None:
         super().__init__()
-        self._model: daqp.Model | None = None
+        self.native = daqp_native.available() if native is None else bool(native)
+        self._model: daqp.Model | daqp_native.NativeDaqp | None = None
         self._rows: np.ndarray | None = None
 
     def reset(self) -> None:
@@ -44,6 +49,8 @@ class DaqpSolver(QPSolver):
         self._model = None
 
     def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
+        if self.native:
+            return self._solve_native(qp, fresh)
         n, r, e = qp.sizes
         if r + e:  # DAQP takes one stack: simple bounds, inequality rows, equality rows
             if fresh:
@@ -65,23 +72,37 @@ class DaqpSolver(QPSolver):
             rows, upper, lower = qp.C, qp.ub, qp.lb
         if fresh:
             sense = np.zeros(n + r + e, dtype=np.int32)
-            sense[n + r :] = _EQUALITY
+            sense[n + r :] = daqp_native.EQUALITY
             model = daqp.Model()
             exitflag, _ = model.setup(qp.H, qp.g, rows, upper, lower, sense)
             if exitflag < 0:
                 raise BackendError(f"setup: {_status(exitflag)}", infeasible=exitflag == -1)
             self._model = model
         else:
-            assert self._model is not None
+            assert isinstance(self._model, daqp.Model)
             exitflag = self._model.update(
                 H=qp.H, f=qp.g, A=rows if r + e else None, bupper=upper, blower=lower
             )
             if exitflag < 0:
                 raise BackendError(f"update: {_status(exitflag)}")
+        assert isinstance(self._model, daqp.Model)
         x, _, exitflag, info = self._model.solve()
+        self.iterations, self.solve_time = info["iterations"], info["solve_time"]
+        return self._result(x, exitflag)
+
+    def _solve_native(self, qp: QP, fresh: bool) -> np.ndarray:
+        if fresh:
+            model = daqp_native.NativeDaqp(qp)
+            if model.setup_flag < 0:
+                raise BackendError(f"setup: {_status(model.setup_flag)}", infeasible=model.setup_flag == -1)
+            self._model = model
+        assert isinstance(self._model, daqp_native.NativeDaqp)
+        self._model.aim(qp)
+        exitflag, self.iterations, self.solve_time = self._model.run()
+        return self._result(self._model.x.copy(), exitflag)
+
+    def _result(self, x: np.ndarray, exitflag: int) -> np.ndarray:
         self.status = _status(exitflag)
-        self.iterations = info["iterations"]
-        self.solve_time = info["solve_time"]
         if exitflag < 1:
             raise BackendError(self.status, infeasible=exitflag == -1)
         return x

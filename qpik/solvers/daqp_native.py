@@ -1,0 +1,262 @@
+r"""DAQP's C interface driven from one small compiled call per solve.
+
+The ``daqp.Model`` wrapper converts and checks every array on each ``update`` and
+builds a result dictionary on each ``solve``, and qpik stacks the bounds and rows for
+it in numpy; for the 7-variable QPs of an arm that costs several times the solve
+proper (measured on the Panda with 16 collision rows: ~15 µs a step, of which DAQP's
+own work is ~2 µs). :class:`NativeDaqp` instead keeps DAQP's ``DAQPProblem`` aimed at
+its own stacked buffers and the QP's arrays, and one C function (compiled once and
+cached, as the problems are) stacks the bounds, clamps the rows' infinite bounds to
+DAQP's 1e30, refreshes DAQP's factorisation (``daqp_update_ldp``) and solves
+(``daqp_solve``): one ctypes call.
+
+DAQP's entry points are taken from the library the ``daqp`` package ships, by address,
+so nothing links against it. Its ``DAQPProblem`` and ``DAQPResult`` layouts are written
+out below (DAQP's ``include/types.h`` and ``include/api.h``), and the workspace is
+opaque (zeroed, larger than DAQP's, filled by DAQP). A compiler does not check those
+layouts against the installed DAQP, so :func:`available` solves two QPs with known
+minimisers through them once per process; without a compiler, or when that check
+fails, qpik drives DAQP through ``daqp.Model``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from qpik.compiled import shared_library
+from qpik.solvers.base import QP
+
+EQUALITY = 5  # DAQP's sense flags ACTIVE | IMMUTABLE
+_WORKSPACE_BYTES = 1 << 14  # more than DAQP's DAQPWorkspace (a few hundred bytes)
+
+_SOURCE = r"""
+#include <string.h>
+typedef int (*qpik_update_fn)(int, void*, void*);
+typedef void (*qpik_solve_fn)(void*, void*);
+typedef struct {
+  qpik_update_fn update; qpik_solve_fn solve; void* work; void* problem; void* result;
+  const double *lb, *ub, *C, *l, *u, *A, *b;
+  double *lower, *upper, *rows; /* rows: the stack of C and A, or NULL when one is empty */
+  long n, r, e; int mask;
+} qpik_daqp;
+
+/* Stack the bounds (simple bounds, then rows with infinite bounds as +-1e30, then the
+   equalities) and, with both kinds of rows, the rows; then, when `solve`, refresh DAQP's
+   factorisation and solve. Returns DAQP's update flag when negative, else 0. */
+int qpik_daqp_run(qpik_daqp* s, int solve) {
+  long n = s->n, r = s->r, e = s->e, i;
+  memcpy(s->lower, s->lb, n * sizeof(double));
+  memcpy(s->upper, s->ub, n * sizeof(double));
+  for (i = 0; i < r; ++i) {
+    s->lower[n + i] = s->l[i] > -1e30 ? s->l[i] : -1e30;
+    s->upper[n + i] = s->u[i] < 1e30 ? s->u[i] : 1e30;
+  }
+  for (i = 0; i < e; ++i) s->lower[n + r + i] = s->upper[n + r + i] = s->b[i];
+  if (s->rows) {
+    memcpy(s->rows, s->C, r * n * sizeof(double));
+    memcpy(s->rows + r * n, s->A, e * n * sizeof(double));
+  }
+  if (solve) {
+    int flag = s->update(s->mask, s->work, s->problem);
+    if (flag < 0) return flag;
+    s->solve(s->result, s->work);
+  }
+  return 0;
+}
+"""
+_UPDATE_ALL = 1 | 2 | 4 | 8  # DAQP_UPDATE_Rinv | _M | _v | _d: H, rows, f and bounds changed
+
+
+class _Problem(ctypes.Structure):
+    _fields_ = [
+        ("n", ctypes.c_int),
+        ("m", ctypes.c_int),
+        ("ms", ctypes.c_int),
+        ("H", ctypes.c_void_p),
+        ("f", ctypes.c_void_p),
+        ("A", ctypes.c_void_p),
+        ("bupper", ctypes.c_void_p),
+        ("blower", ctypes.c_void_p),
+        ("sense", ctypes.c_void_p),
+        ("break_points", ctypes.c_void_p),
+        ("nh", ctypes.c_int),
+        ("problem_type", ctypes.c_int),
+    ]
+
+
+class _Result(ctypes.Structure):
+    _fields_ = [
+        ("x", ctypes.c_void_p),
+        ("lam", ctypes.c_void_p),
+        ("fval", ctypes.c_double),
+        ("soft_slack", ctypes.c_double),
+        ("exitflag", ctypes.c_int),
+        ("iter", ctypes.c_int),
+        ("nodes", ctypes.c_int),
+        ("solve_time", ctypes.c_double),
+        ("setup_time", ctypes.c_double),
+    ]
+
+
+class _Call(ctypes.Structure):
+    _fields_ = [
+        *((name, ctypes.c_void_p) for name in ("update", "solve", "work", "problem", "result")),
+        *((name, ctypes.c_void_p) for name in ("lb", "ub", "C", "l", "u", "A", "b")),
+        *((name, ctypes.c_void_p) for name in ("lower", "upper", "rows")),
+        ("n", ctypes.c_long),
+        ("r", ctypes.c_long),
+        ("e", ctypes.c_long),
+        ("mask", ctypes.c_int),
+    ]
+
+
+class _Library:
+    """DAQP's functions and the compiled driver, loaded once."""
+
+    def __init__(self) -> None:
+        import daqp
+
+        daqp_library = ctypes.CDLL(daqp.__file__)
+        driver = shared_library("qpik_daqp_run", _SOURCE)
+        if driver is None:
+            raise OSError("no C compiler for the DAQP driver")
+        self.run = ctypes.CDLL(str(driver)).qpik_daqp_run
+        self.run.argtypes = [ctypes.c_void_p, ctypes.c_int]
+        self.run.restype = ctypes.c_int
+        self.setup = daqp_library.setup_daqp_main
+        self.setup.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        self.setup.restype = ctypes.c_int
+        self.settings = daqp_library.allocate_daqp_settings
+        self.settings.argtypes, self.settings.restype = [ctypes.c_void_p], None
+        self.free = [daqp_library.free_daqp_workspace, daqp_library.free_daqp_ldp]
+        for function in self.free:
+            function.argtypes, function.restype = [ctypes.c_void_p], None
+        self.update = ctypes.cast(daqp_library.daqp_update_ldp, ctypes.c_void_p).value
+        self.solve = ctypes.cast(daqp_library.daqp_solve, ctypes.c_void_p).value
+
+
+_LIBRARY: _Library | None = None
+_CHECKED: bool | None = None
+
+
+def _library() -> _Library:
+    global _LIBRARY
+    if _LIBRARY is None:
+        _LIBRARY = _Library()
+    return _LIBRARY
+
+
+class NativeDaqp:
+    r"""One DAQP workspace for QPs of ``qp``'s sizes (see :class:`~qpik.solvers.base.QP`):
+    simple bounds lb ≤ x ≤ ub, then the rows l ≤ Cx ≤ u, then the equalities Ax = b
+    (sense ``EQUALITY``). :meth:`aim` points it at a QP's arrays (which must stay alive
+    and in place), :meth:`run` solves into ``x``."""
+
+    def __init__(self, qp: QP) -> None:
+        library = _library()
+        n, r, e = qp.sizes
+        m = n + r + e
+        self.x, self._lam = np.zeros(n), np.zeros(m)
+        self._lower, self._upper = np.zeros(m), np.zeros(m)
+        self._rows = np.zeros((r + e, n)) if r and e else None
+        self._sense = np.zeros(m, dtype=np.int32)
+        self._sense[n + r :] = EQUALITY
+        self._problem = _Problem(n=n, m=m, ms=n, nh=0, problem_type=0)
+        self._problem.bupper, self._problem.blower = self._upper.ctypes.data, self._lower.ctypes.data
+        self._problem.sense = self._sense.ctypes.data
+        self._result = _Result(x=self.x.ctypes.data, lam=self._lam.ctypes.data)
+        self._work = ctypes.create_string_buffer(_WORKSPACE_BYTES)  # zeroed, as DAQP expects
+        library.settings(self._work)
+        self._free = library.free
+        self._call = _Call(
+            update=library.update,
+            solve=library.solve,
+            work=ctypes.addressof(self._work),
+            problem=ctypes.addressof(self._problem),
+            result=ctypes.addressof(self._result),
+            lower=self._lower.ctypes.data,
+            upper=self._upper.ctypes.data,
+            rows=None if self._rows is None else self._rows.ctypes.data,
+            n=n,
+            r=r,
+            e=e,
+            mask=_UPDATE_ALL,
+        )
+        self._address = ctypes.addressof(self._call)
+        self._run = library.run
+        self._qp: QP | None = None
+        self._arrays: tuple[np.ndarray, ...] = ()
+        self.aim(qp)
+        self._run(self._address, 0)  # the data stacked, for DAQP to factorise
+        setup_time = ctypes.c_double()
+        self.setup_flag = int(
+            library.setup(ctypes.byref(self._problem), self._work, ctypes.byref(setup_time), 0)
+        )
+
+    def aim(self, qp: QP) -> None:
+        """Read this QP's arrays from now on (a QP of the same sizes)."""
+        if qp is self._qp:
+            return
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (qp.H, qp.g, qp.lb, qp.ub)]
+        arrays += [np.ascontiguousarray(a, dtype=np.float64) for a in (qp.C, qp.l, qp.u, qp.A, qp.b)]
+        H, g, lb, ub, C, l, u, A, b = arrays
+        call, problem = self._call, self._problem
+        call.lb, call.ub, call.C, call.l = lb.ctypes.data, ub.ctypes.data, C.ctypes.data, l.ctypes.data
+        call.u, call.A, call.b = u.ctypes.data, A.ctypes.data, b.ctypes.data
+        problem.H, problem.f = H.ctypes.data, g.ctypes.data
+        _, r, e = qp.sizes
+        rows = self._rows if self._rows is not None else (C if r else A)
+        problem.A = rows.ctypes.data if r + e else None
+        self._qp, self._arrays = qp, tuple(arrays)  # kept alive while DAQP reads them
+
+    def run(self) -> tuple[int, int, float]:
+        """Update from the aimed QP's current values and solve into ``x``: DAQP's exit flag
+        (its update's when that failed), iterations, solve time (s)."""
+        flag = self._run(self._address, 1)
+        if flag < 0:
+            return flag, 0, 0.0
+        result = self._result
+        return result.exitflag, result.iter, result.solve_time
+
+    def __del__(self) -> None:
+        free = getattr(self, "_free", None)
+        if free is not None:
+            free[0](self._work)
+            free[1](self._work)
+
+
+def available() -> bool:
+    """Whether :class:`NativeDaqp` works in this process (checked once, see the module)."""
+    global _CHECKED
+    if _CHECKED is None:
+        try:
+            _CHECKED = _self_test()
+        except (OSError, AttributeError, ImportError):
+            _CHECKED = False
+    return _CHECKED
+
+
+def _self_test() -> bool:
+    # min ½|x|² + f·x  s.t.  -1 <= x <= 1,  x0 + x1 <= -0.5
+    f = np.array([-1.0, 2.0])  # a bound and the row bind: x = (0.5, -1)
+    qp = QP(
+        np.eye(2),
+        f,
+        -np.ones(2),
+        np.ones(2),
+        np.ones((1, 2)),
+        np.full(1, -np.inf),
+        np.full(1, -0.5),
+        np.zeros((0, 2)),
+        np.zeros(0),
+    )
+    model = NativeDaqp(qp)
+    if model.setup_flag < 0:
+        return False
+    exitflag, iterations, _ = model.run()
+    first = exitflag == 1 and iterations >= 1 and np.allclose(model.x, [0.5, -1.0], atol=1e-12)
+    f[:] = [-1.0, -1.0]  # now the row alone binds: x = (-0.25, -0.25)
+    exitflag, _, _ = model.run()
+    return bool(first and exitflag == 1 and np.allclose(model.x, [-0.25, -0.25], atol=1e-12))
