@@ -12,8 +12,9 @@ when more are active, those with the highest lower bounds (for collision rows: t
 closest pairs) are kept; the other rows are always packed.
 
 The packing is one small C function (compiled and cached like the problems, called
-through ctypes: ~2 µs for 231 rows here, where the same in numpy calls takes ~13 µs);
-without a compiler, or with a limit, numpy does it.
+through ctypes with a single pointer to its arguments: ~0.7 µs for 231 rows here, where
+the same in numpy calls takes ~13 µs); without a compiler, or with a limit, numpy does
+it.
 """
 
 from __future__ import annotations
@@ -28,11 +29,22 @@ SPARSE = 32  # problems with more general rows than this pack them
 
 _SOURCE = r"""
 #include <math.h>
+typedef struct {
+  long rows, n;
+  const double *C, *l, *u;
+  double *Cp, *lp, *up;
+  long* index;
+  long capacity;
+} qpik_pack;
+
 /* Copy the rows of (C, l, u) with a finite bound into (Cp, lp, up), in order, at most
    `capacity` of them, and their indices into `index`; switch the rest of the packed
    buffer off. Returns how many rows are active (more than `capacity`: grow, repeat). */
-long qpik_pack_rows(long rows, long n, const double* C, const double* l, const double* u,
-                    double* Cp, double* lp, double* up, long* index, long capacity) {
+long qpik_pack_rows(const qpik_pack* p) {
+  const long rows = p->rows, n = p->n, capacity = p->capacity;
+  const double *C = p->C, *l = p->l, *u = p->u;
+  double *Cp = p->Cp, *lp = p->lp, *up = p->up;
+  long* index = p->index;
   long m = 0;
   for (long i = 0; i < rows; ++i) {
     if (l[i] > -INFINITY || u[i] < INFINITY) {
@@ -53,6 +65,19 @@ long qpik_pack_rows(long rows, long n, const double* C, const double* l, const d
   return m;
 }
 """
+
+
+class _Pack(ctypes.Structure):
+    """The packer's arguments (``qpik_pack`` above)."""
+
+    _fields_ = [
+        ("rows", ctypes.c_long),
+        ("n", ctypes.c_long),
+        *((name, ctypes.c_void_p) for name in ("C", "l", "u", "Cp", "lp", "up", "index")),
+        ("capacity", ctypes.c_long),
+    ]
+
+
 _PACK: ctypes._CFuncPtr | None = None  # type: ignore[name-defined]
 _LOADED = False
 
@@ -68,7 +93,7 @@ def _packer() -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
             except OSError:
                 return None
             function.restype = ctypes.c_long
-            function.argtypes = [ctypes.c_long, ctypes.c_long] + [ctypes.c_void_p] * 7 + [ctypes.c_long]
+            function.argtypes = [ctypes.c_void_p]
             _PACK = function
     return _PACK
 
@@ -98,12 +123,9 @@ class ActiveRows:
         self.l = np.full(capacity, -np.inf)
         self.u = np.full(capacity, np.inf)
         self._used = 0
-        self._arguments = (
-            self._l.size,
-            n,
-            *(a.ctypes.data for a in (self._C, self._l, self._u, self.C, self.l, self.u, self._index)),
-            capacity,
-        )
+        pointers = (a.ctypes.data for a in (self._C, self._l, self._u, self.C, self.l, self.u, self._index))
+        self._arguments = _Pack(self._l.size, n, *pointers, capacity)
+        self._address = ctypes.addressof(self._arguments)  # one argument: ctypes converts it fast
 
     @property
     def index(self) -> np.ndarray:
@@ -113,12 +135,12 @@ class ActiveRows:
     def select(self) -> bool:
         """Pack the active rows; True when the buffers were reallocated (new sizes)."""
         if self._pack is not None:
-            m = self._pack(*self._arguments)
+            m = self._pack(self._address)
             if m <= self.capacity:
                 self._used = m
                 return False
             self._allocate(min(self._most, 1 << int(m - 1).bit_length()))
-            self._used = self._pack(*self._arguments)
+            self._used = self._pack(self._address)
             return True
         return self._select_numpy()
 

@@ -22,7 +22,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -97,27 +97,31 @@ static inline double qpik_fmin(double x, double y) { return (x < y || y != y) ? 
 """
 
 
-def generated_source(function: ca.Function) -> str:
-    """CasADi's C code for ``function``: ``int NAME(const casadi_real** arg, casadi_real**
-    res, casadi_int* iw, casadi_real* w, int mem)`` and its helpers, no header; ``fmax``
+def generated_source(*functions: ca.Function) -> str:
+    """CasADi's C code for ``functions``: for each, ``int NAME(const casadi_real** arg,
+    casadi_real** res, casadi_int* iw, casadi_real* w, int mem)`` with its interface
+    (``NAME_work``, ``NAME_sparsity_in``, ...), and their helpers, no header; ``fmax``
     and ``fmin`` inline."""
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
-        name = f"{function.name()}.c"
+        name = f"{functions[0].name()}.c"
         generator = ca.CodeGenerator(name, {"with_header": False})
-        generator.add(function)
+        for function in functions:
+            generator.add(function)
         generator.generate(tmp + os.sep)
         return _INLINE_MINMAX + Path(tmp, name).read_text()
 
 
-def _compile(function: ca.Function) -> ca.Function | None:
-    """The function compiled to C and loaded back, or None when that is not possible."""
+def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "") -> ca.Function | None:
+    """The C code of ``functions`` and ``extra`` (C that may call them, and may itself
+    export a function ``name`` through CasADi's C interface) compiled into one cached
+    library and loaded as the function ``name``; None when that is not possible."""
     if compiler() is None:
         return None
-    library = shared_library(function.name(), generated_source(function))
+    library = shared_library(name, generated_source(*functions) + extra)
     if library is None:
         return None
     try:
-        return ca.external(function.name(), str(library))
+        return ca.external(name, str(library))
     except RuntimeError as exc:
         log.debug("loading %s failed, using CasADi's virtual machine: %s", library, exc)
         return None
@@ -161,6 +165,9 @@ class CompiledFunction:
     ``repeat=N`` evaluates the function N times per call (CasADi's ``map``, over the
     compiled code, which is the same for every N): fresh inputs are then (N, size)
     arrays, one row per evaluation, and fresh outputs (N, rows, cols).
+
+    ``native`` builds a compiled form of ``function`` its own way (same inputs and
+    outputs; None when it cannot), tried before CasADi's code generation.
     """
 
     def __init__(
@@ -170,8 +177,12 @@ class CompiledFunction:
         inputs: list[np.ndarray | None] | None = None,
         outputs: Sequence[np.ndarray | None] | None = None,
         repeat: int | None = None,
+        native: Callable[[], ca.Function | None] | None = None,
     ) -> None:
-        compiled = _compile(function) if jit else None
+        compiled = None
+        if jit:
+            compiled = native() if native is not None else None
+            compiled = compiled or compiled_library(function.name(), [function])
         self.mode: Mode = "compiled" if compiled is not None else "vm"
         runner = compiled if compiled is not None else function
         lead: tuple[int, ...] = ()

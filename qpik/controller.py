@@ -201,7 +201,7 @@ class Controller:
             qd = self._solve()
             for _ in range(_SECOND_ORDER_PASSES):
                 # the projection compared the answer with qd_prev, the command the rows read
-                if not (problem.stepwise and problem.touching() and self._change * dt > _SAME_COMMAND):
+                if not (self._change * dt > _SAME_COMMAND and problem.stepwise and problem.touching()):
                     break
                 qd = self._solve_again(qd)
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named

@@ -135,7 +135,8 @@ class Problem:
         self.stages = self._bind_stages(constraint_rows)
         self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
         self._contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
-        self.trigger = self._trigger_all if self.stages or self.numeric else self.function.trigger
+        self.stepwise = bool(self.stages or self.numeric)  # rows from a stage or numpy (may read qd_prev)
+        self.trigger = self._trigger_all if self.stepwise else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
@@ -158,6 +159,7 @@ class Problem:
                     jit=self.robot.jit,
                     inputs=[self.q, self.dt, self.qd_prev, *arrays],
                     outputs=targets,
+                    native=c.stage.native,
                 )
                 stages.append(stage)
             start += c.count
@@ -170,11 +172,6 @@ class Problem:
         if active is not None and active.select():
             for level in self.levels:
                 level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
-
-    @property
-    def stepwise(self) -> bool:
-        """Whether some rows come from a stage or from numpy (and may read ``qd_prev``)."""
-        return bool(self.stages or self.numeric)
 
     def touching(self) -> bool:
         """Whether a staged constraint reports pairs in contact (its ``contact`` output):

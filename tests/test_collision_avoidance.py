@@ -24,6 +24,7 @@ from qpik.collision import (
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.pairs import pose
 from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
+from tests.conftest import requires_compiler
 
 ARMS = ["panda", "ur5e", "iiwa14", "puma560", "planar_2link"]
 DT = 0.01
@@ -227,6 +228,49 @@ def test_a_robot_with_a_single_shape_holds_the_distance() -> None:
         q = q + DT * controller.step(q, DT)
         assert monitor.values(q).min() >= 0.01 - 1e-4
     assert monitor.values(q).min() < 0.011  # it pressed against the ball
+
+
+@requires_compiler
+@pytest.mark.parametrize("name", ["panda", "ur5e", "planar_2link"])
+def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
+    """qpik.collision.dispatch's C loop against the MX graph it replaces, run in CasADi's
+    virtual machine: the same bounds on every row, the same rows wherever a bound is
+    finite, the same contact count; with a box, a moving sphere and a floor, starts near
+    and far, and commands that reach the contact band."""
+    from qpik.collision import HalfSpace
+
+    robot = qpik.robots.BUILTIN[name]()
+    centre = robot.fk(robot.q_neutral)[:3, 3]
+    ball = Obstacle(
+        Sphere(0.08),
+        pose=qpik.spatial.translation(centre + np.array([0.05, 0.0, 0.0])),
+        name="ball",
+        twist=[0.0, 0.3, 0.0, 0.0, 0.0, 0.5],
+    )
+    floor = Obstacle(HalfSpace(), pose=qpik.spatial.translation(np.array([0.0, 0.0, 0.05])), name="floor")
+    obstacles = [_box(list(centre + np.array([0.0, 0.1, -0.1])), [0.1, 0.3, 0.1]), ball, floor]
+    avoid = CollisionAvoidance(obstacles, min_distance=0.02, influence_distance=0.08)
+    controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [avoid])
+    stage = controller.problem.stages[0]
+    assert stage.mode == "compiled"
+    rng = np.random.default_rng(5)
+    lo, hi = np.maximum(robot.q_min, -np.pi), np.minimum(robot.q_max, np.pi)
+    seen_rows = seen_contact = 0
+    for trial in range(200):
+        q = robot.q_neutral + 0.3 * rng.standard_normal(robot.n) if trial % 2 else rng.uniform(lo, hi)
+        stage.inputs[0][...] = q
+        stage.inputs[1][...] = 0.01
+        stage.inputs[2][...] = rng.standard_normal(robot.n)
+        stage.trigger()
+        C, l, u, contact = (np.array(x) for x in stage.function(*(ca.DM(x) for x in stage.inputs)))
+        on = np.isfinite(l.ravel())
+        np.testing.assert_array_equal(stage.outputs["l"].ravel(), l.ravel())
+        np.testing.assert_array_equal(stage.outputs["u"].ravel(), u.ravel())
+        np.testing.assert_array_equal(stage.outputs["C"][on], C.T[on])
+        assert stage.outputs["contact"][0, 0] == contact.item()
+        seen_rows += on.sum()
+        seen_contact += contact.item() > 0
+    assert seen_rows > 30 and seen_contact > 0, (seen_rows, seen_contact)
 
 
 def test_the_screening_bounds_never_exceed_the_distance() -> None:

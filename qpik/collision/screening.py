@@ -12,9 +12,10 @@ a dozen operations, not the ~600–2500 of its narrow phase. The narrow phase is
 small function per kind of pair (shapes and whether b is an obstacle), shared by
 every pair of that kind, so the generated code stays small and compiles in seconds.
 Measured on the Panda pressing on a box (51 pairs, ``benchmarks/collision.py``): on
-average 5.7 pairs pass the bound and 2.0 are within the influence distance; a call
-takes 5.9 µs (16.8 µs with the sphere bound alone, no exact screen and CasADi's
-helpers not inlined; see :mod:`qpik.compiled`).
+average 5.7 pairs pass the bound and 2.0 are within the influence distance; the MX
+graph compiled takes 5.9 µs a call (16.8 µs with the sphere bound alone, no exact
+screen and CasADi's helpers not inlined; see :mod:`qpik.compiled`), and the same
+pieces in :mod:`qpik.collision.dispatch`'s C loop 3.7 µs.
 
 Second order: the rows are the distance's linearisation, which a fast arm outruns
 (a capsule turning while its witness point slides along it loses distance at
@@ -35,6 +36,7 @@ many pairs are within :data:`CONTACT_BAND` of the minimum distance (their rows r
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -121,9 +123,19 @@ def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
     return shape.with_dimensions(**values), symbols
 
 
-def _narrow(
-    a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dict[Any, ca.Function]
-) -> ca.Function:
+@dataclass(frozen=True)
+class Narrow:
+    """The functions of one kind of pair (shape types, whether b is an obstacle; their
+    dimensions are inputs): ``gap`` (size_a, T_a, size_b, T_b) → the exact distance;
+    ``near`` (see :func:`_narrow`) → C (n × pieces), l (pieces) and contact; ``pair`` the
+    switch the MX rows call, which screens with ``gap`` before ``near``."""
+
+    gap: ca.Function
+    near: ca.Function
+    pair: ca.Function
+
+
+def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dict[Any, Narrow]) -> Narrow:
     """The switch between the far function of one kind of pair (zero rows, no bound) and
     the near one (the rows and lower bounds of every piece): one per kind (shape types,
     whether b is an obstacle), dimensions as inputs. The near one evaluates the pieces
@@ -198,8 +210,39 @@ def _narrow(
     within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
     exact = ca.Function.conditional(f"exact_{kind}", [far], near)
     screened = ca.Function(f"screened_{kind}", inputs, exact.call([within, *inputs]))
-    cache[key] = ca.Function.conditional(f"pair_{kind}", [far], screened)
+    cache[key] = Narrow(measure, near, ca.Function.conditional(f"pair_{kind}", [far], screened))
     return cache[key]
+
+
+@dataclass(frozen=True)
+class RowsPlan:
+    """Everything the screened rows are made of, for :func:`rows_function`'s MX graph and
+    for :mod:`qpik.collision.dispatch`'s C loop over the same pieces.
+
+    ``kinematics`` maps (q, *obstacle arrays) to, in order, each of ``shapes``' pose,
+    each of ``frames``' Jacobian (6×n) and origin, and each pair's lower bound
+    (:func:`_lower_bound`); ``ahead`` maps (q, dt, qd_prev) to each shape's pose where the
+    last command leads (read only within :data:`CONTACT_BAND`); ``narrow`` holds
+    each pair's :class:`Narrow`; ``slots`` are the positions of min_distance, influence
+    and gain in the constraint's parameter array; ``function`` is the rows function."""
+
+    name: str
+    n: int
+    pairs: list[Pair]
+    obstacles: list[Obstacle]
+    shapes: list[LinkGeometry]
+    frames: list[str]
+    kinematics: ca.Function
+    ahead: ca.Function
+    narrow: list[Narrow]
+    slots: list[int]
+    parameter_count: int
+    function: ca.Function = field(init=False)
+    rows: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "function", _mx_rows(self))
+        object.__setattr__(self, "rows", int(self.function.size_out(0)[1]))
 
 
 def rows_function(
@@ -210,10 +253,10 @@ def rows_function(
     slots: Sequence[int],
     parameter_count: int,
     law: RateLaw,
-) -> ca.Function:
-    """The screened rows of ``pairs`` (see the module docstring); ``law`` gives a piece's
-    lowest allowed rate of change of distance from its distance, the three parameters
-    (min distance, influence, gain) and dt."""
+) -> RowsPlan:
+    """The screened rows of ``pairs`` (see the module docstring) and what they are made
+    of; ``law`` gives a piece's lowest allowed rate of change of distance from its
+    distance, the three parameters (min distance, influence, gain) and dt."""
     chain, n = robot.symbolic, robot.n
     robot_shapes = {id(p.a): p.a for p in pairs} | {
         id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
@@ -225,40 +268,58 @@ def rows_function(
     frames = sorted({s.frame for s in shapes}, key=robot.frame_names.index)
     screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
     step, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-    placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
-    ahead = placed.call([chain.q + step * qd_prev]) if shapes else []  # a list, even of one
     kinematics = ca.Function(
-        "screen",
-        [chain.q, step, qd_prev, *obstacle_params],
+        f"{name}_kinematics",
+        [chain.q, *obstacle_params],
         [  # dense, so that the calls below pass pointers instead of projecting
             ca.densify(x)
             for x in (
                 *(poses[id(s)] for s in shapes),
-                *ahead,
                 *(chain.jacobian(f) for f in frames),
                 *(chain.pose(f)[:3, 3] for f in frames),
                 ca.vertcat(*screens) if screens else ca.SX(0, 1),
             )
         ],
     )
+    placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
+    ahead = placed.call([chain.q + step * qd_prev]) if shapes else []  # a list, even of one
+    leading = ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
+    cache: dict[Any, Narrow] = {}
+    narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, cache) for p in pairs]
+    return RowsPlan(
+        name,
+        n,
+        list(pairs),
+        list(obstacles),
+        shapes,
+        frames,
+        kinematics,
+        leading,
+        narrow,
+        list(slots),
+        parameter_count,
+    )
+
+
+def _mx_rows(plan: RowsPlan) -> ca.Function:
+    """The rows as one MX function: the kinematics, then each pair's switch."""
+    n, shapes, frames, obstacles = plan.n, plan.shapes, plan.frames, plan.obstacles
     q, dt, qd = ca.MX.sym("q", n), ca.MX.sym("dt"), ca.MX.sym("qd_prev", n)
-    own = ca.MX.sym("params", parameter_count)
+    own = ca.MX.sym("params", plan.parameter_count)
     others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
-    out = kinematics(q, dt, qd, *others)
+    out = plan.kinematics.call([q, *others])
+    ahead = plan.ahead.call([q, dt, qd])
     m = len(shapes)
     pose_of = {id(s): out[i] for i, s in enumerate(shapes)}
-    ahead_of = {id(s): out[m + i] for i, s in enumerate(shapes)}
-    jacobian_of = {f: out[2 * m + i] for i, f in enumerate(frames)}
-    origin_of = {f: out[2 * m + len(frames) + i] for i, f in enumerate(frames)}
+    ahead_of = {id(s): ahead[i] for i, s in enumerate(shapes)}
+    jacobian_of = {f: out[m + i] for i, f in enumerate(frames)}
+    origin_of = {f: out[m + len(frames) + i] for i, f in enumerate(frames)}
     screen = out[-1]
-    params = ca.vertcat(*(own[s] for s in slots))
+    params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
-    cache: dict[Any, ca.Function] = {}
     rows, lows, contacts = [], [], []
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
-    for k, p in enumerate(pairs):
-        obstacle = isinstance(p.b, Obstacle)
-        switch = _narrow(p.a.shape, p.b.shape, obstacle, n, law, cache)
+    for k, p in enumerate(plan.pairs):
         near = screen[k] < params[1]
         a = p.a
         a_side = [
@@ -283,7 +344,7 @@ def rows_function(
                 ahead_of[id(b)],
                 zeros6,
             ]
-        C, l, touching = switch(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
+        C, l, touching = plan.narrow[k].pair(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
         rows.append(C)
         lows.append(l)
         contacts.append(touching)
@@ -293,5 +354,5 @@ def rows_function(
     u = ca.inf * ca.MX.ones(l.shape)
     touching = ca.sum1(ca.vertcat(*contacts))
     return ca.Function(
-        name, [q, dt, qd, own, *others], [C, l, u, touching], names, ["C", "l", "u", "contact"]
+        plan.name, [q, dt, qd, own, *others], [C, l, u, touching], names, ["C", "l", "u", "contact"]
     )

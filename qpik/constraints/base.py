@@ -35,10 +35,13 @@ class StagedRows:
     ``l`` and ``u`` (1 × r each), which it writes over the problem's rows, and optionally
     ``contact`` (1: more than 0 when the rows read ``qd_prev``). For rows whose
     cost is worth branching on (collision pairs far apart skip their narrow phase),
-    which one SX expression cannot do."""
+    which one SX expression cannot do. A row whose l and u are both infinite is off, and
+    its C need not be written. ``native`` may build the compiled form its own way
+    (:class:`~qpik.compiled.CompiledFunction`)."""
 
     function: ca.Function
     owners: tuple[Parametrized, ...]
+    native: Callable[[], ca.Function | None] | None = None  # see CompiledFunction
 
     @property
     def count(self) -> int:

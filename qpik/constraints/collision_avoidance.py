@@ -2,6 +2,7 @@ r"""Collision avoidance: keep the robot's shapes away from obstacles and from ea
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from typing import Any, Literal
 
@@ -9,6 +10,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import non_negative
+from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
@@ -127,7 +129,7 @@ class CollisionAvoidance(Constraint):
         labels = []
         if closed:
             slots = [self._slices[name].start for name in ("min_distance", "influence", "gain")]
-            function = rows_function(
+            plan = rows_function(
                 f"collide_{ctx.robot.name}",
                 ctx.robot,
                 closed,
@@ -136,7 +138,7 @@ class CollisionAvoidance(Constraint):
                 self.parameter_count,
                 _rate,
             )
-            stage = StagedRows(function, (self, *self.obstacles))
+            stage = StagedRows(plan.function, (self, *self.obstacles), functools.partial(native_rows, plan))
             labels = [
                 f"{pair.name}{f' ({piece})' if piece else ''}"
                 for pair in closed
