@@ -126,11 +126,12 @@ def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
 @dataclass(frozen=True)
 class Narrow:
     """The functions of one kind of pair (shape types, whether b is an obstacle; their
-    dimensions are inputs): ``gap`` (size_a, T_a, size_b, T_b) → the exact distance;
-    ``near`` (see :func:`_narrow`) → C (n × pieces), l (pieces) and contact; ``pair`` the
-    switch the MX rows call, which screens with ``gap`` before ``near``."""
+    dimensions are inputs): ``gap`` (size_a, T_a, size_b, T_b) → the exact distance, or
+    None where the bound is tight enough (a box); ``near`` (see :func:`_narrow`) → C
+    (n × pieces), l (pieces) and contact; ``pair`` the switch the MX rows call, which
+    screens with ``gap`` before ``near``."""
 
-    gap: ca.Function
+    gap: ca.Function | None
     near: ca.Function
     pair: ca.Function
 
@@ -206,6 +207,12 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
         [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows)), ca.DM(0.0)],
     )
     # the exact distance (no witness points, rows or pieces) decides between the two
+    if isinstance(a, Box) or isinstance(b, Box):
+        # the bound is already the box itself, and the exact distance to a box costs half
+        # the near function (measured on the Panda pressing on a box: 1.5 capsule–box
+        # pairs pass the bound per step, 1.0 are within the influence distance)
+        cache[key] = Narrow(None, near, ca.Function.conditional(f"pair_{kind}", [far], near))
+        return cache[key]
     measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
     within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
     exact = ca.Function.conditional(f"exact_{kind}", [far], near)
