@@ -92,12 +92,26 @@ class SymbolicChain:
 
     def jacobian(self, frame: str, offset: Sequence[float] | ca.SX | None = None) -> ca.SX:
         """6×n SX geometric Jacobian ``[linear; angular]`` of a point on ``frame``."""
-        p = self.point(frame, offset)
+        return self.jacobian_from(frame, *self.joint_axes(), self.point(frame, offset))
+
+    def joint_axes(self) -> tuple[ca.SX, ca.SX]:
+        """Every joint's world axis and a world point on it, as the columns of two 3×n SX
+        matrices, in chain order (the inputs of :meth:`jacobian_from`)."""
+        return (
+            ca.horzcat(*(place.axis for _, place in self._placements)) if self._placements else ca.SX(3, 0),
+            ca.horzcat(*(place.origin for _, place in self._placements)) if self._placements else ca.SX(3, 0),
+        )
+
+    def jacobian_from(self, frame: str, axes: ca.SX, origins: ca.SX, p: ca.SX) -> ca.SX:
+        r"""The 6×n geometric Jacobian of the point p moving with ``frame``, from the joints'
+        world ``axes`` :math:`z_k` and ``origins`` :math:`o_k` (:meth:`joint_axes`, or symbols
+        standing for them): column k is :math:`[z_k \times (p - o_k);\ z_k]` for a revolute
+        joint before the frame, :math:`[z_k; 0]` for a prismatic one, zero after it."""
         J = ca.SX.zeros(6, self.q.numel())
-        for joint, place in self._placements[: self._before[frame]]:
+        for k, (joint, place) in enumerate(self._placements[: self._before[frame]]):
             if place.revolute:
-                J[:3, joint] += ca.cross(place.axis, p - place.origin)
-                J[3:, joint] += place.axis
+                J[:3, joint] += ca.cross(axes[:, k], p - origins[:, k])
+                J[3:, joint] += axes[:, k]
             else:
-                J[:3, joint] += place.axis
+                J[:3, joint] += axes[:, k]
         return J

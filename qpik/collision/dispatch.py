@@ -33,6 +33,7 @@ _LOOP = r"""
 typedef int (*qpik_function)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 static const qpik_function qpik_gap[] = {@GAPS@};
 static const qpik_function qpik_near[] = {@NEARS@};
+static const qpik_function qpik_jacobian[] = {@JACOBIANS@};
 typedef int (*qpik_work)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
 static const int qpik_kin_offset[] = {@KIN_OFFSET@};
 static const int qpik_kind[] = {@KIND@};
@@ -51,9 +52,11 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   const casadi_real** sub_arg = arg + NIN;
   casadi_real** sub_res = res + 4;
   casadi_real *kin = w, *ahead = w + KIN_SIZE, *zeros = ahead + 16 * NSHAPE;
-  casadi_real *obstacle_pose = zeros + 6 * NQ, *sub_w = obstacle_pose + 16 * NOBSTACLE + 1;
+  casadi_real *obstacle_pose = zeros + 6 * NQ, *jacobian = obstacle_pose + 16 * NOBSTACLE;
+  casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
   const casadi_real* screen = kin + SCREEN;
   casadi_real params[3], distance, touching, contact = 0.0;
+  int known[NFRAME];  /* whether a frame's Jacobian has been computed this call */
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
@@ -76,6 +79,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
     for (i = 0; i < 4; ++i)
       for (j = 0; j < 4; ++j) obstacle_pose[16 * k + 4 * j + i] = arg[4 + k][4 * i + j];
   for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; }
+  for (i = 0; i < NFRAME; ++i) known[i] = 0;
   for (k = 0; k < NPAIR; ++k) {
     const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_b, *twist;
     if (!(screen[k] < params[1])) continue;
@@ -87,7 +91,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
     } else {
       T_b = kin + POSES + 16 * qpik_b_shape[k];
       ahead_b = ahead + 16 * qpik_b_shape[k];
-      J_b = kin + JACOBIANS + 6 * NQ * qpik_b_frame[k];
+      J_b = jacobian + 6 * NQ * qpik_b_frame[k];
       o_b = kin + ORIGINS + 3 * qpik_b_frame[k];
       twist = zeros;
     }
@@ -98,8 +102,17 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
       qpik_gap[qpik_kind[k]](sub_arg, sub_res, iw, sub_w, 0);
       if (!(distance < params[1])) continue;
     }
+    for (i = 0; i < 2; ++i) {  /* the Jacobians of the pair's frames, once per call */
+      const long frame = i ? qpik_b_frame[k] : qpik_a_frame[k];
+      if (frame < 0 || known[frame]) continue;
+      sub_arg[0] = kin + AXES; sub_arg[1] = kin + AXES + 3 * NQ;
+      sub_arg[2] = kin + ORIGINS + 3 * frame;
+      sub_res[0] = jacobian + 6 * NQ * frame;
+      qpik_jacobian[frame](sub_arg, sub_res, iw, sub_w, 0);
+      known[frame] = 1;
+    }
     sub_arg[0] = qpik_sizes + qpik_a_size[k]; sub_arg[1] = T_a;
-    sub_arg[2] = kin + JACOBIANS + 6 * NQ * qpik_a_frame[k];
+    sub_arg[2] = jacobian + 6 * NQ * qpik_a_frame[k];
     sub_arg[3] = kin + ORIGINS + 3 * qpik_a_frame[k];
     sub_arg[4] = ahead + 16 * qpik_a_shape[k];
     sub_arg[5] = qpik_sizes + qpik_b_size[k]; sub_arg[6] = T_b; sub_arg[7] = J_b;
@@ -143,7 +156,7 @@ CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, cas
     if (w > most_w) most_w = w;
   }
   *sz_arg = NIN + most_a; *sz_res = 4 + most_r; *sz_iw = most_iw;
-  *sz_w = KIN_SIZE + 16 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 1 + most_w;
+  *sz_w = KIN_SIZE + 16 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
   return 0;
 }
 """
@@ -162,7 +175,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         kinds.append(next(i for i, near in enumerate(nears) if near is item.near))
     kinematics = plan.kinematics
     measures = [gap for gap in gaps if gap is not None]
-    parts = [kinematics, plan.ahead, *measures, *nears]  # kind functions' names are unique in a library
+    parts = [kinematics, *plan.jacobians, plan.ahead, *measures, *nears]  # names unique in a library
     offsets, size = [], 0
     for i in range(kinematics.n_out()):
         offsets.append(size)
@@ -204,6 +217,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "NEARS": ", ".join(f.name() for f in nears),
         "KINEMATICS": kinematics.name(),
         "AHEAD": plan.ahead.name(),
+        "JACOBIANS": ", ".join(f.name() for f in plan.jacobians),
         "WORKS": ", ".join(f"{f.name()}_work" for f in parts),
         "KIND": listed(kinds),
         "ROW": listed(rows),
@@ -229,9 +243,10 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "NSHAPE": m,
         "NOUT_KIN": kinematics.n_out(),
         "KIN_SIZE": size,
+        "NFRAME": frames,
         "POSES": 0,
-        "JACOBIANS": offsets[m],
-        "ORIGINS": offsets[m + frames],
+        "AXES": offsets[m],
+        "ORIGINS": offsets[m + 2],
         "SCREEN": offsets[-1],
         "CONTACT_BAND": repr(CONTACT_BAND),
         "SLOT_MIN": plan.slots[0],

@@ -35,6 +35,7 @@ many pairs are within :data:`CONTACT_BAND` of the minimum distance (their rows r
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,8 +43,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from qpik.collision.distance import Contact, pieces
 from qpik.collision.distance import contact as contact_of
+from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
@@ -123,6 +124,92 @@ def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
     return shape.with_dimensions(**values), symbols
 
 
+def _contact_function(a: type[Shape], b: type[Shape]) -> ca.Function:
+    """(size_a, T_a, size_b, T_b) → distance, witness points, normal of two shapes of these
+    types (:func:`~qpik.collision.distance.contact`), dimensions as inputs; built once."""
+    if (a, b) in _CONTACTS:
+        return _CONTACTS[a, b]
+    shape_a, size_a = _symbolic(_TEMPLATES[a], "size_a")
+    shape_b, size_b = _symbolic(_TEMPLATES[b], "size_b")
+    T_a, T_b = ca.SX.sym("T_a", 4, 4), ca.SX.sym("T_b", 4, 4)
+    c = contact_of(shape_a, T_a, shape_b, T_b)
+    name = f"contact_{a.__name__}_{b.__name__}".lower()
+    _CONTACTS[a, b] = ca.Function(
+        name, [size_a, T_a, size_b, T_b], [c.distance, c.point_a, c.point_b, c.normal]
+    )
+    return _CONTACTS[a, b]
+
+
+def _piece_contacts(
+    a: Shape, size_a: ca.MX, T_a: ca.MX, b: Shape, size_b: ca.MX, T_b: ca.MX
+) -> list[tuple[ca.MX, ca.MX, ca.MX, ca.MX]]:
+    """The pieces of :func:`~qpik.collision.distance.pieces` (same order) as calls of the
+    shared contact functions: (distance, point_a, point_b, normal) each."""
+    found = [tuple(_contact_function(type(a), type(b)).call([size_a, T_a, size_b, T_b]))]
+    for side, shape, size, T, other, size_other, T_other in (
+        ("a", a, size_a, T_a, b, size_b, T_b),
+        ("b", b, size_b, T_b, a, size_a, T_a),
+    ):
+        if isinstance(shape, Capsule):
+            ball = _contact_function(Sphere, type(other))
+            for sign in (-1.0, 1.0):
+                end = T[:3, 3] + sign * 0.5 * size[1] * T[:3, 2]
+                T_end = ca.vertcat(ca.horzcat(T[:3, :3], end), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+                d, p_ball, p_other, normal = ball.call([size[0], T_end, size_other, T_other])
+                found.append((d, p_ball, p_other, normal) if side == "a" else (d, p_other, p_ball, -normal))
+    return found  # type: ignore[return-value]
+
+
+@functools.cache
+def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw) -> ca.Function:
+    """One piece's unit row, its lower bound while on (before the repeated-piece test),
+    where the linearisation puts it and the row's scale: shared by the pieces of a kind."""
+    d, p_a, p_b, normal = ca.SX.sym("d"), ca.SX.sym("p_a", 3), ca.SX.sym("p_b", 3), ca.SX.sym("n", 3)
+    J_a, o_a, J_b, o_b = (
+        ca.SX.sym("J_a", 6, n),
+        ca.SX.sym("o_a", 3),
+        ca.SX.sym("J_b", 6, n),
+        ca.SX.sym("o_b", 3),
+    )
+    T_b, twist = ca.SX.sym("T_b", 4, 4), ca.SX.sym("twist", 6)
+    params, dt, qd = ca.SX.sym("params", 3), ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
+    row = -point_row_of(normal, p_a, J_a, o_a)
+    if obstacle:  # the obstacle's own motion along n closes or opens the gap
+        approach = ca.dot(normal, twist[:3] + ca.cross(twist[3:], p_b - T_b[:3, 3]))
+    else:
+        row, approach = row + point_row_of(normal, p_b, J_b, o_b), ca.SX(0.0)
+    # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
+    size = ca.fmax(ca.norm_2(row), _IMMOVABLE)
+    on = ca.logic_and(d < params[1], ca.norm_2(row) > _IMMOVABLE)
+    low = ca.if_else(on, (law(d, params, dt) - approach) / size, -ca.inf)
+    linear = d + dt * (row @ qd)  # where the linearisation puts the piece
+    inputs = [d, p_a, p_b, normal, J_a, o_a, J_b, o_b, T_b, twist, params, dt, qd]
+    return ca.Function(f"row_{kind}", inputs, [row / size, low, linear, dt * size])
+
+
+@functools.cache
+def _unrepeated(kind: str, count: int) -> ca.Function:
+    """(witness points, 6 × pieces; lower bounds) → the bounds with every piece whose
+    witness points are within :data:`_SAME_POINT` of an earlier piece's switched off."""
+    points, lows = ca.SX.sym("points", 6, count), ca.SX.sym("lows", count)
+    out = []
+    for i in range(count):
+        repeated = ca.SX(0)
+        for j in range(i):
+            repeated = ca.logic_or(repeated, ca.norm_1(points[:, i] - points[:, j]) < _SAME_POINT)
+        out.append(ca.if_else(repeated, -ca.inf, lows[i]))
+    return ca.Function(f"unrepeated_{kind}", [points, lows], [ca.vertcat(*out)])
+
+
+_CONTACTS: dict[tuple[type[Shape], type[Shape]], ca.Function] = {}
+_TEMPLATES: dict[type[Shape], Shape] = {
+    Sphere: Sphere(1.0),
+    Capsule: Capsule(1.0, 1.0),
+    Box: Box([1.0, 1.0, 1.0]),
+    HalfSpace: HalfSpace(),
+}
+
+
 @dataclass(frozen=True)
 class Narrow:
     """The functions of one kind of pair (shape types, whether b is an obstacle; their
@@ -153,58 +240,55 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
     twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
     qd = ca.SX.sym("qd_prev", n)
-    rows, lows, linear, scale, distances = [], [], [], [], []
-    found: list[Contact] = []
-    for _, c in pieces(a, T_a, b, T_b):
-        row = -point_row_of(c.normal, c.point_a, J_a, o_a)
-        if obstacle:  # the obstacle's own motion along n closes or opens the gap
-            approach = ca.dot(c.normal, twist[:3] + ca.cross(twist[3:], c.point_b - T_b[:3, 3]))
-        else:
-            row, approach = row + point_row_of(c.normal, c.point_b, J_b, o_b), ca.SX(0.0)
-        # a piece whose witness points are an earlier piece's (the closest points at a
-        # capsule's end) repeats its row: switched off, as a repeated row is degenerate
-        # for every backend
-        repeated = ca.SX(0)
-        for earlier in found:
-            gap = ca.norm_1(c.point_a - earlier.point_a) + ca.norm_1(c.point_b - earlier.point_b)
-            repeated = ca.logic_or(repeated, gap < _SAME_POINT)
-        found.append(c)
-        # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
-        size = ca.fmax(ca.norm_2(row), _IMMOVABLE)
-        on = ca.logic_and(c.distance < params[1], ca.logic_not(repeated))
-        on = ca.logic_and(on, ca.norm_2(row) > _IMMOVABLE)
-        rows.append(row / size)
-        lows.append(ca.if_else(on, (law(c.distance, params, dt) - approach) / size, -ca.inf))
-        linear.append(c.distance + dt * (row @ qd))  # where the linearisation puts the piece
-        scale.append(dt * size)
-        distances.append(c.distance)
-    now_inputs = [size_a, T_a, J_a, o_a, size_b, T_b, J_b, o_b, twist, params, dt, qd]
     kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
-    outputs = [ca.vertcat(*rows).T, *(ca.vertcat(*x) for x in (lows, linear, scale, distances))]
-    now = ca.Function(f"now_{kind}", now_inputs, outputs)
-    ahead_inputs = [size_a, ahead_a, size_b, ahead_b]
-    reached = ca.vertcat(*(c.distance for _, c in pieces(a, ahead_a, b, ahead_b)))
-    ahead = ca.Function.conditional(
-        f"ahead_{kind}",
-        [ca.Function(f"no_ahead_{kind}", ahead_inputs, [ca.inf * ca.DM.ones(len(rows))])],
-        ca.Function(f"reached_{kind}", ahead_inputs, [reached]),
-    )
-    # the near case: an MX function of the two, plus the second-order tightening
+    count = len(piece_names(a, b))
+    row_of = _piece_row(kind, n, obstacle, law)
+    # the near case: an MX function of the pieces (each contact function shared by the
+    # pieces of its kind, and by the same pieces where the last command leads), their
+    # rows and the second-order tightening
     mx = [ca.MX.sym(f"a{k}", x.sparsity()) for k, x in enumerate((size_a, T_a, J_a, o_a, ahead_a))]
     mx += [ca.MX.sym(f"b{k}", x.sparsity()) for k, x in enumerate((size_b, T_b, J_b, o_b, ahead_b))]
     m_twist, m_params, m_dt, m_qd = (
         ca.MX.sym(f"p{k}", x.sparsity()) for k, x in enumerate((twist, params, dt, qd))
     )
     m_sa, m_Ta, m_Ja, m_oa, m_aa, m_sb, m_Tb, m_Jb, m_ob, m_ab = mx
-    C, low, lin, sc, dist = now(m_sa, m_Ta, m_Ja, m_oa, m_sb, m_Tb, m_Jb, m_ob, m_twist, m_params, m_dt, m_qd)
+    found = _piece_contacts(a, m_sa, m_Ta, b, m_sb, m_Tb)
+    rows, lows, linear, scale, points = [], [], [], [], []
+    for distance, point_a, point_b, normal in found:
+        row, low, lin, sc = row_of(
+            distance, point_a, point_b, normal, m_Ja, m_oa, m_Jb, m_ob, m_Tb, m_twist, m_params, m_dt, m_qd
+        )
+        rows.append(row)
+        lows.append(low)
+        linear.append(lin)
+        scale.append(sc)
+        points.append(ca.vertcat(point_a, point_b))
+    dist = ca.vertcat(*(c[0] for c in found))
+    # a piece whose witness points are an earlier piece's (the closest points at a
+    # capsule's end) repeats its row: switched off, as a repeated row is degenerate for
+    # every backend
+    low = _unrepeated(kind, count)(ca.horzcat(*points), ca.vertcat(*lows))
+    C = ca.vertcat(*rows).T
+    lin, sc = ca.vertcat(*linear), ca.vertcat(*scale)
     contact = ca.mmin(dist) < m_params[0] + CONTACT_BAND
+    ahead_inputs = [
+        ca.MX.sym(f"h{k}", x.sparsity()) for k, x in enumerate((size_a, ahead_a, size_b, ahead_b))
+    ]
+    reached = ca.vertcat(
+        *(c[0] for c in _piece_contacts(a, ahead_inputs[0], ahead_inputs[1], b, *ahead_inputs[2:]))
+    )
+    ahead = ca.Function.conditional(
+        f"ahead_{kind}",
+        [ca.Function(f"no_ahead_{kind}", ahead_inputs, [ca.inf * ca.DM.ones(count)])],
+        ca.Function(f"reached_{kind}", ahead_inputs, [reached]),
+    )
     curvature = ca.fmin(ahead(contact, m_sa, m_aa, m_sb, m_ab) - lin, 0.0)
     inputs = [*mx, m_twist, m_params, m_dt, m_qd]
     near = ca.Function(f"near_{kind}", inputs, [C, low - curvature / sc, contact])
     far = ca.Function(
         f"far_{kind}",
         inputs,
-        [ca.DM.zeros(n, len(rows)), -ca.inf * ca.DM.ones(len(rows)), ca.DM(0.0)],
+        [ca.DM.zeros(n, count), -ca.inf * ca.DM.ones(count), ca.DM(0.0)],
     )
     # the exact distance (no witness points, rows or pieces) decides between the two
     if isinstance(a, Box) or isinstance(b, Box):
@@ -227,8 +311,11 @@ class RowsPlan:
     for :mod:`qpik.collision.dispatch`'s C loop over the same pieces.
 
     ``kinematics`` maps (q, *obstacle arrays) to, in order, each of ``shapes``' pose,
-    each of ``frames``' Jacobian (6×n) and origin, and each pair's lower bound
-    (:func:`_lower_bound`); ``ahead`` maps (q, dt, qd_prev) to each shape's pose where the
+    the joints' world axes and points on them (3×n each,
+    :meth:`~qpik.symbolic_chain.SymbolicChain.joint_axes`), each of ``frames``' origin,
+    and each pair's lower bound (:func:`_lower_bound`); ``jacobians[i]`` maps (axes,
+    points, p) to the Jacobian (6×n) of the point p moving with ``frames[i]`` (only the
+    frames of near pairs need theirs); ``ahead`` maps (q, dt, qd_prev) to each shape's pose where the
     last command leads (read only within :data:`CONTACT_BAND`); ``narrow`` holds
     each pair's :class:`Narrow`; ``slots`` are the positions of min_distance, influence
     and gain in the constraint's parameter array; ``function`` is the rows function."""
@@ -240,6 +327,7 @@ class RowsPlan:
     shapes: list[LinkGeometry]
     frames: list[str]
     kinematics: ca.Function
+    jacobians: list[ca.Function]
     ahead: ca.Function
     narrow: list[Narrow]
     slots: list[int]
@@ -282,12 +370,19 @@ def rows_function(
             ca.densify(x)
             for x in (
                 *(poses[id(s)] for s in shapes),
-                *(chain.jacobian(f) for f in frames),
+                *chain.joint_axes(),
                 *(chain.pose(f)[:3, 3] for f in frames),
                 ca.vertcat(*screens) if screens else ca.SX(0, 1),
             )
         ],
     )
+    axes, origins, point = ca.SX.sym("axes", 3, n), ca.SX.sym("origins", 3, n), ca.SX.sym("p", 3)
+    jacobians = [
+        ca.Function(
+            f"{name}_jacobian{i}", [axes, origins, point], [chain.jacobian_from(f, axes, origins, point)]
+        )
+        for i, f in enumerate(frames)
+    ]
     placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
     ahead = placed.call([chain.q + step * qd_prev]) if shapes else []  # a list, even of one
     leading = ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
@@ -301,6 +396,7 @@ def rows_function(
         shapes,
         frames,
         kinematics,
+        jacobians,
         leading,
         narrow,
         list(slots),
@@ -319,8 +415,9 @@ def _mx_rows(plan: RowsPlan) -> ca.Function:
     m = len(shapes)
     pose_of = {id(s): out[i] for i, s in enumerate(shapes)}
     ahead_of = {id(s): ahead[i] for i, s in enumerate(shapes)}
-    jacobian_of = {f: out[m + i] for i, f in enumerate(frames)}
-    origin_of = {f: out[m + len(frames) + i] for i, f in enumerate(frames)}
+    axes, points = out[m], out[m + 1]
+    origin_of = {f: out[m + 2 + i] for i, f in enumerate(frames)}
+    jacobian_of = {f: plan.jacobians[i](axes, points, origin_of[f]) for i, f in enumerate(frames)}
     screen = out[-1]
     params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
