@@ -89,7 +89,7 @@ def _packer() -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
         library = shared_library("qpik_pack_rows", _SOURCE)
         if library is not None:
             try:
-                function = ctypes.CDLL(str(library)).qpik_pack_rows
+                function = ctypes.PyDLL(str(library)).qpik_pack_rows  # a µs call: keeps the GIL
             except OSError:
                 return None
             function.restype = ctypes.c_long

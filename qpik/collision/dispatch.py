@@ -34,6 +34,8 @@ typedef int (*qpik_function)(const casadi_real**, casadi_real**, casadi_int*, ca
 static const qpik_function qpik_gap[] = {@GAPS@};
 static const qpik_function qpik_near[] = {@NEARS@};
 static const qpik_function qpik_jacobian[] = {@JACOBIANS@};
+static const qpik_function qpik_place[] = {@PLACING@};
+static const int qpik_shape_frame[] = {@SHAPE_FRAME@};
 typedef int (*qpik_work)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
 static const int qpik_kin_offset[] = {@KIN_OFFSET@};
 static const int qpik_kind[] = {@KIND@};
@@ -46,17 +48,32 @@ static const casadi_real qpik_sizes[] = {@SIZES@};
 static const casadi_int qpik_dense_in[][3] = {@SPARSITY_IN@};
 static const casadi_int qpik_dense_out[][3] = {{NQ, NROW, 1}, {1, NROW, 1}, {1, NROW, 1}, {1, 1, 1}};
 
+/* The pose of shape s, placed from its frame's pose (now, or where the last command leads)
+   on first use in a call. */
+static const casadi_real* qpik_shape_pose(long s, const casadi_real* frames, casadi_real* poses,
+                                          int* known, const casadi_real** sub_arg,
+                                          casadi_real** sub_res, casadi_int* iw, casadi_real* w) {
+  if (!known[s]) {
+    sub_arg[0] = frames + 16 * qpik_shape_frame[s];
+    sub_res[0] = poses + 16 * s;
+    qpik_place[s](sub_arg, sub_res, iw, w, 0);
+    known[s] = 1;
+  }
+  return poses + 16 * s;
+}
+
 /* inputs q, dt, qd_prev, params, obstacles; outputs C (rows x n, row-major), l, u, contact */
 CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                               casadi_real* w, int mem) {
   const casadi_real** sub_arg = arg + NIN;
   casadi_real** sub_res = res + 4;
-  casadi_real *kin = w, *ahead = w + KIN_SIZE, *zeros = ahead + 16 * NSHAPE;
+  casadi_real *kin = w, *ahead = w + KIN_SIZE, *pose = ahead + 16 * NFRAME;
+  casadi_real *pose_ahead = pose + 16 * NSHAPE, *zeros = pose_ahead + 16 * NSHAPE;
   casadi_real *obstacle_pose = zeros + 6 * NQ, *jacobian = obstacle_pose + 16 * NOBSTACLE;
   casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
-  const casadi_real* screen = kin + SCREEN;
+  const casadi_real *screen = kin + SCREEN, *frames = kin + FRAMES, *leading;
   casadi_real params[3], distance, touching, contact = 0.0;
-  int known[NFRAME];  /* whether a frame's Jacobian has been computed this call */
+  int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE];  /* computed in this call */
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
@@ -69,10 +86,11 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   for (k = 0; k < NPAIR && !(screen[k] < params[0] + CONTACT_BAND); ++k) {}
   if (k < NPAIR) {
     sub_arg[0] = arg[0]; sub_arg[1] = arg[1]; sub_arg[2] = arg[2];
-    for (i = 0; i < NSHAPE; ++i) sub_res[i] = ahead + 16 * i;
+    for (i = 0; i < NFRAME; ++i) sub_res[i] = ahead + 16 * i;
     @AHEAD@(sub_arg, sub_res, iw, sub_w, 0);
+    leading = ahead;
   } else {
-    for (i = 0; i < 16 * NSHAPE; ++i) ahead[i] = kin[POSES + i];  /* not read */
+    leading = frames;  /* not read */
   }
   for (i = 0; i < 6 * NQ; ++i) zeros[i] = 0.0;
   for (k = 0; k < NOBSTACLE; ++k)  /* each obstacle's pose is stored row-major */
@@ -80,20 +98,15 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
       for (j = 0; j < 4; ++j) obstacle_pose[16 * k + 4 * j + i] = arg[4 + k][4 * i + j];
   for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; }
   for (i = 0; i < NFRAME; ++i) known[i] = 0;
+  for (i = 0; i < NSHAPE; ++i) placed[i] = placed_ahead[i] = 0;
   for (k = 0; k < NPAIR; ++k) {
-    const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_b, *twist;
+    const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_a, *ahead_b, *twist;
     if (!(screen[k] < params[1])) continue;
-    T_a = kin + POSES + 16 * qpik_a_shape[k];
+    T_a = qpik_shape_pose(qpik_a_shape[k], frames, pose, placed, sub_arg, sub_res, iw, sub_w);
     if (qpik_b_shape[k] < 0) {
-      T_b = ahead_b = obstacle_pose + 16 * qpik_b_obstacle[k];
-      J_b = o_b = zeros;
-      twist = arg[4 + qpik_b_obstacle[k]] + 16;
+      T_b = obstacle_pose + 16 * qpik_b_obstacle[k];
     } else {
-      T_b = kin + POSES + 16 * qpik_b_shape[k];
-      ahead_b = ahead + 16 * qpik_b_shape[k];
-      J_b = jacobian + 6 * NQ * qpik_b_frame[k];
-      o_b = kin + ORIGINS + 3 * qpik_b_frame[k];
-      twist = zeros;
+      T_b = qpik_shape_pose(qpik_b_shape[k], frames, pose, placed, sub_arg, sub_res, iw, sub_w);
     }
     sub_arg[0] = qpik_sizes + qpik_a_size[k]; sub_arg[1] = T_a;
     sub_arg[2] = qpik_sizes + qpik_b_size[k]; sub_arg[3] = T_b;
@@ -106,15 +119,28 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
       const long frame = i ? qpik_b_frame[k] : qpik_a_frame[k];
       if (frame < 0 || known[frame]) continue;
       sub_arg[0] = kin + AXES; sub_arg[1] = kin + AXES + 3 * NQ;
-      sub_arg[2] = kin + ORIGINS + 3 * frame;
+      sub_arg[2] = frames + 16 * frame + 12;  /* the frame's origin */
       sub_res[0] = jacobian + 6 * NQ * frame;
       qpik_jacobian[frame](sub_arg, sub_res, iw, sub_w, 0);
       known[frame] = 1;
     }
+    ahead_a = qpik_shape_pose(qpik_a_shape[k], leading, pose_ahead, placed_ahead, sub_arg,
+                              sub_res, iw, sub_w);
+    if (qpik_b_shape[k] < 0) {
+      ahead_b = T_b;
+      J_b = o_b = zeros;
+      twist = arg[4 + qpik_b_obstacle[k]] + 16;
+    } else {
+      ahead_b = qpik_shape_pose(qpik_b_shape[k], leading, pose_ahead, placed_ahead, sub_arg,
+                                sub_res, iw, sub_w);
+      J_b = jacobian + 6 * NQ * qpik_b_frame[k];
+      o_b = frames + 16 * qpik_b_frame[k] + 12;
+      twist = zeros;
+    }
     sub_arg[0] = qpik_sizes + qpik_a_size[k]; sub_arg[1] = T_a;
     sub_arg[2] = jacobian + 6 * NQ * qpik_a_frame[k];
-    sub_arg[3] = kin + ORIGINS + 3 * qpik_a_frame[k];
-    sub_arg[4] = ahead + 16 * qpik_a_shape[k];
+    sub_arg[3] = frames + 16 * qpik_a_frame[k] + 12;
+    sub_arg[4] = ahead_a;
     sub_arg[5] = qpik_sizes + qpik_b_size[k]; sub_arg[6] = T_b; sub_arg[7] = J_b;
     sub_arg[8] = o_b; sub_arg[9] = ahead_b; sub_arg[10] = twist; sub_arg[11] = params;
     sub_arg[12] = arg[1]; sub_arg[13] = arg[2];
@@ -156,7 +182,7 @@ CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, cas
     if (w > most_w) most_w = w;
   }
   *sz_arg = NIN + most_a; *sz_res = 4 + most_r; *sz_iw = most_iw;
-  *sz_w = KIN_SIZE + 16 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
+  *sz_w = KIN_SIZE + 16 * NFRAME + 32 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
   return 0;
 }
 """
@@ -175,7 +201,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         kinds.append(next(i for i, near in enumerate(nears) if near is item.near))
     kinematics = plan.kinematics
     measures = [gap for gap in gaps if gap is not None]
-    parts = [kinematics, *plan.jacobians, plan.ahead, *measures, *nears]  # names unique in a library
+    parts = [kinematics, *plan.jacobians, *plan.placing, plan.ahead, *measures, *nears]  # unique names
     offsets, size = [], 0
     for i in range(kinematics.n_out()):
         offsets.append(size)
@@ -218,6 +244,8 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "KINEMATICS": kinematics.name(),
         "AHEAD": plan.ahead.name(),
         "JACOBIANS": ", ".join(f.name() for f in plan.jacobians),
+        "PLACING": ", ".join(f.name() for f in plan.placing),
+        "SHAPE_FRAME": listed([frame_index[shape.frame] for shape in plan.shapes]),
         "WORKS": ", ".join(f"{f.name()}_work" for f in parts),
         "KIND": listed(kinds),
         "ROW": listed(rows),
@@ -244,9 +272,8 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "NOUT_KIN": kinematics.n_out(),
         "KIN_SIZE": size,
         "NFRAME": frames,
-        "POSES": 0,
-        "AXES": offsets[m],
-        "ORIGINS": offsets[m + 2],
+        "FRAMES": 0,
+        "AXES": offsets[frames],
         "SCREEN": offsets[-1],
         "CONTACT_BAND": repr(CONTACT_BAND),
         "SLOT_MIN": plan.slots[0],

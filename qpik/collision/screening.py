@@ -310,15 +310,16 @@ class RowsPlan:
     """Everything the screened rows are made of, for :func:`rows_function`'s MX graph and
     for :mod:`qpik.collision.dispatch`'s C loop over the same pieces.
 
-    ``kinematics`` maps (q, *obstacle arrays) to, in order, each of ``shapes``' pose,
-    the joints' world axes and points on them (3×n each,
-    :meth:`~qpik.symbolic_chain.SymbolicChain.joint_axes`), each of ``frames``' origin,
-    and each pair's lower bound (:func:`_lower_bound`); ``jacobians[i]`` maps (axes,
-    points, p) to the Jacobian (6×n) of the point p moving with ``frames[i]`` (only the
-    frames of near pairs need theirs); ``ahead`` maps (q, dt, qd_prev) to each shape's pose where the
-    last command leads (read only within :data:`CONTACT_BAND`); ``narrow`` holds
-    each pair's :class:`Narrow`; ``slots`` are the positions of min_distance, influence
-    and gain in the constraint's parameter array; ``function`` is the rows function."""
+    ``kinematics`` maps (q, *obstacle arrays) to, in order, each of ``frames``' pose, the
+    joints' world axes and points on them (3×n each,
+    :meth:`~qpik.symbolic_chain.SymbolicChain.joint_axes`) and each pair's lower bound
+    (:func:`_lower_bound`); ``jacobians[i]`` maps (axes, points, p) to the Jacobian (6×n)
+    of the point p moving with ``frames[i]``, and ``placing[k]`` the pose of ``shapes[k]``'s
+    frame to the shape's pose (only near pairs need these); ``ahead`` maps (q, dt, qd_prev)
+    to each frame's pose where the last command leads (read only within
+    :data:`CONTACT_BAND`); ``narrow`` holds each pair's :class:`Narrow`; ``slots`` are the
+    positions of min_distance, influence and gain in the constraint's parameter array;
+    ``function`` is the rows function."""
 
     name: str
     n: int
@@ -328,6 +329,7 @@ class RowsPlan:
     frames: list[str]
     kinematics: ca.Function
     jacobians: list[ca.Function]
+    placing: list[ca.Function]
     ahead: ca.Function
     narrow: list[Narrow]
     slots: list[int]
@@ -369,10 +371,9 @@ def rows_function(
         [  # dense, so that the calls below pass pointers instead of projecting
             ca.densify(x)
             for x in (
-                *(poses[id(s)] for s in shapes),
+                *(chain.pose(f) for f in frames),
                 *chain.joint_axes(),
-                *(chain.pose(f)[:3, 3] for f in frames),
-                ca.vertcat(*screens) if screens else ca.SX(0, 1),
+                ca.vertcat(*screens) if screens else ca.SX(0, 1),  # (only what they read is kept)
             )
         ],
     )
@@ -383,8 +384,12 @@ def rows_function(
         )
         for i, f in enumerate(frames)
     ]
-    placed = ca.Function("placed", [chain.q], [poses[id(s)] for s in shapes])
-    ahead = placed.call([chain.q + step * qd_prev]) if shapes else []  # a list, even of one
+    T_frame = ca.SX.sym("T_frame", 4, 4)
+    placing = [
+        ca.Function(f"{name}_place{i}", [T_frame], [T_frame @ ca.DM(s.offset)]) for i, s in enumerate(shapes)
+    ]
+    framed = ca.Function("framed", [chain.q], [chain.pose(f) for f in frames])
+    ahead = framed.call([chain.q + step * qd_prev])
     leading = ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
     cache: dict[Any, Narrow] = {}
     narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, cache) for p in pairs]
@@ -397,6 +402,7 @@ def rows_function(
         frames,
         kinematics,
         jacobians,
+        placing,
         leading,
         narrow,
         list(slots),
@@ -412,11 +418,13 @@ def _mx_rows(plan: RowsPlan) -> ca.Function:
     others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
     out = plan.kinematics.call([q, *others])
     ahead = plan.ahead.call([q, dt, qd])
-    m = len(shapes)
-    pose_of = {id(s): out[i] for i, s in enumerate(shapes)}
-    ahead_of = {id(s): ahead[i] for i, s in enumerate(shapes)}
-    axes, points = out[m], out[m + 1]
-    origin_of = {f: out[m + 2 + i] for i, f in enumerate(frames)}
+    count = len(frames)
+    frame_pose = dict(zip(frames, out[:count], strict=True))
+    frame_ahead = dict(zip(frames, ahead, strict=True))
+    pose_of = {id(s): plan.placing[i](frame_pose[s.frame]) for i, s in enumerate(shapes)}
+    ahead_of = {id(s): plan.placing[i](frame_ahead[s.frame]) for i, s in enumerate(shapes)}
+    axes, points = out[count], out[count + 1]
+    origin_of = {f: frame_pose[f][:3, 3] for f in frames}
     jacobian_of = {f: plan.jacobians[i](axes, points, origin_of[f]) for i, f in enumerate(frames)}
     screen = out[-1]
     params = ca.vertcat(*(own[s] for s in plan.slots))

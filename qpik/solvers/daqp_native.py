@@ -122,7 +122,7 @@ class _Library:
         driver = shared_library("qpik_daqp_run", _SOURCE)
         if driver is None:
             raise OSError("no C compiler for the DAQP driver")
-        self.run = ctypes.CDLL(str(driver)).qpik_daqp_run
+        self.run = ctypes.PyDLL(str(driver)).qpik_daqp_run  # a µs call: keeps the GIL
         self.run.argtypes = [ctypes.c_void_p, ctypes.c_int]
         self.run.restype = ctypes.c_int
         self.setup = daqp_library.setup_daqp_main
