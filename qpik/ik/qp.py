@@ -65,7 +65,7 @@ class ConstrainedQP:
         q = self.target.start(q)
         for k in range(max_iterations):
             qd = controller.step(q, 1.0)
-            errors = controller.last.errors
+            errors = controller.problem.errors  # the task errors at q (not copied, as `last` is)
             if errors.size and errors[0] <= 2.0 * self.tol and self._admits_rest():  # at q, before the step
                 position, orientation = self.target.errors(q)
                 if position <= self.tol and orientation <= self.tol:
