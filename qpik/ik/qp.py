@@ -4,7 +4,8 @@ Each iteration is one controller step with :math:`\Delta t = 1` s: a frame task 
 gain 1/Δt (remove the whole error, with a Levenberg–Marquardt damping while it is
 large) and a small damping, subject to :class:`~qpik.constraints.JointPositionLimits`
 (so :math:`q + \dot q` stays inside the limits), a step of at most :data:`STEP` per joint
-and any other constraints given, then :math:`q \leftarrow q + \dot q`. A result counts
+(:data:`CONSTRAINED_STEP` when other constraints are given, so that their linearisations
+hold over the step) and those constraints, then :math:`q \leftarrow q + \dot q`. A result counts
 only where every constraint lets the arm stand still (no row demands motion). This is
 Gauss–Newton with the constraints linearised at every iterate, so the solution
 satisfies them (collision distances included) where the unconstrained methods can only
@@ -30,8 +31,11 @@ from qpik.tasks.pose_task import PoseTask
 
 DAMPING = 1e-6
 LM = 0.1  # the frame task's Levenberg–Marquardt damping: short steps while the error is large
-STEP = 0.2  # rad (or m): the largest move of a joint in one iteration, so that the
-# constraints' linearisations (collision distances) hold over each step
+STEP = 0.8  # rad (or m): the largest move of a joint in one iteration, under the limits only
+# (measured on 400 UR5e and Panda targets: 0.2 rad needs a median 17 iterations to converge,
+# 0.8 rad 8-9, a larger step no fewer)
+CONSTRAINED_STEP = 0.2  # with other constraints (collision distances): short steps, so
+# that their linearisations hold over each one
 
 
 _CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[object, ...], tuple[Controller, PoseTask]]] = (
@@ -53,14 +57,14 @@ class ConstrainedQP:
             task.set_target(target.pose)
             limits = [c for c in constraints if isinstance(c, JointPositionLimits)] or [JointPositionLimits()]
             others = [c for c in constraints if not isinstance(c, JointPositionLimits)]
-            step = JointVelocityLimits(STEP)
+            step = JointVelocityLimits(CONSTRAINED_STEP if others else STEP)
             controller = Controller(target.robot, [task, DampingTask(DAMPING)], [*limits, step, *others])
             cache[key] = (controller, task)
         self.controller, self.task = cache[key]
         self.task.set_target(target.pose)
 
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
-        robot, controller = self.target.robot, self.controller
+        controller, lo, hi = self.controller, self.target.lo, self.target.hi
         controller.reset()
         q = self.target.start(q)
         for k in range(max_iterations):
@@ -70,8 +74,9 @@ class ConstrainedQP:
                 position, orientation = self.target.errors(q)
                 if position <= self.tol and orientation <= self.tol:
                     return Attempt(q, k, True, position, orientation)
-            q = self.target.clip(robot.integrate(q, qd, 1.0))
-            if time.perf_counter() > deadline or not np.any(np.abs(qd) > 1e-14):
+            q = q + qd  # Robot.integrate with Δt = 1 (every joint is in R), unchecked: qd is finite
+            np.minimum(np.maximum(q, lo, out=q), hi, out=q)  # the QP kept q + q̇ in them to its tolerance
+            if time.perf_counter() > deadline or qd @ qd < 1e-28:
                 break
         position, orientation = self.target.errors(q)
         controller.step(q, 1.0)  # the rows at the final q

@@ -24,7 +24,7 @@ from qpik.robot import Robot
 
 METHODS = ("dls", "newton", "qp", "direct")
 ITERATED = ("dls", "newton")  # their compiled iteration checks the target itself
-ITERATIONS = {"dls": 25, "newton": 30, "qp": 50, "direct": 500}  # per attempt, by default
+ITERATIONS = {"dls": 25, "newton": 30, "qp": 30, "direct": 500}  # per attempt, by default
 MAX_RESTARTS = 100  # without a time limit, unless restarts= says how many
 
 
