@@ -158,6 +158,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--pink-steps", type=int, default=300, help="pink is slow: fewer steps")
+    parser.add_argument(
+        "--block", type=int, default=1, help="steps each library runs before the next takes its turn"
+    )
     args = parser.parse_args()
     robot = qpik.robots.panda()
     box = Obstacle(Box(BOX[1]), pose=qpik.spatial.translation(BOX[0]), name="box")
@@ -178,35 +181,44 @@ def main() -> None:
     pink_step = pink_stepper(robot, pairs)
     T0 = robot.fk(robot.q_neutral)
     times: dict[str, list[float]] = {name: [] for name in steppers}
-    errors: dict[str, list[float]] = {name: [] for name in steppers}
-    closest: dict[str, float] = dict.fromkeys(steppers, np.inf)
-    worst_pair: dict[str, str] = dict.fromkeys(steppers, "")
+
+    visited: dict[str, list[tuple[int, np.ndarray]]] = {name: [] for name in steppers}
 
     def record(name: str, step: Stepper, k: int) -> None:
         seconds, q = step(k)
         times[name].append(seconds)
-        errors[name].append(float(np.linalg.norm(robot.fk(q)[:3, 3] - _target(T0, k)[:3, 3])))
-        d = monitor.values(q)
-        if d.min() < closest[name]:
-            closest[name], worst_pair[name] = float(d.min()), monitor.pairs[int(np.argmin(d))].name
+        visited[name].append((k, q))  # judged after the run: no other work between steps
 
     if isinstance(pink_step, str):
         notes.append(f"(d) pink: {pink_step}")
     else:
-        times["(d) pink barrier"], errors["(d) pink barrier"], closest["(d) pink barrier"] = [], [], np.inf
-        worst_pair["(d) pink barrier"] = ""
+        times["(d) pink barrier"], visited["(d) pink barrier"] = [], []
         notes.append(f"(d) pink ran the first {args.pink_steps} steps at most (it is slow)")
-    for k in range(args.steps):
+    for start in range(0, args.steps, args.block):  # each library in turn, a block of steps each
+        block = range(start, min(start + args.block, args.steps))
         for name, step in steppers.items():
-            record(name, step, k)
-        if not isinstance(pink_step, str) and k < args.pink_steps:
-            try:
-                record("(d) pink barrier", pink_step, k)
-            except Exception as exc:  # pink raises when its QP has no solution
-                notes.append(f"(d) pink stopped at step {k}: {type(exc).__name__}: {exc}")
-                pink_step = "stopped"
+            for k in block:
+                record(name, step, k)
+        for k in block:
+            if not isinstance(pink_step, str) and k < args.pink_steps:
+                try:
+                    record("(d) pink barrier", pink_step, k)
+                except Exception as exc:  # pink raises when its QP has no solution
+                    notes.append(f"(d) pink stopped at step {k}: {type(exc).__name__}: {exc}")
+                    pink_step = "stopped"
+    errors: dict[str, list[float]] = {}
+    closest: dict[str, float] = {}
+    worst_pair: dict[str, str] = {}
+    for name, steps in visited.items():
+        errors[name] = [float(np.linalg.norm(robot.fk(q)[:3, 3] - _target(T0, k)[:3, 3])) for k, q in steps]
+        distances = np.array([monitor.values(q) for _, q in steps])
+        closest[name] = float(distances.min())
+        worst_pair[name] = monitor.pairs[int(np.argmin(distances.min(axis=0)))].name
     base = float(np.median(times["(b) qpik + collision"]))
-    print(f"Panda, circle through a box: {len(pairs)} watched pairs (box and self), {args.steps} steps")
+    print(
+        f"Panda, circle through a box: {len(pairs)} watched pairs (box and self), {args.steps} steps, "
+        f"in turns of {args.block} step{'s' if args.block > 1 else ''}"
+    )
     print(
         f"| {'library':<24} | {'median µs':>9} | {'p99 µs':>8} | {'÷ (b)':>7} | {'mean error mm':>13} "
         f"| closest mm | {'closest pair':<16} |"

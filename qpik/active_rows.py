@@ -11,91 +11,80 @@ of the ``limited`` rows (a constraint's with ``ConstraintRows.limit``) are packe
 when more are active, those with the highest lower bounds (for collision rows: the
 closest pairs) are kept; the other rows are always packed.
 
-The packing is one small C function (compiled and cached like the problems, called
-through ctypes with a single pointer to its arguments: ~0.7 µs for 231 rows here, where
-the same in numpy calls takes ~13 µs); without a compiler, or with a limit, numpy does
-it.
+The packing is one small C function (compiled and cached like the problems, per row
+count, and loaded as a CasADi function, so that a step calls it the way it calls the
+compiled problem: ~0.45 µs for 231 rows here, where the same in numpy calls takes
+~13 µs, and ~0.7 µs less than through ctypes when other code runs between steps);
+without a compiler, or with a limit, numpy does it.
 """
 
 from __future__ import annotations
 
-import ctypes
-
+import casadi as ca
 import numpy as np
 
-from qpik.compiled import shared_library
+from qpik.compiled import C_TYPES, CompiledFunction, c_interface, shared_library
 
 SPARSE = 32  # problems with more general rows than this pack them
 
 _SOURCE = r"""
 #include <math.h>
-typedef struct {
-  long rows, n;
-  const double *C, *l, *u;
-  double *Cp, *lp, *up;
-  long* index;
-  long capacity;
-} qpik_pack;
-
-/* Copy the rows of (C, l, u) with a finite bound into (Cp, lp, up), in order, at most
-   `capacity` of them, and their indices into `index`; switch the rest of the packed
-   buffer off. Returns how many rows are active (more than `capacity`: grow, repeat). */
-long qpik_pack_rows(const qpik_pack* p) {
-  const long rows = p->rows, n = p->n, capacity = p->capacity;
-  const double *C = p->C, *l = p->l, *u = p->u;
-  double *Cp = p->Cp, *lp = p->lp, *up = p->up;
-  long* index = p->index;
-  long m = 0;
-  for (long i = 0; i < rows; ++i) {
+/* inputs C (ROWS x N, row-major), l, u, capacity; outputs Cp (MOST x N), lp, up, index,
+   count. Copy the rows of (C, l, u) with a finite bound into (Cp, lp, up), in order, at
+   most `capacity` of them, and their indices into `index`; switch the rest of the first
+   `capacity` rows off; `count`: how many rows are active (more than `capacity`: grow,
+   repeat). */
+CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                              casadi_real* w, int mem) {
+  const casadi_real *C = arg[0], *l = arg[1], *u = arg[2];
+  const long capacity = (long)arg[3][0];
+  casadi_real *Cp = res[0], *lp = res[1], *up = res[2], *index = res[3];
+  long m = 0, i, j;
+  (void)iw; (void)w; (void)mem;
+  for (i = 0; i < ROWS; ++i) {
     if (l[i] > -INFINITY || u[i] < INFINITY) {
       if (m < capacity) {
-        for (long j = 0; j < n; ++j) Cp[m * n + j] = C[i * n + j];
+        for (j = 0; j < N; ++j) Cp[m * N + j] = C[i * N + j];
         lp[m] = l[i];
         up[m] = u[i];
-        index[m] = i;
+        index[m] = (casadi_real)i;
       }
       ++m;
     }
   }
-  for (long k = m; k < capacity; ++k) {
-    for (long j = 0; j < n; ++j) Cp[k * n + j] = 0.0;
-    lp[k] = -INFINITY;
-    up[k] = INFINITY;
+  for (i = m; i < capacity; ++i) {
+    for (j = 0; j < N; ++j) Cp[i * N + j] = 0.0;
+    lp[i] = -INFINITY;
+    up[i] = INFINITY;
   }
-  return m;
+  res[4][0] = (casadi_real)m;
+  return 0;
+}
+CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
+                                   casadi_int* sz_w) {
+  *sz_arg = 4; *sz_res = 5; *sz_iw = 0; *sz_w = 0;
+  return 0;
 }
 """
 
 
-class _Pack(ctypes.Structure):
-    """The packer's arguments (``qpik_pack`` above)."""
-
-    _fields_ = [
-        ("rows", ctypes.c_long),
-        ("n", ctypes.c_long),
-        *((name, ctypes.c_void_p) for name in ("C", "l", "u", "Cp", "lp", "up", "index")),
-        ("capacity", ctypes.c_long),
-    ]
-
-
-_PACK: ctypes._CFuncPtr | None = None  # type: ignore[name-defined]
-_LOADED = False
-
-
-def _packer() -> ctypes._CFuncPtr | None:  # type: ignore[name-defined]
-    global _PACK, _LOADED
-    if not _LOADED:
-        _LOADED = True
-        library = shared_library("qpik_pack_rows", _SOURCE)
-        if library is not None:
-            try:
-                function = ctypes.PyDLL(str(library)).qpik_pack_rows  # a µs call: keeps the GIL
-            except OSError:
-                return None
-            function.restype = ctypes.c_long
-            function.argtypes = [ctypes.c_void_p]
-            _PACK = function
-    return _PACK
+def _packer(rows: int, n: int, most: int) -> ca.Function | None:
+    """The packing function for ``rows`` rows of ``n`` values (at most ``most`` packed),
+    or None when nothing compiles here."""
+    name = f"qpik_pack_{rows}_{n}_{most}"
+    interface = c_interface(
+        name,
+        [("C", rows * n, 1), ("l", rows, 1), ("u", rows, 1), ("capacity", 1, 1)],
+        [("Cp", most * n, 1), ("lp", most, 1), ("up", most, 1), ("index", most, 1), ("count", 1, 1)],
+    )
+    defines = f"#define ROWS {rows}\n#define N {n}\n"
+    library = shared_library(name, C_TYPES + defines + _SOURCE.replace("@NAME@", name) + interface)
+    if library is None:
+        return None
+    try:
+        return ca.external(name, str(library))
+    except RuntimeError:
+        return None
 
 
 class ActiveRows:
@@ -110,37 +99,45 @@ class ActiveRows:
         self._limited = limited
         self.limit = int(limited.sum()) if limit is None else max(1, min(limit, int(limited.sum())))
         self._most = int((~limited).sum()) + self.limit
-        self._pack = _packer() if limit is None else None
+        n = C.shape[1]
+        self._Cp = np.zeros((self._most, n))
+        self._lp, self._up = np.full(self._most, -np.inf), np.full(self._most, np.inf)
+        self._index = np.zeros(self._most)  # (doubles: the packer's output)
         self._active = np.zeros(l.size, dtype=bool)
         self._upper = np.zeros(l.size, dtype=bool)
-        self._index = np.zeros(l.size, dtype=np.int64)
+        self._capacity = np.zeros(1)
+        packer = _packer(l.size, n, self._most) if limit is None else None
+        self._packed: CompiledFunction | None = None
+        if packer is not None:
+            inputs: list[np.ndarray | None] = [C.reshape(-1), l, u, self._capacity]
+            outputs = [self._Cp.reshape(-1), self._lp, self._up, self._index, np.zeros(1)]
+            self._packed = CompiledFunction(packer, inputs=inputs, outputs=outputs, native=lambda: packer)
+            self._pack, self._count = self._packed.trigger, self._packed.outputs["count"]
+        self._used = 0
         self._allocate(min(8, self._most))
 
     def _allocate(self, capacity: int) -> None:
-        n = self._C.shape[1]
+        """The QPs' rows become the first ``capacity`` of the packed buffers."""
         self.capacity = capacity
-        self.C = np.zeros((capacity, n))
-        self.l = np.full(capacity, -np.inf)
-        self.u = np.full(capacity, np.inf)
-        self._used = 0
-        pointers = (a.ctypes.data for a in (self._C, self._l, self._u, self.C, self.l, self.u, self._index))
-        self._arguments = _Pack(self._l.size, n, *pointers, capacity)
-        self._address = ctypes.addressof(self._arguments)  # one argument: ctypes converts it fast
+        self._capacity[0] = capacity
+        self.C, self.l, self.u = self._Cp[:capacity], self._lp[:capacity], self._up[:capacity]
 
     @property
     def index(self) -> np.ndarray:
         """The rows of the full buffers now packed, in order."""
-        return self._index[: self._used]
+        return self._index[: self._used].astype(np.int64)
 
     def select(self) -> bool:
-        """Pack the active rows; True when the buffers were reallocated (new sizes)."""
-        if self._pack is not None:
-            m = self._pack(self._address)
+        """Pack the active rows; True when the QPs' buffers changed size."""
+        if self._packed is not None:
+            self._pack()
+            m = int(self._count[0])
             if m <= self.capacity:
                 self._used = m
                 return False
-            self._allocate(min(self._most, 1 << int(m - 1).bit_length()))
-            self._used = self._pack(self._address)
+            self._allocate(min(self._most, 1 << (m - 1).bit_length()))
+            self._pack()
+            self._used = int(self._count[0])
             return True
         return self._select_numpy()
 

@@ -111,6 +111,44 @@ def generated_source(*functions: ca.Function) -> str:
         return _INLINE_MINMAX + Path(tmp, name).read_text()
 
 
+C_TYPES = """#ifndef casadi_real
+#define casadi_real double
+#endif
+#ifndef casadi_int
+#define casadi_int long long int
+#endif
+#ifndef CASADI_SYMBOL_EXPORT
+#define CASADI_SYMBOL_EXPORT __attribute__((visibility("default")))
+#endif
+"""  # what CasADi's generated code defines, for hand-written C with its interface alone
+
+
+def c_interface(
+    name: str, inputs: Sequence[tuple[str, int, int]], outputs: Sequence[tuple[str, int, int]]
+) -> str:
+    """C for CasADi's interface to a hand-written function ``NAME`` of dense inputs and
+    outputs, each given as (name, rows, columns): ``NAME_n_in``, ``NAME_n_out``,
+    ``NAME_name_in``, ``NAME_name_out``, ``NAME_sparsity_in`` and ``NAME_sparsity_out``
+    (a dense pattern is ``{rows, columns, 1}``). ``NAME`` itself and ``NAME_work`` are the
+    caller's."""
+
+    def block(kind: str, items: Sequence[tuple[str, int, int]]) -> str:
+        names = ", ".join(f'"{label}"' for label, _, _ in items) or "0"
+        shapes = ", ".join(f"{{{rows}, {cols}, 1}}" for _, rows, cols in items) or "{0, 0, 1}"
+        count = len(items)
+        return (
+            f"CASADI_SYMBOL_EXPORT casadi_int {name}_n_{kind}(void) {{ return {count}; }}\n"
+            f"CASADI_SYMBOL_EXPORT const char* {name}_name_{kind}(casadi_int i) {{\n"
+            f"  static const char* names[] = {{{names}}};\n"
+            f"  return i >= 0 && i < {count} ? names[i] : 0;\n}}\n"
+            f"CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_{kind}(casadi_int i) {{\n"
+            f"  static const casadi_int shapes[][3] = {{{shapes}}};\n"
+            f"  return i >= 0 && i < {count} ? shapes[i] : 0;\n}}\n"
+        )
+
+    return block("in", inputs) + block("out", outputs)
+
+
 def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "") -> ca.Function | None:
     """The C code of ``functions`` and ``extra`` (C that may call them, and may itself
     export a function ``name`` through CasADi's C interface) compiled into one cached

@@ -147,7 +147,16 @@ class Controller:
     @property
     def last(self) -> StepInfo:
         """What happened in the last step, as a copy that later steps leave alone."""
-        return replace(self._info, errors=self._info.errors.copy())
+        info = replace(self._info, errors=self._info.errors.copy())
+        if info.levels == 1:  # one level: its backend's figures, read here rather than every step
+            solver = self.problem.levels[0].solver
+            assert solver is not None
+            info.status, info.iterations, info.solve_time = (
+                solver.status,
+                solver.iterations,
+                solver.solve_time,
+            )
+        return info
 
     def reset(self) -> None:
         """Forget the previous command (acceleration limits start from rest again)."""
@@ -196,16 +205,19 @@ class Controller:
         relaxed = problem.gap.item() > 0.0
         if relaxed:
             self._relax_bounds()
-        previous = problem.qd_prev.copy() if problem.stepwise else problem.qd_prev
+        previous = None  # the last command, kept once a second pass is to overwrite it
         try:
             qd = self._solve()
-            for _ in range(_SECOND_ORDER_PASSES):
-                # the projection compared the answer with qd_prev, the command the rows read
-                if not (self._change * dt > _SAME_COMMAND and problem.stepwise and problem.touching()):
-                    break
-                qd = self._solve_again(qd)
+            # the projection compared the answer with qd_prev, the command the rows read
+            if self._change * dt > _SAME_COMMAND and problem.stepwise and problem.touching():
+                previous = problem.qd_prev.copy()
+                for _ in range(_SECOND_ORDER_PASSES):
+                    qd = self._solve_again(qd)
+                    if not (self._change * dt > _SAME_COMMAND and problem.touching()):
+                        break
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
-            problem.qd_prev[...] = previous
+            if previous is not None:
+                problem.qd_prev[...] = previous
             qd = self._relax_rows(exc)
             relaxed = True
         problem.qd_prev[...] = qd
@@ -213,17 +225,18 @@ class Controller:
         return qd
 
     def _solve(self) -> np.ndarray:
-        last = self._info
-        levels = self.problem.levels
+        levels, last = self.problem.levels, self._info
         top = levels[0]
         qd = self._solve_level(top)
+        last.levels = len(levels)
+        if last.levels == 1:  # `last` reads the backend's status
+            return qd
         assert top.solver is not None
         last.status, last.iterations, last.solve_time = (
             top.solver.status,
             top.solver.iterations,
             top.solver.solve_time,
         )
-        last.levels = len(levels)
         for k in range(1, len(levels)):
             level = levels[k]
             if not _freeze(level, qd):

@@ -8,7 +8,8 @@ own work is ~2 µs). :class:`NativeDaqp` instead keeps DAQP's ``DAQPProblem`` ai
 its own stacked buffers and the QP's arrays, and one C function (compiled once and
 cached, as the problems are) stacks the bounds, clamps the rows' infinite bounds to
 DAQP's 1e30, refreshes DAQP's factorisation (``daqp_update_ldp``) and solves
-(``daqp_solve``): one ctypes call.
+(``daqp_solve``): one call, through a CasADi buffer as the compiled problems are
+called (cheaper than ctypes once other code has run between steps).
 
 DAQP's entry points are taken from the library the ``daqp`` package ships, by address,
 so nothing links against it. Its ``DAQPProblem`` and ``DAQPResult`` layouts are written
@@ -22,16 +23,21 @@ fails, qpik drives DAQP through ``daqp.Model``.
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 
+import casadi as ca
 import numpy as np
 
-from qpik.compiled import shared_library
+from qpik.compiled import C_TYPES, CompiledFunction, c_interface, shared_library
 from qpik.solvers.base import QP
 
 EQUALITY = 5  # DAQP's sense flags ACTIVE | IMMUTABLE
 _WORKSPACE_BYTES = 1 << 14  # more than DAQP's DAQPWorkspace (a few hundred bytes)
 
-_SOURCE = r"""
+_SOURCE = (
+    C_TYPES
+    + r"""
+#include <stdint.h>
 #include <string.h>
 typedef int (*qpik_update_fn)(int, void*, void*);
 typedef void (*qpik_solve_fn)(void*, void*);
@@ -39,12 +45,14 @@ typedef struct {
   qpik_update_fn update; qpik_solve_fn solve; void* work; void* problem; void* result;
   const double *lb, *ub, *C, *l, *u, *A, *b;
   double *lower, *upper, *rows; /* rows: the stack of C and A, or NULL when one is empty */
+  const int* exitflag; /* the result's */
   long n, r, e; int mask;
 } qpik_daqp;
 
 /* Stack the bounds (simple bounds, then rows with infinite bounds as +-1e30, then the
    equalities) and, with both kinds of rows, the rows; then, when `solve`, refresh DAQP's
-   factorisation and solve. Returns DAQP's update flag when negative, else 0. */
+   factorisation and solve. Returns DAQP's update flag when negative, else the solve's
+   exit flag (0 without `solve`). */
 int qpik_daqp_run(qpik_daqp* s, int solve) {
   long n = s->n, r = s->r, e = s->e, i;
   memcpy(s->lower, s->lb, n * sizeof(double));
@@ -62,10 +70,28 @@ int qpik_daqp_run(qpik_daqp* s, int solve) {
     int flag = s->update(s->mask, s->work, s->problem);
     if (flag < 0) return flag;
     s->solve(s->result, s->work);
+    return *s->exitflag;
   }
   return 0;
 }
+
+/* The same update and solve as a function of CasADi's C interface: input the address of
+   a qpik_daqp (as a double: exact below 2^53), output the exit flag. Called through a
+   CasADi buffer, as the compiled problems are, it costs less than a ctypes call. */
+CASADI_SYMBOL_EXPORT int qpik_daqp_solve(const casadi_real** arg, casadi_real** res,
+                                         casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
+  res[0][0] = qpik_daqp_run((qpik_daqp*)(uintptr_t)arg[0][0], 1);
+  return 0;
+}
+CASADI_SYMBOL_EXPORT int qpik_daqp_solve_work(casadi_int* sz_arg, casadi_int* sz_res,
+                                              casadi_int* sz_iw, casadi_int* sz_w) {
+  *sz_arg = 1; *sz_res = 1; *sz_iw = 0; *sz_w = 0;
+  return 0;
+}
 """
+)
+_SOURCE += c_interface("qpik_daqp_solve", [("call", 1, 1)], [("flag", 1, 1)])
 _UPDATE_ALL = 1 | 2 | 4 | 8  # DAQP_UPDATE_Rinv | _M | _v | _d: H, rows, f and bounds changed
 
 
@@ -104,7 +130,7 @@ class _Call(ctypes.Structure):
     _fields_ = [
         *((name, ctypes.c_void_p) for name in ("update", "solve", "work", "problem", "result")),
         *((name, ctypes.c_void_p) for name in ("lb", "ub", "C", "l", "u", "A", "b")),
-        *((name, ctypes.c_void_p) for name in ("lower", "upper", "rows")),
+        *((name, ctypes.c_void_p) for name in ("lower", "upper", "rows", "exitflag")),
         ("n", ctypes.c_long),
         ("r", ctypes.c_long),
         ("e", ctypes.c_long),
@@ -125,6 +151,10 @@ class _Library:
         self.run = ctypes.PyDLL(str(driver)).qpik_daqp_run  # a µs call: keeps the GIL
         self.run.argtypes = [ctypes.c_void_p, ctypes.c_int]
         self.run.restype = ctypes.c_int
+        try:
+            self.solve_function = ca.external("qpik_daqp_solve", str(driver))
+        except RuntimeError as exc:
+            raise OSError(f"loading the DAQP driver: {exc}") from exc
         self.setup = daqp_library.setup_daqp_main
         self.setup.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
         self.setup.restype = ctypes.c_int
@@ -179,6 +209,7 @@ class NativeDaqp:
             lower=self._lower.ctypes.data,
             upper=self._upper.ctypes.data,
             rows=None if self._rows is None else self._rows.ctypes.data,
+            exitflag=ctypes.addressof(self._result) + _Result.exitflag.offset,
             n=n,
             r=r,
             e=e,
@@ -186,7 +217,15 @@ class NativeDaqp:
         )
         self._address = ctypes.addressof(self._call)
         self._run = library.run
-        self._qp: QP | None = None
+        if self._address >= 1 << 53:  # (a double holds it exactly below)
+            raise OSError("the DAQP driver's arguments lie beyond 2^53")
+        solve = library.solve_function
+        self._solve = CompiledFunction(solve, inputs=[np.array([float(self._address)])], native=lambda: solve)
+        # update from the aimed QP's current values and solve into `x`; then `flag` holds
+        # DAQP's exit flag (its update's when that failed)
+        self.run: Callable[[], None] = self._solve.trigger
+        self.flag = self._solve.outputs["flag"].reshape(-1)
+        self.qp: QP | None = None
         self._arrays: tuple[np.ndarray, ...] = ()
         self.aim(qp)
         self._run(self._address, 0)  # the data stacked, for DAQP to factorise
@@ -197,7 +236,7 @@ class NativeDaqp:
 
     def aim(self, qp: QP) -> None:
         """Read this QP's arrays from now on (a QP of the same sizes)."""
-        if qp is self._qp:
+        if qp is self.qp:
             return
         arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (qp.H, qp.g, qp.lb, qp.ub)]
         arrays += [np.ascontiguousarray(a, dtype=np.float64) for a in (qp.C, qp.l, qp.u, qp.A, qp.b)]
@@ -209,16 +248,17 @@ class NativeDaqp:
         _, r, e = qp.sizes
         rows = self._rows if self._rows is not None else (C if r else A)
         problem.A = rows.ctypes.data if r + e else None
-        self._qp, self._arrays = qp, tuple(arrays)  # kept alive while DAQP reads them
+        self.qp, self._arrays = qp, tuple(arrays)  # kept alive while DAQP reads them
 
-    def run(self) -> tuple[int, int, float]:
-        """Update from the aimed QP's current values and solve into ``x``: DAQP's exit flag
-        (its update's when that failed), iterations, solve time (s)."""
-        flag = self._run(self._address, 1)
-        if flag < 0:
-            return flag, 0, 0.0
-        result = self._result
-        return result.exitflag, result.iter, result.solve_time
+    @property
+    def iterations(self) -> int:
+        """The last solve's iterations."""
+        return int(self._result.iter)
+
+    @property
+    def solve_time(self) -> float:
+        """The last solve's time (s), as DAQP measures it."""
+        return float(self._result.solve_time)
 
     def __del__(self) -> None:
         free = getattr(self, "_free", None)
@@ -255,8 +295,8 @@ def _self_test() -> bool:
     model = NativeDaqp(qp)
     if model.setup_flag < 0:
         return False
-    exitflag, iterations, _ = model.run()
-    first = exitflag == 1 and iterations >= 1 and np.allclose(model.x, [0.5, -1.0], atol=1e-12)
+    model.run()
+    first = model.flag[0] == 1 and model.iterations >= 1 and np.allclose(model.x, [0.5, -1.0], atol=1e-12)
     f[:] = [-1.0, -1.0]  # now the row alone binds: x = (-0.25, -0.25)
-    exitflag, _, _ = model.run()
-    return bool(first and exitflag == 1 and np.allclose(model.x, [-0.25, -0.25], atol=1e-12))
+    model.run()
+    return bool(first and model.flag[0] == 1 and np.allclose(model.x, [-0.25, -0.25], atol=1e-12))

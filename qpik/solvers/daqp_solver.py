@@ -49,8 +49,24 @@ class DaqpSolver(QPSolver):
         self._model = None
 
     def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
-        if self.native:
-            return self._solve_native(qp, fresh)
+        if not self.native:
+            return self._solve_wrapped(qp, fresh)
+        model = self._model
+        if fresh:
+            model = daqp_native.NativeDaqp(qp)
+            if model.setup_flag < 0:
+                raise BackendError(f"setup: {_status(model.setup_flag)}", infeasible=model.setup_flag == -1)
+            self._model = model
+        assert isinstance(model, daqp_native.NativeDaqp)
+        if qp is not model.qp:
+            model.aim(qp)
+        model.run()
+        if model.flag[0] != 1.0:
+            return self._result(model.x.copy(), int(model.flag[0]))
+        self.status = "optimal"  # (every step's case: no more Python calls than these)
+        return model.x.copy()
+
+    def _solve_wrapped(self, qp: QP, fresh: bool) -> np.ndarray:
         n, r, e = qp.sizes
         if r + e:  # DAQP takes one stack: simple bounds, inequality rows, equality rows
             if fresh:
@@ -90,16 +106,25 @@ class DaqpSolver(QPSolver):
         self.iterations, self.solve_time = info["iterations"], info["solve_time"]
         return self._result(x, exitflag)
 
-    def _solve_native(self, qp: QP, fresh: bool) -> np.ndarray:
-        if fresh:
-            model = daqp_native.NativeDaqp(qp)
-            if model.setup_flag < 0:
-                raise BackendError(f"setup: {_status(model.setup_flag)}", infeasible=model.setup_flag == -1)
-            self._model = model
-        assert isinstance(self._model, daqp_native.NativeDaqp)
-        self._model.aim(qp)
-        exitflag, self.iterations, self.solve_time = self._model.run()
-        return self._result(self._model.x.copy(), exitflag)
+    @property  # type: ignore[override]
+    def iterations(self) -> int:
+        """The last solve's iterations (DAQP's result, when it ran natively)."""
+        model = self._model
+        return model.iterations if isinstance(model, daqp_native.NativeDaqp) else self._iterations
+
+    @iterations.setter
+    def iterations(self, value: int) -> None:
+        self._iterations = value
+
+    @property  # type: ignore[override]
+    def solve_time(self) -> float:
+        """The last solve's time (s), as DAQP measures it."""
+        model = self._model
+        return model.solve_time if isinstance(model, daqp_native.NativeDaqp) else self._solve_time
+
+    @solve_time.setter
+    def solve_time(self, value: float) -> None:
+        self._solve_time = value
 
     def _result(self, x: np.ndarray, exitflag: int) -> np.ndarray:
         self.status = _status(exitflag)
