@@ -124,6 +124,10 @@ class Problem:
         self.row_limit = _row_limit(constraint_rows)
         self.error_tasks = [t for t in self.tasks if terms[id(t)].error is not None]
         outputs = self._outputs(terms, bounds, (C, l, u), regularization)
+        for k, (_, rows) in enumerate(constraint_rows):  # what split stages read from this function
+            if rows.stage is not None and rows.stage.split is not None:
+                owned = [symbols[id(o)][0] for o in rows.stage.owners]
+                outputs[f"prelude{k}"] = rows.stage.split[0].call([chain.q, *owned])[0]
         function = dense_function(
             f"qp_{robot.name}", [chain.q, dt, qd_prev, *(symbols[id(o)][0] for o in owners)], outputs
         )
@@ -145,17 +149,21 @@ class Problem:
         stages, start = [], 0
         self.numeric: list[tuple[NumericRows, slice]] = []
         self._numeric_touching = False
-        for _, c in rows:
+        for k, (_, c) in enumerate(rows):
             if c.numeric is not None:
                 at = start + (0 if c.stage is None else c.stage.count)
                 self.numeric.append((c.numeric, slice(at, at + c.numeric.count)))
             if c.stage is not None:
                 block = slice(start, start + c.stage.count)
-                arrays = [o.bind() for o in c.stage.owners]
+                arrays: list[np.ndarray | None] = [o.bind() for o in c.stage.owners]
                 targets: list[np.ndarray | None] = [out["C"][block], out["l"][block], out["u"][block]]
                 targets += [None] * (c.stage.function.n_out() - 3)
+                function = c.stage.function
+                if c.stage.split is not None:
+                    function = c.stage.split[1]
+                    arrays.append(out[f"prelude{k}"].reshape(-1))
                 stage = CompiledFunction(
-                    c.stage.function,
+                    function,
                     jit=self.robot.jit,
                     inputs=[self.q, self.dt, self.qd_prev, *arrays],
                     outputs=targets,

@@ -251,8 +251,14 @@ def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
     obstacles = [_box(list(centre + np.array([0.0, 0.1, -0.1])), [0.1, 0.3, 0.1]), ball, floor]
     avoid = CollisionAvoidance(obstacles, min_distance=0.02, influence_distance=0.08)
     controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [avoid])
-    stage = controller.problem.stages[0]
+    problem = controller.problem
+    stage = problem.stages[0]
     assert stage.mode == "compiled"
+    # the definition: the rows from (q, dt, qd_prev, params, *obstacles), kinematics included
+    # (the controller's stage reads them from the problem's function)
+    from qpik.context import BuildContext
+
+    definition = avoid.build(BuildContext.for_owner(robot, avoid)[0]).stage.function
     rng = np.random.default_rng(5)
     lo, hi = np.maximum(robot.q_min, -np.pi), np.minimum(robot.q_max, np.pi)
     seen_rows = seen_contact = 0
@@ -261,8 +267,9 @@ def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
         stage.inputs[0][...] = q
         stage.inputs[1][...] = 0.01
         stage.inputs[2][...] = rng.standard_normal(robot.n)
+        problem.function.trigger()
         stage.trigger()
-        C, l, u, contact = (np.array(x) for x in stage.function(*(ca.DM(x) for x in stage.inputs)))
+        C, l, u, contact = (np.array(x) for x in definition(*(ca.DM(x) for x in stage.inputs[:-1])))
         on = np.isfinite(l.ravel())
         np.testing.assert_array_equal(stage.outputs["l"].ravel(), l.ravel())
         np.testing.assert_array_equal(stage.outputs["u"].ravel(), u.ravel())

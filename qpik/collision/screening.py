@@ -319,7 +319,9 @@ class RowsPlan:
     to each frame's pose where the last command leads (read only within
     :data:`CONTACT_BAND`); ``narrow`` holds each pair's :class:`Narrow`; ``slots`` are the
     positions of min_distance, influence and gain in the constraint's parameter array;
-    ``function`` is the rows function."""
+    ``function`` is the rows function, made of ``prelude`` (the kinematics' outputs as
+    one vector) and ``rest`` (the rows from its inputs and that vector), the split of
+    :class:`~qpik.constraints.base.StagedRows`."""
 
     name: str
     n: int
@@ -334,11 +336,16 @@ class RowsPlan:
     narrow: list[Narrow]
     slots: list[int]
     parameter_count: int
+    prelude: ca.Function = field(init=False)
+    rest: ca.Function = field(init=False)
     function: ca.Function = field(init=False)
     rows: int = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "function", _mx_rows(self))
+        prelude, rest = _prelude(self), _mx_rest(self)
+        object.__setattr__(self, "prelude", prelude)
+        object.__setattr__(self, "rest", rest)
+        object.__setattr__(self, "function", _composed(prelude, rest))
         object.__setattr__(self, "rows", int(self.function.size_out(0)[1]))
 
 
@@ -410,13 +417,38 @@ def rows_function(
     )
 
 
-def _mx_rows(plan: RowsPlan) -> ca.Function:
-    """The rows as one MX function: the kinematics, then each pair's switch."""
+def _prelude(plan: RowsPlan) -> ca.Function:
+    """``(q, params, *obstacles)`` to the kinematics' outputs as one vector, each output
+    in CasADi's (column-major) order, one after the other: what a problem computes
+    for the rows with its own terms (see :class:`~qpik.constraints.base.StagedRows`)."""
+    q = ca.SX.sym("q", plan.n)
+    own = ca.SX.sym("params", plan.parameter_count)
+    others = [ca.SX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(plan.obstacles)]
+    out = plan.kinematics.call([q, *others])
+    return ca.Function(f"{plan.name}_prelude", [q, own, *others], [ca.vertcat(*(ca.vec(x) for x in out))])
+
+
+def _composed(prelude: ca.Function, rest: ca.Function) -> ca.Function:
+    """The rows from ``(q, dt, qd_prev, params, *obstacles)`` alone: the prelude, then the rest."""
+    inputs = [ca.MX.sym(rest.name_in(i), rest.sparsity_in(i)) for i in range(rest.n_in() - 1)]
+    q, _, _, *owned = inputs
+    kin = prelude.call([q, *owned])[0]
+    names = [rest.name_out(i) for i in range(rest.n_out())]
+    return ca.Function(rest.name(), inputs, rest.call([*inputs, kin]), [x.name() for x in inputs], names)
+
+
+def _mx_rest(plan: RowsPlan) -> ca.Function:
+    """The rows as one MX function of ``(q, dt, qd_prev, params, *obstacles, kinematics)``
+    (the prelude's vector): each pair's switch."""
     n, shapes, frames, obstacles = plan.n, plan.shapes, plan.frames, plan.obstacles
     q, dt, qd = ca.MX.sym("q", n), ca.MX.sym("dt"), ca.MX.sym("qd_prev", n)
     own = ca.MX.sym("params", plan.parameter_count)
     others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
-    out = plan.kinematics.call([q, *others])
+    kinematics = plan.kinematics
+    sizes = [kinematics.nnz_out(i) for i in range(kinematics.n_out())]
+    kin = ca.MX.sym("kinematics", sum(sizes))
+    pieces = ca.vertsplit(kin, [0, *np.cumsum(sizes).tolist()])
+    out = [ca.reshape(x, *kinematics.size_out(i)) for i, x in enumerate(pieces)]
     ahead = plan.ahead.call([q, dt, qd])
     count = len(frames)
     frame_pose = dict(zip(frames, out[:count], strict=True))
@@ -462,9 +494,9 @@ def _mx_rows(plan: RowsPlan) -> ca.Function:
         contacts.append(touching)
     # stored transposed, as dense_function does: n × rows is the row-major rows × n
     C, l = ca.horzcat(*rows), ca.vertcat(*lows).T
-    names = ["q", "dt", "qd_prev", "params", *(f"obstacle{k}" for k in range(len(others)))]
+    names = ["q", "dt", "qd_prev", "params", *(f"obstacle{k}" for k in range(len(others))), "kinematics"]
     u = ca.inf * ca.MX.ones(l.shape)
     touching = ca.sum1(ca.vertcat(*contacts))
     return ca.Function(
-        plan.name, [q, dt, qd, own, *others], [C, l, u, touching], names, ["C", "l", "u", "contact"]
+        plan.name, [q, dt, qd, own, *others, kin], [C, l, u, touching], names, ["C", "l", "u", "contact"]
     )

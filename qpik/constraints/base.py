@@ -36,12 +36,20 @@ class StagedRows:
     ``contact`` (1: more than 0 when the rows read ``qd_prev``). For rows whose
     cost is worth branching on (collision pairs far apart skip their narrow phase),
     which one SX expression cannot do. A row whose l and u are both infinite is off, and
-    its C need not be written. ``native`` may build the compiled form its own way
-    (:class:`~qpik.compiled.CompiledFunction`)."""
+    its C need not be written.
+
+    ``split`` (optional) is the same function in two parts, ``(prelude, rest)``:
+    ``prelude`` maps ``(q, *arrays of owners)`` to one vector (kinematics, say) that the
+    problem's compiled function computes with its own terms, sharing what they share,
+    and ``rest`` maps ``(q, dt, qd_prev, *arrays of owners, that vector)`` to the outputs
+    of ``function``; the per-step controller then runs ``rest`` (one function call and
+    one forward kinematics fewer). ``native`` may build the compiled form of what runs
+    (``rest`` when split) its own way (:class:`~qpik.compiled.CompiledFunction`)."""
 
     function: ca.Function
     owners: tuple[Parametrized, ...]
     native: Callable[[], ca.Function | None] | None = None  # see CompiledFunction
+    split: tuple[ca.Function, ca.Function] | None = None
 
     @property
     def count(self) -> int:

@@ -138,7 +138,9 @@ class CollisionAvoidance(Constraint):
                 self.parameter_count,
                 _rate,
             )
-            stage = StagedRows(plan.function, (self, *self.obstacles), functools.partial(native_rows, plan))
+            owners = (self, *self.obstacles)
+            native = functools.partial(native_rows, plan)
+            stage = StagedRows(plan.function, owners, native, split=(plan.prelude, plan.rest))
             labels = [
                 f"{pair.name}{f' ({piece})' if piece else ''}"
                 for pair in closed
