@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import daqp
 import numpy as np
 
@@ -23,6 +25,25 @@ _STATUS = {
 
 def _status(exitflag: int) -> str:
     return _STATUS.get(exitflag) or f"exit flag {exitflag}"
+
+
+class _Figure:
+    """One of a solve's figures (``iterations``, ``solve_time``): read from DAQP's result
+    after a native solve (only when asked), else the value last set."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.stored = name, f"_{name}"
+
+    def __get__(self, solver: DaqpSolver | None, owner: type | None = None) -> Any:
+        if solver is None:
+            return self
+        model = solver._model
+        if isinstance(model, daqp_native.NativeDaqp):
+            return getattr(model, self.name)
+        return getattr(solver, self.stored)
+
+    def __set__(self, solver: DaqpSolver, value: float) -> None:
+        setattr(solver, self.stored, value)
 
 
 class DaqpSolver(QPSolver):
@@ -106,25 +127,8 @@ class DaqpSolver(QPSolver):
         self.iterations, self.solve_time = info["iterations"], info["solve_time"]
         return self._result(x, exitflag)
 
-    @property  # type: ignore[override]
-    def iterations(self) -> int:
-        """The last solve's iterations (DAQP's result, when it ran natively)."""
-        model = self._model
-        return model.iterations if isinstance(model, daqp_native.NativeDaqp) else self._iterations
-
-    @iterations.setter
-    def iterations(self, value: int) -> None:
-        self._iterations = value
-
-    @property  # type: ignore[override]
-    def solve_time(self) -> float:
-        """The last solve's time (s), as DAQP measures it."""
-        model = self._model
-        return model.solve_time if isinstance(model, daqp_native.NativeDaqp) else self._solve_time
-
-    @solve_time.setter
-    def solve_time(self, value: float) -> None:
-        self._solve_time = value
+    iterations = _Figure()  # type: ignore[assignment]
+    solve_time = _Figure()  # type: ignore[assignment]  # s, as DAQP measures it
 
     def _result(self, x: np.ndarray, exitflag: int) -> np.ndarray:
         self.status = _status(exitflag)
