@@ -20,6 +20,8 @@ without a compiler, or with a limit, numpy does it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import casadi as ca
 import numpy as np
 
@@ -108,11 +110,14 @@ class ActiveRows:
         self._capacity = np.zeros(1)
         packer = _packer(l.size, n, self._most) if limit is None else None
         self._packed: CompiledFunction | None = None
+        # the compiled packing (None: numpy packs) and the active row count it reports
+        self.pack: Callable[[], None] | None = None
+        self.count = np.zeros(1)
         if packer is not None:
             inputs: list[np.ndarray | None] = [C.reshape(-1), l, u, self._capacity]
-            outputs = [self._Cp.reshape(-1), self._lp, self._up, self._index, np.zeros(1)]
+            outputs = [self._Cp.reshape(-1), self._lp, self._up, self._index, self.count]
             self._packed = CompiledFunction(packer, inputs=inputs, outputs=outputs, native=lambda: packer)
-            self._pack, self._count = self._packed.trigger, self._packed.outputs["count"]
+            self.pack = self._packed.trigger
         self._used = 0
         self._allocate(min(8, self._most))
 
@@ -125,21 +130,26 @@ class ActiveRows:
     @property
     def index(self) -> np.ndarray:
         """The rows of the full buffers now packed, in order."""
-        return self._index[: self._used].astype(np.int64)
+        used = self._used if self.pack is None else min(int(self.count[0]), self.capacity)
+        return self._index[:used].astype(np.int64)
 
     def select(self) -> bool:
         """Pack the active rows; True when the QPs' buffers changed size."""
-        if self._packed is not None:
-            self._pack()
-            m = int(self._count[0])
-            if m <= self.capacity:
-                self._used = m
-                return False
-            self._allocate(min(self._most, 1 << (m - 1).bit_length()))
-            self._pack()
-            self._used = int(self._count[0])
-            return True
+        if self.pack is not None:
+            self.pack()
+            return self.settle()
         return self._select_numpy()
+
+    def settle(self) -> bool:
+        """After the compiled packing: when more rows were active than the buffers hold,
+        grow them and pack again (True: the QPs' buffers changed size)."""
+        assert self.pack is not None
+        m = int(self.count[0])
+        if m <= self.capacity:
+            return False
+        self._allocate(min(self._most, 1 << (m - 1).bit_length()))
+        self.pack()
+        return True
 
     def _select_numpy(self) -> bool:
         l, u, active = self._l, self._u, self._active

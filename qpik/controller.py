@@ -177,8 +177,8 @@ class Controller:
         self._unprojected = self._projector.inputs[0]
         self._projected = self._projector.outputs["inside"][:, 0]
         self._moved = self._projector.outputs["moved"]
-        self._changes = self._projector.outputs["change"]
-        self._change = 0.0  # max |q̇ - q̇_prev| of the last level solved
+        self._changes = self._projector.outputs["change"]  # of the last level solved
+        self._again = self._projector.outputs["again"]
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -199,7 +199,6 @@ class Controller:
                 constraint.update(q)
         problem.q[...] = q
         problem.trigger()
-        problem.select_rows()
         if not math.isfinite(problem.check.item()):
             joint_vector(q, self.robot.n)
         relaxed = problem.gap.item() > 0.0
@@ -209,11 +208,11 @@ class Controller:
         try:
             qd = self._solve()
             # the projection compared the answer with qd_prev, the command the rows read
-            if self._change * dt > _SAME_COMMAND and problem.stepwise and problem.touching():
+            if problem.stepwise and self._restage_wanted(dt):
                 previous = problem.qd_prev.copy()
                 for _ in range(_SECOND_ORDER_PASSES):
                     qd = self._solve_again(qd)
-                    if not (self._change * dt > _SAME_COMMAND and problem.touching()):
+                    if not self._restage_wanted(dt):
                         break
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             if previous is not None:
@@ -279,7 +278,6 @@ class Controller:
             raise SolverError(
                 f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
             )
-        self._change = self._changes.item()
         return self._projected.copy()
 
     def _name_non_finite(self) -> None:
@@ -304,6 +302,14 @@ class Controller:
             rows = problem.qp_rows()
             label = problem.row_labels[rows[int(np.argmax(bad))]] if rows.size else "a row"
             raise InvalidInputError(f"{label} gives a NaN row at q = {q}")
+
+    def _restage_wanted(self, dt: float) -> bool:
+        """Whether the staged rows are to read the command just found: it is more than
+        ``_SAME_COMMAND`` per step from the one they read, and a pair is in contact (the
+        projection tells for the compiled rows)."""
+        if self._again[0, 0] > 0.0:
+            return True
+        return self.problem.numeric_touching and self._changes[0, 0] * dt > _SAME_COMMAND
 
     def _solve_again(self, qd: np.ndarray) -> np.ndarray:
         """Staged rows that correct their linearisation at second order read the last
@@ -386,14 +392,25 @@ def _without(items: list[Any], item: object) -> list[Any]:
 def _projector(problem: Problem) -> CompiledFunction:
     r"""Compiled :math:`\dot q \mapsto` (``inside`` :math:`= \min(\max(\dot q, lb), ub)`,
     ``moved`` :math:`= \|\dot q - \text{inside}\|^2`, ``change`` :math:`= \max_j
-    |\text{inside}_j - \dot q_{prev,j}|`), reading lb, ub and the last command straight from
-    the problem's buffers."""
-    n = problem.robot.n
+    |\text{inside}_j - \dot q_{prev,j}|`, ``again``: 1 where ``change`` · Δt exceeds
+    ``_SAME_COMMAND`` and a staged constraint reports a pair in contact, else 0), reading
+    lb, ub, the last command, Δt and the stages' contact counts straight from the
+    problem's buffers."""
+    n, count = problem.robot.n, len(problem.contacts)
     qd, lb, ub, last = (ca.SX.sym(name, n) for name in ("qd", "lb", "ub", "last"))
+    dt, contacts = ca.SX.sym("dt"), [ca.SX.sym(f"contact{k}") for k in range(count)]
     inside = ca.fmin(ca.fmax(qd, lb), ub)
-    outputs = {"inside": inside, "moved": ca.sumsqr(qd - inside), "change": ca.mmax(ca.fabs(inside - last))}
-    function = dense_function(f"qpik_project_{n}", [qd, lb, ub, last], outputs)
-    inputs = [None, problem.lb, problem.ub, problem.qd_prev]
+    change = ca.mmax(ca.fabs(inside - last))
+    touching = ca.sum1(ca.vertcat(*contacts)) > 0 if count else ca.SX(0)
+    outputs = {
+        "inside": inside,
+        "moved": ca.sumsqr(qd - inside),
+        "change": change,
+        "again": ca.logic_and(change * dt > _SAME_COMMAND, touching),
+    }
+    function = dense_function(f"qpik_project_{n}_{count}", [qd, lb, ub, last, dt, *contacts], outputs)
+    inputs = [None, problem.lb, problem.ub, problem.qd_prev, problem.dt]
+    inputs += [contact.reshape(-1) for contact in problem.contacts]
     return CompiledFunction(function, jit=problem.robot.jit, inputs=inputs)
 
 

@@ -138,9 +138,18 @@ class Problem:
         self._read_outputs()
         self.stages = self._bind_stages(constraint_rows)
         self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
-        self._contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
+        # each stage's count of pairs in contact (then its rows read qd_prev; see restage)
+        self.contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
         self.stepwise = bool(self.stages or self.numeric)  # rows from a stage or numpy (may read qd_prev)
-        self.trigger = self._trigger_all if self.stepwise else self.function.trigger
+        active = self.active
+        # the compiled packing runs with the other compiled calls, unless numpy rows follow them
+        self._packs_in_loop = active is not None and active.pack is not None and not self.numeric
+        if self._packs_in_loop:
+            assert active is not None and active.pack is not None
+            self._triggers.append(active.pack)
+        # `trigger`: everything the QPs read, evaluated at the inputs (the compiled function,
+        # the staged and numeric rows, the active rows packed)
+        self.trigger = self._trigger_all if self.stepwise or active is not None else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
@@ -148,7 +157,7 @@ class Problem:
         out = self.function.outputs
         stages, start = [], 0
         self.numeric: list[tuple[NumericRows, slice]] = []
-        self._numeric_touching = False
+        self.numeric_touching = False  # whether the numpy rows read qd_prev (pairs in contact)
         for k, (_, c) in enumerate(rows):
             if c.numeric is not None:
                 at = start + (0 if c.stage is None else c.stage.count)
@@ -174,17 +183,16 @@ class Problem:
         return stages
 
     def select_rows(self) -> None:
-        """Pack the active general rows for the QPs (after ``trigger``; see
-        :mod:`qpik.active_rows`); a grown buffer gives every level a QP of the new size."""
+        """Pack the active general rows for the QPs again (``trigger`` packs them; see
+        :mod:`qpik.active_rows`)."""
         active = self.active
         if active is not None and active.select():
-            for level in self.levels:
-                level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
+            self._resized(active)
 
-    def touching(self) -> bool:
-        """Whether a staged constraint reports pairs in contact (its ``contact`` output):
-        then its rows depend on ``qd_prev`` (see :meth:`restage`)."""
-        return self._numeric_touching or any(contact[0, 0] > 0 for contact in self._contacts)
+    def _resized(self, active: ActiveRows) -> None:
+        """A grown buffer gives every level a QP of the new size."""
+        for level in self.levels:
+            level.qp = replace(level.qp, C=active.C, l=active.l, u=active.u)
 
     def qp_rows(self) -> np.ndarray:
         """Which general rows of the problem the QPs' rows are, in order."""
@@ -207,16 +215,23 @@ class Problem:
     def _trigger_all(self) -> None:
         for trigger in self._triggers:
             trigger()
+        if self._packs_in_loop:
+            active = self.active
+            assert active is not None
+            if active.count[0] > active.capacity and active.settle():
+                self._resized(active)
+            return
         if self.numeric:
             self._fill_numeric()
+        self.select_rows()
 
     def _fill_numeric(self) -> None:
         out = self.function.outputs
         q, dt, qd = self.q, float(self.dt[0]), self.qd_prev
-        self._numeric_touching = False
+        self.numeric_touching = False
         for rows, block in self.numeric:
             touching = rows.fill(q, dt, qd, out["C"][block], out["l"][block, 0], out["u"][block, 0])
-            self._numeric_touching |= touching
+            self.numeric_touching |= touching
 
     def _outputs(
         self,
