@@ -20,6 +20,7 @@ without a compiler, or with a limit, numpy does it.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import casadi as ca
@@ -70,6 +71,7 @@ CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, cas
 """
 
 
+@functools.cache
 def _packer(rows: int, n: int, most: int) -> ca.Function | None:
     """The packing function for ``rows`` rows of ``n`` values (at most ``most`` packed),
     or None when nothing compiles here."""
