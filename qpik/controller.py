@@ -177,8 +177,7 @@ class Controller:
         self._unprojected = self._projector.inputs[0]
         self._projected = self._projector.outputs["inside"][:, 0]
         self._moved = self._projector.outputs["moved"]
-        self._changes = self._projector.outputs["change"]  # of the last level solved
-        self._again = self._projector.outputs["again"]
+        self._again = self._projector.outputs["again"][:, 0]  # of the last level solved
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -208,11 +207,11 @@ class Controller:
         try:
             qd = self._solve()
             # the projection compared the answer with qd_prev, the command the rows read
-            if problem.stepwise and self._restage_wanted(dt):
+            if self._again[0] > 0.0:  # (see _projector)
                 previous = problem.qd_prev.copy()
                 for _ in range(_SECOND_ORDER_PASSES):
                     qd = self._solve_again(qd)
-                    if not self._restage_wanted(dt):
+                    if not self._again[0] > 0.0:
                         break
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             if previous is not None:
@@ -303,14 +302,6 @@ class Controller:
             label = problem.row_labels[rows[int(np.argmax(bad))]] if rows.size else "a row"
             raise InvalidInputError(f"{label} gives a NaN row at q = {q}")
 
-    def _restage_wanted(self, dt: float) -> bool:
-        """Whether the staged rows are to read the command just found: it is more than
-        ``_SAME_COMMAND`` per step from the one they read, and a pair is in contact (the
-        projection tells for the compiled rows)."""
-        if self._again[0, 0] > 0.0:
-            return True
-        return self.problem.numeric_touching and self._changes[0, 0] * dt > _SAME_COMMAND
-
     def _solve_again(self, qd: np.ndarray) -> np.ndarray:
         """Staged rows that correct their linearisation at second order read the last
         command; when this step's differs, evaluate them again with it and solve again
@@ -391,11 +382,11 @@ def _without(items: list[Any], item: object) -> list[Any]:
 
 def _projector(problem: Problem) -> CompiledFunction:
     r"""Compiled :math:`\dot q \mapsto` (``inside`` :math:`= \min(\max(\dot q, lb), ub)`,
-    ``moved`` :math:`= \|\dot q - \text{inside}\|^2`, ``change`` :math:`= \max_j
-    |\text{inside}_j - \dot q_{prev,j}|`, ``again``: 1 where ``change`` · Δt exceeds
-    ``_SAME_COMMAND`` and a staged constraint reports a pair in contact, else 0), reading
-    lb, ub, the last command, Δt and the stages' contact counts straight from the
-    problem's buffers."""
+    ``moved`` :math:`= \|\dot q - \text{inside}\|^2`, ``again``: 1 where the command
+    moved from the last one, :math:`\Delta t \max_j |\text{inside}_j - \dot q_{prev,j}|`,
+    by more than ``_SAME_COMMAND`` while a staged or numeric constraint reports a pair in
+    contact, whose rows then read the new command, else 0), reading lb, ub, the last
+    command, Δt and the contact counts straight from the problem's buffers."""
     n, count = problem.robot.n, len(problem.contacts)
     qd, lb, ub, last = (ca.SX.sym(name, n) for name in ("qd", "lb", "ub", "last"))
     dt, contacts = ca.SX.sym("dt"), [ca.SX.sym(f"contact{k}") for k in range(count)]
@@ -405,7 +396,6 @@ def _projector(problem: Problem) -> CompiledFunction:
     outputs = {
         "inside": inside,
         "moved": ca.sumsqr(qd - inside),
-        "change": change,
         "again": ca.logic_and(change * dt > _SAME_COMMAND, touching),
     }
     function = dense_function(f"qpik_project_{n}_{count}", [qd, lb, ub, last, dt, *contacts], outputs)

@@ -138,14 +138,17 @@ class Problem:
         self._read_outputs()
         self.stages = self._bind_stages(constraint_rows)
         self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
-        # each stage's count of pairs in contact (then its rows read qd_prev; see restage)
+        # each stage's count of pairs in contact, and 1.0 where numpy rows have pairs in
+        # contact: then those rows read qd_prev (see restage)
         self.contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
+        if self.numeric:
+            self.contacts.append(self.numeric_contact)
         self.stepwise = bool(self.stages or self.numeric)  # rows from a stage or numpy (may read qd_prev)
         active = self.active
         # the compiled packing runs with the other compiled calls, unless numpy rows follow them
-        self._packs_in_loop = active is not None and active.pack is not None and not self.numeric
-        if self._packs_in_loop:
-            assert active is not None and active.pack is not None
+        self._packed_in_loop: ActiveRows | None = None
+        if active is not None and active.pack is not None and not self.numeric:
+            self._packed_in_loop = active
             self._triggers.append(active.pack)
         # `trigger`: everything the QPs read, evaluated at the inputs (the compiled function,
         # the staged and numeric rows, the active rows packed)
@@ -157,7 +160,7 @@ class Problem:
         out = self.function.outputs
         stages, start = [], 0
         self.numeric: list[tuple[NumericRows, slice]] = []
-        self.numeric_touching = False  # whether the numpy rows read qd_prev (pairs in contact)
+        self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
         for k, (_, c) in enumerate(rows):
             if c.numeric is not None:
                 at = start + (0 if c.stage is None else c.stage.count)
@@ -215,9 +218,8 @@ class Problem:
     def _trigger_all(self) -> None:
         for trigger in self._triggers:
             trigger()
-        if self._packs_in_loop:
-            active = self.active
-            assert active is not None
+        active = self._packed_in_loop
+        if active is not None:
             if active.count[0] > active.capacity and active.settle():
                 self._resized(active)
             return
@@ -228,10 +230,10 @@ class Problem:
     def _fill_numeric(self) -> None:
         out = self.function.outputs
         q, dt, qd = self.q, float(self.dt[0]), self.qd_prev
-        self.numeric_touching = False
+        touching = False
         for rows, block in self.numeric:
-            touching = rows.fill(q, dt, qd, out["C"][block], out["l"][block, 0], out["u"][block, 0])
-            self.numeric_touching |= touching
+            touching |= rows.fill(q, dt, qd, out["C"][block], out["l"][block, 0], out["u"][block, 0])
+        self.numeric_contact[0] = float(touching)
 
     def _outputs(
         self,
