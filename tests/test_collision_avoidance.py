@@ -601,3 +601,21 @@ def test_to_mjcf_writes_meshes_where_qpik_has_them() -> None:
     ours = robot.geometry[-1].shape.vertices @ T[:3, :3].T + T[:3, 3]
     assert count == len(ours)
     np.testing.assert_allclose(np.sort(world, axis=0), np.sort(ours, axis=0), atol=1e-6)
+
+
+def test_violation_is_how_far_the_closest_pair_is_inside_the_minimum_distance() -> None:
+    """Constraint.violation (what qpik.solve_ik checks): CollisionAvoidance's is
+    min_distance minus the closest watched pair's distance, 0 outside; a rate constraint
+    has none."""
+    robot = qpik.robots.panda()
+    tip = robot.fk(robot.q_neutral)[:3, 3]
+    box = _box(list(tip + np.array([0.0, 0.0, -0.08])), [0.1, 0.1, 0.02])
+    avoid = CollisionAvoidance([box], self_collision=False, min_distance=0.02)
+    closest = min(
+        d.distance for d in qpik.collision.distances(robot, robot.q_neutral, [box], self_collision=False)
+    )
+    assert avoid.violation(robot, robot.q_neutral) == pytest.approx(max(0.0, 0.02 - closest), abs=1e-12)
+    assert closest < 0.02  # the neutral pose is inside the margin: a violation is there
+    box.set_pose(qpik.spatial.translation(tip + np.array([0.0, 0.0, 1.0])))
+    assert avoid.violation(robot, robot.q_neutral) == 0.0  # far away now
+    assert qpik.constraints.JointVelocityLimits().violation(robot, robot.q_neutral) == 0.0

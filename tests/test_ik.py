@@ -156,5 +156,19 @@ def test_qp_keeps_a_collision_distance() -> None:
     avoid = qpik.constraints.CollisionAvoidance([box], self_collision=False, min_distance=0.01)
     T = robot.fk(robot.q_neutral)
     T[:3, 3] = [0.45, 0.0, 0.2]  # right under the box: the arm must reach around it
-    result = qpik.solve_ik(robot, T, method="qp", constraints=[avoid], position_only=True, timeout=0.2)
-    assert min(d.distance for d in distances(robot, result.q, [box], self_collision=False)) >= 0.01 - 1e-4
+    reached = 0
+    for seed in range(40):  # random restarts start inside the box too: no answer may stay there
+        result = qpik.solve_ik(
+            robot,
+            T,
+            method="qp",
+            constraints=[avoid],
+            position_only=True,
+            timeout=None,
+            restarts=10,
+            seed=seed,
+        )
+        closest = min(d.distance for d in distances(robot, result.q, [box], self_collision=False))
+        assert not result.success or closest >= 0.01 - 1e-5, (seed, closest)
+        reached += result.success
+    assert reached >= 30, reached

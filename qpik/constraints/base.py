@@ -19,6 +19,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -114,6 +115,14 @@ class Constraint(Parametrized, ABC):
 
     def update(self, q: np.ndarray) -> None:
         """Write numeric, per-step data into this constraint's parameters (default: nothing)."""
+
+    def violation(self, robot: Any, q: np.ndarray) -> float:
+        """How far the configuration ``q`` lies outside the set this constraint keeps the
+        arm in, in its own units (m for distances); 0 inside it, and always 0 for a
+        constraint on the joint rates alone (the default). Where the rows of a constraint
+        only stop a violation from growing (a start inside an obstacle's margin), this
+        says that it is there: :func:`qpik.solve_ik` accepts no q with a violation."""
+        return 0.0
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"

@@ -3,6 +3,7 @@ r"""Collision avoidance: keep the robot's shapes away from obstacles and from ea
 from __future__ import annotations
 
 import functools
+import weakref
 from collections.abc import Iterable
 from typing import Any, Literal
 
@@ -15,7 +16,7 @@ from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.obstacle import Obstacle
-from qpik.collision.pairs import Pair, closed_form, collision_pairs, placed
+from qpik.collision.pairs import Pair, PairDistances, closed_form, collision_pairs, placed
 from qpik.collision.screening import CONTACT_BAND, bounding_radius, point_row_of, rows_function
 from qpik.collision.shapes import Capsule, Sphere
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows, StagedRows
@@ -83,6 +84,7 @@ class CollisionAvoidance(Constraint):
         max_pairs: int | None = None,
     ) -> None:
         super().__init__()
+        self._monitors: weakref.WeakKeyDictionary[Any, PairDistances] = weakref.WeakKeyDictionary()
         self.obstacles = tuple(obstacles)
         for obstacle in self.obstacles:
             if not isinstance(obstacle, Obstacle):
@@ -118,6 +120,18 @@ class CollisionAvoidance(Constraint):
         return collision_pairs(
             robot, self.obstacles, self.self_collision, self.min_distance, self.exclude, self.include
         )
+
+    def violation(self, robot: Any, q: np.ndarray) -> float:
+        """How far (m) the closest watched pair is inside ``min_distance`` at ``q``, 0 when
+        none is (the obstacles at their current poses)."""
+        distances = self._monitors.get(robot)
+        if distances is None:
+            distances = PairDistances(
+                robot, self.obstacles, self.self_collision, self.min_distance, self.exclude, self.include
+            )
+            self._monitors[robot] = distances
+        values = distances.values(q)
+        return max(0.0, self.min_distance - float(values.min())) if values.size else 0.0
 
     def build(self, ctx: BuildContext) -> ConstraintRows:
         pairs = self.pairs(ctx.robot)

@@ -6,7 +6,11 @@ large) and a small damping, subject to :class:`~qpik.constraints.JointPositionLi
 (so :math:`q + \dot q` stays inside the limits), a step of at most :data:`STEP` per joint
 (:data:`CONSTRAINED_STEP` when other constraints are given, so that their linearisations
 hold over the step) and those constraints, then :math:`q \leftarrow q + \dot q`. A result counts
-only where every constraint lets the arm stand still (no row demands motion). This is
+only where every constraint lets the arm stand still (no row demands motion) and q lies
+within every constraint's set (:meth:`~qpik.constraints.base.Constraint.violation`: a
+q deep inside an obstacle's margin admits rest, as the rows there only stop it from
+going deeper, and is no answer); an attempt that reaches a q where the constraints
+admit no motion at all ends there, as a failed one. This is
 Gauss–Newton with the constraints linearised at every iterate, so the solution
 satisfies them (collision distances included) where the unconstrained methods can only
 clip.
@@ -23,6 +27,7 @@ import numpy as np
 from qpik.constraints import JointPositionLimits, JointVelocityLimits
 from qpik.constraints.base import Constraint
 from qpik.controller import Controller
+from qpik.exceptions import InfeasibleError, SolverError
 from qpik.ik.iteration import Attempt
 from qpik.ik.target import Target
 from qpik.robot import Robot
@@ -61,6 +66,7 @@ class ConstrainedQP:
             controller = Controller(target.robot, [task, DampingTask(DAMPING)], [*limits, step, *others])
             cache[key] = (controller, task)
         self.controller, self.task = cache[key]
+        self.constraints = list(constraints)
         self.task.set_target(target.pose)
 
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
@@ -68,20 +74,35 @@ class ConstrainedQP:
         controller.reset()
         q = self.target.start(q)
         for k in range(max_iterations):
-            qd = controller.step(q, 1.0)
+            try:
+                qd = controller.step(q, 1.0)
+            except (InfeasibleError, SolverError):  # no way on from this q: the attempt ends here
+                position, orientation = self.target.errors(q)
+                return Attempt(q, k + 1, False, position, orientation)
             errors = controller.problem.errors  # the task errors at q (not copied, as `last` is)
             if errors.size and errors[0] <= 2.0 * self.tol and self._admits_rest():  # at q, before the step
                 position, orientation = self.target.errors(q)
-                if position <= self.tol and orientation <= self.tol:
+                if position <= self.tol and orientation <= self.tol and self._inside(q):
                     return Attempt(q, k, True, position, orientation)
             q = q + qd  # Robot.integrate with Δt = 1 (every joint is in R), unchecked: qd is finite
             np.minimum(np.maximum(q, lo, out=q), hi, out=q)  # the QP kept q + q̇ in them to its tolerance
             if time.perf_counter() > deadline or qd @ qd < 1e-28:
                 break
         position, orientation = self.target.errors(q)
-        controller.step(q, 1.0)  # the rows at the final q
-        converged = position <= self.tol and orientation <= self.tol and self._admits_rest()
+        converged = position <= self.tol and orientation <= self.tol
+        if converged:
+            try:
+                controller.step(q, 1.0)  # the rows at the final q
+            except (InfeasibleError, SolverError):
+                converged = False
+            converged = converged and self._admits_rest() and self._inside(q)
         return Attempt(q, k + 1, converged, position, orientation)
+
+    def _inside(self, q: np.ndarray) -> bool:
+        """Whether q lies within every constraint's set, to the tolerance: rows that only
+        stop a violation from growing (a q deep inside an obstacle's margin) admit rest
+        there too, and such a q is no answer."""
+        return all(c.violation(self.target.robot, q) <= self.tol for c in self.constraints)
 
     def _admits_rest(self) -> bool:
         """Whether the constraints, as the last step saw them, let the arm stand still
