@@ -111,7 +111,7 @@ class ActiveRows:
         self._upper = np.zeros(l.size, dtype=bool)
         self._capacity = np.zeros(1)
         packer = _packer(l.size, n, self._most) if limit is None else None
-        self._packed: CompiledFunction | None = None
+        self._packed: CompiledFunction | None = None  # holds the buffers `pack` runs on
         # the compiled packing (None: numpy packs) and the active row count it reports
         self.pack: Callable[[], None] | None = None
         self.count = np.zeros(1)

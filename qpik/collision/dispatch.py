@@ -32,7 +32,7 @@ import casadi as ca
 
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.screening import CONTACT_BAND, RowsPlan, dimensions
-from qpik.compiled import compiled_library
+from qpik.compiled import c_interface, compiled_library
 
 _LOOP = r"""
 typedef int (*qpik_function)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
@@ -49,8 +49,6 @@ static const int qpik_b_shape[] = {@B_SHAPE@}, qpik_b_frame[] = {@B_FRAME@}; /* 
 static const int qpik_b_obstacle[] = {@B_OBSTACLE@};
 static const int qpik_a_size[] = {@A_SIZE@}, qpik_b_size[] = {@B_SIZE@};  /* offsets in qpik_sizes */
 static const casadi_real qpik_sizes[] = {@SIZES@};
-static const casadi_int qpik_dense_in[][3] = {@SPARSITY_IN@};
-static const casadi_int qpik_dense_out[][3] = {{NQ, NROW, 1}, {1, NROW, 1}, {1, NROW, 1}, {1, 1, 1}};
 
 /* The pose of shape s, placed from its frame's pose (now, or where the last command leads)
    on first use in a call. */
@@ -154,22 +152,6 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT casadi_int @NAME@_n_in(void) { return NIN; }
-CASADI_SYMBOL_EXPORT casadi_int @NAME@_n_out(void) { return 4; }
-CASADI_SYMBOL_EXPORT const char* @NAME@_name_in(casadi_int i) {
-  static const char* names[] = {@INPUT_NAMES@};
-  return i >= 0 && i < NIN ? names[i] : 0;
-}
-CASADI_SYMBOL_EXPORT const char* @NAME@_name_out(casadi_int i) {
-  static const char* names[] = {"C", "l", "u", "contact"};
-  return i >= 0 && i < 4 ? names[i] : 0;
-}
-CASADI_SYMBOL_EXPORT const casadi_int* @NAME@_sparsity_in(casadi_int i) {
-  return i >= 0 && i < NIN ? qpik_dense_in[i] : 0;
-}
-CASADI_SYMBOL_EXPORT const casadi_int* @NAME@_sparsity_out(casadi_int i) {
-  return i >= 0 && i < 4 ? qpik_dense_out[i] : 0;
-}
 CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
                                    casadi_int* sz_w) {
   static const qpik_work work[] = {@WORKS@};
@@ -237,7 +219,6 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
     def listed(values: list[int] | list[float] | list[str]) -> str:
         return ", ".join(map(repr, values)) if values else "0"
 
-    sparsity_in = ", ".join(f"{{{plan.rest.nnz_in(i)}, 1, 1}}" for i in range(n_in))
     table = {
         "GAPS": ", ".join("0" if f is None else f.name() for f in gaps),
         "NEARS": ", ".join(f.name() for f in nears),
@@ -256,8 +237,6 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "A_SIZE": listed(a_size),
         "B_SIZE": listed(b_size),
         "SIZES": listed(sizes or [0.0]),
-        "SPARSITY_IN": sparsity_in,
-        "INPUT_NAMES": ", ".join(f'"{plan.rest.name_in(i)}"' for i in range(n_in)),
         "NAME": plan.name,
     }
     defines = {
@@ -280,4 +259,9 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
     for key, value in table.items():
         loop = loop.replace(f"@{key}@", value)
     header = "".join(f"#define {key} {value}\n" for key, value in defines.items())
-    return compiled_library(plan.name, parts, header + loop)
+    interface = c_interface(
+        plan.name,
+        [(plan.rest.name_in(i), plan.rest.nnz_in(i), 1) for i in range(n_in)],
+        [("C", plan.n, plan.rows), ("l", 1, plan.rows), ("u", 1, plan.rows), ("contact", 1, 1)],
+    )
+    return compiled_library(plan.name, parts, header + loop + interface)
