@@ -95,7 +95,8 @@ class ConstrainedQP:
                 controller.step(q, 1.0)  # the rows at the final q
             except (InfeasibleError, SolverError):
                 converged = False
-            converged = converged and self._admits_rest() and self._inside(q)
+            else:
+                converged = self._admits_rest() and self._inside(q)
         return Attempt(q, k + 1, converged, position, orientation)
 
     def _inside(self, q: np.ndarray) -> bool:
