@@ -267,9 +267,9 @@ def print_table(title: str, rows: dict[str, Row], judged: dict[str, Judged], bas
     print(title)
     print(
         f"| {'library':<26} | {'median µs':>9} | {'p99 µs':>8} | {'÷ (b)':>7} | {'÷ (a)':>7} "
-        f"| {'mean error mm':>13} | closest mm | {'closest pair':<28} |"
+        f"| {'mean error mm':>13} | closest mm | {'closest pair':<30} |"
     )
-    print("|" + "|".join("-" * w for w in (28, 11, 10, 9, 9, 15, 12, 30)) + "|")
+    print("|" + "|".join("-" * w for w in (28, 11, 10, 9, 9, 15, 12, 32)) + "|")
     for name, row in rows.items():
         t = np.array(row.times) * 1e6
         j = judged.get(name)
@@ -279,7 +279,7 @@ def print_table(title: str, rows: dict[str, Row], judged: dict[str, Judged], bas
             f"{_cell(median(name) / median(base), 7, 2, '×')} | "
             f"{_cell(median(name) / median(bare), 7, 2, '×')} | "
             f"{_cell(j.error * 1e3 if j else None, 13, 2)} | "
-            f"{_cell(j.closest * 1e3 if j else None, 10, 2)} | {j.pair if j else 'n/a':<28} |"
+            f"{_cell(j.closest * 1e3 if j else None, 10, 2)} | {j.pair if j else 'n/a':<30} |"
         )
 
 
