@@ -97,18 +97,33 @@ static inline double qpik_fmin(double x, double y) { return (x < y || y != y) ? 
 """
 
 
+# hand-written C functions that generated code may call (CasADi externals), by name: the
+# library they share and their own code
+_SOURCES: dict[str, tuple[str, str]] = {}
+
+
+def register_source(name: str, library: str, own: str) -> None:
+    """Declare the C of the external function ``name``: ``library`` (code it shares with
+    others, included once per compiled unit) and ``own`` (its definition). Generated code
+    that calls ``name`` is compiled with both (:func:`generated_source`)."""
+    _SOURCES[name] = (library, own)
+
+
 def generated_source(*functions: ca.Function) -> str:
     """CasADi's C code for ``functions``: for each, ``int NAME(const casadi_real** arg,
     casadi_real** res, casadi_int* iw, casadi_real* w, int mem)`` with its interface
     (``NAME_work``, ``NAME_sparsity_in``, ...), and their helpers, no header; ``fmax``
-    and ``fmin`` inline."""
+    and ``fmin`` inline; then the C of every registered external they call."""
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
         name = f"{functions[0].name()}.c"
         generator = ca.CodeGenerator(name, {"with_header": False})
         for function in functions:
             generator.add(function)
         generator.generate(tmp + os.sep)
-        return _INLINE_MINMAX + Path(tmp, name).read_text()
+        code = Path(tmp, name).read_text()
+    called = [k for k in sorted(_SOURCES) if f"int {k}(const casadi_real** arg" in code]
+    libraries = dict.fromkeys(_SOURCES[k][0] for k in called)
+    return _INLINE_MINMAX + code + "".join(libraries) + "".join(_SOURCES[k][1] for k in called)
 
 
 C_TYPES = """#ifndef casadi_real

@@ -200,10 +200,13 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
     b_obstacle: list[int] = []
     rows: list[int] = []
     row = 0
+    stored: dict[int, int] = {}  # where each shape's dimensions start (a hull's are long)
     for pair, item in zip(plan.pairs, plan.narrow, strict=True):
         for side, shape in ((a_size, pair.a.shape), (b_size, pair.b.shape)):
-            side.append(len(sizes))
-            sizes += [float(x) for x in dimensions(shape)]
+            if id(shape) not in stored:
+                stored[id(shape)] = len(sizes)
+                sizes += [float(x) for x in dimensions(shape)]
+            side.append(stored[id(shape)])
         if isinstance(pair.b, Obstacle):
             b_shape.append(-1)
             b_frame.append(-1)

@@ -17,8 +17,9 @@ differentiate it along q; :func:`qpik.collision.distance` evaluates it numerical
   :math:`|x_i| - h_i`, least at one of 17 kinks (see :func:`_box_segment_parameter`).
 - Half-space and a round shape or a box: the lowest point along the outward normal.
 
-Pairs without a closed form here (box–box, cylinders, meshes) raise
-:class:`~qpik.InvalidInputError`; they go through python-fcl.
+Pairs without a closed form here (box–box, cylinders, meshes; :func:`closed_form`) raise
+:class:`~qpik.InvalidInputError`: their distances are compiled C
+(:mod:`qpik.collision.convex`), or python-fcl's where nothing compiles.
 """
 
 from __future__ import annotations
@@ -214,6 +215,17 @@ def contact(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> Contact:
         return _half_space(T_b, shape_a, T_a).swapped()
     raise InvalidInputError(
         f"no closed-form distance between a {type(shape_a).__name__} and a {type(shape_b).__name__}"
+    )
+
+
+def closed_form(shape_a: Shape | None, shape_b: Shape | None) -> bool:
+    """Whether :func:`contact` has a closed form for the two shapes: round shapes, boxes and
+    half-spaces, except two boxes and two half-spaces (None: a shape of no such kind)."""
+    kinds = (Sphere, Capsule, Box, HalfSpace)
+    if not (isinstance(shape_a, kinds) and isinstance(shape_b, kinds)):
+        return False
+    return not (isinstance(shape_a, Box) and isinstance(shape_b, Box)) and not (
+        isinstance(shape_a, HalfSpace) and isinstance(shape_b, HalfSpace)
     )
 
 

@@ -36,6 +36,7 @@ many pairs are within :data:`CONTACT_BAND` of the minimum distance (their rows r
 from __future__ import annotations
 
 import functools
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,8 +44,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from qpik.collision import convex
+from qpik.collision.capsule_fit import fit_capsule
+from qpik.collision.distance import closed_form, closest_segment_points, piece_names
 from qpik.collision.distance import contact as contact_of
-from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
@@ -75,24 +78,73 @@ def bounding_radius(shape: Shape) -> float:
     raise TypeError(f"no bounding ball for {shape!r}")
 
 
+def _proxy(shape: Shape) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """A capsule holding a mesh or a cylinder, as its segment's ends (in the shape's frame)
+    and radius (:func:`~qpik.collision.capsule_fit.fit_capsule` for a mesh's hull; a
+    cylinder's own axis and radius); None for the other shapes."""
+    if isinstance(shape, Cylinder):
+        half = np.array([0.0, 0.0, 0.5 * shape.length])
+        return -half, half, shape.radius
+    if isinstance(shape, Mesh):
+        if shape not in _PROXIES:
+            fit = fit_capsule(shape.vertices)
+            _PROXIES[shape] = (fit.start, fit.end, fit.radius)
+        return _PROXIES[shape]
+    return None
+
+
+_PROXIES: weakref.WeakKeyDictionary[Mesh, tuple[np.ndarray, np.ndarray, float]] = weakref.WeakKeyDictionary()
+
+
+def _ball(shape: Shape, T: ca.SX) -> tuple[ca.SX, float]:
+    """A ball holding the shape at pose T: its centre (world) and radius."""
+    proxy = _proxy(shape)
+    if proxy is None:
+        return T[:3, 3], bounding_radius(shape)
+    start, end, radius = proxy
+    centre = T @ ca.DM([*(0.5 * (start + end)), 1.0])
+    return centre[:3], radius + 0.5 * float(np.linalg.norm(end - start))
+
+
+def _segment_of(shape: Shape, T: ca.SX) -> tuple[ca.SX, ca.SX, float] | None:
+    """The segment (world ends) and radius of a round shape or of a shape's capsule proxy."""
+    proxy = _proxy(shape)
+    if proxy is not None:
+        start, end, radius = proxy
+        return (T @ ca.DM([*start, 1.0]))[:3], (T @ ca.DM([*end, 1.0]))[:3], radius
+    if isinstance(shape, (Sphere, Capsule)):
+        half = 0.5 * shape.length if isinstance(shape, Capsule) else 0.0
+        return T[:3, 3] - half * T[:3, 2], T[:3, 3] + half * T[:3, 2], shape.radius
+    return None
+
+
 def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
     """A lower bound on the distance of the two shapes from the bounding ball of one: its
     distance to the other's bounding ball, to a box (the ball's centre clamped into the
     box, in the box's frame) or to a half-space's plane. A box's own ball is a poor fit
-    (an arm's obstacle is often a long slab): on the Panda pressing on a 0.1×0.4×0.1 m box,
-    the ball passes 5.1 of the 12 capsule–box pairs on average, the box itself 1.5
-    (1.0 are within the influence distance). Measured too: the tighter bound from a
-    capsule's segment to the other ball screens out more pairs but costs more, over 51
-    pairs, than the narrow phases it saves."""
+    (an arm's obstacle is often a long slab), so the box itself serves. A mesh or a
+    cylinder is held by a capsule (:func:`_proxy`), whose segment distance to another
+    round shape or proxy bounds the pair: a link's mesh is long, its ball about the
+    frame's origin loose, and each pair the bound passes costs GJK in the narrow phase
+    (for primitives alone, the segment bound costs more over many pairs than the
+    narrow phases it saves, so two primitives keep their balls)."""
     if isinstance(a, HalfSpace):
-        return ca.dot(T_a[:3, 2], T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(b)
+        centre, radius = _ball(b, T_b)
+        return ca.dot(T_a[:3, 2], centre - T_a[:3, 3]) - radius
     if isinstance(b, (HalfSpace, Box)):
         return _lower_bound(b, T_b, a, T_a)
     if isinstance(a, Box):
-        centre = T_a[:3, :3].T @ (T_b[:3, 3] - T_a[:3, 3])
+        centre, radius = _ball(b, T_b)
+        local = T_a[:3, :3].T @ (centre - T_a[:3, 3])
         half = ca.DM(a.half)
-        return ca.norm_2(centre - ca.fmin(ca.fmax(centre, -half), half)) - bounding_radius(b)
-    return ca.norm_2(T_b[:3, 3] - T_a[:3, 3]) - bounding_radius(a) - bounding_radius(b)
+        return ca.norm_2(local - ca.fmin(ca.fmax(local, -half), half)) - radius
+    segments = _segment_of(a, T_a), _segment_of(b, T_b)
+    if segments[0] is not None and segments[1] is not None and (_proxy(a) or _proxy(b)):
+        (p1, p2, r_a), (q1, q2, r_b) = segments
+        P, Q = closest_segment_points(p1, p2, q1, q2)
+        return ca.norm_2(Q - P) - r_a - r_b
+    (c_a, r_a), (c_b, r_b) = _ball(a, T_a), _ball(b, T_b)
+    return ca.norm_2(c_b - c_a) - r_a - r_b
 
 
 def point_row_of(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
@@ -102,20 +154,16 @@ def point_row_of(normal: ca.SX, point: ca.SX, J: ca.SX, origin: ca.SX) -> ca.SX:
 
 
 _DIMENSIONS = {Sphere: ("radius",), Capsule: ("radius", "length"), Box: ("size",), HalfSpace: ()}
-
-
-def dimensions(shape: Shape) -> np.ndarray:
-    """The shape's dimensions as one vector (the inputs of its kind's narrow phase)."""
-    values = [
-        np.atleast_1d(np.asarray(getattr(shape, name), dtype=float)) for name in _DIMENSIONS[type(shape)]
-    ]
-    return np.concatenate(values) if values else np.zeros(0)
+dimensions = convex.shape_data  # a shape's dimensions as one vector: its kind's contact inputs
 
 
 def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
-    """A copy of ``shape`` whose dimensions are symbols, and those symbols."""
+    """A copy of ``shape`` whose dimensions are symbols, and those symbols (the shape itself
+    for the kinds whose distance is compiled C, which read their data as numbers)."""
     size = dimensions(shape).size
     symbols = ca.SX.sym(prefix, size)
+    if type(shape) not in _DIMENSIONS:
+        return shape, symbols
     values, start = {}, 0
     for name in _DIMENSIONS[type(shape)]:
         width = np.atleast_1d(getattr(shape, name)).size
@@ -124,18 +172,25 @@ def _symbolic(shape: Shape, prefix: str) -> tuple[Shape, ca.SX]:
     return shape.with_dimensions(**values), symbols
 
 
-def _contact_function(a: type[Shape], b: type[Shape]) -> ca.Function:
+def _contact_function(a: type[Shape], size_a: int, b: type[Shape], size_b: int) -> ca.Function:
     """(size_a, T_a, size_b, T_b) → distance, witness points, normal of two shapes of these
-    types (:func:`~qpik.collision.distance.contact`), dimensions as inputs; built once."""
+    types and dimension counts: the closed form (:func:`~qpik.collision.distance.contact`)
+    where there is one, built once per pair of types, else the compiled convex distance
+    (:mod:`qpik.collision.convex`)."""
+    if not closed_form(_TEMPLATES.get(a), _TEMPLATES.get(b)):
+        found = convex.contact_of_kinds(a, size_a, b, size_b)
+        if found is None:
+            raise TypeError(f"no compiled distance between a {a.__name__} and a {b.__name__} here")
+        return found
     if (a, b) in _CONTACTS:
         return _CONTACTS[a, b]
-    shape_a, size_a = _symbolic(_TEMPLATES[a], "size_a")
-    shape_b, size_b = _symbolic(_TEMPLATES[b], "size_b")
+    shape_a, symbols_a = _symbolic(_TEMPLATES[a], "size_a")
+    shape_b, symbols_b = _symbolic(_TEMPLATES[b], "size_b")
     T_a, T_b = ca.SX.sym("T_a", 4, 4), ca.SX.sym("T_b", 4, 4)
     c = contact_of(shape_a, T_a, shape_b, T_b)
     name = f"contact_{a.__name__}_{b.__name__}".lower()
     _CONTACTS[a, b] = ca.Function(
-        name, [size_a, T_a, size_b, T_b], [c.distance, c.point_a, c.point_b, c.normal]
+        name, [symbols_a, T_a, symbols_b, T_b], [c.distance, c.point_a, c.point_b, c.normal]
     )
     return _CONTACTS[a, b]
 
@@ -145,13 +200,14 @@ def _piece_contacts(
 ) -> list[tuple[ca.MX, ca.MX, ca.MX, ca.MX]]:
     """The pieces of :func:`~qpik.collision.distance.pieces` (same order) as calls of the
     shared contact functions: (distance, point_a, point_b, normal) each."""
-    found = [tuple(_contact_function(type(a), type(b)).call([size_a, T_a, size_b, T_b]))]
+    first = _contact_function(type(a), size_a.numel(), type(b), size_b.numel())
+    found = [tuple(first.call([size_a, T_a, size_b, T_b]))]
     for side, shape, size, T, other, size_other, T_other in (
         ("a", a, size_a, T_a, b, size_b, T_b),
         ("b", b, size_b, T_b, a, size_a, T_a),
     ):
         if isinstance(shape, Capsule):
-            ball = _contact_function(Sphere, type(other))
+            ball = _contact_function(Sphere, 1, type(other), size_other.numel())
             for sign in (-1.0, 1.0):
                 end = T[:3, 3] + sign * 0.5 * size[1] * T[:3, 2]
                 T_end = ca.vertcat(ca.horzcat(T[:3, :3], end), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
@@ -202,7 +258,7 @@ def _unrepeated(kind: str, count: int) -> ca.Function:
 
 
 _CONTACTS: dict[tuple[type[Shape], type[Shape]], ca.Function] = {}
-_TEMPLATES: dict[type[Shape], Shape] = {
+_TEMPLATES: dict[type[Shape], Shape] = {  # one of each kind with a closed form
     Sphere: Sphere(1.0),
     Capsule: Capsule(1.0, 1.0),
     Box: Box([1.0, 1.0, 1.0]),
@@ -230,9 +286,10 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     where the last command leads (the second-order correction) only when a piece is
     within :data:`CONTACT_BAND` of the minimum distance; farther, the gap closes by a
     share of itself per step and a second-order error cannot cross it."""
-    key = (type(a), type(b), obstacle)
+    key = (type(a), dimensions(a).size, type(b), dimensions(b).size, obstacle)
     if key in cache:
         return cache[key]
+    compiled_c = not closed_form(a, b)
     a, size_a = _symbolic(a, "size_a")
     b, size_b = _symbolic(b, "size_b")
     T_a, J_a, o_a = ca.SX.sym("T_a", 4, 4), ca.SX.sym("J_a", 6, n), ca.SX.sym("o_a", 3)
@@ -240,7 +297,9 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
     twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
     qd = ca.SX.sym("qd_prev", n)
-    kind = f"{type(a).__name__}_{type(b).__name__}{'_obstacle' if obstacle else ''}".lower()
+    words = [type(a).__name__, type(b).__name__]
+    words += [str(size_a.numel()), str(size_b.numel())] if compiled_c else []  # hulls differ in size
+    kind = "_".join(words + (["obstacle"] if obstacle else [])).lower()
     count = len(piece_names(a, b))
     row_of = _piece_row(kind, n, obstacle, law)
     # the near case: an MX function of the pieces (each contact function shared by the
@@ -297,7 +356,14 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
         # pairs pass the bound per step, 1.0 are within the influence distance)
         cache[key] = Narrow(None, near, ca.Function.conditional(f"pair_{kind}", [far], near))
         return cache[key]
-    measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
+    if compiled_c:  # the distance alone, from the compiled contact
+        contact_c = _contact_function(type(a), size_a.numel(), type(b), size_b.numel())
+        m_in = [ca.MX.sym(f"g{k}", x.sparsity()) for k, x in enumerate((size_a, T_a, size_b, T_b))]
+        measure = ca.Function(f"gap_{kind}", m_in, [contact_c.call(m_in)[0]])
+    else:
+        measure = ca.Function(
+            f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance]
+        )
     within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
     exact = ca.Function.conditional(f"exact_{kind}", [far], near)
     screened = ca.Function(f"screened_{kind}", inputs, exact.call([within, *inputs]))

@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import non_negative
+from qpik.collision.convex import compiles
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
 from qpik.collision.geometry import LinkGeometry
@@ -135,8 +136,9 @@ class CollisionAvoidance(Constraint):
 
     def build(self, ctx: BuildContext) -> ConstraintRows:
         pairs = self.pairs(ctx.robot)
-        closed = [p for p in pairs if closed_form(p)]
-        numeric = [p for p in pairs if not closed_form(p)]
+        # compiled: closed forms, and convex shapes through compiled GJK where C compiles
+        closed = [p for p in pairs if closed_form(p) or compiles(p.a.shape, p.b.shape)]
+        numeric = [p for p in pairs if not (closed_form(p) or compiles(p.a.shape, p.b.shape))]
         if not pairs:
             return ConstraintRows()
         stage = None
