@@ -322,6 +322,28 @@ static int qpik_face_of(qpik_face* f, const double (*w)[3], int a, int b, int c,
   return 1;
 }
 
+/* The witness points of face f of EPA's polytope (its vertices' points of A - B, A and
+   B): the weights of the origin's projection on it; *inside says whether the projection
+   fell within the triangle. */
+static void qpik_epa_witness(const qpik_face* f, const double (*fw)[3], const double (*fa)[3],
+                             const double (*fb)[3], double* p_a, double* p_b, int* inside) {
+  qpik_simplex face;
+  int which[3], count, i, k;
+  double lambda[3];
+  for (i = 0; i < 3; ++i) {
+    memcpy(face.a[i], fa[i], sizeof face.a[i]);
+    memcpy(face.b[i], fb[i], sizeof face.b[i]);
+    /* the face shifted to the origin, whose closest point is then the projection */
+    for (k = 0; k < 3; ++k) face.w[i][k] = fw[i][k] - f->distance * f->normal[k];
+  }
+  face.count = 3;
+  qpik_triangle(&face, 0, 1, 2, which, lambda, &count);
+  qpik_keep(&face, which, lambda, count);
+  qpik_point(&face, (const double(*)[3])face.a, p_a);
+  qpik_point(&face, (const double(*)[3])face.b, p_b);
+  *inside = count == 3;
+}
+
 /* EPA from a simplex holding the origin: the depth (>= 0), the unit direction n in which B
    leaves A, and the witness points. Returns 0 when the polytope degenerates. */
 static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, double* n,
@@ -331,7 +353,7 @@ static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, 
   double kept_w[3][3], kept_a[3][3], kept_b[3][3];
   qpik_face faces[QPIK_EPA_FACES], kept;
   int edges[QPIK_EPA_EDGES][2];
-  int nv, nf = 0, i, k, iteration, best = -1;
+  int nv, nf = 0, i, k, iteration, best = -1, inside_face = 0;
   /* grow the simplex into a tetrahedron of A - B (the origin may lie on its boundary) */
   for (k = 0; k < 6 && s->count < 4; ++k) {
     double e1[3], e2[3], normal[3], gap;
@@ -415,25 +437,29 @@ static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, 
       if (qpik_face_of(faces + nf, (const double(*)[3])w, edges[k][0], edges[k][1], fresh, inside)) nf++;
   }
   if (best < 0) return 0;
-  {
-    /* the origin's projection on the kept face, in barycentric weights */
-    qpik_simplex face;
-    int which[3], count;
-    double lambda[3];
-    for (i = 0; i < 3; ++i) {
-      memcpy(face.a[i], kept_a[i], sizeof face.a[i]);
-      memcpy(face.b[i], kept_b[i], sizeof face.b[i]);
-      /* the face shifted to the origin, whose closest point is then the projection */
-      for (k = 0; k < 3; ++k) face.w[i][k] = kept_w[i][k] - kept.distance * kept.normal[k];
+  qpik_epa_witness(&kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
+                   (const double(*)[3])kept_b, p_a, p_b, &inside_face);
+  /* A flat face of A - B is several coplanar triangles, and the projection may lie in
+     another one than the kept one: that one's weights give the witness points. */
+  for (i = 0; i < nf && !inside_face; ++i) {
+    const qpik_face* f = faces + i;
+    double fw[3][3], fa[3][3], fb[3][3];
+    if (!f->alive || qpik_dot(f->normal, kept.normal) < 1 - 1e-9 ||
+        fabs(f->distance - kept.distance) > 1e-9)
+      continue;
+    for (k = 0; k < 3; ++k) {
+      memcpy(fw[k], w[f->v[k]], sizeof fw[k]);
+      memcpy(fa[k], a[f->v[k]], sizeof fa[k]);
+      memcpy(fb[k], b[f->v[k]], sizeof fb[k]);
     }
-    face.count = 3;
-    qpik_triangle(&face, 0, 1, 2, which, lambda, &count);
-    qpik_keep(&face, which, lambda, count);
-    qpik_point(&face, (const double(*)[3])face.a, p_a);
-    qpik_point(&face, (const double(*)[3])face.b, p_b);
-    *depth = kept.distance > 0 ? kept.distance : 0.0;
-    for (k = 0; k < 3; ++k) n[k] = kept.normal[k];
+    qpik_epa_witness(f, (const double(*)[3])fw, (const double(*)[3])fa, (const double(*)[3])fb, p_a,
+                     p_b, &inside_face);
+    if (!inside_face)  /* back to the kept face's answer */
+      qpik_epa_witness(&kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
+                       (const double(*)[3])kept_b, p_a, p_b, &inside_face);
   }
+  *depth = kept.distance > 0 ? kept.distance : 0.0;
+  for (k = 0; k < 3; ++k) n[k] = kept.normal[k];
   return 1;
 }
 
