@@ -286,3 +286,27 @@ def test_the_ur10_meshes_sweep_through_a_box_and_hold_the_distance() -> None:
             closest = min(closest, _coal_distance(p.a.shape, T_a, p.b.shape, T_b))
     assert closest >= margin - 1e-4
     assert closest < margin + 5e-3  # the sweep presses on the box
+
+
+@pytest.mark.parametrize(("name_a", "name_b"), [*KINDS, ("box", "hull"), ("sphere", "cylinder")])
+def test_the_screening_bound_of_meshes_and_cylinders_never_exceeds_the_distance(
+    name_a: str, name_b: str
+) -> None:
+    """The bound that screens a pair (bounding capsules of meshes and cylinders, a box
+    itself) is at most coal's distance at random poses (at most 0 where they overlap: a
+    pair is screened against a positive influence distance)."""
+    import casadi as ca
+
+    from qpik.collision.screening import _lower_bound
+
+    a, b = SHAPES[name_a], SHAPES[name_b]
+    T_a, T_b = ca.SX.sym("T_a", 4, 4), ca.SX.sym("T_b", 4, 4)
+    bound = ca.Function("bound", [T_a, T_b], [_lower_bound(a, T_a, b, T_b)])
+    rng = np.random.default_rng(13)
+    tight = 0
+    for _ in range(300):
+        P_a, P_b = _pose(rng, 0.2), _pose(rng, 0.2)
+        value, reference = float(bound(P_a, P_b)), _coal_distance(a, P_a, b, P_b)
+        assert value <= max(reference, 0.0) + 1e-9
+        tight += reference > 0.02 and value > 0.5 * reference
+    assert tight > 30  # and it is not vacuous

@@ -124,19 +124,26 @@ def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
     box, in the box's frame) or to a half-space's plane. A box's own ball is a poor fit
     (an arm's obstacle is often a long slab), so the box itself serves. A mesh or a
     cylinder is held by a capsule (:func:`_proxy`), whose segment distance to another
-    round shape or proxy bounds the pair: a link's mesh is long, its ball about the
+    round shape or proxy, or whose segment's bounding box (in a box's frame) distance to
+    a box, bounds the pair: a link's mesh is long, its ball about the
     frame's origin loose, and each pair the bound passes costs GJK in the narrow phase
     (for primitives alone, the segment bound costs more over many pairs than the
     narrow phases it saves, so two primitives keep their balls)."""
     if isinstance(a, HalfSpace):
         centre, radius = _ball(b, T_b)
         return ca.dot(T_a[:3, 2], centre - T_a[:3, 3]) - radius
-    if isinstance(b, (HalfSpace, Box)):
+    if isinstance(b, HalfSpace) or (isinstance(b, Box) and not isinstance(a, Box)):
         return _lower_bound(b, T_b, a, T_a)
     if isinstance(a, Box):
+        half = ca.DM(a.half)
+        segment = _segment_of(b, T_b) if _proxy(b) is not None else None
+        if segment is not None:  # the box against the axis-aligned box (its frame) of b's segment
+            p1, p2, radius = segment
+            u, v = T_a[:3, :3].T @ (p1 - T_a[:3, 3]), T_a[:3, :3].T @ (p2 - T_a[:3, 3])
+            gap = ca.fmax(ca.fmax(ca.fmin(u, v) - half, -half - ca.fmax(u, v)), 0.0)
+            return ca.norm_2(gap) - radius
         centre, radius = _ball(b, T_b)
         local = T_a[:3, :3].T @ (centre - T_a[:3, 3])
-        half = ca.DM(a.half)
         return ca.norm_2(local - ca.fmin(ca.fmax(local, -half), half)) - radius
     segments = _segment_of(a, T_a), _segment_of(b, T_b)
     if segments[0] is not None and segments[1] is not None and (_proxy(a) or _proxy(b)):
@@ -349,21 +356,16 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
         inputs,
         [ca.DM.zeros(n, count), -ca.inf * ca.DM.ones(count), ca.DM(0.0)],
     )
-    # the exact distance (no witness points, rows or pieces) decides between the two
-    if isinstance(a, Box) or isinstance(b, Box):
-        # the bound is already the box itself, and the exact distance to a box costs half
-        # the near function (measured on the Panda pressing on a box: 1.5 capsule–box
-        # pairs pass the bound per step, 1.0 are within the influence distance)
+    # the exact distance (no witness points, rows or pieces) decides between the two,
+    # except where it costs what the near function costs: a box's bound is already the box
+    # itself, and the exact distance to a box costs half the near function (measured on
+    # the Panda pressing on a box: 1.5 capsule–box pairs pass the bound per step, 1.0 are
+    # within the influence distance); a compiled convex pair's exact distance is the GJK
+    # call that the near function makes again
+    if isinstance(a, Box) or isinstance(b, Box) or compiled_c:
         cache[key] = Narrow(None, near, ca.Function.conditional(f"pair_{kind}", [far], near))
         return cache[key]
-    if compiled_c:  # the distance alone, from the compiled contact
-        contact_c = _contact_function(type(a), size_a.numel(), type(b), size_b.numel())
-        m_in = [ca.MX.sym(f"g{k}", x.sparsity()) for k, x in enumerate((size_a, T_a, size_b, T_b))]
-        measure = ca.Function(f"gap_{kind}", m_in, [contact_c.call(m_in)[0]])
-    else:
-        measure = ca.Function(
-            f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance]
-        )
+    measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
     within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
     exact = ca.Function.conditional(f"exact_{kind}", [far], near)
     screened = ca.Function(f"screened_{kind}", inputs, exact.call([within, *inputs]))
