@@ -1,7 +1,14 @@
 """The ``qpik`` command: ``qpik robots`` lists the built-in arms, ``qpik info ROBOT``
 reports on one (or on a URDF), ``qpik demo`` runs the demos, ``qpik ik`` solves IK,
 ``qpik view`` opens the live 3D viewer.
-Every bad argument is one line on stderr and exit status 2, never a traceback."""
+
+Wherever a URDF (or ``.xacro``) file is accepted, ``--tip LINK`` ends its chain and
+``--package-dir DIR`` (repeatable) is where its ``package://`` meshes are looked for
+first (then ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH`` and the file's own folders, as
+:meth:`qpik.Robot.from_urdf` does). ``info`` and ``view`` read the collision meshes,
+``ik`` and ``demo`` need kinematics only. Every bad argument or error is one line on
+stderr and exit status 2, never a traceback; a warning (a mesh that could not be
+loaded) is one line on stderr too, and the command goes on."""
 
 from __future__ import annotations
 
@@ -9,8 +16,11 @@ import argparse
 import math
 import os
 import sys
+import warnings
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,15 +31,23 @@ class UsageError(Exception):
     """A bad argument: printed as one line, exit status 2."""
 
 
-def _robot(name: str, tip: str | None = None) -> qpik.Robot:
+def _robot(
+    name: str, tip: str | None = None, package_dirs: Sequence[str] | None = None, geometry: bool = True
+) -> qpik.Robot:
     """A built-in robot (``planar_chain:N`` for N links) or a URDF file (``tip`` picks the
-    chain's end where the tree branches)."""
-    if name.endswith(".urdf") or Path(name).is_file():
+    chain's end where the tree branches; ``package_dirs`` are where its meshes are looked
+    for first; ``geometry=False`` reads its kinematics only)."""
+    if name.endswith((".urdf", ".xacro")) or Path(name).is_file():
         if not Path(name).is_file():
             raise UsageError(f"no URDF file {name!r}")
-        return qpik.Robot.from_urdf(name, tip=tip)
+        for folder in package_dirs or ():
+            if not Path(folder).is_dir():
+                raise UsageError(f"--package-dir {folder!r} is not a folder")
+        return qpik.Robot.from_urdf(name, tip=tip, geometry=geometry, package_dirs=package_dirs or ())
     if tip is not None:
         raise UsageError("--tip is for URDF files; a built-in robot has its own tip")
+    if package_dirs:
+        raise UsageError("--package-dir is for URDF files; a built-in robot has its own geometry")
     if name.startswith("planar_chain"):
         _, _, count = name.partition(":")
         if not (count or "5").isdigit() or int(count or 5) < 1:
@@ -80,12 +98,13 @@ def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -
                 f"{math.degrees(row.q_max):>7.1f}{math.degrees(row.v_max):>7.1f}"
             )
     elif table:
+        width = max(16, *(len(joint.name) + 1 for joint in robot.joints))
         lines.append("  joint limits (deg, deg/s; m, m/s for a prismatic joint):")
-        lines.append(f"  {'joint':<16}{'q_min':>9}{'q_max':>9}{'v_max':>9}")
+        lines.append(f"  {'joint':<{width}}{'q_min':>9}{'q_max':>9}{'v_max':>9}")
         for joint in robot.joints:
             scale = math.degrees(1.0) if joint.kind == "revolute" else 1.0
             low, high, speed = (scale * value for value in (joint.q_min, joint.q_max, joint.v_max))
-            lines.append(f"  {joint.name:<16}{low:>9.1f}{high:>9.1f}{speed:>9.1f}")
+            lines.append(f"  {joint.name:<{width}}{low:>9.1f}{high:>9.1f}{speed:>9.1f}")
     T, J = robot.fk_jacobian(q)
     rpy = np.degrees(qpik.spatial.matrix_to_rpy(T[:3, :3]))
     lines += [
@@ -110,19 +129,40 @@ def report(robot: qpik.Robot, q: np.ndarray | None = None, table: bool = True) -
     for k in range(directions.shape[1]):
         axis = " ".join(f"{value:+.3f}{names[i]}" for value, i in zip(directions[:, k], moving, strict=True))
         lines.append(f"  cannot move along {axis}")
-    return "\n".join(lines)
+    return "\n".join(lines + _geometry_lines(robot))
+
+
+def _geometry_lines(robot: qpik.Robot) -> list[str]:
+    """The collision model in a line (shapes by kind), and the links left without theirs."""
+    kinds = Counter(type(item.shape).__name__ for item in robot.geometry)
+    summary = ", ".join(f"{kind} × {count}" for kind, count in kinds.items())
+    lines = [f"collision model: {len(robot.geometry)} shapes ({summary or 'none'})"]
+    if robot.missing_geometry:
+        lines.append(f"  links without their meshes (not loaded): {', '.join(robot.missing_geometry)}")
+    return lines
 
 
 _EXAMPLES = """examples:
   qpik robots                                  the built-in arms
   qpik info panda --q 0 -0.8 0 -2.4 0 1.6 0.8  limits, pose, manipulability at q
   qpik info my_arm.urdf --tip tool0            the same for a URDF
+  qpik info ur10.urdf --package-dir ~/ws/src   its package:// meshes looked for there first
   qpik demo --robot iiwa14 --solver osqp       the circle demo on another arm and backend
   qpik demo --scene obstacle                   the Panda reaching around a box
   qpik demo --mpc                              per-step controller against the MPC
   qpik ik ur5e --xyz 0.4 0.1 0.3 --rpy 3.14 0 0
   qpik view panda --obstacle                   open http://127.0.0.1:8080 and drag the target
 """
+
+
+def _package_dir_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        help="for a URDF: a folder holding (or being) the packages its package:// meshes name; "
+        "repeatable, searched before ROS_PACKAGE_PATH, AMENT_PREFIX_PATH and the file's folders",
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -138,6 +178,7 @@ def _parser() -> argparse.ArgumentParser:
     info = commands.add_parser("info", help="report on a robot: DH table, limits, pose, manipulability")
     info.add_argument("robot", nargs="?", default="ur5e", help=robot_help + " (default ur5e)")
     info.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    _package_dir_option(info)
     info.add_argument("--q", type=float, nargs="+", help="joint values (rad or m); default neutral")
     demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
     demo.add_argument("--scene", choices=("circle", "obstacle"), default="circle")
@@ -146,12 +187,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--robot", default="ur5e", help=robot_help + "; the circle scene only (default ur5e)")
     demo.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    _package_dir_option(demo)
     demo.add_argument("--solver", default="daqp", help="daqp, proxsuite, osqp, qpoases or qpsolvers:<name>")
     demo.add_argument("--steps", type=int, default=1000)
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
     view = commands.add_parser("view", help="a live 3D view in the browser: drag the target, the arm follows")
     view.add_argument("robot", nargs="?", default="panda", help=robot_help + " (default panda)")
     view.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    _package_dir_option(view)
     view.add_argument(
         "--port", type=int, default=8080, help="the page is http://127.0.0.1:PORT (default 8080)"
     )
@@ -160,6 +203,7 @@ def _parser() -> argparse.ArgumentParser:
     ik = commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
     ik.add_argument("robot", help=robot_help)
     ik.add_argument("--tip", help="for a URDF: the link that ends the chain")
+    _package_dir_option(ik)
     ik.add_argument("--xyz", type=float, nargs=3, required=True, metavar=("X", "Y", "Z"), help="position (m)")
     ik.add_argument(
         "--rpy",
@@ -176,11 +220,29 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; a bad argument or a qpik error is one line on stderr and exit status 2."""
     args = _parser().parse_args(argv)
-    try:
-        return _run(args)
-    except (UsageError, qpik.QpikError) as exc:
-        print(f"qpik: {exc}", file=sys.stderr)
-        return 2
+    with warnings.catch_warnings():
+        warnings.showwarning = _warning_line
+        try:
+            return _run(args)
+        except (UsageError, qpik.QpikError) as exc:
+            print(f"qpik: {_one_line(str(exc))}", file=sys.stderr)
+            return 2
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _warning_line(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """A warning as one line on stderr (in place of Python's two, with a source line)."""
+    print(f"qpik: warning: {_one_line(str(message))}", file=sys.stderr)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -193,11 +255,11 @@ def _run(args: argparse.Namespace) -> int:
         )
     if getattr(args, "plot", ""):
         _check_writable(args.plot)
-    robot = _robot(args.robot, args.tip)
+    robot = _robot(args.robot, args.tip, args.package_dir, geometry=args.command in ("info", "view"))
     if args.command == "ik":
         return _ik(robot, args)
     if args.command == "view":
-        return _view(robot, args.port, args.obstacle, args.seconds, args.robot)
+        return _view(robot, args.port, args.obstacle, args.seconds, args.robot, args.package_dir or ())
     if args.command == "info":
         q = None
         if args.q is not None:
@@ -273,7 +335,14 @@ def _ik(robot: qpik.Robot, args: argparse.Namespace) -> int:
     return 0 if result.success else 1
 
 
-def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None, source: str) -> int:
+def _view(
+    robot: qpik.Robot,
+    port: int,
+    obstacle: bool,
+    seconds: float | None,
+    source: str,
+    package_dirs: Sequence[str] = (),
+) -> int:
     """The viewer with a controller on its gizmo: frame task, posture in the null space,
     joint limits, and the box (and the arm itself) kept 1 cm away with ``--obstacle``. A
     URDF's ``<visual>`` shapes are drawn when it has some."""
@@ -296,7 +365,7 @@ def _view(robot: qpik.Robot, port: int, obstacle: bool, seconds: float | None, s
     track = tasks.FrameTask(robot.tip, orientation_weight=0.3)
     posture = tasks.PostureTask(robot.q_neutral, gain=1.0, priority=1)
     controller = qpik.Controller(robot, [track, posture], limits)
-    shapes = visual_shapes(source, robot) if Path(source).is_file() else None
+    shapes = visual_shapes(source, robot, package_dirs) if Path(source).is_file() else None
     viewer = Viewer(robot, obstacles, port=port, shapes=shapes)
 
     def step(q: np.ndarray, target: np.ndarray, dt: float) -> np.ndarray:

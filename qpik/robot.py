@@ -10,23 +10,33 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Sequence
+import types
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from qpik._checks import float_array, joint_vector, positive, rigid_transform, vector_fast
 from qpik.chain import Fixed, Frame, Joint, Move, Step, merge_fixed
+from qpik.collision.capsule_fit import capsule_around
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.shapes import Shape
-from qpik.collision.urdf_geometry import collision_elements, disabled_pairs, read_geometry
+from qpik.collision.urdf_geometry import (
+    PackageDirs,
+    collision_elements,
+    disabled_pairs,
+    files_by_folder,
+    missing_message,
+    read_geometry,
+)
 from qpik.dh import Convention, DHRow, dh_chain
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.kinematics import FrameEvaluator
 from qpik.mjcf import write_mjcf
 from qpik.symbolic_chain import SymbolicChain
-from qpik.urdf import parse_urdf, write_urdf
+from qpik.urdf import UrdfDocument, document, parse_urdf, write_urdf
 
 _LIMITS = ("q_min", "q_max", "v_max", "a_max")
 
@@ -104,13 +114,14 @@ class Robot:
         self._shape = (self.n,)
         self._geometry: list[LinkGeometry] = []
         self._disabled: set[frozenset[str]] = set()
+        self._missing: dict[str, tuple[str, ...]] = {}
         self._symbolic: SymbolicChain | None = None
         self._evaluators: dict[str | None, FrameEvaluator] = {}
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
-        """Pickled as its model (chain, limits, geometry), so that it travels to worker
-        processes (:func:`qpik.solve_ik_batch`); compiled functions are rebuilt there (from
-        the disk cache)."""
+        """Pickled as its model (chain, limits, geometry and the record of missing shapes),
+        so that it travels to worker processes (:func:`qpik.solve_ik_batch`); compiled
+        functions are rebuilt there (from the disk cache)."""
         model = (
             self.joints,
             self.steps,
@@ -121,7 +132,7 @@ class Robot:
             self.convention,
             self.jit,
         )
-        return _rebuild, (model, tuple(self._geometry), tuple(self._disabled))
+        return _rebuild, (model, tuple(self._geometry), tuple(self._disabled), tuple(self._missing.items()))
 
     # -- limits -------------------------------------------------------------------------------
 
@@ -156,8 +167,26 @@ class Robot:
         if neutral is None:  # the old one, moved inside new position limits if need be
             neutral = np.clip(self.q_neutral, [j.q_min for j in joints], [j.q_max for j in joints])
         robot = Robot(joints, self.steps, self.tip, self.name, neutral, self.dh, self.convention, self.jit)
-        robot._geometry = list(self._geometry)
+        return self._collision_model_to(robot)
+
+    def with_capsules(self) -> Robot:
+        """A copy of this robot whose mesh shapes are each replaced by one capsule that holds
+        every vertex of the mesh (a ball where that is smaller), fitted as
+        :func:`qpik.collision.capsule_fit.fit_capsule` says: the capsule of least volume
+        found along the mesh's principal axes, refined over the axis. The other shapes,
+        the pairs left out and the record of missing shapes are kept. Capsule pairs have
+        closed-form distances: faster collision rows, at the price of a looser fit (a
+        margin of up to a few centimetres where a link is far from a capsule)."""
+        robot = Robot(
+            self.joints, self.steps, self.tip, self.name, self.q_neutral, self.dh, self.convention, self.jit
+        )
+        return self._collision_model_to(robot, [capsule_around(item) for item in self._geometry])
+
+    def _collision_model_to(self, robot: Robot, geometry: Iterable[LinkGeometry] | None = None) -> Robot:
+        """``robot`` given this robot's collision model (or ``geometry`` in its place)."""
+        robot._geometry = list(self._geometry if geometry is None else geometry)
         robot._disabled = set(self._disabled)
+        robot._missing = dict(self._missing)
         return robot
 
     # -- construction -------------------------------------------------------------------------
@@ -189,26 +218,54 @@ class Robot:
         base: str | None = None,
         tip: str | None = None,
         name: str | None = None,
-        geometry: bool = True,
+        geometry: bool | Literal["capsules"] = True,
         srdf: str | Path | None = None,
-        package_dirs: Sequence[str | Path] = (),
+        package_dirs: PackageDirs = (),
     ) -> Robot:
-        """A robot from a URDF file path or XML string: the chain from ``base`` (default the
-        root link) to ``tip`` (required when the tree branches). See :mod:`qpik.urdf`. The
-        ``<collision>`` shapes of the chain's links become :attr:`geometry` (see
-        :mod:`qpik.collision.urdf_geometry`; meshes are found through ``package_dirs`` or
-        next to the URDF, and one that cannot be found or read raises
-        :class:`~qpik.InvalidInputError` naming it); ``geometry=False`` reads kinematics
-        only. An ``srdf`` file or text adds its ``<disable_collisions>`` pairs
-        (:meth:`disable_collisions`)."""
-        model = parse_urdf(source, base=base, tip=tip)
+        """A robot from a URDF file path (a ``.xacro`` one is expanded through the ``xacro``
+        package) or XML string: the chain from ``base`` (default the root link) to ``tip``
+        (required when the tree branches). See :mod:`qpik.urdf`.
+
+        The ``<collision>`` shapes of the chain's links become :attr:`geometry` (see
+        :mod:`qpik.collision.urdf_geometry`). Mesh files are found as ROS and Pinocchio find
+        them: ``package://`` through ``package_dirs`` (one folder or several),
+        ``ROS_PACKAGE_PATH``, ``AMENT_PREFIX_PATH`` and the URDF's own ancestor folders.
+        Geometry never stops the kinematics: a mesh that cannot be found or read leaves
+        its link without that shape, one warning (``UserWarning``) names the files and
+        says how to pass ``package_dirs``, and :attr:`missing_geometry` keeps the record,
+        so that collision checking on this robot raises until the shapes are there
+        (:meth:`check_geometry`). ``geometry=False`` reads kinematics only;
+        ``geometry="capsules"`` replaces each mesh by its bounding capsule
+        (:meth:`with_capsules`). An ``srdf`` file or text adds its ``<disable_collisions>``
+        pairs (:meth:`disable_collisions`)."""
+        if geometry not in (True, False, "capsules"):
+            raise InvalidInputError(f"geometry must be True, False or 'capsules', got {geometry!r}")
+        urdf = document(source)
+        model = parse_urdf(urdf, base=base, tip=tip)
         robot = cls(model.joints, model.steps, tip=model.tip, name=name or model.name)
         if geometry:
-            robot.add_geometry(read_geometry(source, robot.frame_names, package_dirs))
+            robot._add_urdf_geometry(urdf, package_dirs, capsules=geometry == "capsules")
         if srdf is not None:
             frames = set(robot.frame_names)
             robot.disable_collisions([(a, b) for a, b in disabled_pairs(srdf) if a in frames and b in frames])
         return robot
+
+    def _add_urdf_geometry(self, urdf: UrdfDocument, package_dirs: PackageDirs, capsules: bool) -> None:
+        """Attach the URDF's collision shapes of this robot's links (meshes as their bounding
+        capsules with ``capsules``); record the meshes that could not be loaded and warn once,
+        at the caller of :meth:`from_urdf`."""
+        read = read_geometry(urdf, self.frame_names, package_dirs)
+        self.add_geometry([capsule_around(item) for item in read.shapes] if capsules else read.shapes)
+        for item in read.missing:
+            self._missing[item.link] = (*self._missing.get(item.link, ()), item.filename)
+        if read.missing:
+            where = urdf.path.name if urdf.path is not None else "URDF"
+            consequence = "the kinematics are complete; collision checking refuses the robot until they load"
+            warnings.warn(
+                f"{where}: {missing_message(read.missing, 'collision', consequence)}",
+                UserWarning,
+                stacklevel=3,
+            )
 
     def to_urdf(self) -> str:
         """The model as URDF text, loadable by Pinocchio, MuJoCo or :meth:`from_urdf`; the
@@ -228,6 +285,26 @@ class Robot:
         read it when they are built."""
         return tuple(self._geometry)
 
+    @property
+    def missing_geometry(self) -> Mapping[str, tuple[str, ...]]:
+        """The links whose URDF shapes could not be loaded (read-only): link name → the mesh
+        files, as the URDF names them. Empty when the model is complete."""
+        return types.MappingProxyType(dict(self._missing))
+
+    def check_geometry(self) -> None:
+        """Raise :class:`~qpik.InvalidInputError` naming the links and files when
+        :attr:`missing_geometry` is not empty: collision checking on this model would leave
+        those links unprotected. Collision pairs (:class:`~qpik.constraints.CollisionAvoidance`,
+        :func:`~qpik.collision.distances`) and the viewer's collision view call it."""
+        if self._missing:
+            files = files_by_folder(file for group in self._missing.values() for file in group)
+            raise InvalidInputError(
+                f"robot {self.name!r} lacks the collision shapes of links {', '.join(self._missing)} "
+                f"(meshes not loaded: {files}), so collision checking would leave them unprotected: "
+                "load it with package_dirs (command line: --package-dir DIR) so that those files are "
+                "found, or give the links shapes (robot.clear_geometry(), then robot.attach(...))"
+            )
+
     def attach(self, frame: str, shape: Shape, offset: Any = None, name: str | None = None) -> LinkGeometry:
         """Attach ``shape`` to ``frame`` at ``offset`` (4×4 in the frame, default identity)."""
         if frame not in self.frame_names:
@@ -246,8 +323,10 @@ class Robot:
             self.attach(item.frame, item.shape, item.offset, item.name)
 
     def clear_geometry(self) -> None:
-        """Remove every attached shape."""
+        """Remove every attached shape, and the record of the ones that could not be loaded
+        (:attr:`missing_geometry`): the model is the caller's to build again."""
         self._geometry.clear()
+        self._missing.clear()
 
     def disable_collisions(self, pairs: Iterable[tuple[str, str]]) -> None:
         """Never check the shapes of these pairs of frames against each other (an SRDF's
@@ -363,9 +442,15 @@ def _check_model(joints: tuple[Joint, ...], steps: tuple[Step, ...]) -> None:
             rigid_transform(s.transform, "fixed transform")
 
 
-def _rebuild(model: tuple[Any, ...], geometry: tuple[Any, ...], disabled: tuple[Any, ...]) -> Robot:
+def _rebuild(
+    model: tuple[Any, ...],
+    geometry: tuple[Any, ...],
+    disabled: tuple[Any, ...],
+    missing: tuple[tuple[str, tuple[str, ...]], ...] = (),
+) -> Robot:
     """A robot from what :meth:`Robot.__reduce__` kept."""
     robot = Robot(*model)
     robot._geometry = list(geometry)
     robot._disabled = set(disabled)
+    robot._missing = dict(missing)
     return robot

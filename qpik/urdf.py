@@ -3,8 +3,11 @@
 Parsing uses the standard library's ``xml.etree.ElementTree``: qpik needs only
 links, joints, origins, axes and limits, so a full URDF library (which would also
 try to resolve and load meshes) adds dependencies without doing this job better.
-Visual and collision geometry is never read, so ``package://`` mesh references
-cannot break loading.
+Visual and collision geometry is not read here (:mod:`qpik.collision.urdf_geometry`
+does that, and a mesh it cannot find never stops the kinematics). A ``.xacro`` file
+(``arm.urdf.xacro``) is expanded first through the ``xacro`` package (the optional
+``xacro`` extra) with its default arguments; without the package it is refused with a
+message saying so.
 
 Supported joint types: ``revolute``, ``continuous`` (a revolute joint without
 position limits), ``prismatic`` and ``fixed``. ``floating`` and ``planar`` joints
@@ -17,6 +20,7 @@ not on a chain from the base. A missing or zero ``velocity`` limit means "no lim
 from __future__ import annotations
 
 import math
+import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -66,15 +70,37 @@ def floats(text: str | None, count: int, default: float, where: str) -> list[flo
     return values
 
 
-def read(source: str | Path, kind: str = "URDF") -> ET.Element:
+@dataclass(frozen=True)
+class UrdfDocument:
+    """A URDF (or SRDF) read once: its ``<robot>`` element, and the file it came from
+    (``None`` for XML text), against which its relative mesh paths resolve."""
+
+    root: ET.Element
+    path: Path | None
+
+
+def document(source: str | Path | UrdfDocument, kind: str = "URDF") -> UrdfDocument:
+    """The document of a file path (a ``.xacro`` one expanded, see the module docstring) or
+    an XML string; a document is returned as it is."""
+    if isinstance(source, UrdfDocument):
+        return source
+    text = str(source)
+    if not isinstance(source, Path) and "<" in text:
+        return UrdfDocument(_robot_element(text, kind), None)
+    path = Path(text)
+    if not path.is_file():
+        raise InvalidInputError(f"{kind} file not found: {path}")
+    xml = expand_xacro(path) if path.suffix == ".xacro" else path.read_text()
+    return UrdfDocument(_robot_element(xml, kind), path.resolve())
+
+
+def read(source: str | Path | UrdfDocument, kind: str = "URDF") -> ET.Element:
     """The ``<robot>`` element of a URDF (or, with ``kind="SRDF"``, an SRDF) file path or
     XML string."""
-    text = str(source)
-    if isinstance(source, Path) or "<" not in text:
-        path = Path(text)
-        if not path.is_file():
-            raise InvalidInputError(f"{kind} file not found: {path}")
-        text = path.read_text()
+    return document(source, kind).root
+
+
+def _robot_element(text: str, kind: str) -> ET.Element:
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -82,6 +108,31 @@ def read(source: str | Path, kind: str = "URDF") -> ET.Element:
     if root.tag != "robot":
         raise InvalidInputError(f"{kind} root element must be <robot>, got <{root.tag}>")
     return root
+
+
+_XACRO = threading.Lock()  # xacro keeps the state of an expansion in module globals
+
+
+def expand_xacro(path: Path) -> str:
+    """The XML a ``.xacro`` file expands to (its arguments at their defaults), through the
+    ``xacro`` package; :class:`~qpik.InvalidInputError` when the package is missing or the
+    expansion fails (its message on one line)."""
+    try:
+        import xacro
+    except ImportError:
+        raise InvalidInputError(
+            f"{path} is a xacro file; expanding it needs the xacro package: pip install 'qpik[xacro]' "
+            "(or expand it with xacro yourself and load the URDF it writes)"
+        ) from None
+    with _XACRO:
+        try:
+            return str(xacro.process_file(str(path)).toxml())
+        except Exception as exc:  # xacro's own errors, and the XML and Python errors it passes on
+            message = " ".join(str(exc).split())
+            raise InvalidInputError(
+                f"xacro could not expand {path}: {message} (expand it with xacro where its "
+                "arguments and packages are known, and load the URDF it writes)"
+            ) from None
 
 
 def origin(element: ET.Element, where: str) -> np.ndarray:
@@ -151,8 +202,11 @@ def _limits(element: ET.Element, kind: str, where: str) -> tuple[float, float, f
     return lower, upper, velocity
 
 
-def parse_urdf(source: str | Path, base: str | None = None, tip: str | None = None) -> UrdfChain:
-    """The chain of a URDF from ``base`` (default: the root link) to ``tip``."""
+def parse_urdf(
+    source: str | Path | UrdfDocument, base: str | None = None, tip: str | None = None
+) -> UrdfChain:
+    """The chain of a URDF (a file path, XML text or a :class:`UrdfDocument`) from ``base``
+    (default: the root link) to ``tip``."""
     root = read(source)
     links = [link.get("name") or "" for link in root.findall("link")]
     if "" in links or not links:

@@ -537,6 +537,8 @@ def test_a_non_convex_mesh_keeps_its_triangles(tmp_path: Path) -> None:
 
 
 def test_urdf_meshes_load_through_package_dirs_and_a_missing_one_is_named(tmp_path: Path) -> None:
+    """A mesh found through package_dirs and through the URDF's own folder; a missing one
+    leaves the kinematics loadable, warns, and makes collision checking refuse the robot."""
     (tmp_path / "pkg" / "meshes").mkdir(parents=True)
     _cube_obj(tmp_path / "pkg" / "meshes" / "fore.obj", 0.1)
     mesh = (
@@ -550,8 +552,11 @@ def test_urdf_meshes_load_through_package_dirs_and_a_missing_one_is_named(tmp_pa
     urdf.write_text(_URDF.format(fore=mesh))
     assert any(isinstance(g.shape, Mesh) for g in qpik.Robot.from_urdf(urdf).geometry)
     gone = mesh.replace("fore.obj", "gone.stl")
-    with pytest.raises(qpik.InvalidInputError, match=r"gone\.stl"):
-        qpik.Robot.from_urdf(_URDF.format(fore=gone), package_dirs=[tmp_path])
+    with pytest.warns(UserWarning, match=r"gone\.stl"):
+        holed = qpik.Robot.from_urdf(_URDF.format(fore=gone), package_dirs=[tmp_path])
+    assert dict(holed.missing_geometry) == {"fore": ("package://pkg/meshes/gone.stl",)}
+    with pytest.raises(qpik.InvalidInputError, match=r"fore.*gone\.stl"):
+        collision_pairs(holed)
     assert qpik.Robot.from_urdf(_URDF.format(fore=gone), geometry=False).geometry == ()
 
 

@@ -4,7 +4,7 @@ A :class:`Mesh` is its vertices and triangles in its own frame. By default it st
 its convex hull (``scipy.spatial.ConvexHull``): fcl's GJK on a convex polytope is fast
 and its distance is what a collision margin wants; ``convex=False`` keeps the
 triangles as an fcl bounding-volume hierarchy (exact, slower). Files (STL, OBJ, DAE,
-…) load through trimesh, the optional ``mesh`` extra.
+…) load through trimesh (COLLADA through pycollada), the optional ``mesh`` extra.
 
 Mesh distances are numeric, not symbolic: :func:`mesh_distance` asks fcl (in its
 unsigned mode, whose witness points are reliable; two shapes in contact have distance
@@ -65,8 +65,11 @@ class Mesh(Shape):
 
     @classmethod
     def load(cls, path: str | Path, scale: Any = 1.0, convex: bool = True) -> Mesh:
-        """A mesh from a file (through trimesh), its vertices scaled by ``scale`` (one value
-        or three)."""
+        """A mesh from a file, its vertices scaled by ``scale`` (one value or three): every
+        format trimesh reads (STL, OBJ, PLY, ...; COLLADA ``.dae`` through pycollada, both in
+        the ``mesh`` extra), a file of several parts as one mesh (each part placed by the
+        file's own transforms). Raises :class:`~qpik.InvalidInputError` naming the file when
+        it is missing, a reader is not installed, or it holds no usable triangles."""
         location = Path(path)
         if not location.is_file():
             raise InvalidInputError(f"mesh file not found: {location}")
@@ -75,13 +78,21 @@ class Mesh(Shape):
         except ImportError:
             raise InvalidInputError(f"reading {location} needs trimesh: pip install 'qpik[mesh]'") from None
         try:
-            loaded = trimesh.load(str(location), force="mesh")
-        except Exception as exc:  # trimesh raises many kinds
+            loaded = trimesh.load_mesh(str(location))
+        except ImportError as exc:  # a format's optional reader (pycollada), imported when first used
+            raise InvalidInputError(
+                f"reading {location} needs a mesh reader that is not installed ({exc}): "
+                "pip install 'qpik[mesh]'"
+            ) from None
+        except Exception as exc:  # trimesh and its readers raise many kinds
             raise InvalidInputError(f"mesh file {location} could not be read: {exc}") from None
         factor = np.broadcast_to(np.asarray(scale, dtype=float), (3,))
-        vertices = np.asarray(loaded.vertices)  # type: ignore[attr-defined]
-        faces = np.asarray(loaded.faces)  # type: ignore[attr-defined]
-        return cls(vertices * factor, faces, convex, str(location))
+        vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=float)
+        faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3), dtype=np.int64)))
+        try:
+            return cls(vertices * factor, faces, convex, str(location))
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"mesh file {location} holds no usable mesh: {exc}") from None
 
     @property
     def radius(self) -> float:

@@ -101,7 +101,10 @@ def collision_pairs(
     exclude: Iterable[tuple[str, str]] = (),
     include: Iterable[tuple[str, str]] = (),
 ) -> list[Pair]:
-    """The pairs to watch on ``robot`` (see the module docstring)."""
+    """The pairs to watch on ``robot`` (see the module docstring); raises
+    :class:`~qpik.InvalidInputError` naming the links and files when some of the robot's
+    shapes could not be loaded (:meth:`~qpik.Robot.check_geometry`)."""
+    robot.check_geometry()
     geometry = robot.geometry
     if not geometry:
         raise InvalidInputError(f"{robot!r} has no collision geometry: attach shapes with robot.attach(...)")

@@ -13,6 +13,7 @@ on the gizmo in real time; ``qpik view ROBOT`` does that from the command line.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from qpik import spatial
 from qpik.collision.geometry import LinkGeometry, capsules_between_origins
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import placed
-from qpik.collision.urdf_geometry import read_geometry
+from qpik.collision.urdf_geometry import PackageDirs, missing_message, read_geometry
 from qpik.exceptions import InvalidInputError
 from qpik.manipulability import manipulability
 from qpik.robot import Robot
@@ -43,8 +44,9 @@ class Viewer:
 
     ``frame`` is the hand (default the tip): its shapes take the manipulability colour and
     the gizmo starts at its pose. ``shapes`` replaces what is drawn (default the collision
-    geometry), e.g. ``visual_shapes(urdf, robot)``. ``port`` 0 picks a free port (``url``
-    says which).
+    geometry, refused with :class:`~qpik.InvalidInputError` when some of its meshes could
+    not be loaded: :meth:`~qpik.Robot.check_geometry`), e.g. ``visual_shapes(urdf, robot)``.
+    ``port`` 0 picks a free port (``url`` says which).
     """
 
     def __init__(
@@ -61,8 +63,11 @@ class Viewer:
         except ImportError:
             raise InvalidInputError("the viewer needs viser: pip install -e '.[view]'") from None
         self.robot = robot
-        # what is drawn: ``shapes`` (a URDF's visual meshes, say), else the collision model,
-        # else (a URDF without <collision>) 3 cm capsules between the frames, for the eye only
+        # what is drawn: ``shapes`` (a URDF's visual meshes, say), else the collision model
+        # (whole: a link without its shapes would look unprotected), else (a URDF without
+        # <collision>) 3 cm capsules between the frames, for the eye only
+        if not shapes:
+            robot.check_geometry()
         self.drawn = tuple(shapes or robot.geometry or capsules_between_origins(robot, 0.03))
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
@@ -174,9 +179,14 @@ def _free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-def visual_shapes(
-    source: str | Path, robot: Robot, package_dirs: Sequence[str | Path] = ()
-) -> list[LinkGeometry]:
+def visual_shapes(source: str | Path, robot: Robot, package_dirs: PackageDirs = ()) -> list[LinkGeometry]:
     """The ``<visual>`` shapes of a URDF file (or text) on ``robot``'s links, meshes as their
-    triangles (trimesh reads them, the ``mesh`` extra): what to draw for a robot read from it."""
-    return read_geometry(source, robot.frame_names, package_dirs, element="visual")
+    triangles (trimesh reads them, the ``mesh`` extra): what to draw for a robot read from it.
+    Mesh files are found as :meth:`~qpik.Robot.from_urdf` finds them; the ones that cannot
+    be loaded are left out, and one warning names them."""
+    read = read_geometry(source, robot.frame_names, package_dirs, element="visual")
+    if read.missing:
+        warnings.warn(
+            missing_message(read.missing, "visual", "drawn without them"), UserWarning, stacklevel=2
+        )
+    return list(read.shapes)
