@@ -45,7 +45,6 @@ import casadi as ca
 import numpy as np
 
 from qpik.collision import convex
-from qpik.collision.capsule_fit import fit_capsule
 from qpik.collision.distance import closed_form, closest_segment_points, piece_names
 from qpik.collision.distance import contact as contact_of
 from qpik.collision.geometry import LinkGeometry
@@ -87,6 +86,8 @@ def _proxy(shape: Shape) -> tuple[np.ndarray, np.ndarray, float] | None:
         return -half, half, shape.radius
     if isinstance(shape, Mesh):
         if shape not in _PROXIES:
+            from qpik.collision.capsule_fit import fit_capsule  # scipy, loaded only for meshes
+
             fit = fit_capsule(shape.vertices)
             _PROXIES[shape] = (fit.start, fit.end, fit.radius)
         return _PROXIES[shape]
