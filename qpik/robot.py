@@ -175,8 +175,9 @@ class Robot:
         :func:`qpik.collision.capsule_fit.fit_capsule` says: the capsule of least volume
         found along the mesh's principal axes, refined over the axis. The other shapes,
         the pairs left out and the record of missing shapes are kept. Capsule pairs have
-        closed-form distances: faster collision rows, at the price of a looser fit (a
-        margin of up to a few centimetres where a link is far from a capsule)."""
+        closed-form distances: faster collision rows, at the price of a looser model (on
+        real arms a capsule's volume is one to a few times its mesh's hull's), so the arm
+        keeps farther from obstacles and itself than ``min_distance`` says."""
         robot = Robot(
             self.joints, self.steps, self.tip, self.name, self.q_neutral, self.dh, self.convention, self.jit
         )

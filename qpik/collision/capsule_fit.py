@@ -12,18 +12,18 @@ r"""One capsule that holds a mesh: the fast, conservative stand-in for a link's 
    :math:`s_1 = \max_p (t - h)`, :math:`s_0 = \min_p (t + h)` with
    :math:`h = \sqrt{r^2 - w^2}` (a point beyond an end must lie in that end's cap); when
    :math:`s_0 > s_1` a single point (a sphere) holds them all.
-3. The radius that minimises :math:`V` for that line: the best of 64 radii between
-   :math:`\max w` and that of a ball holding every point, then refined by Brent's method
-   around it.
-4. The line: from each of the three principal axes (PCA of the hull's vertices, through
-   their centroid), the best one is refined by Nelder–Mead over the axis direction and
-   the line's offset (4 parameters), each candidate judged by steps 2–3.
+3. The radius that minimises :math:`V` for that line: the best of 24 radii from
+   :math:`\max w` to that of a ball on the line holding every point (for the final line
+   refined by Brent's method around it).
+4. The line: of the three principal axes (PCA of the hull's vertices, through their
+   centroid), the one of least volume, refined by Nelder–Mead over the axis direction
+   and the line's offset (4 parameters), each candidate judged by steps 2–3.
 
-The result is at most the volume of the plain recipe (principal axis, radius the
-largest distance from it, ends pulled in while every point stays inside), which is
-steps 2–3 at the radius :math:`\max w` on the first principal axis. Containment holds by
-construction; the radius is finally raised to the largest distance of any input point
-from the segment as computed, so rounding cannot leave a vertex outside.
+The volume is at most that of the plain recipe on the hull's vertices (principal axis,
+radius the largest distance from it, ends pulled in while every point stays inside),
+which is step 2 at the radius :math:`\max w` on the principal axis. Containment holds
+by construction; the radius is finally raised to the largest distance of any input point
+from the segment as computed, so rounding cannot leave a point outside.
 """
 
 from __future__ import annotations
@@ -32,8 +32,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize, minimize_scalar
-from scipy.spatial import ConvexHull, QhullError
 
 from qpik._checks import finite_array
 from qpik.collision.geometry import LinkGeometry, capsule_between
@@ -59,12 +57,15 @@ class CapsuleFit:
 
     @property
     def volume(self) -> float:
+        """The capsule's volume (m³)."""
         return float(np.pi * self.radius**2 * self.length + 4.0 / 3.0 * np.pi * self.radius**3)
 
 
 def fit_capsule(points: Any) -> CapsuleFit:
-    """A capsule of small volume holding every one of ``points`` (m × 3, m ≥ 1; see the
-    module docstring for the method)."""
+    """A capsule of small volume holding every one of ``points`` (m × 3, m ≥ 1; a single
+    point gives radius 0). See the module docstring for the method."""
+    from scipy.optimize import minimize  # scipy only when fitting: importing qpik stays light
+
     cloud = finite_array(points, "points")
     if cloud.ndim != 2 or cloud.shape[1] != 3 or len(cloud) == 0:
         raise InvalidInputError(f"points must be m × 3 with m >= 1, got shape {cloud.shape}")
@@ -117,6 +118,8 @@ def capsule_around(item: LinkGeometry) -> LinkGeometry:
 
 def _hull_vertices(cloud: np.ndarray) -> np.ndarray:
     """The convex hull's vertices (all the points when they are too few or flat for one)."""
+    from scipy.spatial import ConvexHull, QhullError
+
     if len(cloud) < 5:
         return cloud
     try:
@@ -132,6 +135,8 @@ def _tightest(
     ``points``: the segment from ``s0`` to ``s1`` (s0 = s1 for a ball). The radius is the
     best of :data:`_RADII` between the line's largest distance and a ball's, refined by
     Brent's method around it unless ``refine`` is false."""
+    from scipy.optimize import minimize_scalar
+
     d = points - c
     t = d @ u
     w2 = np.maximum(np.einsum("ij,ij->i", d, d) - t * t, 0.0)
