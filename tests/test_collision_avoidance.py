@@ -22,7 +22,7 @@ from qpik.collision import (
     pieces,
 )
 from qpik.collision.mesh import mesh_distance
-from qpik.collision.pairs import pose
+from qpik.collision.pairs import closed_form, measured, placed, pose
 from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
 from tests.conftest import requires_compiler
 
@@ -561,9 +561,10 @@ def test_urdf_meshes_load_through_package_dirs_and_a_missing_one_is_named(tmp_pa
 
 
 def test_mesh_obstacles_and_mesh_links_hold_the_distance(tmp_path: Path) -> None:
-    """A mesh obstacle (fcl rows, numeric) on the path of the hand, and a mesh on the
-    hand against a box: the minimum distance holds to 0.3 mm (fcl gives one witness pair
-    where two polytope faces meet, so a turning face can dip in by a fraction of a mm)."""
+    """A mesh obstacle on the path of the hand, and a mesh on the hand against a box (their
+    rows from the compiled convex distances): python-fcl's distance holds the minimum
+    to 0.3 mm (one witness pair where two polytope faces meet, so a turning face can dip
+    in by a fraction of a mm)."""
     robot = qpik.robots.panda()
     robot.attach("tool", Mesh(_CUBE * 0.06, np.zeros((0, 3), dtype=int)), name="hand_mesh")
     wall_mesh = Mesh.load(_cube_obj(tmp_path / "wall.obj", 0.2))
@@ -575,15 +576,22 @@ def test_mesh_obstacles_and_mesh_links_hold_the_distance(tmp_path: Path) -> None
     controller = qpik.Controller(
         robot, [task, posture], [JointPositionLimits(), JointVelocityLimits(), avoid]
     )
-    monitor = PairDistances(robot, [wall, box], self_collision=False)
-    numeric = [p.name for p, closed in zip(monitor.pairs, monitor._closed, strict=True) if not closed]
-    assert "hand_mesh–wall" in numeric and "hand_mesh–box" in numeric and "link3_3–wall" in numeric
+    pairs = avoid.pairs(robot)
+    compiled = {p.name for p in pairs if measured(p) and not closed_form(p)}
+    assert {"hand_mesh–wall", "hand_mesh–box", "link3_3–wall"} <= compiled
+
+    def referee(q: np.ndarray) -> float:  # python-fcl, unsigned (0 in contact)
+        return min(
+            mesh_distance(p.a.shape, placed(robot, p.a, q), p.b.shape, placed(robot, p.b, q))[0]
+            for p in pairs
+        )
+
     q, worst = robot.q_neutral.copy(), np.inf
     for goal in ([0.7, 0.0, 0.35], [0.3, 0.5, 0.3]):  # through the wall, then into the box
         task.set_target(qpik.spatial.translation(np.array(goal)))
         for _ in range(300):
             q = q + DT * controller.step(q, DT)
-            worst = min(worst, float(monitor.values(q).min()))
+            worst = min(worst, referee(q))
     assert 0.01 - 3e-4 <= worst < 0.011
 
 

@@ -32,11 +32,13 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import joint_vector
+from qpik.collision.convex import compiles, contact_function, shape_data
 from qpik.collision.distance import Contact, Distance, contact
+from qpik.collision.distance import closed_form as closed_form_of
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.obstacle import Obstacle
-from qpik.collision.shapes import Box, Capsule, HalfSpace, Sphere
+from qpik.collision.shapes import Capsule, Sphere
 from qpik.exceptions import InvalidInputError
 
 SAMPLES = 2000
@@ -68,15 +70,9 @@ _ROUND = (Sphere, Capsule)
 
 
 def closed_form(pair: Pair) -> bool:
-    """Whether the pair's distance has a closed form here (round shapes, boxes and
-    half-spaces, except box–box and half-space–half-space); the others go through fcl."""
-    a, b = pair.a.shape, pair.b.shape
-    kinds = (*_ROUND, Box, HalfSpace)
-    if not (isinstance(a, kinds) and isinstance(b, kinds)):
-        return False
-    return not (isinstance(a, Box) and isinstance(b, Box)) and not (
-        isinstance(a, HalfSpace) and isinstance(b, HalfSpace)
-    )
+    """Whether the pair's distance has a closed form here
+    (:func:`qpik.collision.distance.closed_form`)."""
+    return closed_form_of(pair.a.shape, pair.b.shape)
 
 
 def pose(chain: Any, item: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None = None) -> ca.SX:
@@ -119,8 +115,9 @@ def collision_pairs(
             for b in geometry[i + 1 :]
             if a.frame != b.frame and frozenset((a.frame, b.frame)) not in left_out
         ]
-        # sampling prunes the pairs with a closed form; the others are always kept
-        closed = [p for p in candidates if closed_form(p)]
+        # sampling prunes the pairs with a closed or compiled distance; the others (python-fcl's)
+        # are always kept
+        closed = [p for p in candidates if measured(p)]
         out = {id(p) for p, o in zip(closed, _sampled_out(robot, closed, min_distance), strict=True) if o}
         pairs += [p for p in candidates if id(p) not in out or frozenset((p.a.name, p.b.name)) in included]
         listed = {frozenset((p.a.name, p.b.name)) for p in pairs}
@@ -165,22 +162,58 @@ def _sampled_out(robot: Any, candidates: list[Pair], min_distance: float) -> np.
     key = (tuple((p.a.name, p.b.name, id(p.a), id(p.b)) for p in candidates), float(min_distance))
     cache = _SAMPLED.setdefault(robot, {})
     if key not in cache:
-        chain = robot.symbolic
-        values = ca.vertcat(*[_contact(chain, p.a, p.b).distance for p in candidates])
-        evaluate = ca.Function("self_distances", [chain.q], [values]).map(SAMPLES)
+        table = _table_function(robot.symbolic, candidates, ())
+        values = ca.Function("self_distances", [table.mx_in(0)], [table.call([table.mx_in(0)])[0][:, 0]])
         lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
         hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
         samples = np.random.default_rng(0).uniform(lo, hi, (SAMPLES, robot.n))
-        d = np.array(evaluate(samples.T))
+        d = np.array(values.map(SAMPLES)(samples.T))
         always = np.mean(d < min_distance, axis=1) >= ALWAYS_TOUCHING
         cache[key] = always | (d.min(axis=1) > NEVER_CLOSE)
     return cache[key]
+
+
+def measured(pair: Pair) -> bool:
+    """Whether the pair's distance is a closed form or compiled C (signed, differentiable
+    along q through its witness points), not python-fcl's."""
+    return closed_form(pair) or compiles(pair.a.shape, pair.b.shape)
 
 
 def _contact(
     chain: Any, a: LinkGeometry, b: LinkGeometry | Obstacle, obstacle_pose: ca.SX | None = None
 ) -> Contact:
     return contact(a.shape, pose(chain, a), b.shape, pose(chain, b, obstacle_pose))
+
+
+def _table_function(chain: Any, pairs: Sequence[Pair], obstacles: Sequence[Obstacle]) -> ca.Function:
+    """``(q, *obstacle poses (16, row-major))`` → one row (distance, point_a, point_b, normal)
+    per pair, each pair :func:`measured`: closed forms as SX, compiled convex distances
+    through their C functions on the SX poses."""
+    poses = [ca.SX.sym(f"pose{k}", 16) for k in range(len(obstacles))]
+    of = {id(o): p for o, p in zip(obstacles, poses, strict=True)}
+    closed_rows, placed_poses = [], []
+    for p in pairs:
+        if closed_form(p):
+            c = _contact(chain, p.a, p.b, of.get(id(p.b)))
+            closed_rows.append(ca.vertcat(c.distance, c.point_a, c.point_b, c.normal).T)
+        else:
+            placed_poses += [pose(chain, p.a), pose(chain, p.b, of.get(id(p.b)))]
+    closed_table = ca.vertcat(*closed_rows) if closed_rows else ca.SX(0, 10)
+    terms = ca.Function("pair_terms", [chain.q, *poses], [closed_table, *placed_poses])
+    inputs = [ca.MX.sym("q", chain.q.numel()), *(ca.MX.sym(f"pose{k}", 16) for k in range(len(poses)))]
+    closed_out, *placed_out = terms.call(inputs)
+    rows, next_closed = [], 0
+    for p in pairs:
+        if closed_form(p):
+            rows.append(closed_out[next_closed, :])
+            next_closed += 1
+            continue
+        function = contact_function(p.a.shape, p.b.shape)
+        assert function is not None  # measured(p)
+        T_a, T_b, *placed_out = placed_out
+        found = function.call([ca.DM(shape_data(p.a.shape)), T_a, ca.DM(shape_data(p.b.shape)), T_b])
+        rows.append(ca.vertcat(*found).T)
+    return ca.Function("pair_distances", inputs, [ca.vertcat(*rows) if rows else ca.MX(0, 10)])
 
 
 class PairDistances:
@@ -200,20 +233,15 @@ class PairDistances:
         self.robot = robot
         self.obstacles = tuple(obstacles)
         self.pairs = collision_pairs(robot, self.obstacles, self_collision, min_distance, exclude, include)
-        chain = robot.symbolic
-        poses = [ca.SX.sym(f"pose{k}", 16) for k in range(len(self.obstacles))]
-        of = {id(o): p for o, p in zip(self.obstacles, poses, strict=True)}
-        self._closed = np.array([closed_form(p) for p in self.pairs], dtype=bool)
-        contacts = [_contact(chain, p.a, p.b, of.get(id(p.b))) for p in self.pairs if closed_form(p)]
-        columns = [ca.vertcat(c.distance, c.point_a, c.point_b, c.normal).T for c in contacts]
-        table = ca.vertcat(*columns) if columns else ca.SX(0, 10)
-        self._function = ca.Function("pair_distances", [chain.q, *poses], [table])
+        self._closed = np.array([measured(p) for p in self.pairs], dtype=bool)
+        chosen = [p for p in self.pairs if measured(p)]
+        self._function = _table_function(robot.symbolic, chosen, self.obstacles)
 
     def _table(self, q: Any) -> np.ndarray:
         q = joint_vector(q, self.robot.n)
         table = np.zeros((len(self.pairs), 10))
         table[self._closed] = np.array(self._function(q, *(o.pose.reshape(-1) for o in self.obstacles)))
-        for k in np.flatnonzero(~self._closed):  # through python-fcl (unsigned)
+        for k in np.flatnonzero(~self._closed):  # non-convex meshes, or no compiler: python-fcl (unsigned)
             pair = self.pairs[k]
             T_a, T_b = placed(self.robot, pair.a, q), placed(self.robot, pair.b, q)
             d, p_a, p_b = mesh_distance(pair.a.shape, T_a, pair.b.shape, T_b)
@@ -237,6 +265,7 @@ def distances(
 ) -> list[PairDistance]:
     """One record per watched pair (see :func:`collision_pairs`): names, signed distance
     (negative in penetration), witness points (world) and the unit normal from a to b;
-    pairs without a closed form (meshes, cylinders, two boxes) from python-fcl, whose
-    distance is unsigned (0 in contact)."""
+    convex meshes, cylinders and two boxes through the compiled convex distances
+    (:mod:`qpik.collision.convex`), and only non-convex meshes (or every such pair where
+    nothing compiles) from python-fcl, whose distance is unsigned (0 in contact)."""
     return PairDistances(robot, obstacles, self_collision)(q)
