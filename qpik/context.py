@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -23,8 +23,11 @@ Expr = ca.SX | ca.DM
 class BuildContext:
     """What a task or constraint may use to build its symbolic terms: the robot, its
     symbolic chain, the joint vector ``q`` (SX, n), the step ``dt`` (SX, 1), the previous
-    command ``qd_prev`` (SX, n), the owner's parameter symbols ``params`` by name, and those
-    of the owner's parts (:meth:`params_of`)."""
+    command ``qd_prev`` (SX, n), the owner's parameter symbols ``params`` by name, those
+    of the owner's parts (:meth:`params_of`), and ``limits``: the tightest joint limits
+    the problem's constraints impose, by kind (``"v_max"``, ``"a_max"``: one value per
+    joint, from :meth:`~qpik.constraints.Constraint.joint_limits`), so that a constraint
+    can keep its rows within what the arm can do (brake, say)."""
 
     robot: Robot
     chain: SymbolicChain
@@ -33,12 +36,13 @@ class BuildContext:
     qd_prev: ca.SX
     params: dict[str, ca.SX]
     part_params: dict[int, dict[str, ca.SX]] = field(default_factory=dict)
+    limits: Mapping[str, tuple[float, ...]] = field(default_factory=dict)  # the problem's joint limits
 
     def with_params(
         self, params: dict[str, ca.SX], part_params: dict[int, dict[str, ca.SX]] | None = None
     ) -> BuildContext:
         """The same context for another owner's parameters (and its parts')."""
-        return BuildContext(self.robot, self.chain, self.q, self.dt, self.qd_prev, params, part_params or {})
+        return replace(self, params=params, part_params=part_params or {})
 
     def for_owner_in(
         self, owner: Parametrized, symbols: Mapping[int, tuple[ca.SX, dict[str, ca.SX]]]

@@ -64,6 +64,7 @@ class StepInfo:
     solve_time: float = 0.0  # s, summed over levels, as the backends report it
     levels: int = 0
     relaxed: bool = False
+    softened: bool = False  # rows' demands above their hard floors cut to what the joints admit
     errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # each error task's ‖e‖
     tasks: tuple[Task, ...] = ()
 
@@ -192,6 +193,8 @@ class Controller:
             self._unready = [t for t in self._unready if not t.ready]
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
+        for constraint in problem.preparing:
+            constraint.prepare(dt)
         if problem.updating:
             joint_vector(q, self.robot.n)  # numeric constraints get a checked q
             for constraint in problem.updating:
@@ -200,7 +203,9 @@ class Controller:
         problem.trigger()
         if not math.isfinite(problem.check.item()):
             joint_vector(q, self.robot.n)
+            self._name_non_finite_parameter()
         relaxed = problem.gap.item() > 0.0
+        self._info.softened = False
         if relaxed:
             self._relax_bounds()
         previous = None  # the last command, kept once a second pass is to overwrite it
@@ -216,8 +221,12 @@ class Controller:
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             if previous is not None:
                 problem.qd_prev[...] = previous
-            qd = self._relax_rows(exc)
-            relaxed = True
+            softened = self._soften()
+            if softened is None:
+                qd = self._relax_rows(exc)
+                relaxed = True
+            else:
+                qd = softened
         problem.qd_prev[...] = qd
         self._info.relaxed = relaxed
         return qd
@@ -279,6 +288,17 @@ class Controller:
             )
         return self._projected.copy()
 
+    def _name_non_finite_parameter(self) -> None:
+        """Raise :class:`~qpik.InvalidInputError` naming the parameter that holds a NaN or an
+        inf (written into a live view, which skips the checks of ``set_parameter``)."""
+        for owner in self.problem.owners:
+            for name, view in owner.parameters.items():
+                if not np.all(np.isfinite(view)):
+                    raise InvalidInputError(
+                        f"{owner!r}: parameters[{name!r}] holds {view.tolist()}, not finite (a write "
+                        "into its live view?); set it with set_parameter or the owner's setter"
+                    )
+
     def _name_non_finite(self) -> None:
         """After a non-finite answer: raise :class:`~qpik.InvalidInputError` naming the task
         or constraint whose terms are NaN or inf at this q (a custom one's mistake, say),
@@ -313,6 +333,40 @@ class Controller:
         problem.restage()
         return self._solve()
 
+    def _soften(self) -> np.ndarray | None:
+        r"""After an infeasible QP: where rows ask more than their hard floor (a collision
+        pair's way back out, its second-order correction), cut each demand to the most the
+        joint bounds admit, :math:`\max_{lb \le \dot q \le ub} c^T\dot q`, but not below
+        its floor, and solve again; if that fails too, solve with the floors alone. None
+        when no row has such a demand, or the floors alone conflict (then
+        ``on_infeasible`` decides)."""
+        problem = self.problem
+        l = problem.levels[0].qp.l
+        rows = problem.qp_rows()
+        k = rows.size
+        floor = problem.floor[rows]
+        soft = ~np.isnan(floor) & (l[:k] > floor)
+        if not soft.any():
+            return None
+        reach = self._reach(k)
+        demand = l[:k].copy()
+        for attempt in (np.maximum(floor, np.minimum(demand, reach)), floor):
+            l[:k] = np.where(soft, attempt, demand)
+            try:
+                qd = self._solve()
+            except InfeasibleError:
+                continue
+            self._info.softened = True
+            return qd
+        return None
+
+    def _reach(self, k: int) -> np.ndarray:
+        r""":math:`\max_{lb \le \dot q \le ub} c_i^T \dot q` for the QP's first ``k`` rows."""
+        problem = self.problem
+        C = problem.levels[0].qp.C[:k]
+        with np.errstate(invalid="ignore"):  # 0 × inf where a row does not move a joint
+            return np.where(C > 0, C * problem.ub, np.where(C < 0, C * problem.lb, 0.0)).sum(axis=1)
+
     def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
         r"""After an infeasible QP: widen the rows of relaxable constraints that exclude
         :math:`\dot q = 0` (:math:`l_i > 0` or :math:`u_i < 0`) to admit it and solve
@@ -326,8 +380,15 @@ class Controller:
         names = [problem.row_labels[rows[i]] for i in np.flatnonzero(demanding)]
         widen = demanding.copy()
         widen[: rows.size] &= problem.relaxable[rows]
+        # and where the bounds rule standing still out (braking at an acceleration limit),
+        # the row admits the most they allow
+        reach = np.zeros(l.size)
+        reach[: rows.size] = np.minimum(self._reach(rows.size), 0.0)
+        unreachable = np.zeros(l.size, dtype=bool)
+        unreachable[: rows.size] = (l[: rows.size] > reach[: rows.size]) & problem.relaxable[rows]
+        widen |= unreachable
         if widen.any():
-            np.minimum(l, 0.0, out=l, where=widen)
+            np.minimum(l, reach, out=l, where=widen)
             np.maximum(u, 0.0, out=u, where=widen)
             try:
                 return self._solve()

@@ -34,7 +34,7 @@ a new Problem.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -90,7 +90,8 @@ class Problem:
 
     After ``trigger()``, read ``levels`` (per priority, highest first), ``lb``, ``ub``,
     ``gap``, ``bounds_lb``/``bounds_ub`` (n × one column per bounding constraint),
-    ``errors`` (one norm per task with an error) and ``check`` (not finite iff q is not).
+    ``errors`` (one norm per task with an error) and ``check`` (not finite iff q or a
+    parameter is not).
     """
 
     def __init__(
@@ -108,6 +109,7 @@ class Problem:
         owners = parameter_owners([*self.tasks, *self.constraints])
         symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(owners)}
         base = BuildContext(robot, chain, chain.q, dt, qd_prev, {})
+        base = replace(base, limits=_tightest(c.joint_limits(base) for c in self.constraints))
 
         def context(owner: Parametrized) -> BuildContext:
             return base.for_owner_in(owner, symbols)
@@ -123,7 +125,9 @@ class Problem:
         self.row_labels, self.relaxable = _row_labels(constraint_rows)
         self.row_limit = _row_limit(constraint_rows)
         self.error_tasks = [t for t in self.tasks if terms[id(t)].error is not None]
-        outputs = self._outputs(terms, bounds, (C, l, u), regularization)
+        self.owners = owners
+        parameters = [symbols[id(o)][0] for o in owners]
+        outputs = self._outputs(terms, bounds, (C, l, u), regularization, parameters)
         for k, (_, rows) in enumerate(constraint_rows):  # what split stages read from this function
             if rows.stage is not None and rows.stage.split is not None:
                 owned = [symbols[id(o)][0] for o in rows.stage.owners]
@@ -154,11 +158,15 @@ class Problem:
         # the staged and numeric rows, the active rows packed)
         self.trigger = self._trigger_all if self.stepwise or active is not None else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
+        self.preparing = [c for c in self.constraints if c.has_prepare]
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
         """Compile each constraint's staged rows, writing over its block of C, l and u."""
         out = self.function.outputs
         stages, start = [], 0
+        # each row's hard lower bound where a stage tells it apart from its demand (NaN: the
+        # row's l is hard throughout); see Controller's softening
+        self.floor = np.full(self.rows, np.nan)
         self.numeric: list[tuple[NumericRows, slice]] = []
         self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
         for k, (_, c) in enumerate(rows):
@@ -168,9 +176,10 @@ class Problem:
             if c.stage is not None:
                 block = slice(start, start + c.stage.count)
                 arrays: list[np.ndarray | None] = [o.bind() for o in c.stage.owners]
-                targets: list[np.ndarray | None] = [out["C"][block], out["l"][block], out["u"][block]]
-                targets += [None] * (c.stage.function.n_out() - 3)
+                bound = {"C": out["C"][block], "l": out["l"][block], "u": out["u"][block]}
+                bound["floor"] = self.floor[block]
                 function = c.stage.function
+                targets = [bound.get(function.name_out(i)) for i in range(function.n_out())]
                 if c.stage.split is not None:
                     function = c.stage.split[1]
                     arrays.append(out[f"prelude{k}"].reshape(-1))
@@ -241,9 +250,13 @@ class Problem:
         bounds: _Bounds,
         rows: tuple[Expr, Expr, Expr],
         regularization: float,
+        parameters: Sequence[ca.SX],
     ) -> dict[str, Expr]:
         """The named outputs of the compiled function (see the module docstring)."""
         q = self.robot.symbolic.q
+        # not finite iff q or a parameter is not (every parameter is finite when declared or
+        # set; only a write into a live view can bring a NaN or an inf)
+        check = ca.sum1(ca.vertcat(q, *parameters))
         errors = [ca.norm_2(e) for e in (terms[id(t)].error for t in self.error_tasks) if e is not None]
         outputs: dict[str, Expr] = {
             "lb": bounds.lb,
@@ -251,7 +264,7 @@ class Problem:
             "gap": ca.mmax(bounds.lb - bounds.ub),
             "bounds_lb": bounds.each_lb,
             "bounds_ub": bounds.each_ub,
-            "check": ca.sum1(q),
+            "check": check,
             "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
         }
         if self.rows:
@@ -329,6 +342,15 @@ def parameter_owners(items: Sequence[Parametrized]) -> list[Parametrized]:
             if owner.parameters:
                 seen.setdefault(id(owner), owner)
     return list(seen.values())
+
+
+def _tightest(limits: Iterable[dict[str, np.ndarray]]) -> dict[str, tuple[float, ...]]:
+    """The least of each kind of joint limit over the constraints that give one."""
+    found: dict[str, list[np.ndarray]] = {}
+    for given in limits:
+        for kind, values in given.items():
+            found.setdefault(kind, []).append(np.asarray(values, dtype=float))
+    return {kind: tuple(np.min(np.vstack(values), axis=0).tolist()) for kind, values in found.items()}
 
 
 def _reduce(op: Callable[[Expr, Expr], Expr], items: list[Expr]) -> Expr:

@@ -148,7 +148,8 @@ def _hostile_run(
     robot: qpik.Robot, obstacles: list[Obstacle], steps: int, seed: int, solver: str = "daqp"
 ) -> tuple[float, int]:
     """Partly unreachable targets through the obstacles; the worst distance of any watched
-    pair at any step and the steps spent within 1 mm of the minimum distance."""
+    pair at any step (less its own minimum: min_distance, or the pair's floor where it is
+    always closer) and the steps spent within 1 mm of it."""
     ds = 0.01
     avoid = CollisionAvoidance(obstacles, min_distance=ds)
     frame = qpik.tasks.FrameTask(orientation_weight=0.1)
@@ -156,7 +157,9 @@ def _hostile_run(
     limits = [JointPositionLimits(), JointVelocityLimits(), avoid]
     controller = qpik.Controller(robot, [frame, posture], limits, solver=solver)
     monitor = PairDistances(robot, obstacles, self_collision=True, min_distance=ds)
-    assert [p.name for p in monitor.pairs] == [p.name for p in avoid.pairs(robot)]
+    watched = avoid.pairs(robot)
+    assert [p.name for p in monitor.pairs] == [p.name for p in watched]
+    least = np.array([ds if p.floor is None else min(ds, p.floor) for p in watched])
     rng = np.random.default_rng(seed)
     q, T0 = robot.q_neutral.copy(), robot.fk(robot.q_neutral)
     worst, pressed = np.inf, 0
@@ -167,7 +170,7 @@ def _hostile_run(
             frame.set_target(goal)
         q = q + DT * controller.step(q, DT)
         assert np.all(q <= robot.q_max + 1e-9) and np.all(q >= robot.q_min - 1e-9)
-        d = monitor.values(q)
+        d = monitor.values(q) - least + ds  # each pair's distance as if its minimum were ds
         worst = min(worst, float(d.min()))
         pressed += bool(np.any(d < ds + 1e-3))
     return worst, pressed
@@ -234,8 +237,9 @@ def test_a_robot_with_a_single_shape_holds_the_distance() -> None:
 @pytest.mark.parametrize("name", ["panda", "ur5e", "planar_2link"])
 def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
     """qpik.collision.dispatch's C loop against the MX graph it replaces, run in CasADi's
-    virtual machine: the same bounds on every row, the same rows wherever a bound is
-    finite, the same contact count; with a box, a moving sphere and a floor, starts near
+    virtual machine: the same bounds (and hard floors, never above them) on every row, the
+    same rows wherever a bound is finite, the same contact count; with a box, a moving
+    sphere and a floor, starts near
     and far, and commands that reach the contact band."""
     from qpik.collision import HalfSpace
 
@@ -269,9 +273,11 @@ def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
         stage.inputs[2][...] = rng.standard_normal(robot.n)
         problem.function.trigger()
         stage.trigger()
-        C, l, u, contact = (np.array(x) for x in definition(*(ca.DM(x) for x in stage.inputs[:-1])))
+        C, l, u, contact, floor = (np.array(x) for x in definition(*(ca.DM(x) for x in stage.inputs[:-1])))
         on = np.isfinite(l.ravel())
         np.testing.assert_array_equal(stage.outputs["l"].ravel(), l.ravel())
+        np.testing.assert_array_equal(stage.outputs["floor"].ravel(), floor.ravel())
+        assert np.all(floor.ravel()[on] <= l.ravel()[on])
         np.testing.assert_array_equal(stage.outputs["u"].ravel(), u.ravel())
         np.testing.assert_array_equal(stage.outputs["C"][on], C.T[on])
         assert stage.outputs["contact"][0, 0] == contact.item()

@@ -49,6 +49,8 @@ static const int qpik_b_shape[] = {@B_SHAPE@}, qpik_b_frame[] = {@B_FRAME@}; /* 
 static const int qpik_b_obstacle[] = {@B_OBSTACLE@};
 static const int qpik_a_size[] = {@A_SIZE@}, qpik_b_size[] = {@B_SIZE@};  /* offsets in qpik_sizes */
 static const casadi_real qpik_sizes[] = {@SIZES@};
+static const casadi_real qpik_floor[] = {@FLOOR@};  /* a pair's own minimum distance, or inf */
+static const casadi_real qpik_reach[] = {@REACH@};  /* added to the influence distance: braking room */
 
 /* The pose of shape s, placed from its frame's pose (now, or where the last command leads)
    on first use in a call. */
@@ -64,18 +66,19 @@ static const casadi_real* qpik_shape_pose(long s, const casadi_real* frames, cas
   return poses + 16 * s;
 }
 
-/* inputs q, dt, qd_prev, params, obstacles; outputs C (rows x n, row-major), l, u, contact */
+/* inputs q, dt, qd_prev, params, obstacles, kinematics; outputs C (rows x n, row-major), l, u,
+   contact, floor */
 CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casadi_int* iw,
                               casadi_real* w, int mem) {
   const casadi_real** sub_arg = arg + NIN;
-  casadi_real** sub_res = res + 4;
+  casadi_real** sub_res = res + 5;
   const casadi_real* kin = arg[NIN - 1];  /* the kinematics, from the problem's function */
   casadi_real *ahead = w, *pose = ahead + 16 * NFRAME;
   casadi_real *pose_ahead = pose + 16 * NSHAPE, *zeros = pose_ahead + 16 * NSHAPE;
   casadi_real *obstacle_pose = zeros + 6 * NQ, *jacobian = obstacle_pose + 16 * NOBSTACLE;
   casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
   const casadi_real *screen = kin + SCREEN, *frames = kin + FRAMES, *leading;
-  casadi_real params[3], distance, touching, contact = 0.0;
+  casadi_real params[3], own[3], distance, touching, contact = 0.0;
   int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE];  /* computed in this call */
   long i, j, k;
   (void)mem;
@@ -95,12 +98,14 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   for (k = 0; k < NOBSTACLE; ++k)  /* each obstacle's pose is stored row-major */
     for (i = 0; i < 4; ++i)
       for (j = 0; j < 4; ++j) obstacle_pose[16 * k + 4 * j + i] = arg[4 + k][4 * i + j];
-  for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; }
+  for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; res[4][i] = -INFINITY; }
   for (i = 0; i < NFRAME; ++i) known[i] = 0;
   for (i = 0; i < NSHAPE; ++i) placed[i] = placed_ahead[i] = 0;
   for (k = 0; k < NPAIR; ++k) {
     const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_a, *ahead_b, *twist;
-    if (!(screen[k] < params[1])) continue;
+    own[0] = qpik_floor[k] < params[0] ? qpik_floor[k] : params[0];
+    own[1] = params[1] + qpik_reach[k]; own[2] = params[2];
+    if (!(screen[k] < own[1])) continue;
     T_a = qpik_shape_pose(qpik_a_shape[k], frames, pose, placed, sub_arg, sub_res, iw, sub_w);
     if (qpik_b_shape[k] < 0) {
       T_b = obstacle_pose + 16 * qpik_b_obstacle[k];
@@ -112,7 +117,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
     sub_res[0] = &distance;
     if (qpik_gap[qpik_kind[k]]) {
       qpik_gap[qpik_kind[k]](sub_arg, sub_res, iw, sub_w, 0);
-      if (!(distance < params[1])) continue;
+      if (!(distance < own[1])) continue;
     }
     for (i = 0; i < 2; ++i) {  /* the Jacobians of the pair's frames, once per call */
       const long frame = i ? qpik_b_frame[k] : qpik_a_frame[k];
@@ -141,10 +146,10 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
     sub_arg[3] = frames + 16 * qpik_a_frame[k] + 12;
     sub_arg[4] = ahead_a;
     sub_arg[5] = qpik_sizes + qpik_b_size[k]; sub_arg[6] = T_b; sub_arg[7] = J_b;
-    sub_arg[8] = o_b; sub_arg[9] = ahead_b; sub_arg[10] = twist; sub_arg[11] = params;
+    sub_arg[8] = o_b; sub_arg[9] = ahead_b; sub_arg[10] = twist; sub_arg[11] = own;
     sub_arg[12] = arg[1]; sub_arg[13] = arg[2];
     sub_res[0] = res[0] + NQ * qpik_row[k]; sub_res[1] = res[1] + qpik_row[k];
-    sub_res[2] = &touching;
+    sub_res[2] = &touching; sub_res[3] = res[4] + qpik_row[k];
     qpik_near[qpik_kind[k]](sub_arg, sub_res, iw, sub_w, 0);
     contact += touching;
   }
@@ -155,7 +160,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
 CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
                                    casadi_int* sz_w) {
   static const qpik_work work[] = {@WORKS@};
-  casadi_int a, r, iw, w, most_a = 14, most_r = 3, most_iw = 0, most_w = 0;
+  casadi_int a, r, iw, w, most_a = 14, most_r = 4, most_iw = 0, most_w = 0;
   unsigned long k;
   for (k = 0; k < sizeof(work) / sizeof(work[0]); ++k) {
     work[k](&a, &r, &iw, &w);
@@ -164,7 +169,7 @@ CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, cas
     if (iw > most_iw) most_iw = iw;
     if (w > most_w) most_w = w;
   }
-  *sz_arg = NIN + most_a; *sz_res = 4 + most_r; *sz_iw = most_iw;
+  *sz_arg = NIN + most_a; *sz_res = 5 + most_r; *sz_iw = most_iw;
   *sz_w = 16 * NFRAME + 32 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
   return 0;
 }
@@ -240,6 +245,8 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "A_SIZE": listed(a_size),
         "B_SIZE": listed(b_size),
         "SIZES": listed(sizes or [0.0]),
+        "FLOOR": ", ".join("INFINITY" if p.floor is None else repr(p.floor) for p in plan.pairs) or "0",
+        "REACH": listed(plan.reach),
         "NAME": plan.name,
     }
     defines = {
@@ -265,6 +272,12 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
     interface = c_interface(
         plan.name,
         [(plan.rest.name_in(i), plan.rest.nnz_in(i), 1) for i in range(n_in)],
-        [("C", plan.n, plan.rows), ("l", 1, plan.rows), ("u", 1, plan.rows), ("contact", 1, 1)],
+        [
+            ("C", plan.n, plan.rows),
+            ("l", 1, plan.rows),
+            ("u", 1, plan.rows),
+            ("contact", 1, 1),
+            ("floor", 1, plan.rows),
+        ],
     )
     return compiled_library(plan.name, parts, header + loop + interface)

@@ -10,12 +10,20 @@ from qpik._checks import finite_array, rigid_transform
 from qpik.collision.shapes import Shape
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
+from qpik.spatial import so3_log
 
 
 class Obstacle(Parametrized):
     """A shape placed in the world at ``pose`` (4×4), optionally moving with ``twist``
     ``[v; ω]`` (world frame, m/s and rad/s, about the pose's origin). The pose and twist
-    are parameters: :meth:`set_pose` reaches every compiled problem using the obstacle."""
+    are parameters: :meth:`set_pose` reaches every compiled problem using the obstacle.
+
+    An obstacle moved by :meth:`set_pose` without a twist gets one estimated from its
+    poses: at each controller step after a move, the displacement since the previous
+    move divided by the steps' time between them (:meth:`advance`), so that the
+    collision rows see it coming; it falls back to zero once the obstacle has not moved
+    for twice that time. (The steps are those of every controller using the obstacle:
+    one shared by several controllers at once should be given its twist.)"""
 
     def __init__(self, shape: Shape, pose: Any = None, name: str | None = None, twist: Any = None) -> None:
         super().__init__()
@@ -25,7 +33,12 @@ class Obstacle(Parametrized):
         self.name = name or type(shape).__name__.lower()
         self.parameter("pose", np.eye(4))  # row-major 4×4
         self.parameter("twist", np.zeros(6))
+        self._seen: np.ndarray | None = None  # the pose of the last move an estimate started from
+        self._moved = False  # set_pose without a twist since the last step
+        self._elapsed = 0.0  # s of controller steps since the pose _seen
+        self._interval = np.inf  # s between the last two moves
         self.set_pose(np.eye(4) if pose is None else pose, twist)
+        self._seen, self._moved = self.pose, False
 
     @property
     def pose(self) -> np.ndarray:
@@ -36,10 +49,33 @@ class Obstacle(Parametrized):
         return self._view("twist").copy()
 
     def set_pose(self, T: Any, twist: Any = None) -> None:
-        """Move the obstacle to pose ``T`` (4×4 rigid transform), moving at ``twist`` (6,
-        default zero)."""
-        self._view("pose")[...] = rigid_transform(T, "pose").reshape(-1)
-        self._view("twist")[...] = 0.0 if twist is None else finite_array(twist, "twist", (6,))
+        """Move the obstacle to pose ``T`` (4×4 rigid transform), moving at ``twist`` (6);
+        without one, the next controller step estimates it from the motion."""
+        pose = rigid_transform(T, "pose")
+        velocity = None if twist is None else finite_array(twist, "twist", (6,))
+        self._view("pose")[...] = pose.reshape(-1)
+        if velocity is not None:  # given: no estimate until a move without one
+            self._view("twist")[...] = velocity
+            self._seen, self._elapsed, self._interval = pose, 0.0, np.inf
+        self._moved = velocity is None
+
+    def advance(self, dt: float) -> None:
+        """One controller step of ``dt`` s has begun: after a :meth:`set_pose` without a
+        twist, write the twist of the move since the previous one (world frame, about the
+        pose's origin); a twist not renewed for twice the time between moves becomes 0."""
+        self._elapsed += dt
+        if self._moved:
+            pose = self.pose
+            if self._seen is not None:
+                span = self._elapsed
+                velocity = (pose[:3, 3] - self._seen[:3, 3]) / span
+                spin = so3_log(pose[:3, :3] @ self._seen[:3, :3].T) / span
+                self._view("twist")[...] = np.concatenate((velocity, spin))
+                self._interval = span
+            self._seen, self._moved, self._elapsed = pose, False, 0.0
+        elif self._elapsed > 2.0 * self._interval:
+            self._view("twist")[...] = 0.0
+            self._interval = np.inf
 
     def __repr__(self) -> str:
         return f"Obstacle({self.shape!r}, name={self.name!r})"

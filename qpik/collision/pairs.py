@@ -7,15 +7,19 @@ each other, minus
 - pairs on the same body or on neighbouring bodies (no shaped frame between them on
   the chain: a joint's two sides touch by construction),
 - pairs that always touch (closer than ``min_distance`` in at least 95 % of
-  random configurations, such as a wrist's three short links) or never come close
-  (never within 0.1 m in any of them), found by sampling the joint space
-  (2000 configurations, fixed seed, within the joint limits) as MoveIt's setup
-  assistant does, cached per model,
+  random configurations and in contact in some, such as a wrist's three short links)
+  or never come close (never within 0.1 m in any of them), found by sampling the
+  joint space (2000 configurations, fixed seed, within the joint limits) as MoveIt's
+  setup assistant does, cached per model,
 - the pairs of frames the robot was told to leave out
   (:meth:`~qpik.Robot.disable_collisions`, an SRDF's ``<disable_collisions>``),
 - the ``exclude`` pairs (shape names, both orders),
 
-plus the ``include`` pairs whatever the sampling said. :class:`PairDistances`
+plus the ``include`` pairs whatever the sampling said. A pair closer than
+``min_distance`` in 95 % of the samples but never in contact (two links beside one
+joint: the UR arms' base and upper arm, 19 mm apart wherever the arm is) cannot be
+held at ``min_distance``: it is kept with its own :attr:`Pair.floor`, the least
+distance sampled, which the constraint holds instead. :class:`PairDistances`
 evaluates every listed pair at a configuration; :func:`distances` is the one-call
 form.
 """
@@ -48,10 +52,14 @@ ALWAYS_TOUCHING = 0.95  # share of the samples in which a pair left out is in co
 
 @dataclass(frozen=True, eq=False)
 class Pair:
-    """Two shapes to keep apart: ``a`` on the robot, ``b`` on the robot or an obstacle."""
+    """Two shapes to keep apart: ``a`` on the robot, ``b`` on the robot or an obstacle.
+    ``floor`` (m), for a self pair that is always closer than the minimum distance (two
+    links beside one joint, say): the closest it came over the sampled configurations,
+    which it keeps instead of the minimum distance; None for the others."""
 
     a: LinkGeometry
     b: LinkGeometry | Obstacle
+    floor: float | None = None
 
     @property
     def name(self) -> str:
@@ -118,8 +126,13 @@ def collision_pairs(
         # sampling prunes the pairs with a closed or compiled distance; the others (python-fcl's)
         # are always kept
         closed = [p for p in candidates if measured(p)]
-        out = {id(p) for p, o in zip(closed, _sampled_out(robot, closed, min_distance), strict=True) if o}
-        pairs += [p for p in candidates if id(p) not in out or frozenset((p.a.name, p.b.name)) in included]
+        verdicts = dict(zip(map(id, closed), _sampled(robot, closed, min_distance), strict=True))
+        for p in candidates:
+            drop, floor = verdicts.get(id(p), (False, None))
+            if frozenset((p.a.name, p.b.name)) in included:
+                pairs.append(p)
+            elif not drop:
+                pairs.append(p if floor is None else Pair(p.a, p.b, floor))
         listed = {frozenset((p.a.name, p.b.name)) for p in pairs}
         by_name = {g.name: g for g in geometry}
         pairs += [
@@ -152,13 +165,18 @@ def _neighbours(robot: Any, geometry: Sequence[LinkGeometry]) -> set[frozenset[s
     return result
 
 
-_SAMPLED: weakref.WeakKeyDictionary[Any, dict[Any, np.ndarray]] = weakref.WeakKeyDictionary()
+_SAMPLED: weakref.WeakKeyDictionary[Any, dict[Any, list[tuple[bool, float | None]]]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
-def _sampled_out(robot: Any, candidates: list[Pair], min_distance: float) -> np.ndarray:
-    """For each candidate pair, whether sampling says it always touches or never comes close."""
+def _sampled(robot: Any, candidates: list[Pair], min_distance: float) -> list[tuple[bool, float | None]]:
+    """For each candidate pair, what sampling says: whether to leave it out (it touches in
+    some sample while closer than ``min_distance`` in nearly all, or it never comes close),
+    and the floor of a pair kept though always closer than ``min_distance`` (its least
+    sampled distance), or None."""
     if not candidates:
-        return np.zeros(0, dtype=bool)
+        return []
     key = (tuple((p.a.name, p.b.name, id(p.a), id(p.b)) for p in candidates), float(min_distance))
     cache = _SAMPLED.setdefault(robot, {})
     if key not in cache:
@@ -169,7 +187,11 @@ def _sampled_out(robot: Any, candidates: list[Pair], min_distance: float) -> np.
         samples = np.random.default_rng(0).uniform(lo, hi, (SAMPLES, robot.n))
         d = np.array(values.map(SAMPLES)(samples.T))
         always = np.mean(d < min_distance, axis=1) >= ALWAYS_TOUCHING
-        cache[key] = always | (d.min(axis=1) > NEVER_CLOSE)
+        least = d.min(axis=1)
+        cache[key] = [
+            (bool(near and low <= 0.0) or bool(low > NEVER_CLOSE), float(low) if near and low > 0.0 else None)
+            for near, low in zip(always, least, strict=True)
+        ]
     return cache[key]
 
 

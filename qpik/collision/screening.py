@@ -57,7 +57,9 @@ from qpik.spatial import skew
 CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
 _IMMOVABLE = 1e-9  # m/s per rad/s: a piece no joint moves has no row
 _SAME_POINT = 1e-4  # m: witness points this close are one contact (the first, closest, kept)
-RateLaw = Callable[[ca.SX, ca.SX, ca.SX], ca.SX]  # (distance, params, dt) -> lowest allowed rate
+# (distance, params, dt, braking) -> (hard floor, demand) of the rate of change of distance
+RateLaw = Callable[[ca.SX, ca.SX, ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
+NO_LIMIT = 1e300  # the braking deceleration of a row some of whose joints have no acceleration limit
 
 
 def bounding_radius(shape: Shape) -> float:
@@ -146,9 +148,9 @@ def _lower_bound(a: Shape, T_a: ca.SX, b: Shape, T_b: ca.SX) -> ca.SX:
         centre, radius = _ball(b, T_b)
         local = T_a[:3, :3].T @ (centre - T_a[:3, 3])
         return ca.norm_2(local - ca.fmin(ca.fmax(local, -half), half)) - radius
-    segments = _segment_of(a, T_a), _segment_of(b, T_b)
-    if segments[0] is not None and segments[1] is not None and (_proxy(a) or _proxy(b)):
-        (p1, p2, r_a), (q1, q2, r_b) = segments
+    segment_a, segment_b = _segment_of(a, T_a), _segment_of(b, T_b)
+    if segment_a is not None and segment_b is not None and (_proxy(a) or _proxy(b)):
+        (p1, p2, r_a), (q1, q2, r_b) = segment_a, segment_b
         P, Q = closest_segment_points(p1, p2, q1, q2)
         return ca.norm_2(Q - P) - r_a - r_b
     (c_a, r_a), (c_b, r_b) = _ball(a, T_a), _ball(b, T_b)
@@ -225,9 +227,15 @@ def _piece_contacts(
 
 
 @functools.cache
-def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw) -> ca.Function:
-    """One piece's unit row, its lower bound while on (before the repeated-piece test),
-    where the linearisation puts it and the row's scale: shared by the pieces of a kind."""
+def _piece_row(
+    kind: str, n: int, obstacle: bool, law: RateLaw, accelerations: tuple[float, ...]
+) -> ca.Function:
+    r"""One piece's unit row, its lower bound (the demand) and its hard floor while on
+    (before the repeated-piece test), where the linearisation puts it and the row's
+    scale: shared by the pieces of a kind. ``accelerations`` are the joints' limits
+    (empty: none in the problem); a piece's distance can then change its rate by at most
+    :math:`\sum_j |r_j|\, a_j` per second (r its row before scaling), which ``law`` reads
+    as the braking deceleration."""
     d, p_a, p_b, normal = ca.SX.sym("d"), ca.SX.sym("p_a", 3), ca.SX.sym("p_b", 3), ca.SX.sym("n", 3)
     J_a, o_a, J_b, o_b = (
         ca.SX.sym("J_a", 6, n),
@@ -245,10 +253,14 @@ def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw) -> ca.Function:
     # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
     size = ca.fmax(ca.norm_2(row), _IMMOVABLE)
     on = ca.logic_and(d < params[1], ca.norm_2(row) > _IMMOVABLE)
-    low = ca.if_else(on, (law(d, params, dt) - approach) / size, -ca.inf)
+    limited = bool(accelerations) and all(np.isfinite(accelerations))
+    braking = ca.dot(ca.fabs(row.T), ca.DM(accelerations)) if limited else ca.SX(NO_LIMIT)
+    floor_rate, demand = law(d, params, dt, braking)
+    low = ca.if_else(on, (demand - approach) / size, -ca.inf)
+    floor = ca.if_else(on, (floor_rate - approach) / size, -ca.inf)
     linear = d + dt * (row @ qd)  # where the linearisation puts the piece
     inputs = [d, p_a, p_b, normal, J_a, o_a, J_b, o_b, T_b, twist, params, dt, qd]
-    return ca.Function(f"row_{kind}", inputs, [row / size, low, linear, dt * size])
+    return ca.Function(f"row_{kind}", inputs, [row / size, low, floor, linear, dt * size])
 
 
 @functools.cache
@@ -287,7 +299,15 @@ class Narrow:
     pair: ca.Function
 
 
-def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dict[Any, Narrow]) -> Narrow:
+def _narrow(
+    a: Shape,
+    b: Shape,
+    obstacle: bool,
+    n: int,
+    law: RateLaw,
+    accelerations: tuple[float, ...],
+    cache: dict[Any, Narrow],
+) -> Narrow:
     """The switch between the far function of one kind of pair (zero rows, no bound) and
     the near one (the rows and lower bounds of every piece): one per kind (shape types,
     whether b is an obstacle), dimensions as inputs. The near one evaluates the pieces
@@ -309,7 +329,7 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     words += [str(size_a.numel()), str(size_b.numel())] if compiled_c else []  # hulls differ in size
     kind = "_".join(words + (["obstacle"] if obstacle else [])).lower()
     count = len(piece_names(a, b))
-    row_of = _piece_row(kind, n, obstacle, law)
+    row_of = _piece_row(kind, n, obstacle, law, accelerations)
     # the near case: an MX function of the pieces (each contact function shared by the
     # pieces of its kind, and by the same pieces where the last command leads), their
     # rows and the second-order tightening
@@ -320,13 +340,14 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     )
     m_sa, m_Ta, m_Ja, m_oa, m_aa, m_sb, m_Tb, m_Jb, m_ob, m_ab = mx
     found = _piece_contacts(a, m_sa, m_Ta, b, m_sb, m_Tb)
-    rows, lows, linear, scale, points = [], [], [], [], []
+    rows, lows, floors, linear, scale, points = [], [], [], [], [], []
     for distance, point_a, point_b, normal in found:
-        row, low, lin, sc = row_of(
+        row, low, floor, lin, sc = row_of(
             distance, point_a, point_b, normal, m_Ja, m_oa, m_Jb, m_ob, m_Tb, m_twist, m_params, m_dt, m_qd
         )
         rows.append(row)
         lows.append(low)
+        floors.append(floor)
         linear.append(lin)
         scale.append(sc)
         points.append(ca.vertcat(point_a, point_b))
@@ -334,7 +355,9 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     # a piece whose witness points are an earlier piece's (the closest points at a
     # capsule's end) repeats its row: switched off, as a repeated row is degenerate for
     # every backend
-    low = _unrepeated(kind, count)(ca.horzcat(*points), ca.vertcat(*lows))
+    unrepeated = _unrepeated(kind, count)
+    low = unrepeated(ca.horzcat(*points), ca.vertcat(*lows))
+    floor = unrepeated(ca.horzcat(*points), ca.vertcat(*floors))
     C = ca.vertcat(*rows).T
     lin, sc = ca.vertcat(*linear), ca.vertcat(*scale)
     contact = ca.mmin(dist) < m_params[0] + CONTACT_BAND
@@ -351,12 +374,10 @@ def _narrow(a: Shape, b: Shape, obstacle: bool, n: int, law: RateLaw, cache: dic
     )
     curvature = ca.fmin(ahead(contact, m_sa, m_aa, m_sb, m_ab) - lin, 0.0)
     inputs = [*mx, m_twist, m_params, m_dt, m_qd]
-    near = ca.Function(f"near_{kind}", inputs, [C, low - curvature / sc, contact])
-    far = ca.Function(
-        f"far_{kind}",
-        inputs,
-        [ca.DM.zeros(n, count), -ca.inf * ca.DM.ones(count), ca.DM(0.0)],
-    )
+    # the second-order correction is part of the demand, not of the hard floor
+    near = ca.Function(f"near_{kind}", inputs, [C, low - curvature / sc, contact, floor])
+    off = -ca.inf * ca.DM.ones(count)
+    far = ca.Function(f"far_{kind}", inputs, [ca.DM.zeros(n, count), off, ca.DM(0.0), off])
     # the exact distance (no witness points, rows or pieces) decides between the two,
     # except where it costs what the near function costs: a box's bound is already the box
     # itself, and the exact distance to a box costs half the near function (measured on
@@ -405,6 +426,7 @@ class RowsPlan:
     narrow: list[Narrow]
     slots: list[int]
     parameter_count: int
+    reach: list[float]
     prelude: ca.Function = field(init=False)
     rest: ca.Function = field(init=False)
     function: ca.Function = field(init=False)
@@ -426,10 +448,17 @@ def rows_function(
     slots: Sequence[int],
     parameter_count: int,
     law: RateLaw,
+    accelerations: Sequence[float] = (),
+    reach: Sequence[float] = (),
 ) -> RowsPlan:
     """The screened rows of ``pairs`` (see the module docstring) and what they are made
-    of; ``law`` gives a piece's lowest allowed rate of change of distance from its
-    distance, the three parameters (min distance, influence, gain) and dt."""
+    of; ``law`` gives a piece's hard floor and demand for the rate of change of distance
+    from its distance, the three parameters (min distance, influence, gain), dt and the
+    piece's braking deceleration (from the joints' ``accelerations``, when the problem
+    limits them). A pair with its own ``floor`` (one that never gets out of the minimum
+    distance) uses the lower of the two. ``reach`` (m, one per pair, default 0) widens
+    each pair's influence distance: the room the arm needs to brake before the minimum
+    distance."""
     chain, n = robot.symbolic, robot.n
     robot_shapes = {id(p.a): p.a for p in pairs} | {
         id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
@@ -468,7 +497,8 @@ def rows_function(
     ahead = framed.call([chain.q + step * qd_prev])
     leading = ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
     cache: dict[Any, Narrow] = {}
-    narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, cache) for p in pairs]
+    limits = tuple(float(a) for a in accelerations)
+    narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, limits, cache) for p in pairs]
     return RowsPlan(
         name,
         n,
@@ -483,6 +513,7 @@ def rows_function(
         narrow,
         list(slots),
         parameter_count,
+        [0.0] * len(pairs) if not reach else [float(r) for r in reach],
     )
 
 
@@ -530,10 +561,13 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
     screen = out[-1]
     params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
-    rows, lows, contacts = [], [], []
+    rows, lows, floors, contacts = [], [], [], []
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(plan.pairs):
-        near = screen[k] < params[1]
+        influence = params[1] + plan.reach[k]
+        near = screen[k] < influence
+        least = params[0] if p.floor is None else ca.fmin(params[0], p.floor)
+        own_params = ca.vertcat(least, influence, params[2])
         a = p.a
         a_side = [
             ca.DM(dimensions(a.shape)),
@@ -557,15 +591,15 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
                 ahead_of[id(b)],
                 zeros6,
             ]
-        C, l, touching = plan.narrow[k].pair(near, *a_side, *b_side, params, dt, qd)  # type: ignore[call-overload]
+        C, l, touching, floor = plan.narrow[k].pair(near, *a_side, *b_side, own_params, dt, qd)  # type: ignore[call-overload]
         rows.append(C)
         lows.append(l)
+        floors.append(floor)
         contacts.append(touching)
     # stored transposed, as dense_function does: n × rows is the row-major rows × n
-    C, l = ca.horzcat(*rows), ca.vertcat(*lows).T
+    C, l, floor = ca.horzcat(*rows), ca.vertcat(*lows).T, ca.vertcat(*floors).T
     names = ["q", "dt", "qd_prev", "params", *(f"obstacle{k}" for k in range(len(others))), "kinematics"]
     u = ca.inf * ca.MX.ones(l.shape)
     touching = ca.sum1(ca.vertcat(*contacts))
-    return ca.Function(
-        plan.name, [q, dt, qd, own, *others, kin], [C, l, u, touching], names, ["C", "l", "u", "contact"]
-    )
+    outputs = ["C", "l", "u", "contact", "floor"]
+    return ca.Function(plan.name, [q, dt, qd, own, *others, kin], [C, l, u, touching, floor], names, outputs)

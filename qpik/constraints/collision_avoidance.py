@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import non_negative
+from qpik.collision.braking import braking_reach
 from qpik.collision.convex import compiles
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
@@ -18,14 +19,12 @@ from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, PairDistances, closed_form, collision_pairs, placed
-from qpik.collision.screening import CONTACT_BAND, bounding_radius, point_row_of, rows_function
+from qpik.collision.screening import CONTACT_BAND, NO_LIMIT, bounding_radius, point_row_of, rows_function
 from qpik.collision.shapes import Capsule, Sphere
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows, StagedRows
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized, ScalarParameter
-
-RECOVERY = 0.001  # m below min_distance within which a pair is pushed back out
 
 
 class CollisionAvoidance(Constraint):
@@ -43,11 +42,19 @@ class CollisionAvoidance(Constraint):
     point (from its twist). ``gain`` γ (1/s, on q̇) sets how fast a pair may close in:
     the gap shrinks by at most a share :math:`\min(\gamma\Delta t, 1)` per step, so the
     distance approaches :math:`d_s` exponentially and never crosses it in the
-    linearisation. The linearisation still errs at second order (a capsule turning
-    while its witness point slides along it), so within :data:`RECOVERY` (1 mm) below
-    :math:`d_s` the row asks for the way back in one step; deeper than that (a start in
-    contact) the row only forbids approaching further, which never makes the QP
-    infeasible by itself.
+    linearisation. With joint acceleration limits in the problem
+    (:class:`~qpik.constraints.JointAccelerationLimits`) a pair may also approach no
+    faster than it can still brake before :math:`d_s` (see :func:`_rate`).
+
+    Only "do not approach" is hard. Inside :math:`d_s` (a start in contact, an obstacle
+    that appeared there, a second-order error of the linearisation) a pair's row forbids
+    approaching further, which standing still always meets, and asks softly for the way
+    back out at the same rate γ: a step whose joints cannot give what the rows demand
+    (the way out, or the second-order correction below) gets, row by row, the most the
+    joint bounds admit, and where even that conflicts, the hard floors alone
+    (:class:`~qpik.Controller`, ``last.softened``). A self pair that is closer than
+    :math:`d_s` wherever the arm is (two links beside one joint) keeps its own floor
+    (:attr:`~qpik.collision.Pair.floor`, found when the pairs are chosen).
 
     Each pair gives one row per smooth piece of its distance
     (:func:`~qpik.collision.distance.pieces`: the closest points, and each capsule end
@@ -58,14 +65,16 @@ class CollisionAvoidance(Constraint):
     (the closest win). Pairs whose bounding balls are farther apart than :math:`d_i`
     skip their exact distance, and pieces within 5 mm of :math:`d_s` correct their
     linearisation at second order from the last command (:mod:`qpik.collision.screening`).
-    Pairs without a closed form (meshes, cylinders, two boxes) get the same rows from
-    python-fcl's witness points, in numpy.
+    Convex meshes, cylinders and two boxes get the same rows from compiled GJK
+    (:mod:`qpik.collision.convex`); non-convex meshes (and every such pair where no C
+    compiler is found) from python-fcl's witness points, in numpy.
 
-    An obstacle moving into the arm can demand more than the arm can do. With
-    ``on_infeasible="raise"`` the controller raises :class:`~qpik.InfeasibleError`
-    naming the pairs whose rows demand motion; with ``"relax"`` it widens those rows to
-    admit standing still (the arm stops closing in but is not pushed) and solves again,
-    and says so in ``controller.last.relaxed``. Joint position limits are never relaxed.
+    An obstacle moving into the arm can demand more than the arm can do (its hard floor
+    asks the arm to retreat as fast as it comes). With ``on_infeasible="raise"`` the
+    controller raises :class:`~qpik.InfeasibleError` naming the pairs whose rows demand
+    motion; with ``"relax"`` it widens those rows to admit standing still (the arm stops
+    closing in but is not pushed) and solves again, and says so in
+    ``controller.last.relaxed``. Joint position limits are never relaxed.
     """
 
     min_distance = ScalarParameter("min_distance")
@@ -116,6 +125,11 @@ class CollisionAvoidance(Constraint):
     def parts(self) -> tuple[Parametrized, ...]:
         return self.obstacles
 
+    def prepare(self, dt: float) -> None:
+        """Each obstacle moved without a twist gets one estimated (:meth:`Obstacle.advance`)."""
+        for obstacle in self.obstacles:
+            obstacle.advance(dt)
+
     def pairs(self, robot: Any) -> list[Pair]:
         """The pairs this constraint watches on ``robot``."""
         return collision_pairs(
@@ -145,6 +159,12 @@ class CollisionAvoidance(Constraint):
         labels = []
         if closed:
             slots = [self._slices[name].start for name in ("min_distance", "influence", "gain")]
+            a_max = ctx.limits.get("a_max", ())
+            reach = (
+                braking_reach(ctx.robot, closed, ctx.limits.get("v_max", ctx.robot.v_max), a_max)
+                if a_max
+                else ()
+            )
             plan = rows_function(
                 f"collide_{ctx.robot.name}",
                 ctx.robot,
@@ -153,6 +173,8 @@ class CollisionAvoidance(Constraint):
                 slots,
                 self.parameter_count,
                 _rate,
+                a_max,
+                reach,
             )
             owners = (self, *self.obstacles)
             native = functools.partial(native_rows, plan)
@@ -178,7 +200,8 @@ class CollisionAvoidance(Constraint):
         rows, and the same second-order correction within
         :data:`~qpik.collision.screening.CONTACT_BAND` of contact."""
         d, params, dt = ca.SX.sym("d"), ca.SX.sym("params", 3), ca.SX.sym("dt")
-        law = ca.Function("law", [d, params, dt], [_rate(d, params, dt)])
+        # the demand of the same law (numpy rows have no separate floor; no braking term)
+        law = ca.Function("law", [d, params, dt], [_rate(d, params, dt, ca.SX(NO_LIMIT))[1]])
         split = [_numeric_pieces(p) for p in pairs]
         offsets = np.cumsum([0] + [len(x) for x in split])
         normals = np.tile([0.0, 0.0, 1.0], (int(offsets[-1]), 1))  # kept through contact (d = 0)
@@ -269,11 +292,27 @@ def _measure(
     return mesh_distance(a, T_a, b, T_b)
 
 
-def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX) -> ca.SX:
-    r"""The velocity damper's least :math:`\dot d` (params: d_s, influence, gain):
-    :math:`-\gamma (d - d_s)` with :math:`\gamma = \min(\text{gain}, 1/\Delta t)` above
-    :math:`d_s`; :math:`(d_s - d)/\Delta t` (back out in one step) down to
-    :data:`RECOVERY` below it; 0 deeper."""
+def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX) -> tuple[ca.SX, ca.SX]:
+    r"""The least :math:`\dot d` of a piece (params: :math:`d_s`, influence, gain), as a hard
+    floor and a demand, with :math:`\gamma = \min(\text{gain}, 1/\Delta t)`.
+
+    Above :math:`d_s` both are the velocity damper :math:`-\gamma (d - d_s)` and, where the
+    piece's braking deceleration β is finite (joint acceleration limits in the problem),
+    also :math:`-\max\big(0, \sqrt{2\beta' g} - \beta'\Delta t/2\big)` with
+    :math:`g = d - d_s` and :math:`\beta' = \beta/2`: the fastest approach from which
+    braking at β' in steps of Δt stops at :math:`d_s`, the bound
+    :class:`~qpik.constraints.JointAccelerationLimits` puts on a joint's rate towards its
+    limit, applied to the distance. Half of β, because the damper's own speed limit
+    :math:`\gamma g` must be followable too: tracking it down takes the deceleration
+    :math:`\gamma^2 g`, which stays below β wherever :math:`\gamma g` is the smaller of the
+    two, :math:`g \le \beta/\gamma^2`.
+
+    Below :math:`d_s` (a start inside, an obstacle that appeared there, a linearisation
+    that erred) the floor is 0, no approach, which standing still always meets, and the
+    demand is :math:`\gamma (d_s - d)`: back out exponentially. A step that cannot give the
+    demand gets what its joints admit (see :class:`~qpik.Controller`)."""
     gamma = ca.fmin(params[2], 1.0 / dt)
     gap = distance - params[0]
-    return ca.if_else(gap >= 0, -gamma * gap, ca.if_else(gap > -RECOVERY, -gap / dt, 0.0))
+    stop = ca.fmax(0.0, ca.sqrt(braking * ca.fmax(gap, 0.0)) - 0.25 * braking * dt)
+    outside = ca.fmax(-gamma * gap, ca.if_else(braking < NO_LIMIT, -stop, -ca.inf))
+    return ca.if_else(gap >= 0, outside, 0.0), ca.if_else(gap >= 0, outside, -gamma * gap)

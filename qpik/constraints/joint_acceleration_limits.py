@@ -56,6 +56,9 @@ class JointAccelerationLimits(Constraint):
             )
         return a
 
+    def joint_limits(self, ctx: BuildContext) -> dict[str, np.ndarray]:
+        return {"a_max": self.accelerations(ctx)}
+
     def build(self, ctx: BuildContext) -> ConstraintRows:
         n = ctx.q.numel()
         a = self.accelerations(ctx)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
 from qpik._checks import positive_limits
 from qpik.constraints.base import Constraint, ConstraintRows
@@ -18,6 +19,9 @@ class JointVelocityLimits(Constraint):
     def __init__(self, v_max: Any = None) -> None:
         super().__init__()
         self.v_max = None if v_max is None else positive_limits(v_max, "v_max")
+
+    def joint_limits(self, ctx: BuildContext) -> dict[str, np.ndarray]:
+        return {"v_max": self._joint_limits(ctx, "v_max", self.v_max)}
 
     def build(self, ctx: BuildContext) -> ConstraintRows:
         v = self._joint_limits(ctx, "v_max", self.v_max)
