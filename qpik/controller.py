@@ -368,28 +368,24 @@ class Controller:
             return np.where(C > 0, C * problem.ub, np.where(C < 0, C * problem.lb, 0.0)).sum(axis=1)
 
     def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
-        r"""After an infeasible QP: widen the rows of relaxable constraints that exclude
-        :math:`\dot q = 0` (:math:`l_i > 0` or :math:`u_i < 0`) to admit it and solve
-        again; raise :class:`~qpik.InfeasibleError` naming those rows when there are none
-        or it still fails."""
+        r"""After an infeasible QP: widen the rows of relaxable constraints to admit the
+        command closest to standing still that the bounds allow,
+        :math:`\dot q^\circ = \min(\max(0, lb), ub)` (0 itself unless the arm is braking at
+        an acceleration limit), so that the arm stops closing in as hard as it can, and
+        solve again; raise :class:`~qpik.InfeasibleError` naming the rows that demand motion
+        when no row is relaxable or it still fails."""
         problem = self.problem
-        l, u = problem.levels[0].qp.l, problem.levels[0].qp.u
+        qp = problem.levels[0].qp
+        l, u = qp.l, qp.u
         rows = problem.qp_rows()
-        demanding = np.zeros(l.size, dtype=bool)
-        demanding[: rows.size] = (l[: rows.size] > 0.0) | (u[: rows.size] < 0.0)
+        k = rows.size
+        demanding = (l[:k] > 0.0) | (u[:k] < 0.0)
         names = [problem.row_labels[rows[i]] for i in np.flatnonzero(demanding)]
-        widen = demanding.copy()
-        widen[: rows.size] &= problem.relaxable[rows]
-        # and where the bounds rule standing still out (braking at an acceleration limit),
-        # the row admits the most they allow
-        reach = np.zeros(l.size)
-        reach[: rows.size] = np.minimum(self._reach(rows.size), 0.0)
-        unreachable = np.zeros(l.size, dtype=bool)
-        unreachable[: rows.size] = (l[: rows.size] > reach[: rows.size]) & problem.relaxable[rows]
-        widen |= unreachable
+        widen = problem.relaxable[rows]
         if widen.any():
-            np.minimum(l, reach, out=l, where=widen)
-            np.maximum(u, 0.0, out=u, where=widen)
+            still = qp.C[:k] @ np.minimum(np.maximum(0.0, problem.lb), problem.ub)
+            np.minimum(l[:k], still, out=l[:k], where=widen)
+            np.maximum(u[:k], still, out=u[:k], where=widen)
             try:
                 return self._solve()
             except InfeasibleError:

@@ -1,19 +1,22 @@
-r"""How far ahead of the minimum distance a pair must be watched for the arm to brake in time.
+r"""How far beyond the influence distance pairs must be watched for the arm to brake in time.
 
 A pair's rows hold its distance only where they exist, within the influence distance.
-With joint acceleration limits, an arm that enters that zone fast cannot slow down to
-what the rows allow at once, and the QP has no answer. The room braking needs is
-bounded per pair: along its row r (the rate of change of distance per joint rate,
-:math:`\dot d = r^T\dot q`) the arm approaches at most at :math:`V = \sum_j |r_j| v_j`
-and brakes at :math:`\beta = \sum_j |r_j| a_j`, so braking at half of that (the rows'
-own rule, :func:`~qpik.constraints.collision_avoidance._rate`) takes
+With joint acceleration limits, an arm that enters that zone fast cannot slow down at
+once to what the rows allow, and the QP has no answer. The rows let a pair approach at
+most as fast as it can still brake at :math:`\beta/2`, with :math:`\beta = \sum_j |r_j|
+a_j` its braking deceleration (r its row, :math:`\dot d = r^T\dot q`;
+:func:`~qpik.constraints.collision_avoidance._rate`); from its speed
+:math:`s = |r^T\dot q|` that takes the distance
 
-.. math:: \frac{V^2}{\beta} \le \tau V, \qquad \tau = \max_j \frac{v_j}{a_j}
+.. math:: \frac{s^2}{\beta} \le \tau s, \qquad \tau = \max_j \frac{|\dot q_j|}{a_j}
 
-(the mediant inequality: :math:`V/\beta \le \max_j v_j/a_j`). :math:`|r_j|` is at most the
-norm of column j of the pair's relative point Jacobian, which :func:`braking_reach`
-bounds at the shapes' origins plus each shape's bounding radius times the joint's
-angular rate, and takes the largest over random configurations.
+(the mediant inequality: :math:`s/\beta \le \max_j |\dot q_j|/a_j`), plus a step of
+travel :math:`s\Delta t`. Any two points of the robot separate or close at most at
+:math:`S = 2\sum_j \ell_j |\dot q_j|`, with :math:`\ell_j` the largest distance of a robot
+shape from joint j's axis (its lever; 1 for a prismatic joint). So every pair is
+watched out to the influence distance plus :math:`S(\tau + \Delta t)`, computed at
+every step from the last command: nothing extra at rest, the room braking needs when
+fast (:func:`room_function`).
 """
 
 from __future__ import annotations
@@ -21,54 +24,45 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-from qpik.collision.obstacle import Obstacle
-from qpik.collision.pairs import Pair
-from qpik.collision.screening import bounding_radius
+from qpik.collision.extent import bounding_radius
+from qpik.collision.geometry import LinkGeometry
 
-SAMPLES = 64  # random configurations (fixed seed, within the joint limits)
-MOST = 0.5  # m: no pair is watched farther ahead than this
-STEP = 0.01  # m: one more step of travel, at the sampled speeds, for a discrete controller
+SAMPLES = 64  # random configurations (fixed seed, within the joint limits) for the levers
 
 
-def braking_reach(
-    robot: Any, pairs: Sequence[Pair], v_max: Sequence[float], a_max: Sequence[float]
-) -> list[float]:
-    """For each pair, the distance (m) beyond the minimum distance from which braking at
-    half the acceleration limits ``a_max`` stops the arm approaching at up to ``v_max``
-    (see the module docstring), at most :data:`MOST`; 0 where a joint has no limit."""
-    v, a = np.asarray(v_max, dtype=float), np.asarray(a_max, dtype=float)
-    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a))):
-        return [0.0] * len(pairs)
-    tau = float(np.max(v / a))
+def levers(robot: Any, shapes: Sequence[LinkGeometry]) -> np.ndarray:
+    """For each joint, the largest distance (m) of any of ``shapes`` from its axis over
+    random configurations (1 for a prismatic joint: its rate is a speed already), grown
+    by a tenth for the configurations not sampled."""
     lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
     hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
     samples = np.random.default_rng(1).uniform(lo, hi, (SAMPLES, robot.n))
-    frames = sorted({p.a.frame for p in pairs} | {p.b.frame for p in pairs if not isinstance(p.b, Obstacle)})
-    fastest = np.zeros(len(pairs))
+    axes_of = ca.Function("axes", [robot.symbolic.q], list(robot.symbolic.joint_axes()))
+    frames = sorted({s.frame for s in shapes})
+    longest = np.zeros(robot.n)
     for q in samples:
-        jacobian = {f: robot.jacobian(q, f) for f in frames}
-        for k, pair in enumerate(pairs):
-            columns = _columns(robot, q, pair.a, jacobian)
-            if not isinstance(pair.b, Obstacle):
-                linear, angular = columns
-                other_linear, other_angular = _columns(robot, q, pair.b, jacobian)
-                columns = (linear - other_linear, angular + other_angular)
-            linear, angular = columns
-            speed = float((np.linalg.norm(linear, axis=0) + angular) @ v)
-            fastest[k] = max(fastest[k], speed)
-    return [min(MOST, tau * s + STEP) for s in fastest]
+        axes, points = (np.array(x) for x in axes_of(q))
+        poses = {f: robot.fk(q, f) for f in frames}
+        for shape in shapes:
+            centre = (poses[shape.frame] @ shape.offset)[:3, 3]
+            arm = np.linalg.norm(np.cross(centre[:, None] - points, axes, axis=0), axis=0)
+            longest = np.maximum(longest, arm + bounding_radius(shape.shape))
+    prismatic = np.array([joint.kind == "prismatic" for joint in robot.joints])
+    return np.where(prismatic, 1.0, 1.1 * longest)
 
 
-def _columns(
-    robot: Any, q: np.ndarray, item: Any, jacobian: dict[str, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    """The linear Jacobian (3×n) of the shape's origin, and its bounding radius times each
-    joint's angular rate (n): together they bound the speed of any point of the shape."""
-    J = jacobian[item.frame]
-    T = robot.fk(q, item.frame)
-    centre = (T @ item.offset)[:3, 3]
-    arm = centre - T[:3, 3]
-    linear = J[:3] - np.cross(arm, J[3:].T).T
-    return linear, bounding_radius(item.shape) * np.linalg.norm(J[3:], axis=0)
+def room_function(
+    name: str, robot: Any, shapes: Sequence[LinkGeometry], a_max: Sequence[float]
+) -> ca.Function:
+    r"""``(qd_prev, dt)`` → the distance (m) beyond the influence distance to watch (see the
+    module docstring); 0 where a joint has no acceleration limit (none given: 0)."""
+    qd, dt = ca.SX.sym("qd_prev", robot.n), ca.SX.sym("dt")
+    a = np.asarray(a_max, dtype=float)
+    if a.size != robot.n or not np.all(np.isfinite(a)):
+        return ca.Function(f"{name}_room", [qd, dt], [ca.SX(0.0)])
+    speed = 2.0 * ca.dot(ca.DM(levers(robot, shapes)), ca.fabs(qd))
+    stopping = ca.mmax(ca.fabs(qd) / ca.DM(a))
+    return ca.Function(f"{name}_room", [qd, dt], [speed * (stopping + dt)])

@@ -50,7 +50,6 @@ static const int qpik_b_obstacle[] = {@B_OBSTACLE@};
 static const int qpik_a_size[] = {@A_SIZE@}, qpik_b_size[] = {@B_SIZE@};  /* offsets in qpik_sizes */
 static const casadi_real qpik_sizes[] = {@SIZES@};
 static const casadi_real qpik_floor[] = {@FLOOR@};  /* a pair's own minimum distance, or inf */
-static const casadi_real qpik_reach[] = {@REACH@};  /* added to the influence distance: braking room */
 
 /* The pose of shape s, placed from its frame's pose (now, or where the last command leads)
    on first use in a call. */
@@ -78,11 +77,13 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   casadi_real *obstacle_pose = zeros + 6 * NQ, *jacobian = obstacle_pose + 16 * NOBSTACLE;
   casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
   const casadi_real *screen = kin + SCREEN, *frames = kin + FRAMES, *leading;
-  casadi_real params[3], own[3], distance, touching, contact = 0.0;
+  casadi_real params[3], own[3], distance, touching, room, contact = 0.0;
   int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE];  /* computed in this call */
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
+  sub_arg[0] = arg[2]; sub_arg[1] = arg[1]; sub_res[0] = &room;  /* braking room, from qd_prev */
+  @ROOM@(sub_arg, sub_res, iw, sub_w, 0);
   /* the poses where the last command leads are read only within the contact band, which
      no pair can be in while its lower bound is above it */
   for (k = 0; k < NPAIR && !(screen[k] < params[0] + CONTACT_BAND); ++k) {}
@@ -104,7 +105,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   for (k = 0; k < NPAIR; ++k) {
     const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_a, *ahead_b, *twist;
     own[0] = qpik_floor[k] < params[0] ? qpik_floor[k] : params[0];
-    own[1] = params[1] + qpik_reach[k]; own[2] = params[2];
+    own[1] = params[1] + room; own[2] = params[2];
     if (!(screen[k] < own[1])) continue;
     T_a = qpik_shape_pose(qpik_a_shape[k], frames, pose, placed, sub_arg, sub_res, iw, sub_w);
     if (qpik_b_shape[k] < 0) {
@@ -189,7 +190,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         kinds.append(next(i for i, near in enumerate(nears) if near is item.near))
     kinematics = plan.kinematics
     measures = [gap for gap in gaps if gap is not None]
-    parts = [*plan.jacobians, *plan.placing, plan.ahead, *measures, *nears]  # unique names
+    parts = [*plan.jacobians, *plan.placing, plan.ahead, plan.room, *measures, *nears]  # unique names
     offsets = [0]  # where each kinematics output starts in the prelude's vector
     for i in range(kinematics.n_out() - 1):
         offsets.append(offsets[-1] + kinematics.nnz_out(i))
@@ -246,7 +247,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "B_SIZE": listed(b_size),
         "SIZES": listed(sizes or [0.0]),
         "FLOOR": ", ".join("INFINITY" if p.floor is None else repr(p.floor) for p in plan.pairs) or "0",
-        "REACH": listed(plan.reach),
+        "ROOM": plan.room.name(),
         "NAME": plan.name,
     }
     defines = {

@@ -45,8 +45,10 @@ import casadi as ca
 import numpy as np
 
 from qpik.collision import convex
+from qpik.collision.braking import room_function
 from qpik.collision.distance import closed_form, closest_segment_points, piece_names
 from qpik.collision.distance import contact as contact_of
+from qpik.collision.extent import bounding_radius
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
@@ -60,23 +62,6 @@ _SAME_POINT = 1e-4  # m: witness points this close are one contact (the first, c
 # (distance, params, dt, braking) -> (hard floor, demand) of the rate of change of distance
 RateLaw = Callable[[ca.SX, ca.SX, ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
 NO_LIMIT = 1e300  # the braking deceleration of a row some of whose joints have no acceleration limit
-
-
-def bounding_radius(shape: Shape) -> float:
-    """Radius of a ball around the shape's origin that holds it (inf for a half-space)."""
-    if isinstance(shape, Sphere):
-        return shape.radius
-    if isinstance(shape, Capsule):
-        return shape.radius + 0.5 * shape.length
-    if isinstance(shape, Box):
-        return float(np.linalg.norm(shape.half))
-    if isinstance(shape, HalfSpace):
-        return np.inf
-    if isinstance(shape, Cylinder):
-        return float(np.hypot(shape.radius, 0.5 * shape.length))
-    if isinstance(shape, Mesh):
-        return shape.radius
-    raise TypeError(f"no bounding ball for {shape!r}")
 
 
 def _proxy(shape: Shape) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -426,7 +411,7 @@ class RowsPlan:
     narrow: list[Narrow]
     slots: list[int]
     parameter_count: int
-    reach: list[float]
+    room: ca.Function
     prelude: ca.Function = field(init=False)
     rest: ca.Function = field(init=False)
     function: ca.Function = field(init=False)
@@ -449,16 +434,15 @@ def rows_function(
     parameter_count: int,
     law: RateLaw,
     accelerations: Sequence[float] = (),
-    reach: Sequence[float] = (),
 ) -> RowsPlan:
     """The screened rows of ``pairs`` (see the module docstring) and what they are made
     of; ``law`` gives a piece's hard floor and demand for the rate of change of distance
     from its distance, the three parameters (min distance, influence, gain), dt and the
     piece's braking deceleration (from the joints' ``accelerations``, when the problem
     limits them). A pair with its own ``floor`` (one that never gets out of the minimum
-    distance) uses the lower of the two. ``reach`` (m, one per pair, default 0) widens
-    each pair's influence distance: the room the arm needs to brake before the minimum
-    distance."""
+    distance) uses the lower of the two. With ``accelerations``, every pair's influence
+    distance grows by the room the arm needs to brake, from the last command
+    (:attr:`RowsPlan.room`, :func:`~qpik.collision.braking.room_function`)."""
     chain, n = robot.symbolic, robot.n
     robot_shapes = {id(p.a): p.a for p in pairs} | {
         id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
@@ -513,7 +497,7 @@ def rows_function(
         narrow,
         list(slots),
         parameter_count,
-        [0.0] * len(pairs) if not reach else [float(r) for r in reach],
+        room_function(name, robot, shapes, accelerations),
     )
 
 
@@ -561,10 +545,11 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
     screen = out[-1]
     params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
+    room = plan.room(qd, dt)  # braking room beyond the influence distance
     rows, lows, floors, contacts = [], [], [], []
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(plan.pairs):
-        influence = params[1] + plan.reach[k]
+        influence = params[1] + room
         near = screen[k] < influence
         least = params[0] if p.floor is None else ca.fmin(params[0], p.floor)
         own_params = ca.vertcat(least, influence, params[2])

@@ -11,7 +11,6 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import non_negative
-from qpik.collision.braking import braking_reach
 from qpik.collision.convex import compiles
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
@@ -159,12 +158,6 @@ class CollisionAvoidance(Constraint):
         labels = []
         if closed:
             slots = [self._slices[name].start for name in ("min_distance", "influence", "gain")]
-            a_max = ctx.limits.get("a_max", ())
-            reach = (
-                braking_reach(ctx.robot, closed, ctx.limits.get("v_max", ctx.robot.v_max), a_max)
-                if a_max
-                else ()
-            )
             plan = rows_function(
                 f"collide_{ctx.robot.name}",
                 ctx.robot,
@@ -173,8 +166,7 @@ class CollisionAvoidance(Constraint):
                 slots,
                 self.parameter_count,
                 _rate,
-                a_max,
-                reach,
+                ctx.limits.get("a_max", ()),
             )
             owners = (self, *self.obstacles)
             native = functools.partial(native_rows, plan)
