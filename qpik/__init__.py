@@ -8,6 +8,7 @@ lecture notes' pseudo-inverses.
 from qpik import collision, constraints, mpc, rmrc, robots, solvers, spatial, tasks
 from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
+    ConcurrentUseError,
     FrameNotFoundError,
     InfeasibleError,
     InvalidInputError,
@@ -24,6 +25,7 @@ __version__ = "0.1.0"
 __all__ = [
     "MPC",
     "BatchResult",
+    "ConcurrentUseError",
     "Controller",
     "FrameNotFoundError",
     "IKResult",

@@ -15,6 +15,7 @@ cache (default ``$XDG_CACHE_HOME/qpik`` or ``~/.cache/qpik``); ``CC`` picks the 
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import logging
 import os
@@ -242,6 +243,15 @@ class CompiledFunction:
         if repeat is not None:
             runner, lead = runner.map(repeat, "serial"), (repeat,)
         self.function = function if repeat is None else runner
+        self._source, self._runner, self._lead = function, runner, lead
+        self._bind(inputs, outputs)
+
+    def _bind(
+        self, inputs: Sequence[np.ndarray | None] | None, outputs: Sequence[np.ndarray | None] | None
+    ) -> None:
+        """Give every input and output an array (the given one, or a fresh one) and bind them
+        to a new buffer of the runner (its own work memory)."""
+        function, runner, lead = self._source, self._runner, self._lead
         given = inputs or [None] * function.n_in()
         self.inputs = [
             np.zeros((*lead, function.numel_in(i))) if array is None else _bindable(array, runner.numel_in(i))
@@ -259,6 +269,13 @@ class CompiledFunction:
             self._buffer.set_arg(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
         for i, array in enumerate(self.outputs.values()):
             self._buffer.set_res(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
+
+    def clone(self) -> CompiledFunction:
+        """The same compiled code with fresh arrays for every input and output and its own
+        work memory: what another thread evaluates with (nothing is compiled or loaded)."""
+        twin = copy.copy(self)
+        twin._bind(None, None)
+        return twin
 
     def __call__(self) -> None:
         self.trigger()

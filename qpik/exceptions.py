@@ -41,3 +41,9 @@ class InfeasibleError(QpikError):
 
 class SolverError(QpikError):
     """A QP backend failed for a reason other than infeasibility."""
+
+
+class ConcurrentUseError(QpikError, RuntimeError):
+    """A controller (or MPC) was asked to step while another thread's step on it was still
+    running. A controller holds one problem's buffers and one backend workspace: give each
+    thread its own, or serialise the calls (a ``threading.Lock`` around ``step``)."""

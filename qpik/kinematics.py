@@ -2,7 +2,8 @@
 
 ``Robot.fk`` and ``Robot.jacobian`` run these: the frame's symbolic pose and
 Jacobian (:mod:`qpik.symbolic_chain`) compiled once, called through bound buffers
-(:mod:`qpik.compiled`).
+(:mod:`qpik.compiled`). Buffers belong to one thread at a time: another thread gets
+its own evaluator from :meth:`FrameEvaluator.clone`, on the same compiled code.
 """
 
 from __future__ import annotations
@@ -25,8 +26,17 @@ class FrameEvaluator:
             [q],
             {"pose": chain.pose(frame), "jacobian": chain.jacobian(frame), "check": ca.sum1(q)},
         )
-        self.run = CompiledFunction(function, jit=jit)
-        self.trigger = self.run.trigger
+        self._use(CompiledFunction(function, jit=jit))
+
+    def clone(self) -> FrameEvaluator:
+        """An evaluator of the same compiled code with buffers of its own (for another thread)."""
+        twin = object.__new__(FrameEvaluator)
+        twin._use(self.run.clone())
+        return twin
+
+    def _use(self, run: CompiledFunction) -> None:
+        self.run = run
+        self.trigger = run.trigger
         self.q = self.run.inputs[0]
         self.pose = self.run.outputs["pose"]
         self.jac = self.run.outputs["jacobian"]

@@ -4,12 +4,19 @@ Build one from a DH table (:meth:`Robot.from_dh`), a URDF (:meth:`Robot.from_urd
 or take a built-in (``qpik.robots``). ``fk`` and ``jacobian`` evaluate one
 compiled CasADi function per frame through preallocated buffers (see
 :mod:`qpik.compiled`); the symbolic forms are in :attr:`Robot.symbolic`.
+
+Threads: the kinematics (``fk``, ``jacobian``, ``fk_jacobian``) are correct from any
+number of threads at once. The thread that made the robot uses its buffers directly;
+every other thread gets buffers of its own on the same compiled code (made on its first
+call for a frame, nothing compiled again), so no call waits for another and none reads
+another's result.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import types
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -116,7 +123,13 @@ class Robot:
         self._disabled: set[frozenset[str]] = set()
         self._missing: dict[str, tuple[str, ...]] = {}
         self._symbolic: SymbolicChain | None = None
+        # per frame (None: the tip): the evaluators of the thread that made the robot, and
+        # each other thread's own (clones of the same compiled code, see _build_evaluator)
+        self._owner = threading.get_ident()
         self._evaluators: dict[str | None, FrameEvaluator] = {}
+        self._local = threading.local()
+        self._prototypes: dict[str, FrameEvaluator] = {}  # built once per frame, for the owner
+        self._building = threading.RLock()
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         """Pickled as its model (chain, limits, geometry and the record of missing shapes),
@@ -349,13 +362,18 @@ class Robot:
     def symbolic(self) -> SymbolicChain:
         """The symbolic (CasADi SX) kinematics: ``pose(frame)``, ``jacobian(frame, offset)``."""
         if self._symbolic is None:
-            self._symbolic = SymbolicChain(self.joints, self.steps)
+            with self._building:  # one chain, whichever thread asks first
+                if self._symbolic is None:
+                    self._symbolic = SymbolicChain(self.joints, self.steps)
         return self._symbolic
 
     def _evaluate(self, q: Any, frame: str | None) -> FrameEvaluator:
-        evaluator = self._evaluators.get(frame)  # None is the tip's key too
+        # this thread's evaluators: a thread id compared (~30 ns) for the owner, whose
+        # buffers no other thread touches
+        evaluators = self._evaluators if threading.get_ident() == self._owner else self._thread_evaluators()
+        evaluator = evaluators.get(frame)  # None is the tip's key too
         if evaluator is None:
-            evaluator = self._build_evaluator(frame)
+            evaluator = self._build_evaluator(frame, evaluators)
         q = vector_fast(q, self._shape, "q")
         evaluator.q[...] = q
         evaluator.trigger()
@@ -363,12 +381,30 @@ class Robot:
             joint_vector(q, self.n)
         return evaluator
 
-    def _build_evaluator(self, frame: str | None) -> FrameEvaluator:
+    def _thread_evaluators(self) -> dict[str | None, FrameEvaluator]:
+        """The evaluators of the calling thread (not the owner), by frame."""
+        try:
+            return self._local.evaluators  # type: ignore[no-any-return]
+        except AttributeError:
+            self._local.evaluators = {}
+            return self._local.evaluators  # type: ignore[no-any-return]
+
+    def _build_evaluator(
+        self, frame: str | None, evaluators: dict[str | None, FrameEvaluator]
+    ) -> FrameEvaluator:
+        """The frame's evaluator for the thread whose table ``evaluators`` is: the compiled
+        prototype itself for the owner, a clone of it (own buffers) for any other thread."""
         name = self.tip if frame is None else frame
         if name not in self.frame_names:
             raise FrameNotFoundError(name, self.frame_names)
-        evaluator = self._evaluators.get(name) or FrameEvaluator(self.symbolic, name, self.jit)
-        self._evaluators[name] = self._evaluators[frame] = evaluator
+        evaluator = evaluators.get(name)
+        if evaluator is None:
+            with self._building:  # compiled (or loaded) once per frame, whichever thread asks
+                prototype = self._prototypes.get(name)
+                if prototype is None:
+                    prototype = self._prototypes[name] = FrameEvaluator(self.symbolic, name, self.jit)
+            evaluator = prototype if evaluators is self._evaluators else prototype.clone()
+        evaluators[name] = evaluators[frame] = evaluator
         return evaluator
 
     def fk(self, q: Any, frame: str | None = None) -> np.ndarray:
