@@ -41,7 +41,7 @@ import numpy as np
 from qpik._checks import joint_vector, positive, vector_fast
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
-from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
 from qpik.problem import Level, Problem
 from qpik.robot import Robot
 from qpik.solvers import make_solver
@@ -95,6 +95,7 @@ class Controller:
         self._constraints = list(constraints)
         self._solver_name = solver
         self._shape = (robot.n,)
+        self._idle = [True]  # the step's token (see step)
         self._rebuild()
 
     # -- composition --------------------------------------------------------------------------
@@ -183,7 +184,25 @@ class Controller:
     # -- the step -----------------------------------------------------------------------------
 
     def step(self, q: Any, dt: float) -> np.ndarray:
-        """Joint rates q̇ (rad/s or m/s) for the state ``q`` and a step of ``dt`` seconds."""
+        """Joint rates q̇ (rad/s or m/s) for the state ``q`` and a step of ``dt`` seconds.
+
+        One step at a time: a call from another thread while a step runs raises
+        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
+        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
+        try:
+            idle.pop()
+        except IndexError:
+            raise ConcurrentUseError(
+                "Controller.step was called while another thread's step on this controller was "
+                "running; a controller steps for one thread at a time: give each thread its own, "
+                "or hold a lock around step"
+            ) from None
+        try:
+            return self._step(q, dt)
+        finally:
+            idle.append(True)
+
+    def _step(self, q: Any, dt: float) -> np.ndarray:
         problem = self.problem
         q = vector_fast(q, self._shape, "q")
         if dt != self._dt:
