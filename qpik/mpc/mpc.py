@@ -57,7 +57,7 @@ import numpy as np
 from qpik._checks import joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.constraints.collision_avoidance import CollisionAvoidance
-from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
 from qpik.mpc.collision_rows import HorizonCollision
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.limits import horizon_limits
@@ -135,6 +135,7 @@ class MPC:
         self.tasks, self.constraints = list(tasks), list(constraints)
         self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
         self._shape = (robot.n,)
+        self._idle = [True]  # the step's token (see step)
         if not self.tasks:
             raise InvalidInputError("an MPC needs at least one task")
         for task in self.tasks:
@@ -224,7 +225,24 @@ class MPC:
     # -- the step ----------------------------------------------------------------------------
 
     def step(self, q: Any) -> np.ndarray:
-        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``."""
+        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``.
+
+        One step at a time: a call from another thread while a step runs raises
+        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
+        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
+        try:
+            idle.pop()
+        except IndexError:
+            raise ConcurrentUseError(
+                "MPC.step was called while another thread's step on this MPC was running; an MPC "
+                "steps for one thread at a time: give each thread its own, or hold a lock around step"
+            ) from None
+        try:
+            return self._step(q)
+        finally:
+            idle.append(True)
+
+    def _step(self, q: Any) -> np.ndarray:
         q = vector_fast(q, self._shape, "q")
         if not math.isfinite(float(q @ q)):  # NaN or inf somewhere: say where
             joint_vector(q, self.robot.n)
