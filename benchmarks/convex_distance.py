@@ -33,6 +33,7 @@ from qpik.collision.convex import contact_function, shape_data
 from qpik.collision.mesh import Mesh, fcl_shape
 from qpik.collision.shapes import Shape
 from qpik.compiled import compiled_library
+from qpik.spatial import random_transform
 
 
 def _meshes() -> Path:
@@ -41,18 +42,6 @@ def _meshes() -> Path:
         if folder.is_dir():
             return folder
     raise SystemExit("example-robot-data is not installed: pip install example-robot-data")
-
-
-def _pose(rng: np.random.Generator, spread: float) -> np.ndarray:
-    w, x, y, z = (lambda v: v / np.linalg.norm(v))(rng.normal(size=4))
-    T = np.eye(4)
-    T[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    T[:3, 3] = rng.normal(size=3) * spread
-    return T
 
 
 def _coal(shape: Shape) -> object:
@@ -122,7 +111,7 @@ def main() -> None:
     print("| " + " | ".join(header) + " |")
     print("|---|---|---|---|---|---|")
     for label, a, b in cases:
-        T_b = [_pose(rng, 0.25) for _ in range(args.poses)]
+        T_b = [random_transform(rng, 0.25) for _ in range(args.poses)]
         coal_a, coal_b = _coal(a), _coal(b)
         origin = np.eye(4)
         reference = np.array([_coal_distance(coal_a, origin, coal_b, T, 1e-12) for T in T_b])

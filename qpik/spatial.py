@@ -367,6 +367,16 @@ def translation(p: Any) -> Any:
     return transform(None, p)
 
 
+def random_transform(rng: np.random.Generator, spread: float = 1.0) -> np.ndarray:
+    """A random rigid transform: a rotation uniform over SO(3) (a normalised Gaussian
+    quaternion) and a translation with Gaussian coordinates of deviation ``spread`` (m)."""
+    quat = rng.normal(size=4)
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_quat(quat / np.linalg.norm(quat))
+    T[:3, 3] = rng.normal(size=3) * spread
+    return T
+
+
 def transform_inverse(T: Any) -> Any:
     r""":math:`T^{-1} = \begin{bmatrix}R^T & -R^T p\\0 & 1\end{bmatrix}`."""
     R, p = T[:3, :3], T[:3, 3]

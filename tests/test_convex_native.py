@@ -16,10 +16,11 @@ from qpik.collision.convex import contact_function, shape_data
 from qpik.collision.mesh import Mesh
 from qpik.collision.shapes import Shape
 from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
+from qpik.spatial import random_transform
 from tests.conftest import requires_compiler
+from tests.referee import coal, coal_distance
 
-coal = pytest.importorskip("coal")
-pytestmark = requires_compiler
+pytestmark = [requires_compiler, pytest.mark.skipif(coal is None, reason="coal (the referee) is missing")]
 
 
 def _share() -> Path | None:
@@ -40,53 +41,6 @@ def _random_hull(seed: int) -> Mesh:
     rng = np.random.default_rng(seed)
     points = rng.normal(size=(60, 3)) * [0.06, 0.03, 0.1]
     return Mesh(points, np.zeros((0, 3), dtype=int))
-
-
-def _pose(rng: np.random.Generator, spread: float) -> np.ndarray:
-    w, x, y, z = (lambda v: v / np.linalg.norm(v))(rng.normal(size=4))
-    T = np.eye(4)
-    T[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    T[:3, 3] = rng.normal(size=3) * spread
-    return T
-
-
-def _coal_shape(shape: Shape) -> object:
-    if isinstance(shape, Mesh):
-        vertices = coal.StdVec_Vec3s()
-        for v in shape.vertices:
-            vertices.append(v)
-        triangles = coal.StdVec_Triangle()
-        for f in shape.faces:
-            triangles.append(coal.Triangle(*map(int, f)))
-        return coal.Convex(vertices, triangles)
-    if isinstance(shape, Sphere):
-        return coal.Sphere(shape.radius)
-    if isinstance(shape, Capsule):
-        return coal.Capsule(shape.radius, shape.length)
-    if isinstance(shape, Cylinder):
-        return coal.Cylinder(shape.radius, shape.length)
-    assert isinstance(shape, Box)
-    return coal.Box(*shape.size)
-
-
-def _coal_distance(a: Shape, T_a: np.ndarray, b: Shape, T_b: np.ndarray) -> float:
-    request = coal.DistanceRequest()
-    request.gjk_tolerance = 1e-10
-    request.enable_signed_distance = True
-    result = coal.DistanceResult()
-    coal.distance(
-        _coal_shape(a),
-        coal.Transform3s(T_a[:3, :3], T_a[:3, 3]),
-        _coal_shape(b),
-        coal.Transform3s(T_b[:3, :3], T_b[:3, 3]),
-        request,
-        result,
-    )
-    return float(result.min_distance)
 
 
 def _compiled(a: Shape, T_a: np.ndarray, b: Shape, T_b: np.ndarray) -> tuple[float, np.ndarray, ...]:
@@ -126,8 +80,8 @@ def test_separated_shapes_match_coal(name_a: str, name_b: str) -> None:
     rng = np.random.default_rng(7)
     checked = 0
     for _ in range(300):
-        T_a, T_b = _pose(rng, 0.12), _pose(rng, 0.12)
-        reference = _coal_distance(a, T_a, b, T_b)
+        T_a, T_b = random_transform(rng, 0.12), random_transform(rng, 0.12)
+        reference = coal_distance(a, T_a, b, T_b)
         if reference <= 1e-4:
             continue
         d, p_a, p_b, n = _compiled(a, T_a, b, T_b)
@@ -146,8 +100,8 @@ def test_overlapping_polytopes_match_coal(name_a: str, name_b: str) -> None:
     rng = np.random.default_rng(8)
     checked = 0
     for _ in range(300):
-        T_a, T_b = _pose(rng, 0.04), _pose(rng, 0.04)
-        reference = _coal_distance(a, T_a, b, T_b)
+        T_a, T_b = random_transform(rng, 0.04), random_transform(rng, 0.04)
+        reference = coal_distance(a, T_a, b, T_b)
         if reference >= -1e-4:
             continue
         d, p_a, p_b, n = _compiled(a, T_a, b, T_b)
@@ -165,7 +119,7 @@ def test_a_point_in_a_cylinder_is_as_deep_as_its_nearest_face() -> None:
     rng = np.random.default_rng(9)
     inside_errors = []
     for _ in range(1500):
-        T_rod, T_ball = _pose(rng, 0.0), np.eye(4)
+        T_rod, T_ball = random_transform(rng, 0.0), np.eye(4)
         T_ball[:3, 3] = rng.normal(size=3) * 0.08
         x, y, z = np.linalg.solve(T_rod, T_ball[:, 3])[:3]
         radial, half = np.hypot(x, y), 0.15
@@ -187,7 +141,7 @@ def test_a_half_space_against_a_hull_and_a_cylinder_is_their_lowest_point() -> N
     rng = np.random.default_rng(10)
     rod = Cylinder(0.05, 0.2)
     for _ in range(100):
-        T_plane, T = _pose(rng, 0.1), _pose(rng, 0.1)
+        T_plane, T = random_transform(rng, 0.1), random_transform(rng, 0.1)
         normal, origin = T_plane[:3, 2], T_plane[:3, 3]
         world = HULL.vertices @ T[:3, :3].T + T[:3, 3]
         d = _compiled(HalfSpace(), T_plane, HULL, T)[0]
@@ -206,7 +160,7 @@ def test_box_pairs_agree_with_the_closed_form_of_a_sphere_in_them() -> None:
     rng = np.random.default_rng(11)
     box, ball = SHAPES["box"], SHAPES["sphere"]
     for _ in range(300):
-        T_box, T_ball = _pose(rng, 0.05), _pose(rng, 0.08)
+        T_box, T_ball = random_transform(rng, 0.05), random_transform(rng, 0.08)
         exact = closed_distance(box, T_box, ball, T_ball).distance
         assert abs(_compiled(box, T_box, ball, T_ball)[0] - exact) < 1e-9
 
@@ -232,7 +186,7 @@ def test_mesh_rows_are_the_gradient_of_coal_distances() -> None:
         for p in pairs:
             T_a = robot.fk(q, p.a.frame) @ p.a.offset
             T_b = p.b.pose if isinstance(p.b, Obstacle) else robot.fk(q, p.b.frame) @ p.b.offset
-            values.append(_coal_distance(p.a.shape, T_a, p.b.shape, T_b))
+            values.append(coal_distance(p.a.shape, T_a, p.b.shape, T_b))
         return np.array(values)
 
     rng = np.random.default_rng(12)
@@ -283,7 +237,7 @@ def test_the_ur10_meshes_sweep_through_a_box_and_hold_the_distance() -> None:
         for p in pairs:
             T_a = robot.fk(q, p.a.frame) @ p.a.offset
             T_b = p.b.pose if isinstance(p.b, Obstacle) else robot.fk(q, p.b.frame) @ p.b.offset
-            closest = min(closest, _coal_distance(p.a.shape, T_a, p.b.shape, T_b))
+            closest = min(closest, coal_distance(p.a.shape, T_a, p.b.shape, T_b))
     assert closest >= margin - 1e-4
     assert closest < margin + 5e-3  # the sweep presses on the box
 
@@ -305,8 +259,8 @@ def test_the_screening_bound_of_meshes_and_cylinders_never_exceeds_the_distance(
     rng = np.random.default_rng(13)
     tight = 0
     for _ in range(300):
-        P_a, P_b = _pose(rng, 0.2), _pose(rng, 0.2)
-        value, reference = float(bound(P_a, P_b)), _coal_distance(a, P_a, b, P_b)
+        P_a, P_b = random_transform(rng, 0.2), random_transform(rng, 0.2)
+        value, reference = float(bound(P_a, P_b)), coal_distance(a, P_a, b, P_b)
         assert value <= max(reference, 0.0) + 1e-9
         tight += reference > 0.02 and value > 0.5 * reference
     assert tight > 30  # and it is not vacuous
