@@ -206,13 +206,16 @@ SOAK_STEPS = 600
 def test_a_short_collision_soak(name: str, accelerations: bool, motion: str) -> None:
     """Hostile targets (jumps, out of reach) through a box and a ball, with and without
     acceleration limits (the arm at full speed), the ball static or drifting slower than
-    the arm can retreat and moved without a twist, ``on_infeasible="relax"`` (an arm at
-    full speed under acceleration limits can be past braking for several pairs at once):
-    no exception, the referee's distance never below each pair's minimum − 0.1 mm."""
+    the arm can retreat and moved without a twist: no exception, the referee's distance
+    never below each pair's minimum − 0.1 mm."""
     robot = qpik.robots.BUILTIN[name]()
     _, box, ball = _ur5e_scene()
     extra = [JointAccelerationLimits(8.0)] if accelerations else []
-    avoid = CollisionAvoidance([box, ball], min_distance=0.01, on_infeasible="relax")
+    # at full speed under acceleration limits an arm can be past braking for several pairs
+    # at once: there it brakes as hard as it may (relax); without them nothing may raise
+    avoid = CollisionAvoidance(
+        [box, ball], min_distance=0.01, on_infeasible="relax" if accelerations else "raise"
+    )
     frame, controller = _controller(robot, avoid, *extra)
     rng = np.random.default_rng([len(name), accelerations, len(motion)])
     q, start, dt = robot.q_neutral.copy(), robot.fk(robot.q_neutral), 0.005
