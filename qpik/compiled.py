@@ -6,8 +6,10 @@ output of a CasADi ``Function`` through CasADi's buffer interface, so a call is
 no allocation. With a C compiler on the machine the function is first turned
 into C, compiled with ``-O3`` into a shared library and loaded with
 ``casadi.external``; the library is cached on disk under a hash of the generated
-code, so the same model compiles once per machine. Without a compiler (or with
-``QPIK_JIT=0``) the same buffers drive CasADi's virtual machine.
+code, so the same model compiles once per machine (:mod:`qpik.cache`: written
+atomically, checked against its recorded size and checksum before it is loaded,
+rebuilt when damaged). Without a compiler (or with ``QPIK_JIT=0``) the same buffers
+drive CasADi's virtual machine; a fallback that was not asked for is said once.
 
 Environment: ``QPIK_JIT=0`` disables compilation; ``QPIK_CACHE_DIR`` moves the
 cache (default ``$XDG_CACHE_HOME/qpik`` or ``~/.cache/qpik``); ``CC`` picks the compiler.
@@ -17,12 +19,12 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import logging
 import os
 import re
 import shutil
 import subprocess
 import tempfile
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Literal
@@ -30,21 +32,13 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-log = logging.getLogger(__name__)
+from qpik import cache
 
 Mode = Literal["compiled", "vm"]
 # -fno-semantic-interposition: CasADi's helpers (casadi_fmax, casadi_copy, ...) are global
 # functions, which a shared library must otherwise call through the PLT and may not
 # inline; measured on the collision rows of the Panda: 18 µs at -O2, 10 µs with these
 _FLAGS = ("-O3", "-fno-semantic-interposition", "-fPIC", "-shared")
-
-
-def cache_dir() -> Path:
-    """Folder of compiled libraries."""
-    root = os.environ.get("QPIK_CACHE_DIR")
-    if root:
-        return Path(root)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qpik"
 
 
 def compiler() -> str | None:
@@ -54,37 +48,64 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
 
 
+_building = threading.Lock()  # one build at a time in a process: a library is compiled once
+
+
 def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | None:
-    """C ``source`` compiled into a shared library (cached on disk under a hash of the
-    source, the flags and CasADi's version), or None when there is no compiler or the
-    build fails. ``flags`` go to the compiler after the default ones (``_FLAGS``)."""
-    compiler_path = compiler()
+    """C ``source`` compiled into a shared library, cached on disk (:mod:`qpik.cache`) under
+    a hash of the source, the flags, CasADi's version and the platform; a library found
+    there is checked before it is returned, and rebuilt when damaged. None when there is
+    no compiler or the build fails (said once). ``flags`` go to the compiler after the
+    default ones (``_FLAGS``)."""
+    compiler_path = _compiler_for_a_build()
     if compiler_path is None:
         return None
     options = (*_FLAGS, *flags)
-    key = hashlib.sha256((source + " ".join(options) + ca.CasadiMeta.version()).encode()).hexdigest()[:24]
-    library = cache_dir() / f"{name}_{key}.so"
-    if library.exists():
-        return library
+    stamp = " ".join((*options, ca.CasadiMeta.version(), cache.platform_tag()))
+    filename = f"{name}_{hashlib.sha256((source + stamp).encode()).hexdigest()[:24]}.so"
+    with _building:
+        found = cache.find(filename)
+        if found is not None:
+            return found
+        data = _compile(compiler_path, options, name, source)
+        return None if data is None else cache.store(filename, data)
+
+
+def _compiler_for_a_build() -> str | None:
+    """:func:`compiler`, saying once that there is none unless ``QPIK_JIT=0`` asked for that."""
+    found = compiler()
+    if found is None and os.environ.get("QPIK_JIT", "1") != "0":
+        cache.say_once(
+            "compiler",
+            "qpik: no C compiler found (CC, cc, gcc): compiled functions run in CasADi's virtual "
+            "machine instead (the same numbers, several times slower; QPIK_JIT=0 asks for that "
+            "and silences this)",
+        )
+    return found
+
+
+def _compile(compiler_path: str, options: Sequence[str], name: str, source: str) -> bytes | None:
+    """The shared library ``source`` compiles to, or None (said once)."""
     with tempfile.TemporaryDirectory(prefix="qpik-") as tmp:
-        code, partial = Path(tmp, f"{name}.c"), Path(tmp, "lib.so")
-        code.write_text(source)
+        code, library = Path(tmp, f"{name}.c"), Path(tmp, "lib.so")
         try:
-            library.parent.mkdir(parents=True, exist_ok=True)
+            code.write_text(source)
             subprocess.run(
-                [compiler_path, *options, "-o", str(partial), str(code)],
+                [compiler_path, *options, "-o", str(library), str(code)],
                 check=True,
                 capture_output=True,
                 timeout=300,
             )
-            # copy then rename, so a concurrent reader never loads a half-written file
-            staged = library.with_suffix(f".{os.getpid()}.tmp")
-            shutil.copyfile(partial, staged)
-            os.replace(staged, library)
+            return library.read_bytes()
         except (OSError, subprocess.SubprocessError) as exc:
-            log.debug("compiling %s failed: %s", name, exc)
+            detail = getattr(exc, "stderr", b"") or b""
+            first = detail.decode(errors="replace").strip().splitlines()[:1] or [str(exc)]
+            cache.say_once(
+                "compile",
+                f"qpik: compiling {name} failed ({first[0]}); what it holds runs in CasADi's "
+                "virtual machine (the same numbers, several times slower)",
+            )
             return None
-    return library
 
 
 # C99's fmax/fmin are library calls unless NaNs are ruled out (-ffinite-math-only, which
@@ -169,7 +190,7 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
     """The C code of ``functions`` and ``extra`` (C that may call them, and may itself
     export a function ``name`` through CasADi's C interface) compiled into one cached
     library and loaded as the function ``name``; None when that is not possible."""
-    if compiler() is None:
+    if _compiler_for_a_build() is None:
         return None
     library = shared_library(name, generated_source(*functions) + extra)
     if library is None:
@@ -177,8 +198,16 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
     try:
         return ca.external(name, str(library))
     except RuntimeError as exc:
-        log.debug("loading %s failed, using CasADi's virtual machine: %s", library, exc)
+        cache.say_once(
+            "external",
+            f"qpik: {library} holds no function {name} ({_first_line(exc)}); it runs in CasADi's "
+            "virtual machine (the same numbers, several times slower)",
+        )
         return None
+
+
+def _first_line(exc: Exception) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
 def dense_function(name: str, inputs: list[ca.SX], outputs: Mapping[str, ca.SX | ca.DM]) -> ca.Function:
@@ -237,6 +266,13 @@ class CompiledFunction:
         if jit:
             compiled = native() if native is not None else None
             compiled = compiled or compiled_library(function.name(), [function])
+            if compiled is not None and not _same_interface(compiled, function):
+                cache.say_once(
+                    "interface",
+                    f"qpik: the compiled {function.name()} does not have the function's inputs and "
+                    "outputs; it runs in CasADi's virtual machine (the same numbers, several times slower)",
+                )
+                compiled = None
         self.mode: Mode = "compiled" if compiled is not None else "vm"
         runner = compiled if compiled is not None else function
         lead: tuple[int, ...] = ()
@@ -282,6 +318,15 @@ class CompiledFunction:
 
     def __repr__(self) -> str:
         return f"CompiledFunction({self.function.name()!r}, mode={self.mode!r})"
+
+
+def _same_interface(compiled: ca.Function, function: ca.Function) -> bool:
+    """Whether ``compiled`` takes and gives what ``function`` does (counts and sparsities)."""
+    if (compiled.n_in(), compiled.n_out()) != (function.n_in(), function.n_out()):
+        return False
+    return all(compiled.sparsity_in(i) == function.sparsity_in(i) for i in range(function.n_in())) and all(
+        compiled.sparsity_out(i) == function.sparsity_out(i) for i in range(function.n_out())
+    )
 
 
 def _bindable(array: np.ndarray, size: int) -> np.ndarray:

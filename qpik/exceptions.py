@@ -47,3 +47,9 @@ class ConcurrentUseError(QpikError, RuntimeError):
     """A controller (or MPC) was asked to step while another thread's step on it was still
     running. A controller holds one problem's buffers and one backend workspace: give each
     thread its own, or serialise the calls (a ``threading.Lock`` around ``step``)."""
+
+
+class CacheWarning(UserWarning):
+    """The disk cache of compiled code could not be used as it is: a damaged artefact was
+    rebuilt, an unwritable folder replaced by a private one, or code runs in CasADi's
+    virtual machine instead (slower, never wrong). Each cause is said once per process."""

@@ -51,6 +51,7 @@ def test_compiled_and_vm_agree(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     assert len(list(tmp_path.glob("panda_tool_*.so"))) == 1
 
 
+@pytest.mark.filterwarnings("ignore::qpik.exceptions.CacheWarning")  # said once: tests/test_cache.py
 def test_without_a_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("QPIK_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CC", "/nonexistent/cc")
@@ -60,6 +61,7 @@ def test_without_a_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch
     assert CompiledFunction(_function()).mode == "vm"
 
 
+@pytest.mark.filterwarnings("ignore::qpik.exceptions.CacheWarning")
 def test_a_failing_compiler_falls_back_to_the_vm(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     fake = tmp_path / "cc"
     fake.write_text("#!/bin/sh\nexit 1\n")
