@@ -449,6 +449,28 @@ class Controller:
             f"solver={self._solver_name!r})"
         )
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled and copied as what it is made of (robot, tasks, constraints, backend and
+        settings) and the last command: the copy builds its problem again (compiled code
+        from the disk cache) and steps as this controller does, to the backend's tolerance
+        (its workspace starts without a warm start)."""
+        made_of = (
+            self.robot,
+            self._tasks,
+            self._constraints,
+            self._solver_name,
+            self.on_infeasible,
+            self.regularization,
+        )
+        return _restored, (made_of, self.problem.qd_prev.copy())
+
+
+def _restored(made_of: tuple[Any, ...], qd_prev: np.ndarray) -> Controller:
+    """A controller from what :meth:`Controller.__reduce__` kept."""
+    controller = Controller(*made_of)
+    controller.problem.qd_prev[...] = qd_prev
+    return controller
+
 
 def _without(items: list[Any], item: object) -> list[Any]:
     if not any(x is item for x in items):
