@@ -224,7 +224,6 @@ class Controller:
             joint_vector(q, self.robot.n)
             self._name_non_finite_parameter()
         relaxed = problem.gap.item() > 0.0
-        self._info.softened = False
         if relaxed:
             self._relax_bounds()
         previous = None  # the last command, kept once a second pass is to overwrite it
@@ -240,12 +239,15 @@ class Controller:
         except InfeasibleError as exc:  # a backend's verdict, with the suspects named
             if previous is not None:
                 problem.qd_prev[...] = previous
+            self._info.softened = False
             softened = self._soften()
             if softened is None:
                 qd = self._relax_rows(exc)
                 relaxed = True
             else:
                 qd = softened
+        else:
+            self._info.softened = False
         problem.qd_prev[...] = qd
         self._info.relaxed = relaxed
         return qd

@@ -276,7 +276,7 @@ def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
         C, l, u, contact, floor = (np.array(x) for x in definition(*(ca.DM(x) for x in stage.inputs[:-1])))
         on = np.isfinite(l.ravel())
         np.testing.assert_array_equal(stage.outputs["l"].ravel(), l.ravel())
-        np.testing.assert_array_equal(stage.outputs["floor"].ravel(), floor.ravel())
+        np.testing.assert_array_equal(stage.outputs["floor"].ravel()[on], floor.ravel()[on])
         assert np.all(floor.ravel()[on] <= l.ravel()[on])
         np.testing.assert_array_equal(stage.outputs["u"].ravel(), u.ravel())
         np.testing.assert_array_equal(stage.outputs["C"][on], C.T[on])

@@ -82,8 +82,9 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
-  sub_arg[0] = arg[2]; sub_arg[1] = arg[1]; sub_res[0] = &room;  /* braking room, from qd_prev */
-  @ROOM@(sub_arg, sub_res, iw, sub_w, 0);
+  room = 0.0;  /* braking room beyond the influence distance, from qd_prev */
+  sub_arg[0] = arg[2]; sub_arg[1] = arg[1]; sub_res[0] = &room;
+  @ROOM@
   /* the poses where the last command leads are read only within the contact band, which
      no pair can be in while its lower bound is above it */
   for (k = 0; k < NPAIR && !(screen[k] < params[0] + CONTACT_BAND); ++k) {}
@@ -99,7 +100,8 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   for (k = 0; k < NOBSTACLE; ++k)  /* each obstacle's pose is stored row-major */
     for (i = 0; i < 4; ++i)
       for (j = 0; j < 4; ++j) obstacle_pose[16 * k + 4 * j + i] = arg[4 + k][4 * i + j];
-  for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; res[4][i] = -INFINITY; }
+  /* (a row's floor is read only where its bound is on, so the floors of far pairs stay) */
+  for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; }
   for (i = 0; i < NFRAME; ++i) known[i] = 0;
   for (i = 0; i < NSHAPE; ++i) placed[i] = placed_ahead[i] = 0;
   for (k = 0; k < NPAIR; ++k) {
@@ -247,7 +249,8 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "B_SIZE": listed(b_size),
         "SIZES": listed(sizes or [0.0]),
         "FLOOR": ", ".join("INFINITY" if p.floor is None else repr(p.floor) for p in plan.pairs) or "0",
-        "ROOM": plan.room.name(),
+        # the room's call where acceleration limits make it more than 0
+        "ROOM": f"{plan.room.name()}(sub_arg, sub_res, iw, sub_w, 0);" if plan.braking else "",
         "NAME": plan.name,
     }
     defines = {

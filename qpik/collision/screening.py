@@ -412,6 +412,7 @@ class RowsPlan:
     slots: list[int]
     parameter_count: int
     room: ca.Function
+    braking: bool
     prelude: ca.Function = field(init=False)
     rest: ca.Function = field(init=False)
     function: ca.Function = field(init=False)
@@ -498,6 +499,7 @@ def rows_function(
         list(slots),
         parameter_count,
         room_function(name, robot, shapes, accelerations),
+        len(limits) == n and all(np.isfinite(limits)),
     )
 
 

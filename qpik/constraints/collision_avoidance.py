@@ -127,7 +127,8 @@ class CollisionAvoidance(Constraint):
     def prepare(self, dt: float) -> None:
         """Each obstacle moved without a twist gets one estimated (:meth:`Obstacle.advance`)."""
         for obstacle in self.obstacles:
-            obstacle.advance(dt)
+            if obstacle.estimating:
+                obstacle.advance(dt)
 
     def pairs(self, robot: Any) -> list[Pair]:
         """The pairs this constraint watches on ``robot``."""
