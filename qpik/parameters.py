@@ -10,10 +10,17 @@ serve several controllers (and an MPC) at the same time.
 Declare parameters in ``__init__`` with :meth:`Parametrized.parameter`; read their
 symbols while building with ``ctx.params[name]``. Once a problem has bound the
 owner, its layout is fixed: declaring a new parameter then raises.
+
+Pickling and copying (``pickle``, ``copy.deepcopy``) keep an owner's parameters and
+attributes, with every attribute that is a view of the parameter array again a view of
+the copy's own array, and leave out its per-robot caches of compiled functions (weak
+dictionaries), which the copy builds again when it needs them. The copy is bound to no
+problem.
 """
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
@@ -94,6 +101,53 @@ class Parametrized:
         """The flat array for a compiled input; from now on the layout is fixed."""
         self._bound = True
         return self._values
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The attributes, with views of the parameter array as ``_View`` (offset, shape,
+        strides) and weak per-robot caches as ``_Fresh``: see the module docstring."""
+        values = self._values
+        start = values.__array_interface__["data"][0]
+        state: dict[str, Any] = {}
+        for name, value in self.__dict__.items():
+            if name == "_views":  # rebuilt from the slices
+                continue
+            if isinstance(value, (weakref.WeakKeyDictionary, weakref.WeakValueDictionary)):
+                state[name] = _Fresh(type(value))
+            elif isinstance(value, np.ndarray) and value is not values and value.base is values:
+                offset = value.__array_interface__["data"][0] - start
+                state[name] = _View(offset, value.shape, value.strides)
+            else:
+                state[name] = value
+        state["_bound"] = False
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        values = state["_values"]
+        for name, value in state.items():
+            if isinstance(value, _Fresh):
+                value = value.kind()
+            elif isinstance(value, _View):
+                value = value.of(values)
+            self.__dict__[name] = value
+        self._views = {key: values[s] for key, s in self._slices.items()}
+
+
+class _View:
+    """A view of an owner's parameter array, as pickled: where it starts (bytes), its shape
+    and strides."""
+
+    def __init__(self, offset: int, shape: tuple[int, ...], strides: tuple[int, ...]) -> None:
+        self.offset, self.shape, self.strides = offset, shape, strides
+
+    def of(self, values: np.ndarray) -> np.ndarray:
+        return np.ndarray(self.shape, np.float64, values, self.offset, self.strides)
+
+
+class _Fresh:
+    """A cache that a copy starts empty: its type."""
+
+    def __init__(self, kind: type) -> None:
+        self.kind = kind
 
 
 class ScalarParameter:
