@@ -383,6 +383,8 @@ class MPC:
             f"method={self.method!r}, solver={self.solver.name!r})"
         )
 
+    _made_with: tuple[tuple[Any, ...], dict[str, Any]]  # the arguments of the call that made it
+
     def __new__(cls, *args: Any, **kwargs: Any) -> MPC:
         """An MPC that keeps the arguments it was made with, for :meth:`__reduce__`."""
         mpc = super().__new__(cls)
