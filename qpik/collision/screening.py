@@ -59,8 +59,9 @@ from qpik.spatial import skew
 CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
 _IMMOVABLE = 1e-9  # m/s per rad/s: a piece no joint moves has no row
 _SAME_POINT = 1e-4  # m: witness points this close are one contact (the first, closest, kept)
-# (distance, params, dt, braking) -> (hard floor, demand) of the rate of change of distance
-RateLaw = Callable[[ca.SX, ca.SX, ca.SX, ca.SX], tuple[ca.SX, ca.SX]]
+# (distance, params, dt, braking, b is an obstacle) -> (hard floor, demand) of the rate of
+# change of distance
+RateLaw = Callable[[ca.SX, ca.SX, ca.SX, ca.SX, bool], tuple[ca.SX, ca.SX]]
 NO_LIMIT = 1e300  # the braking deceleration of a row some of whose joints have no acceleration limit
 
 
@@ -240,7 +241,7 @@ def _piece_row(
     on = ca.logic_and(d < params[1], ca.norm_2(row) > _IMMOVABLE)
     limited = bool(accelerations) and all(np.isfinite(accelerations))
     braking = ca.dot(ca.fabs(row.T), ca.DM(accelerations)) if limited else ca.SX(NO_LIMIT)
-    floor_rate, demand = law(d, params, dt, braking)
+    floor_rate, demand = law(d, params, dt, braking, obstacle)
     low = ca.if_else(on, (demand - approach) / size, -ca.inf)
     floor = ca.if_else(on, (floor_rate - approach) / size, -ca.inf)
     linear = d + dt * (row @ qd)  # where the linearisation puts the piece

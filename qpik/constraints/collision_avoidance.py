@@ -25,6 +25,8 @@ from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized, ScalarParameter
 
+RECOVERY = 0.001  # m below min_distance within which a self pair is asked back out
+
 
 class CollisionAvoidance(Constraint):
     r"""Rows on the joint rates that keep the signed distance d of every watched pair of
@@ -194,7 +196,10 @@ class CollisionAvoidance(Constraint):
         :data:`~qpik.collision.screening.CONTACT_BAND` of contact."""
         d, params, dt = ca.SX.sym("d"), ca.SX.sym("params", 3), ca.SX.sym("dt")
         # the demand of the same law (numpy rows have no separate floor; no braking term)
-        law = ca.Function("law", [d, params, dt], [_rate(d, params, dt, ca.SX(NO_LIMIT))[1]])
+        law = {
+            side: ca.Function("law", [d, params, dt], [_rate(d, params, dt, ca.SX(NO_LIMIT), side)[1]])
+            for side in (False, True)
+        }
         split = [_numeric_pieces(p) for p in pairs]
         offsets = np.cumsum([0] + [len(x) for x in split])
         normals = np.tile([0.0, 0.0, 1.0], (int(offsets[-1]), 1))  # kept through contact (d = 0)
@@ -235,7 +240,7 @@ class CollisionAvoidance(Constraint):
                     size = float(np.linalg.norm(row))
                     if size <= 1e-9:
                         continue
-                    least = float(law(distance, values, step)) - approach
+                    least = float(law[isinstance(pair.b, Obstacle)](distance, values, step)) - approach
                     if distance < values[0] + CONTACT_BAND:  # second order, as the compiled rows
                         touching = True
                         reached = _measure(
@@ -285,7 +290,7 @@ def _measure(
     return mesh_distance(a, T_a, b, T_b)
 
 
-def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX) -> tuple[ca.SX, ca.SX]:
+def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: bool) -> tuple[ca.SX, ca.SX]:
     r"""The least :math:`\dot d` of a piece (params: :math:`d_s`, influence, gain), as a hard
     floor and a demand, with :math:`\gamma = \min(\text{gain}, 1/\Delta t)`.
 
@@ -303,9 +308,16 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX) -> tuple[ca
     Below :math:`d_s` (a start inside, an obstacle that appeared there, a linearisation
     that erred) the floor is 0, no approach, which standing still always meets, and the
     demand is :math:`\gamma (d_s - d)`: back out exponentially. A step that cannot give the
-    demand gets what its joints admit (see :class:`~qpik.Controller`)."""
+    demand gets what its joints admit (see :class:`~qpik.Controller`). For a pair of the
+    robot's own shapes that demand holds only within :data:`RECOVERY` of :math:`d_s`,
+    where a linearisation's error puts it: deeper, the pair was there from the start (a
+    link model that overlaps its neighbour in much of the joint space), and backing it
+    out would make the arm leave its task to fold away (the UR10's fitted capsules,
+    base and upper arm 4 mm into each other at home: 0.6 m of tracking error); it only
+    may not come closer."""
     gamma = ca.fmin(params[2], 1.0 / dt)
     gap = distance - params[0]
     stop = ca.fmax(0.0, ca.sqrt(braking * ca.fmax(gap, 0.0)) - 0.25 * braking * dt)
     outside = ca.fmax(-gamma * gap, ca.if_else(braking < NO_LIMIT, -stop, -ca.inf))
-    return ca.if_else(gap >= 0, outside, 0.0), ca.if_else(gap >= 0, outside, -gamma * gap)
+    back = -gamma * gap if obstacle else ca.if_else(gap > -RECOVERY, -gamma * gap, 0.0)
+    return ca.if_else(gap >= 0, outside, 0.0), ca.if_else(gap >= 0, outside, back)
