@@ -9,8 +9,8 @@ at a GJK tolerance of 1e-12 (the referee) over the separated poses and over the
 overlapping ones (python-fcl's distance is unsigned: 0 in contact, so its overlap error
 is the depth it cannot report).
 
-qpik's figure is the compiled convex contact (``qpik.collision.convex``) in a compiled C
-loop over all poses, which is how the collision loop meets it (no Python per pair); the
+qpik's figure is the compiled convex contact (``qpik.collision.convex``) called from a C
+loop over all poses, as the collision loop calls it (no Python per pair); the
 others are called from Python once per pose, which is how a per-pair numpy path meets
 them, so their figures include that call.
 """
@@ -18,6 +18,7 @@ them, so their figures include that call.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import functools
 import sys
 import time
@@ -29,10 +30,10 @@ import fcl
 import numpy as np
 
 from qpik.collision import Box, Cylinder
-from qpik.collision.convex import contact_function, shape_data
+from qpik.collision.convex import c_source, shape_data
 from qpik.collision.mesh import Mesh, fcl_shape
 from qpik.collision.shapes import Shape
-from qpik.compiled import compiled_library
+from qpik.compiled import shared_library
 from qpik.spatial import random_transform
 
 
@@ -74,18 +75,41 @@ def _fcl_distance(a: object, T_a: np.ndarray, b: object, T_b: np.ndarray) -> flo
     return float(fcl.distance(*objects, fcl.DistanceRequest(enable_nearest_points=True), result))
 
 
+_LOOP = r"""
+CASADI_SYMBOL_EXPORT void qpik_bench_loop(const double* data_a, const double* data_b,
+                                          const double* poses, long count, double* out) {
+  const double identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  double p_a[3], p_b[3], n[3];
+  const casadi_real* arg[4];
+  casadi_real* res[4];
+  long k;
+  arg[0] = data_a; arg[1] = identity; arg[2] = data_b;
+  res[1] = p_a; res[2] = p_b; res[3] = n;
+  for (k = 0; k < count; ++k) {
+    arg[3] = poses + 16 * k; res[0] = out + k;
+    @NAME@(arg, res, 0, 0, 0);
+  }
+}
+"""
+
+
 def _qpik(a: Shape, b: Shape, T_b: list[np.ndarray]) -> tuple[float, np.ndarray]:
-    """µs per distance and the distances of the compiled contact, mapped over the poses of
-    b (a at the origin) and compiled as one loop in C."""
-    function = contact_function(a, b)
-    assert function is not None, "qpik's convex distances need a C compiler"
-    mapped = function.map("convex_map", "serial", len(T_b), [0, 1, 2], [])
-    loop = compiled_library("convex_map", [mapped]) or mapped
-    poses = np.hstack(T_b)
-    loop(shape_data(a), np.eye(4), shape_data(b), poses)  # warm
+    """µs per distance and the distances of the compiled contact, called from a C loop
+    over the poses of b (a at the origin): how the collision loop calls it."""
+    name, source = c_source(a, b)
+    library = shared_library(f"{name}_bench", source + _LOOP.replace("@NAME@", name))
+    assert library is not None, "qpik's convex distances need a C compiler"
+    loop = ctypes.CDLL(str(library)).qpik_bench_loop
+    double_p = ctypes.POINTER(ctypes.c_double)
+    loop.argtypes = [double_p, double_p, double_p, ctypes.c_long, double_p]
+    data_a, data_b = np.ascontiguousarray(shape_data(a)), np.ascontiguousarray(shape_data(b))
+    poses = np.ascontiguousarray(np.stack([T.T for T in T_b]))  # column-major, as CasADi's
+    out = np.zeros(len(T_b))
+    args = [x.ctypes.data_as(double_p) for x in (data_a, data_b, poses)]
+    loop(*args, len(T_b), out.ctypes.data_as(double_p))  # warm
     start = time.perf_counter()
-    values = loop(shape_data(a), np.eye(4), shape_data(b), poses)[0]
-    return (time.perf_counter() - start) / len(T_b) * 1e6, np.array(values).ravel()
+    loop(*args, len(T_b), out.ctypes.data_as(double_p))
+    return (time.perf_counter() - start) / len(T_b) * 1e6, out.copy()
 
 
 def _per_call(distance: Callable[[np.ndarray], float], T_b: list[np.ndarray]) -> tuple[float, np.ndarray]:

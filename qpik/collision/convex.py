@@ -118,9 +118,21 @@ CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res, cas
     return body + interface
 
 
+def c_source(a: Shape, b: Shape) -> tuple[str, str]:
+    """The name and the whole C source of the contact function of two shapes' kinds and
+    data sizes (``convex.c`` and its CasADi wrapper), for C that calls it directly."""
+    kind_a, size_a, kind_b, size_b = KINDS[type(a)], shape_data(a).size, KINDS[type(b)], shape_data(b).size
+    name = _name(kind_a, size_a, kind_b, size_b)
+    return name, _library_source() + _wrapper(name, kind_a, size_a, kind_b, size_b)
+
+
+def _name(kind_a: int, size_a: int, kind_b: int, size_b: int) -> str:
+    return f"qpik_convex_{kind_a}_{size_a}_{kind_b}_{size_b}"
+
+
 @functools.cache
 def _contact(kind_a: int, size_a: int, kind_b: int, size_b: int) -> ca.Function | None:
-    name = f"qpik_convex_{kind_a}_{size_a}_{kind_b}_{size_b}"
+    name = _name(kind_a, size_a, kind_b, size_b)
     wrapper = _wrapper(name, kind_a, size_a, kind_b, size_b)
     register_source(name, _library_source(), wrapper)
     library = shared_library(name, _library_source() + wrapper)
