@@ -8,6 +8,7 @@ lecture notes' pseudo-inverses.
 from qpik import collision, constraints, mpc, rmrc, robots, solvers, spatial, tasks
 from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
+    BatchError,
     ConcurrentUseError,
     FrameNotFoundError,
     InfeasibleError,
@@ -24,6 +25,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "MPC",
+    "BatchError",
     "BatchResult",
     "ConcurrentUseError",
     "Controller",

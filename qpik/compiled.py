@@ -306,11 +306,12 @@ class CompiledFunction:
         for i, array in enumerate(self.outputs.values()):
             self._buffer.set_res(i, memoryview(array.reshape(-1)))  # type: ignore[call-arg, arg-type]
 
-    def clone(self) -> CompiledFunction:
-        """The same compiled code with fresh arrays for every input and output and its own
-        work memory: what another thread evaluates with (nothing is compiled or loaded)."""
+    def clone(self, inputs: Sequence[np.ndarray | None] | None = None) -> CompiledFunction:
+        """The same compiled code with its own work memory and arrays (``inputs`` binds given
+        ones, as the constructor's): what another thread evaluates with (nothing is
+        compiled or loaded)."""
         twin = copy.copy(self)
-        twin._bind(None, None)
+        twin._bind(inputs, None)
         return twin
 
     def __call__(self) -> None:

@@ -9,6 +9,7 @@ purpose.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 
 class QpikError(Exception):
@@ -53,3 +54,15 @@ class CacheWarning(UserWarning):
     """The disk cache of compiled code could not be used as it is: a damaged artefact was
     rebuilt, an unwritable folder replaced by a private one, or code runs in CasADi's
     virtual machine instead (slower, never wrong). Each cause is said once per process."""
+
+
+class BatchError(QpikError):
+    """An IK batch lost workers twice (a chunk's worker died, and again on a fresh pool):
+    ``unsolved`` holds the indices of the targets left unsolved, ``results`` the whole
+    :class:`~qpik.ik.batch.BatchResult` with the solved rows filled in (the others NaN and
+    not successful)."""
+
+    def __init__(self, message: str, unsolved: Any, results: Any) -> None:
+        super().__init__(message)
+        self.unsolved = unsolved
+        self.results = results

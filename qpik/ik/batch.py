@@ -15,6 +15,14 @@ or on Ray (``ray.util.multiprocessing.Pool`` is not an Executor; wrap
 solved with the seed ``seed + i`` and, by default, without a time limit and with at
 most 20 restarts, so a batch gives the same answers as the same solves run one by one,
 on any machine and any number of workers.
+
+A lost worker does not lose the batch: the chunks already solved are kept, and the
+chunks whose worker died (a killed process, a machine gone: the executor says its pool
+is broken, or Dask that the worker was killed) are solved again once, on a fresh
+process pool (or the same executor, when it still takes work). If they fail again,
+:class:`~qpik.BatchError` names the targets left unsolved and carries the rows solved.
+The options travel pickled too (constraints included, e.g. a
+:class:`~qpik.constraints.CollisionAvoidance`), unpickled once per worker.
 """
 
 from __future__ import annotations
@@ -22,20 +30,21 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
-from collections.abc import Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import BrokenExecutor, CancelledError, Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from qpik._checks import finite_array
-from qpik.exceptions import InvalidInputError
+from qpik.exceptions import BatchError, InvalidInputError
 from qpik.ik.solve import solve_ik
 from qpik.robot import Robot
 
 BATCH_RESTARTS = 20
 PROGRESS_FROM = 2000  # targets from which a progress bar is shown
+_KEPT = 8  # objects a worker keeps unpickled (robots, options), the latest ones
 
 
 @dataclass(frozen=True)
@@ -50,19 +59,40 @@ class BatchResult:
     iterations: np.ndarray
 
 
-_ROBOTS: dict[bytes, Robot] = {}  # in a worker: the robots unpickled so far, by their bytes' digest
+# in a worker: what was unpickled so far, by the digest of its bytes (in the process that
+# runs the batch: its own robot and options, which forked workers find already built)
+_SHARED: dict[bytes, Any] = {}
+# a test hook: called in the worker with the first target index of each chunk (a hook that
+# kills its own worker stands for a lost machine)
+_chunk_hook: Callable[[int], None] | None = None
+
+
+def _shared(blob: bytes) -> Any:
+    """The object pickled as ``blob``, unpickled once per worker (so that a robot's compiled
+    functions, and the controllers built for constraints, are built once, not per chunk)."""
+    key = hashlib.sha256(blob).digest()
+    found = _SHARED.get(key)
+    if found is None:
+        found = _SHARED[key] = pickle.loads(blob)
+        while len(_SHARED) > _KEPT:
+            del _SHARED[next(iter(_SHARED))]
+    return found
 
 
 def _chunk(
-    model: bytes, targets: np.ndarray, first: int, seed: int | None, options: dict[str, Any]
+    model: bytes,
+    settings: bytes,
+    targets: np.ndarray,
+    first: int,
+    seed: int | None,
+    hook: Callable[[int], None] | None = None,
 ) -> np.ndarray:
     """Rows [q..., success, position error, orientation error, iterations] for targets
-    ``first``, ``first + 1``, … of the robot pickled as ``model`` (unpickled once per
-    worker, so that its compiled functions are built once, not once per chunk)."""
-    key = hashlib.sha256(model).digest()
-    robot = _ROBOTS.get(key)
-    if robot is None:
-        robot = _ROBOTS[key] = pickle.loads(model)
+    ``first``, ``first + 1``, … of the robot pickled as ``model``, with the options pickled
+    as ``settings``."""
+    if hook is not None:
+        hook(first)
+    robot, options = _shared(model), _shared(settings)
     n = robot.n
     rows = np.empty((len(targets), n + 4))
     for i, T in enumerate(targets):
@@ -95,9 +125,10 @@ def solve_ik_batch(
     constraints: Sequence[Any] | None = None,
 ) -> BatchResult:
     """Solve IK for every pose of ``targets`` (M, 4, 4); see the module docstring. The
-    options are :func:`qpik.solve_ik`'s. ``chunk_size`` defaults to M split in four
-    chunks per worker (at most 500 targets each); a progress bar (tqdm) shows for large
-    batches unless ``progress=False``."""
+    options are :func:`qpik.solve_ik`'s (``constraints`` with every method that takes
+    them). ``chunk_size`` defaults to M split in four chunks per worker (at most 500
+    targets each); a progress bar (tqdm) shows for large batches unless
+    ``progress=False``. Raises :class:`~qpik.BatchError` when workers are lost twice."""
     poses = finite_array(targets, "targets")
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise InvalidInputError(f"targets must be M poses of 4×4, got shape {poses.shape}")
@@ -113,41 +144,138 @@ def solve_ik_batch(
         "constraints": constraints,
     }
     solve_ik(robot, poses[0], **options) if M else None  # bad options fail here, not in a worker
-    own = executor is None
     workers = os.cpu_count() or 1
     size = chunk_size or max(1, min(500, -(-M // (4 * workers))))
     if not isinstance(size, int) or size < 1:
         raise InvalidInputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
-    model = pickle.dumps(robot)
-    key = hashlib.sha256(model).digest()
-    # the pool's workers fork from this process after this line, so they find this robot,
-    # already compiled, instead of unpickling and loading it (~0.5 s a worker)
-    _ROBOTS[key] = robot
-    pool: Executor = ProcessPoolExecutor(workers) if own else executor  # type: ignore[assignment]
+    blobs = (pickle.dumps(robot), pickle.dumps(options))
+    keys = [hashlib.sha256(blob).digest() for blob in blobs]
+    # a pool's workers fork from this process after this line, so they find this robot
+    # (already compiled) and these options, instead of unpickling and building them
+    _SHARED.update(zip(keys, (robot, options), strict=True))
+    starts = list(range(0, M, size))
     try:
-        starts = range(0, M, size)
-        futures = [pool.submit(_chunk, model, poses[s : s + size], s, seed, options) for s in starts]
-        chunks = _gather(futures, M, size, progress and M >= PROGRESS_FROM)
+        solved = _solve_chunks(executor, starts, blobs, poses, size, seed, progress and M >= PROGRESS_FROM)
     finally:
-        del _ROBOTS[key]
-        if own:
-            pool.shutdown()
-    data = np.vstack(chunks) if chunks else np.zeros((0, robot.n + 4))
+        for key in keys:
+            _SHARED.pop(key, None)
     n = robot.n
-    return BatchResult(
+    data = np.full((M, n + 4), np.nan)
+    data[:, n], data[:, n + 3] = 0.0, 0.0
+    for first, rows in solved.items():
+        data[first : first + len(rows)] = rows
+    result = BatchResult(
         data[:, :n], data[:, n] > 0.5, data[:, n + 1], data[:, n + 2], data[:, n + 3].astype(int)
     )
+    lost = [first for first in starts if first not in solved]
+    if lost:
+        unsolved = np.concatenate([np.arange(first, min(first + size, M)) for first in lost])
+        raise BatchError(
+            f"solve_ik_batch lost its workers twice: targets {_ranges(unsolved)} ({unsolved.size} of "
+            f"{M}) are unsolved; the error's results hold the {M - unsolved.size} solved",
+            unsolved,
+            result,
+        )
+    return result
 
 
-def _gather(futures: list[Any], total: int, size: int, bar: bool) -> list[np.ndarray]:
-    """The chunks' rows in order, with a progress bar when asked for."""
-    if not bar:
-        return [f.result() for f in futures]
+def _solve_chunks(
+    executor: Executor | None,
+    starts: list[int],
+    blobs: tuple[bytes, bytes],
+    poses: np.ndarray,
+    size: int,
+    seed: int | None,
+    bar: bool,
+) -> dict[int, np.ndarray]:
+    """The rows of each chunk solved, by its first index: every chunk on ``executor`` (a
+    process pool of our own when None), then the chunks whose worker was lost once more,
+    on a fresh pool (or the same executor while it takes work)."""
+    solved: dict[int, np.ndarray] = {}
+    meter = _meter(len(poses)) if bar else None
+    pending = starts
+    try:
+        for again in (False, True):
+            own = executor is None or (again and _broken(executor))
+            pool: Executor = ProcessPoolExecutor(os.cpu_count() or 1) if own else executor  # type: ignore[assignment]
+            chunks = {first: poses[first : first + size] for first in pending}
+            try:
+                pending = _round(pool, chunks, blobs, seed, solved, meter)
+            finally:
+                if own:
+                    pool.shutdown(wait=True, cancel_futures=True)
+            if not pending:
+                break
+    finally:
+        if meter is not None:
+            meter.close()
+    return solved
+
+
+def _round(
+    pool: Executor,
+    chunks: dict[int, np.ndarray],
+    blobs: tuple[bytes, bytes],
+    seed: int | None,
+    solved: dict[int, np.ndarray],
+    meter: Any,
+) -> list[int]:
+    """Submit every chunk to ``pool`` and write the rows of those solved into ``solved`` (in
+    order, for the progress bar); the first indices of the chunks whose worker was lost."""
+    futures = {first: _submit(pool, blobs, targets, first, seed) for first, targets in chunks.items()}
+    lost = []
+    for first, future in futures.items():
+        rows = _result(future)
+        if rows is None:
+            lost.append(first)
+            continue
+        solved[first] = rows
+        if meter is not None:
+            meter.update(len(rows))
+    return lost
+
+
+def _submit(
+    pool: Executor, blobs: tuple[bytes, bytes], targets: np.ndarray, first: int, seed: int | None
+) -> Future[np.ndarray] | BaseException:
+    """The chunk's future, or what the executor raised instead (a broken pool)."""
+    try:
+        return pool.submit(_chunk, blobs[0], blobs[1], targets, first, seed, _chunk_hook)
+    except (BrokenExecutor, RuntimeError) as exc:  # broken, or shut down
+        return exc
+
+
+def _result(future: Future[np.ndarray] | BaseException) -> np.ndarray | None:
+    """The chunk's rows, or None when its worker was lost (any other failure is raised)."""
+    if isinstance(future, BaseException):
+        return None
+    try:
+        return future.result()
+    except (BrokenExecutor, CancelledError):
+        return None
+    except Exception as exc:
+        if type(exc).__name__ == "KilledWorker":  # Dask's word for a lost worker
+            return None
+        raise
+
+
+def _broken(executor: Executor) -> bool:
+    """Whether ``executor`` (a process pool, say) no longer takes work."""
+    return bool(getattr(executor, "_broken", False) or getattr(executor, "_shutdown_thread", False))
+
+
+def _meter(total: int) -> Any:
     from tqdm import tqdm
 
-    chunks = []
-    with tqdm(total=total, unit="target") as meter:
-        for f in futures:
-            chunks.append(f.result())
-            meter.update(len(chunks[-1]))
-    return chunks
+    return tqdm(total=total, unit="target")
+
+
+def _ranges(indices: Iterable[int]) -> str:
+    """``0–9, 20–29``: runs of consecutive indices."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return ", ".join(f"{a}–{b}" if a != b else f"{a}" for a, b in runs)

@@ -19,9 +19,10 @@ from qpik.ik.iteration import Attempt
 from qpik.ik.target import Target
 from qpik.robot import Robot
 
-_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, bool], CompiledFunction]] = (
-    weakref.WeakKeyDictionary()
-)
+# per robot, frame and mode: the first function built, and the free ones (see qpik.ik.iteration)
+_CACHE: weakref.WeakKeyDictionary[
+    Robot, dict[tuple[str, bool], tuple[CompiledFunction, list[CompiledFunction]]]
+] = weakref.WeakKeyDictionary()
 
 
 class DirectSearch:
@@ -32,7 +33,8 @@ class DirectSearch:
         robot = target.robot
         key = (target.frame, target.position_only)
         cache = _CACHE.setdefault(robot, {})
-        if key not in cache:
+        entry = cache.get(key)
+        if entry is None:
             q, T = robot.symbolic.q, ca.SX.sym("target", 16)
             pose, goal = robot.symbolic.pose(target.frame), ca.reshape(T, 4, 4).T
             gap = goal[:3, 3] - pose[:3, 3] if target.position_only else (goal - pose)[:3, :]
@@ -40,11 +42,21 @@ class DirectSearch:
             function = dense_function(
                 f"ik_direct_{robot.name}_{target.frame}", [q, T], {"f": f, "g": ca.gradient(f, q)}
             )
-            cache[key] = CompiledFunction(function, jit=robot.jit)
-        self.call = cache[key]
+            first = CompiledFunction(function, jit=robot.jit)
+            entry = cache.setdefault(key, (first, [first]))
+            _warm_up(target)
+        prototype, self._free = entry
+        try:
+            self.call = self._free.pop()  # atomic: no two solves share the buffers
+        except IndexError:
+            self.call = prototype.clone()
         self.call.inputs[1][...] = target.T
         self._q = self.call.inputs[0]
         self._f, self._g = self.call.outputs["f"], self.call.outputs["g"][:, 0]
+
+    def release(self) -> None:
+        """The solve is over: its buffers serve the next one."""
+        self._free.append(self.call)
 
     def _fun(self, q: np.ndarray) -> tuple[float, np.ndarray]:
         self._q[...] = q
@@ -73,3 +85,11 @@ class DirectSearch:
         position, orientation = self.target.errors(q)
         converged = position <= self.tol and orientation <= self.tol
         return Attempt(q, int(result.nit), converged, position, orientation)
+
+
+def _warm_up(target: Target) -> None:
+    """What the first attempt would otherwise spend on the clock: scipy's optimiser
+    imported, the frame's kinematics compiled (the errors of the result)."""
+    import scipy.optimize  # noqa: F401
+
+    target.errors(target.robot.q_neutral)

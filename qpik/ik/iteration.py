@@ -7,6 +7,10 @@ adds the errors at ``q``, compiles the whole iteration once per robot, frame and
 binds its buffers, and runs attempts: call, stop when the errors at ``q`` are within
 tolerance (or the step vanished, or time is up), else move to the next ``q``. With a C
 compiler the same loop runs in C (:mod:`qpik.ik.native`): one call per attempt.
+
+An iteration's buffers serve one solve at a time: each robot, frame and mode keeps a free
+list of them, a solve takes one (a clone of the first, on the same compiled code, when
+another thread's solve holds every one) and gives it back when it ends.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import time
 import weakref
 from abc import ABC, abstractmethod
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -25,7 +30,8 @@ from qpik.ik.native import Workspace, native_loop
 from qpik.ik.target import Target, symbolic_error
 from qpik.robot import Robot
 
-_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, str, bool], _Iteration]] = (
+# per robot, method, frame and mode: the first iteration built, and the free ones
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[str, str, bool], tuple[_Iteration, list[_Iteration]]]] = (
     weakref.WeakKeyDictionary()
 )
 _STALLED = 1e-14  # rad: a step this small ends an attempt
@@ -55,12 +61,25 @@ class _Iteration:
     (a :class:`~qpik.ik.native.Workspace`) and, with a C compiler, its loop in C."""
 
     def __init__(self, function: ca.Function, robot: Robot) -> None:
-        self.workspace = Workspace(robot.n)
-        self.call = CompiledFunction(function, jit=robot.jit, inputs=self.workspace.inputs)
-        self.native = native_loop(function, self.workspace) if self.call.mode == "compiled" else None
-        self.q, self.T, lo, hi, self.mu = self.call.inputs
+        workspace = Workspace(robot.n)
+        call = CompiledFunction(function, jit=robot.jit, inputs=workspace.inputs)
+        self._use(
+            workspace, call, native_loop(function, workspace) if call.mode == "compiled" else None, robot
+        )
+
+    def clone(self, robot: Robot) -> _Iteration:
+        """The same compiled iteration (and C loop, which keeps its state on its stack) with
+        buffers of its own."""
+        twin = object.__new__(_Iteration)
+        workspace = Workspace(robot.n)
+        twin._use(workspace, self.call.clone(workspace.inputs), self.native, robot)
+        return twin
+
+    def _use(self, workspace: Workspace, call: CompiledFunction, native: Any, robot: Robot) -> None:
+        self.workspace, self.call, self.native = workspace, call, native
+        self.q, self.T, lo, hi, self.mu = call.inputs
         lo[...], hi[...] = robot.q_min, robot.q_max  # read-only on the robot: written once
-        out = self.call.outputs
+        out = call.outputs
         self.out = (out["q"][:, 0], out["mu"][:, 0], out["p"][:, 0], out["R"][:, 0], out["step"][:, 0])
         self.rigid = out["rigid"][:, 0]
 
@@ -108,8 +127,8 @@ class IterativeMethod(ABC):
         robot = target.robot
         key = (self.name, target.frame, target.position_only)
         cache = _CACHE.setdefault(robot, {})
-        iteration = cache.get(key)
-        if iteration is None:
+        entry = cache.get(key)
+        if entry is None:
             q, T, e, A = symbolic_error(robot, target.frame, target.position_only)
             lo, hi, mu = ca.SX.sym("lo", robot.n), ca.SX.sym("hi", robot.n), ca.SX.sym("mu")
             error = ca.Function("error", [q, T], [e, A])
@@ -126,8 +145,17 @@ class IterativeMethod(ABC):
             function = dense_function(
                 f"ik_{self.name}_{robot.name}_{target.frame}", [q, T, lo, hi, mu], outputs
             )
-            iteration = cache[key] = _Iteration(function, robot)
-        self._iteration = iteration
+            first = _Iteration(function, robot)
+            entry = cache.setdefault(key, (first, [first]))
+        prototype, self._free = entry
+        try:
+            self._iteration = self._free.pop()  # atomic: no two solves get the same buffers
+        except IndexError:
+            self._iteration = prototype.clone(robot)
+
+    def release(self) -> None:
+        """The solve is over: its buffers serve the next one."""
+        self._free.append(self._iteration)
 
     @abstractmethod
     def step(

@@ -18,6 +18,7 @@ clip.
 
 from __future__ import annotations
 
+import contextlib
 import time
 import weakref
 from collections.abc import Sequence
@@ -43,7 +44,9 @@ CONSTRAINED_STEP = 0.2  # with other constraints (collision distances): short st
 # that their linearisations hold over each one
 
 
-_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[object, ...], tuple[Controller, PoseTask]]] = (
+# per robot, frame, mode and constraints: the free controllers with their frame tasks (a
+# solve takes one and gives it back; see qpik.ik.iteration)
+_CACHE: weakref.WeakKeyDictionary[Robot, dict[tuple[object, ...], list[tuple[Controller, PoseTask]]]] = (
     weakref.WeakKeyDictionary()
 )
 
@@ -56,18 +59,36 @@ class ConstrainedQP:
         # keyed by the constraints' ids: the cached controller holds the objects themselves,
         # so an id in a key cannot be reused by another object while its entry lives
         key = (target.frame, target.position_only, *map(id, constraints))
-        cache = _CACHE.setdefault(target.robot, {})
-        if key not in cache:  # built once: a new target is a parameter, not a new problem
-            task = (PositionTask if target.position_only else FrameTask)(target.frame, lm_damping=LM)
-            task.set_target(target.pose)
-            limits = [c for c in constraints if isinstance(c, JointPositionLimits)] or [JointPositionLimits()]
-            others = [c for c in constraints if not isinstance(c, JointPositionLimits)]
-            step = JointVelocityLimits(CONSTRAINED_STEP if others else STEP)
-            controller = Controller(target.robot, [task, DampingTask(DAMPING)], [*limits, step, *others])
-            cache[key] = (controller, task)
-        self.controller, self.task = cache[key]
+        self._free = _CACHE.setdefault(target.robot, {}).setdefault(key, [])
         self.constraints = list(constraints)
+        try:
+            self.controller, self.task = self._free.pop()  # atomic: one solve per controller
+        except IndexError:  # built once per solve at a time: a new target is a parameter
+            self.controller, self.task = self._build(target)
         self.task.set_target(target.pose)
+
+    def _build(self, target: Target) -> tuple[Controller, PoseTask]:
+        """The controller of the module docstring and its frame task, with everything a
+        first attempt would otherwise build on the clock built now (the constraints'
+        measures of violation, the frame's kinematics, the first step's workspaces)."""
+        constraints = self.constraints
+        task = (PositionTask if target.position_only else FrameTask)(target.frame, lm_damping=LM)
+        task.set_target(target.pose)
+        limits = [c for c in constraints if isinstance(c, JointPositionLimits)] or [JointPositionLimits()]
+        others = [c for c in constraints if not isinstance(c, JointPositionLimits)]
+        step = JointVelocityLimits(CONSTRAINED_STEP if others else STEP)
+        controller = Controller(target.robot, [task, DampingTask(DAMPING)], [*limits, step, *others])
+        rest = target.clip(target.robot.q_neutral)
+        target.errors(rest)
+        self._inside(rest)
+        with contextlib.suppress(InfeasibleError, SolverError):
+            controller.step(rest, 1.0)
+        controller.reset()
+        return controller, task
+
+    def release(self) -> None:
+        """The solve is over: the controller serves the next one."""
+        self._free.append((self.controller, self.task))
 
     def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt:
         controller, lo, hi = self.controller, self.target.lo, self.target.hi

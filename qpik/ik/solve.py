@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
-from qpik._checks import positive, vector_fast
+from qpik._checks import finite_array, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InvalidInputError
 from qpik.ik.direct import DirectSearch
@@ -57,7 +57,6 @@ def solve_ik(
     (:mod:`qpik.ik.newton`), ``"qp"`` (:mod:`qpik.ik.qp`, the only one that takes
     ``constraints``) or ``"direct"`` (:mod:`qpik.ik.direct`).
     """
-    start = time.perf_counter()
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
     if method not in METHODS:
@@ -68,18 +67,57 @@ def solve_ik(
     limit = _restarts(restarts, timeout)
     budget_time = math.inf if timeout is None else positive(timeout, "timeout")
     budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
+    # every method checks its input here, before any work: a NaN or an inf anywhere in the
+    # target or q0 is an InvalidInputError (a rigid rotation is checked by the methods)
     goal = Target(robot, target, frame, position_only, checked=method not in ITERATED)
-    solver: Any
-    if method == "dls":
-        solver = DampedLeastSquares(goal, tol)
-    elif method == "newton":
-        solver = IteratedJacobian(goal, tol)
-    elif method == "qp":
-        solver = ConstrainedQP(goal, tol, list(constraints or ()))
-    else:
-        solver = DirectSearch(goal, tol)
-    q = robot.q_neutral if q0 is None else vector_fast(q0, (robot.n,), "q0")  # each attempt clips it
-    deadline = time.perf_counter() + budget_time  # a first solve's compilation does not count
+    q = robot.q_neutral if q0 is None else _start(q0, robot.n)  # each attempt clips it
+    solver = _SOLVERS[method](goal, tol, list(constraints or ()))
+    try:
+        # the clock starts once the method is built (compiled, or loaded, and warmed up):
+        # a first solve's compilation counts neither against the timeout nor in the time
+        start = time.perf_counter()
+        best, iterations, attempts = _attempts(solver, goal, q, start + budget_time, budget, limit, seed)
+        elapsed = time.perf_counter() - start
+    finally:
+        solver.release()
+    return IKResult(
+        best.q,  # every method keeps q within the limits
+        bool(best.converged),
+        iterations,
+        attempts,
+        best.position_error,
+        best.orientation_error,
+        elapsed,
+        method,
+    )
+
+
+class _Method(Protocol):
+    def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt: ...
+
+    def release(self) -> None: ...
+
+
+_SOLVERS: dict[str, Callable[[Target, float, list[Constraint]], _Method]] = {
+    "dls": lambda goal, tol, _: DampedLeastSquares(goal, tol),
+    "newton": lambda goal, tol, _: IteratedJacobian(goal, tol),
+    "qp": ConstrainedQP,
+    "direct": lambda goal, tol, _: DirectSearch(goal, tol),
+}
+
+
+def _attempts(
+    solver: _Method,
+    goal: Target,
+    q: np.ndarray,
+    deadline: float,
+    budget: int,
+    limit: float,
+    seed: int | None,
+) -> tuple[Attempt, int, int]:
+    """Attempts from ``q``, then from random seeds, until one converges, ``limit`` restarts
+    were made or the clock passes ``deadline``: the best attempt, the iterations of all and
+    the restarts."""
     rng: np.random.Generator | None = None  # made on the first restart (it costs ~30 µs)
     best: Attempt | None = None
     iterations, attempts = 0, 0
@@ -91,21 +129,18 @@ def solve_ik(
         ):
             best = result
         if result.converged or attempts >= limit or time.perf_counter() > deadline:
-            break
+            return best, iterations, attempts
         attempts += 1
         rng = np.random.default_rng(seed) if rng is None else rng
         q = goal.seed(rng)
-    assert best is not None
-    return IKResult(
-        best.q,  # every method keeps q within the limits
-        bool(best.converged),
-        iterations,
-        attempts,
-        best.position_error,
-        best.orientation_error,
-        time.perf_counter() - start,
-        method,
-    )
+
+
+def _start(q0: Any, n: int) -> np.ndarray:
+    """``q0`` as a float64 vector of n, finite (a sum reaches any NaN or inf: ~0.3 µs)."""
+    q = vector_fast(q0, (n,), "q0")
+    if not math.isfinite(sum(q.tolist())):
+        finite_array(q, "q0")
+    return q
 
 
 def _restarts(restarts: bool | int, timeout: float | None) -> float:
