@@ -144,30 +144,30 @@ def _folder_in_its_place(library: Path) -> None:
     (library / "x").write_text("")
 
 
+# each group damages the cache's libraries one way each (the probe's robot has five)
 DAMAGES = {
-    "truncated to 10 %": _truncate(0.10),
-    "truncated to 40 %": _truncate(0.40),
-    "truncated to 75 %": _truncate(0.75),
-    "truncated to 75 %, record forged": _truncate(0.75, forge=True),
-    "truncated to 98 %, record forged": _truncate(0.98, forge=True),
-    "zero-length": _truncate(0.0),
-    "zero-length, record forged": _truncate(0.0, forge=True),
-    "garbage": _garbage(forge=False),
-    "garbage, record forged": _garbage(forge=True),
-    "another machine's": _foreign,
-    "no record": _no_record,
-    "an unreadable record": _bad_record,
+    "truncated": [
+        _truncate(0.10),
+        _truncate(0.40),
+        _truncate(0.75),
+        _truncate(0.75, forge=True),  # a record that matches: the ELF check catches it
+        _truncate(0.98, forge=True),
+    ],
+    "empty or garbage": [_truncate(0.0), _truncate(0.0, forge=True), _garbage(False), _garbage(True)],
+    "foreign or without a record": [_foreign, _no_record, _bad_record],
 }
 
 
 @pytest.mark.parametrize("damage", list(DAMAGES))
-def test_a_damaged_library_is_rebuilt_once_and_said_once(
+def test_damaged_libraries_are_rebuilt_and_said_once(
     damage: str, warm: Path, expected: np.ndarray, tmp_path: Path
 ) -> None:
     cache = tmp_path / "cache"
     shutil.copytree(warm, cache)
-    for library in _libraries(cache):
-        DAMAGES[damage](library)
+    libraries = _libraries(cache)
+    assert len(libraries) >= len(DAMAGES[damage])
+    for harm, library in zip(DAMAGES[damage], libraries, strict=False):
+        harm(library)
     result, warnings = _run(cache)
     assert result["mode"] == "compiled"
     np.testing.assert_array_equal(result["pose"], expected)
@@ -175,6 +175,9 @@ def test_a_damaged_library_is_rebuilt_once_and_said_once(
     again, warnings = _run(cache)  # the rebuilt libraries load without a word
     assert again["mode"] == "compiled" and warnings == []
     np.testing.assert_array_equal(again["pose"], expected)
+    for library in libraries:  # each one matches its record again
+        _, digest = _record(library).read_text().split()
+        assert hashlib.sha256(library.read_bytes()).hexdigest() == digest
 
 
 def test_a_folder_where_a_library_should_be_is_worked_around(
