@@ -3,11 +3,17 @@ r"""Build phase: every task and constraint composed into ONE compiled CasADi fun
 For tasks grouped by priority level :math:`k` the function returns
 
 .. math::
-   H_k = \sum_{i\in k} A_i^T W_i A_i + \big(\varepsilon + \textstyle\sum_{i\in k}\lambda_i\big) I,
+   H_k = \sum_{i\in k} A_i^T W_i A_i + \big(\varepsilon + \textstyle\sum_{i\in k}\lambda_i
+   + \sum_{j<k}\Lambda_j\big) I,
    \qquad g_k = -\sum_{i\in k} A_i^T W_i b_i
 
 (the QP :math:`\min \tfrac12\dot q^T H_k\dot q + g_k^T\dot q` is the sum of the tasks'
-least-squares terms, see :mod:`qpik.tasks.base`), and for every lower level
+least-squares terms, see :mod:`qpik.tasks.base`; :math:`\Lambda_j` is the damping of the
+tasks of level j, :math:`\lambda_i` summed over them: a level inherits the
+Levenberg–Marquardt damping of the levels above, so that while they are far from their
+goal, as at an unreachable target, it acts only as gently as they do; without it the
+Panda's posture at priority 1 drove its null space at the joints' full 2.2 rad/s,
+reversing ~700 times a second, under a frame task 3 m out of reach), and for every lower level
 :math:`k \ge 1` the rows that freeze the levels above it: with
 :math:`S_j = W_j^{1/2} A_j`, an orthonormal basis :math:`Z_k` of the row space of the
 stacked :math:`S_j, j < k` (modified Gram–Schmidt, dropping every row whose
@@ -270,10 +276,12 @@ class Problem:
         if self.rows:
             outputs |= dict(zip(("C", "l", "u"), rows, strict=True))
         above: list[ca.SX] = []  # S_j of the levels above
+        inherited = ca.SX(0.0)  # the damping of the levels above
         for k, priority in enumerate(self.priorities):
             level = [terms[id(t)] for t in self.tasks if t.priority == priority]
-            H, g, S = _level_terms(level, q.numel(), regularization)
-            outputs |= {f"H{k}": H, f"g{k}": g}
+            H, g, S, damping = _level_terms(level, q.numel(), regularization)
+            outputs |= {f"H{k}": H + inherited * ca.SX.eye(q.numel()), f"g{k}": g}
+            inherited += damping
             if k:
                 Z, keep = orthonormal_rows(ca.vertcat(*above))
                 pattern = ca.dot(keep, ca.DM([2.0**i for i in range(keep.numel())]))
@@ -457,8 +465,10 @@ def _row_limit(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[np.ndarra
     return mask, (sum(limits) if limits else None)
 
 
-def _level_terms(terms: list[TaskObjective], n: int, regularization: float) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """H, g and the stacked weighted rows S of one level."""
+def _level_terms(
+    terms: list[TaskObjective], n: int, regularization: float
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """H, g, the stacked weighted rows S and the tasks' damping of one level."""
     H = ca.SX.zeros(n, n)
     g = ca.SX.zeros(n)
     damping = ca.SX(regularization)
@@ -469,7 +479,7 @@ def _level_terms(terms: list[TaskObjective], n: int, regularization: float) -> t
         g -= WA.T @ term.b
         damping += term.damping
         stacked.append(ca.diag(ca.sqrt(term.weight)) @ term.A)
-    return H + damping * ca.SX.eye(n), g, ca.vertcat(*stacked)
+    return H + damping * ca.SX.eye(n), g, ca.vertcat(*stacked), damping - regularization
 
 
 def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX]:
