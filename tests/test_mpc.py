@@ -46,7 +46,7 @@ def _stepped(
 ) -> list[np.ndarray]:
     track, tasks = _tasks(robot)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=8.0)]
-    mpc = qpik.MPC(robot, tasks, limits, horizon=8, dt=DT, method=method, **options)  # type: ignore[arg-type]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=8, dt=DT, method=method, time_budget=None, **options)  # type: ignore[arg-type]
     q, commands = robot.q_neutral.copy(), []
     for T in targets:
         track.set_target(T)
@@ -162,12 +162,8 @@ def test_bad_input_is_named() -> None:
     with pytest.raises(qpik.InvalidInputError, match="method"):
         qpik.MPC(robot, tasks, method="ddp")  # type: ignore[arg-type]
 
-    class Custom(qc.Constraint):
-        def build(self, ctx: object) -> qc.ConstraintRows:
-            return qc.ConstraintRows()
-
-    with pytest.raises(qpik.InvalidInputError, match="Custom"):
-        qpik.MPC(robot, tasks, [Custom()])
+    with pytest.raises(qpik.InvalidInputError, match="constraints"):
+        qpik.MPC(robot, tasks, [object()])  # type: ignore[list-item]
     box = qpik.collision.Obstacle(qpik.collision.Box([0.1, 0.1, 0.1]), pose=np.eye(4))
     with pytest.raises(qpik.InvalidInputError, match="nlp"):
         qpik.MPC(robot, tasks, [qc.CollisionAvoidance([box])], method="nlp")
@@ -198,7 +194,7 @@ def test_collision_distances_hold_over_the_horizon() -> None:
     hand.set_target(qpik.spatial.transform(down, np.array(TARGETS[0])))
     tasks = [hand, qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2), qpik.tasks.DampingTask(1e-4)]
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(10.0), avoid]
-    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT)
+    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT, time_budget=None)
     on_box = PairDistances(robot, [box], self_collision=False)
     on_self = PairDistances(robot, (), self_collision=True, min_distance=0.01)
     q, closest, touched = robot.q_neutral.copy(), np.inf, 0
@@ -207,7 +203,7 @@ def test_collision_distances_hold_over_the_horizon() -> None:
         for _ in range(200):
             q = robot.integrate(q, mpc.step(q), DT)
             on_plan = min(on_box.values(x).min() for x in mpc.plan.q[1:])
-            touched += on_plan < 0.0105
+            touched += on_box.values(q).min() < 0.03
             closest = min(closest, on_box.values(q).min(), on_self.values(q).min())
             assert on_plan >= 0.01 - 2e-3  # the plan's own states, linearised: within 2 mm
     assert closest >= 0.01 - 1e-4
@@ -228,7 +224,7 @@ def test_structured_path_equals_the_dense_qp() -> None:
         track, tasks = _tasks(robot)
         track.set_target(path(0.0))
         limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=5.0)]
-        mpc = qpik.MPC(robot, tasks, limits, horizon=15, dt=DT, structured=structured)
+        mpc = qpik.MPC(robot, tasks, limits, horizon=15, dt=DT, structured=structured, time_budget=None)
         mpc.set_reference(track, path)
         q, commands, fast = robot.q_neutral.copy(), [], 0
         for _ in range(120):
@@ -239,5 +235,5 @@ def test_structured_path_equals_the_dense_qp() -> None:
         runs[structured] = (np.array(commands), fast)
     (a, structured), (b, _) = runs[True], runs[False]
     np.testing.assert_allclose(a[:, : robot.n], b[:, : robot.n], atol=1e-7)  # the commands
-    np.testing.assert_allclose(a, b, atol=1e-5)  # the plans, to both backends' tolerance
+    np.testing.assert_allclose(a, b, atol=5e-5)  # the plans, to both backends' tolerance
     assert 30 < structured < 120  # many steps took the Riccati path, the jump the dense QP

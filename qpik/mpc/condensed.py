@@ -14,36 +14,41 @@ with :math:`T_i = \sum_{k>i}\beta_k M_k` (running sums of the stages' Gauss–Ne
 blocks, :math:`\beta_k = 1` except the terminal weight at k = N). The constraint
 matrix is constant:
 
-- positions, every stage k = 1..N: :math:`\min(q_{lo}, q_0) \le q_0 + \Delta t\sum_{i<k}
-  u_i \le \max(q_{hi}, q_0)` (a start past a limit may stay or come back, as with the
-  per-step controller);
+- the first input: the bounds of every constraint at the current state after the last
+  command (:meth:`~qpik.mpc.terms.StageTerms.box`: the per-step controller's box,
+  braking room included);
+- positions, every predicted state k = 2..N: :math:`\min(q_{lo}, q_0) \le q_0 + \Delta
+  t\sum_{i<k} u_i \le \max(q_{hi}, q_0)` (a start past a limit may stay or come back, as
+  with the per-step controller; the first state is the first input's box);
 - rates: bounds :math:`|u_i| \le v`;
-- rate changes: :math:`|u_i - u_{i-1}| \le a\Delta t`, the first against the previous
-  command (a bound on :math:`u_0`);
+- rate changes: :math:`|u_i - u_{i-1}| \le a\Delta t` for i ≥ 1;
 - stopping room at the end of the horizon, for joints with rate, acceleration and
   position limits: :math:`q_{lo} \le x_N + (v/a)\,u_{N-1} \le q_{hi}`. A joint at rate
   :math:`u` needs at most :math:`u^2/2a \le u\,v/a` to stop, so every plan ends where
   the arm can still brake within its limits, and the last plan shifted by one stage
   (ending in one braking step) satisfies the next QP: the horizon stays feasible.
+
+The joint structure (q_lo, q_hi, v, a) is what the constraints' bounds say in those forms
+(:mod:`qpik.mpc.terms`); rows of other kinds come after these (``extra_rows``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from qpik.mpc.limits import HorizonLimits
 from qpik.mpc.stage import StageModel
+from qpik.mpc.terms import JointStructure
 from qpik.solvers.base import QP
 
 
 class CondensedQP:
     """The QP of the module docstring for a horizon of ``N`` stages; :meth:`update` writes
-    it in place for the current state, previous command and plan, :meth:`relax` drops
-    the rate-change and stopping rows (see :class:`~qpik.MPC`). ``extra_rows`` more rows
-    at the end are left to others (:mod:`qpik.mpc.collision_rows`)."""
+    it in place for the current state, the first input's box and the plan, :meth:`relax`
+    drops the predicted rate-change and stopping rows (see :class:`~qpik.MPC`).
+    ``extra_rows`` more rows at the end are left to others (:class:`~qpik.MPC`)."""
 
     def __init__(
-        self, n: int, N: int, dt: float, limits: HorizonLimits, terminal_weight: float, extra_rows: int = 0
+        self, n: int, N: int, dt: float, limits: JointStructure, terminal_weight: float, extra_rows: int = 0
     ) -> None:
         self.n, self.N, self.dt, self.limits = n, N, dt, limits
         size = N * n
@@ -62,7 +67,7 @@ class CondensedQP:
         braked = np.flatnonzero(np.isfinite(limits.a))
         stopping = np.intersect1d(np.intersect1d(positioned, braked), np.flatnonzero(np.isfinite(limits.v)))
         rows: list[np.ndarray] = []
-        for k in range(1, N + 1):  # positions after k inputs
+        for k in range(2, N + 1):  # positions after k inputs (the first: the first input's box)
             for j in positioned:
                 row = np.zeros(size)
                 row[j : k * n : n] = dt
@@ -80,7 +85,7 @@ class CondensedQP:
             row[(N - 1) * n + j] += limits.v[j] / limits.a[j]
             rows.append(row)
         self._fixed = len(rows)
-        rows += [np.zeros(size)] * extra_rows  # written by others (collision rows), after these
+        rows += [np.zeros(size)] * extra_rows  # written by others, after these
         C = np.array(rows) if rows else np.zeros((0, size))
         self._positioned, self._stopping = positioned, stopping
         self.qp = QP(
@@ -97,9 +102,11 @@ class CondensedQP:
         self.qp.l[self._fixed :], self.qp.u[self._fixed :] = -np.inf, np.inf
         self._change_step = np.tile(limits.a[braked] * dt, N - 1)
 
-    def update(self, q0: np.ndarray, qd_prev: np.ndarray, plan: np.ndarray, stage: StageModel) -> None:
-        """Write H, g and the state-dependent bounds for the state ``q0``, the previous
-        command and the linearisation plan (N+1, n), from ``stage`` evaluated along it."""
+    def update(
+        self, q0: np.ndarray, first: tuple[np.ndarray, np.ndarray], plan: np.ndarray, stage: StageModel
+    ) -> None:
+        """Write H, g and the state-dependent bounds for the state ``q0``, the first input's
+        box (lb, ub) and the linearisation plan (N+1, n), from ``stage`` evaluated along it."""
         N, n, dt, lim, qp = self.N, self.n, self.dt, self.limits, self.qp
         beta = self.beta
         M = stage.M[1:]
@@ -114,13 +121,13 @@ class CondensedQP:
         Md = np.einsum("kij,kj->ki", M, offset)
         w = beta[:, None] * (stage.v[1:] + Md)
         qp.g.reshape(N, n)[...] = -np.cumsum(w[::-1], axis=0)[::-1] / dt - stage.r[:N]
-        qp.lb[:n], qp.ub[:n] = self.first_box(q0, qd_prev, relaxed=False)
+        qp.lb[:n], qp.ub[:n] = first
         p = self._positioned
         low = np.minimum(lim.lo[p] - q0[p], 0.0)
         high = np.maximum(lim.hi[p] - q0[p], 0.0)
-        if p.size:
-            qp.l[: self._positions].reshape(N, p.size)[...] = low
-            qp.u[: self._positions].reshape(N, p.size)[...] = high
+        if p.size and N > 1:
+            qp.l[: self._positions].reshape(N - 1, p.size)[...] = low
+            qp.u[: self._positions].reshape(N - 1, p.size)[...] = high
         change = slice(self._positions, self._changes)
         qp.l[change], qp.u[change] = -self._change_step, self._change_step
         s = self._stopping
@@ -128,13 +135,11 @@ class CondensedQP:
         qp.l[stop] = np.minimum(lim.lo[s] - q0[s], 0.0)
         qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
 
-    def relax(self, q0: np.ndarray) -> None:
-        """Drop the rate-change rows, the stopping rows and the first input's rate-change
-        bound (positions and rates stay: U = 0 then satisfies every row)."""
-        n, qp = self.n, self.qp
+    def relax(self) -> None:
+        """Drop the predicted rate-change rows and the stopping rows (the first input's box,
+        positions and rates stay: any first input in its box, then rest, satisfies them)."""
         dropped = slice(self._positions, self._fixed)
-        qp.l[dropped], qp.u[dropped] = -np.inf, np.inf
-        qp.lb[:n], qp.ub[:n] = self.first_box(q0, np.zeros(n), relaxed=True)
+        self.qp.l[dropped], self.qp.u[dropped] = -np.inf, np.inf
 
     @property
     def extra(self) -> slice:
@@ -153,16 +158,3 @@ class CondensedQP:
         Ru = np.matmul(stage.R[:N], inputs[:, :, None])[:, :, 0] + stage.damping[:N, None] * inputs
         rates = float(np.sum(inputs * (0.5 * Ru - stage.r[:N])))
         return float(self.beta @ state) + dt**2 * rates
-
-    def first_box(self, q0: np.ndarray, qd_prev: np.ndarray, relaxed: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds of the first input, as a box: its rates and the position after one
-        step (hard), and within a·Δt of the previous command unless ``relaxed``. Where a
-        rounding-sized excess of the last plan leaves the two without overlap, the rate
-        change yields: a joint is never commanded past its limits."""
-        dt, lim = self.dt, self.limits
-        lo = np.maximum(-lim.v, np.minimum(lim.lo - q0, 0.0) / dt)
-        hi = np.minimum(lim.v, np.maximum(lim.hi - q0, 0.0) / dt)
-        if relaxed:
-            return lo, hi
-        lo_a, hi_a = qd_prev - lim.a * dt, qd_prev + lim.a * dt
-        return np.maximum(lo, np.minimum(lo_a, hi)), np.minimum(hi, np.maximum(hi_a, lo))

@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from qpik.mpc.limits import HorizonLimits
 from qpik.mpc.riccati import BoxLQ
 from qpik.mpc.stage import StageModel
+from qpik.mpc.terms import JointStructure
 
 
 class HorizonLQ:
@@ -34,7 +34,7 @@ class HorizonLQ:
     the limits fit neither form (acceleration limits on some joints only) or there is
     no C compiler."""
 
-    def __init__(self, n: int, N: int, dt: float, limits: HorizonLimits) -> None:
+    def __init__(self, n: int, N: int, dt: float, limits: JointStructure) -> None:
         self.n, self.N, self.dt, self.limits = n, N, dt, limits
         finite = np.isfinite(limits.a)
         self.braked = bool(finite.all())
@@ -45,9 +45,9 @@ class HorizonLQ:
             A, B = I, dt * I
         self.box = BoxLQ(N, A, B)
         self.usable = self.box.available and (self.braked or not finite.any())
+        self._step = limits.a * dt if self.braked else limits.v
         if self.usable:
-            step = limits.a * dt if self.braked else limits.v
-            self.box.lo[...], self.box.hi[...] = -step, step
+            self.box.lo[...], self.box.hi[...] = -self._step, self._step
         stop = np.isfinite(limits.v) & (np.isfinite(limits.lo) | np.isfinite(limits.hi))
         self._stop = np.where(stop, limits.v / np.where(finite, limits.a, 1.0), 0.0)
         self._state, self._rate = np.zeros(n), np.zeros(n)  # implied()'s inputs, bound once
@@ -67,13 +67,27 @@ class HorizonLQ:
         return bool(library.qpik_box_implied(self.n, self.N, self.dt, int(self.braked), *self._implied_args))
 
     def solve(
-        self, q0: np.ndarray, qd_prev: np.ndarray, guess: np.ndarray, stage: StageModel
+        self,
+        q0: np.ndarray,
+        qd_prev: np.ndarray,
+        first: tuple[np.ndarray, np.ndarray],
+        guess: np.ndarray,
+        stage: StageModel,
     ) -> tuple[np.ndarray, float] | None:
-        """The optimal inputs (N, n) and the Gauss–Newton model's cost (the horizon's units),
+        r"""The optimal inputs (N, n) and the Gauss–Newton model's cost (the horizon's units),
         for the stage terms evaluated along the plan the stage model holds (its ``scale``
-        holding :math:`\beta_k/\\Delta t^2`), warm-started from ``guess`` (N, n); None when
-        the warm start is crowded at the bounds or the method did not converge."""
+        holding :math:`\beta_k/\Delta t^2`), the first input within its box ``first``
+        (lb, ub), warm-started from ``guess`` (N, n); None when the box leaves the first
+        input no room, the warm start is crowded at the bounds or the method did not
+        converge."""
         n, N, box = self.n, self.N, self.box
+        low, high = first
+        if self.braked:
+            low, high = low - qd_prev, high - qd_prev
+        box.lo[0] = np.maximum(-self._step, low)
+        box.hi[0] = np.minimum(self._step, high)
+        if np.any(box.lo[0] > box.hi[0]):
+            return None
         if self.braked:
             box.Q[:, :n, :n], box.Q[:, n:, n:] = stage.Qx[1:], stage.D[:N]
             box.q[:, :n], box.q[:, n:] = stage.qx[1:], stage.r[:N]

@@ -4,52 +4,64 @@ A kinematic model predictive controller: states :math:`q_0..q_N`, inputs (joint 
 :math:`\dot q_0..\dot q_{N-1}`, :math:`q_{k+1} = q_k + \Delta t\,\dot q_k`. Every task
 with an error contributes :math:`\tfrac12 w\|e(q_k)\|^2` at stages 1..N (the terminal
 stage times ``terminal_weight``), rate tasks (:class:`~qpik.tasks.DampingTask`, …)
-their per-step terms on every input, and the joint limits hold on every stage
-(:mod:`qpik.mpc.limits`, :mod:`qpik.mpc.condensed`). Priorities become weight ratios
-(:data:`~qpik.mpc.stage.PRIORITY_RATIO` per level). A task's ``gain``,
-``lm_damping`` and feed-forward twist belong to the per-step controller: the horizon itself decides how
+their per-step terms on every input. Priorities become weight ratios
+(:data:`~qpik.mpc.stage.PRIORITY_RATIO` per level). A task's ``gain``, ``lm_damping``
+and feed-forward twist belong to the per-step controller: the horizon itself decides how
 fast an error closes, and :meth:`MPC.set_reference` tells it where targets go.
+
+Constraints, any that a :class:`~qpik.Controller` takes, act through their own build on
+every stage (:mod:`qpik.mpc.terms`): stage k's input obeys the constraint's bounds and
+rows at stage k's state after the input before it. The first stage's are exact (the
+per-step controller's box and rows at the current state); the later stages' are read
+along the plan, joint position, rate and rate-change limits exactly, the rest
+linearised. After every solve the plan is *repaired*: run forward from the current
+state, each input clipped into its stage's exact bounds at the state reached
+(:meth:`~qpik.mpc.terms.StageTerms.repair`). So every plan keeps every bound on every
+stage exactly, and the next step's QP, linearised along this plan shifted by one stage
+(its last input braked), has the shifted plan among its solutions' candidates: a plan at
+a solver's tolerance never leaves the next QP without a feasible point.
 
 Methods:
 
 - ``"rti"`` (default): the real-time iteration (Diehl et al.). One Gauss–Newton QP per
-  step, linearised along the last plan shifted by one stage. When no collision row is in
-  range and the input bounds imply every other row (far from the position limits, rates
-  that cannot reach their limits within the horizon), the QP is a box-bounded LQ problem
-  and is solved in O(N) by projected Newton with a Riccati recursion
-  (:mod:`qpik.mpc.lq`, :mod:`qpik.mpc.riccati`; ``structured=False`` turns this off).
-  Otherwise it is condensed onto the inputs and solved by a qpik backend (default
-  qpOASES, hot-started from its last active set and factorisation: on this dense QP,
-  replayed at N = 20, 0.48 ms against daqp's 1.28 and proxsuite's 0.57). Both are exact;
-  ``last.structured`` says
-  which ran. The dynamics and constraints are linear, so one QP per step is exact in
-  all but the cost's curvature.
+  step, linearised along the last plan shifted by one stage. When every row besides the
+  joint structure is implied by the input bounds and the structure itself is (far from
+  the position limits, rates that cannot reach their limits within the horizon), the QP
+  is a box-bounded LQ problem, solved in O(N) by projected Newton with a Riccati
+  recursion (:mod:`qpik.mpc.lq`, :mod:`qpik.mpc.riccati`; ``structured=False`` turns
+  this off). Otherwise it is condensed onto the inputs and solved by a qpik backend
+  (default qpOASES, hot-started). ``last.structured`` says which ran.
 - ``"sqp"``: the same QPs iterated from the shifted plan until the inputs change by
-  less than ``tolerance`` (Gauss–Newton SQP: it converges to the NLP's solution).
-- ``"nlp"``: the full nonlinear program with ipopt (:mod:`qpik.mpc.nlp`), the reference.
+  less than ``tolerance`` (Gauss–Newton SQP).
+- ``"nlp"``: the full nonlinear program with ipopt (:mod:`qpik.mpc.nlp`), the reference;
+  for constraints whose terms are joint limits alone.
 
 With a horizon of one stage, ``"rti"`` is the per-step :class:`~qpik.Controller`
-(same tasks, weights, position and velocity limits, gain ``None``): its cost is
-the per-step QP's times :math:`\Delta t^2`.
+(same tasks, weights and constraints, gain ``None``): its cost is the per-step QP's
+times :math:`\Delta t^2`.
 
-Collision avoidance: each :class:`~qpik.constraints.CollisionAvoidance` adds, on every
-stage, the distance rows of the pairs in range, linearised along the plan (at most
-``rows_per_stage`` per stage and constraint; :mod:`qpik.mpc.collision_rows`); rti and
-sqp only.
+Infeasibility, in this order, each saying so in ``last.status``: rows whose demand
+exceeds their hard floor (a collision pair's way back out) are cut to the floor
+(``last.softened``); then the predictions are dropped for that step (the rate-change,
+stopping and other rows past the first stage; ``last.relaxed``), which leaves the first
+stage's box and rows, positions and rates: any first input in its box, then rest,
+satisfies them; then the first stage's rows of a constraint that may be relaxed
+(``on_infeasible="relax"``) admit the most the box allows; else
+:class:`~qpik.InfeasibleError`. The first input always keeps its box: positions, rates,
+accelerations against the last command and braking room (it brakes as hard as the box
+allows, no harder).
 
-Infeasibility: when the constraints admit no plan (a rate limit lowered below the
-current command, say), the rate-change and stopping rows and the collision rows past
-the first stage are dropped for that step and ``last.relaxed`` is set; positions and
-rates always hold. A command never leaves
-the first stage's limits (a backend's tolerance-sized overshoot is projected back).
+Time: with ``time_budget`` (s, default Δt/2), a constrained QP that qpOASES cannot finish
+within the budget left is abandoned, and the step returns the last plan's next input
+(the shifted plan, repaired into the current box: feasible by construction); ``last.status``
+says so.
 """
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -57,16 +69,17 @@ import numpy as np
 
 from qpik._checks import joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
-from qpik.constraints.collision_avoidance import CollisionAvoidance
-from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
-from qpik.mpc.collision_rows import HorizonCollision
+from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.mpc.budget import BudgetedQpoases, OverBudgetError
 from qpik.mpc.condensed import CondensedQP
-from qpik.mpc.limits import horizon_limits
+from qpik.mpc.horizon_rows import HorizonRows
 from qpik.mpc.lq import HorizonLQ
 from qpik.mpc.nlp import HorizonNLP
 from qpik.mpc.stage import StageModel
+from qpik.mpc.terms import StageTerms
 from qpik.robot import Robot
 from qpik.solvers import make_solver
+from qpik.solvers.base import QPSolver
 from qpik.tasks.base import Task
 
 Method = Literal["rti", "sqp", "nlp"]
@@ -86,12 +99,14 @@ class Plan:
 
 @dataclass
 class MPCInfo:
-    """What the last step did: the backend's ``status``, QP ``iterations`` summed over the
-    step's QPs (or ipopt's), the ``qps`` solved and how many of them by the
-    structure-exploiting path (``structured``, :mod:`qpik.mpc.lq`), the step's wall
-    ``solve_time`` (s), the plan's ``cost`` (the horizon's objective, the Gauss–Newton
-    model's for rti/sqp), whether rows were ``relaxed``, and the norm of each error
-    task's error at the current state (``errors``, a copy)."""
+    """What the last step did: ``status`` (the backend's, and what the step had to give up),
+    QP ``iterations`` summed over the step's QPs (or ipopt's), the ``qps`` solved and how
+    many of them by the structure-exploiting path (``structured``, :mod:`qpik.mpc.lq`),
+    the step's wall ``solve_time`` (s), the plan's ``cost`` (the horizon's objective, the
+    Gauss–Newton model's for rti/sqp), whether demands were cut to their floors
+    (``softened``), predictions or rows ``relaxed``, the step ran out of its time budget
+    (``fallback``), and the norm of each error task's error at the current state
+    (``errors``, a copy)."""
 
     status: str = "not run"
     iterations: int = 0
@@ -100,16 +115,38 @@ class MPCInfo:
     solve_time: float = 0.0
     cost: float = math.nan
     relaxed: bool = False
+    softened: bool = False
+    fallback: bool = False
     errors: np.ndarray | None = None
 
 
 Reference = Callable[[float], Any] | np.ndarray
+Box = tuple[np.ndarray, np.ndarray]  # lower and upper bounds
 
 
 class MPC:
     """Receding-horizon controller over ``horizon`` stages of ``dt`` seconds (see the
     module docstring). ``mpc.step(q)`` returns the first input :math:`\\dot q_0`;
-    ``mpc.plan`` is the whole predicted motion; ``mpc.last`` what the step did."""
+    ``mpc.plan`` is the whole predicted motion; ``mpc.last`` what the step did.
+
+    Args:
+        robot: the arm.
+        tasks: its tasks (at least one).
+        constraints: any qpik constraints (their builds act on every stage).
+        horizon: N, the number of stages (≥ 1).
+        dt: the stage length (s).
+        method: ``"rti"``, ``"sqp"`` or ``"nlp"``.
+        solver: the backend of the constrained QPs (any qpik backend name).
+        terminal_weight: the last stage's weight on the state terms.
+        regularization: ε, on every input.
+        max_iterations: sqp's QPs per step at most.
+        tolerance: sqp's stopping change of the inputs (rad/s).
+        rows_per_stage: the most binding rows (beyond the joint structure) kept per
+            predicted stage; the first stage keeps all of its own.
+        structured: allow the O(N) box-LQ path.
+        time_budget: s per step for the constrained QP (qpOASES), default dt/2; None for
+            no limit.
+    """
 
     def __init__(
         self,
@@ -126,54 +163,63 @@ class MPC:
         tolerance: float = 1e-9,
         rows_per_stage: int = 6,
         structured: bool = True,
+        time_budget: float | Literal["default"] | None = "default",
     ) -> None:
+        self._check(robot, horizon, method, rows_per_stage)
+        self.tasks, self.constraints = list(tasks), list(constraints)
+        _check_tasks(self.tasks, self.constraints)
+        self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
+        self._shape = (robot.n,)
+        self.robot, self.horizon, self.method = robot, horizon, method
+        self.dt = positive(dt, "dt")
+        self.max_iterations = int(positive(max_iterations, "max_iterations"))
+        self.tolerance = positive(tolerance, "tolerance")
+        self.time_budget = (
+            self.dt / 2
+            if time_budget == "default"
+            else (None if time_budget is None else positive(time_budget, "time_budget"))
+        )
+        self.terms = StageTerms(robot, self.constraints, self.dt, horizon)
+        structure = self.terms.structure
+        self.stage = StageModel(
+            robot, self.tasks, self.dt, horizon + 1, positive(regularization, "regularization")
+        )
+        self.rows = HorizonRows(self.terms, horizon, rows_per_stage)
+        if method == "nlp" and (self.terms.row_count or self.terms.numeric):
+            raise InvalidInputError(
+                "method='nlp' takes constraints of joint limits alone (rows such as CollisionAvoidance's "
+                "need 'rti' or 'sqp')"
+            )
+        self.condensed = CondensedQP(
+            robot.n,
+            horizon,
+            self.dt,
+            structure,
+            positive(terminal_weight, "terminal_weight"),
+            self.rows.capacity,
+        )
+        self.solver: QPSolver = (
+            BudgetedQpoases(self.time_budget)
+            if solver == "qpoases" and self.time_budget is not None
+            else make_solver(solver)
+        )
+        self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
+        self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
+        self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
+        self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
+        self.last = MPCInfo()
+        self.reset()
+
+    @staticmethod
+    def _check(robot: Robot, horizon: int, method: str, rows_per_stage: int) -> None:
         if not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
         if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
             raise InvalidInputError(f"horizon must be an integer >= 1, got {horizon!r}")
         if method not in METHODS:
             raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
-        self.tasks, self.constraints = list(tasks), list(constraints)
-        self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
-        self._shape = (robot.n,)
-        self._idle = [True]  # the step's token (see step)
-        if not self.tasks:
-            raise InvalidInputError("an MPC needs at least one task")
-        for task in self.tasks:
-            if not isinstance(task, Task):
-                raise InvalidInputError(f"tasks must be qpik tasks, got {task!r}")
-        self.robot, self.horizon, self.method = robot, horizon, method
-        self.dt = positive(dt, "dt")
-        self.max_iterations = int(positive(max_iterations, "max_iterations"))
-        self.tolerance = positive(tolerance, "tolerance")
-        limits = horizon_limits(robot, self.constraints)
-        self.stage = StageModel(
-            robot, self.tasks, self.dt, horizon + 1, positive(regularization, "regularization")
-        )
         if not isinstance(rows_per_stage, int) or isinstance(rows_per_stage, bool) or rows_per_stage < 1:
             raise InvalidInputError(f"rows_per_stage must be an integer >= 1, got {rows_per_stage!r}")
-        self.collisions = [
-            HorizonCollision(robot, c, horizon, self.dt, rows_per_stage)
-            for c in self.constraints
-            if isinstance(c, CollisionAvoidance)
-        ]
-        if self.collisions and method == "nlp":
-            raise InvalidInputError("method='nlp' does not take CollisionAvoidance; use 'rti' or 'sqp'")
-        self.condensed = CondensedQP(
-            robot.n,
-            horizon,
-            self.dt,
-            limits,
-            positive(terminal_weight, "terminal_weight"),
-            sum(c.rows for c in self.collisions),
-        )
-        self.solver = make_solver(solver)
-        self.lq = HorizonLQ(robot.n, horizon, self.dt, limits) if structured else None
-        self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
-        self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
-        self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
-        self.last = MPCInfo()
-        self.reset()
 
     # -- state -------------------------------------------------------------------------------
 
@@ -208,7 +254,7 @@ class MPC:
             values: Reference = targets
         else:
             name, values = task.stage_targets(targets, self.horizon)
-        self._references[id(task)] = (task, index, task._slices[name], values)
+        self._references[id(task)] = (task, index, _slice_of(task, name), values)
 
     def clear_reference(self, task: Task) -> None:
         """Back to the task's own target over the whole horizon."""
@@ -226,24 +272,7 @@ class MPC:
     # -- the step ----------------------------------------------------------------------------
 
     def step(self, q: Any) -> np.ndarray:
-        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``.
-
-        One step at a time: a call from another thread while a step runs raises
-        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
-        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
-        try:
-            idle.pop()
-        except IndexError:
-            raise ConcurrentUseError(
-                "MPC.step was called while another thread's step on this MPC was running; an MPC "
-                "steps for one thread at a time: give each thread its own, or hold a lock around step"
-            ) from None
-        try:
-            return self._step(q)
-        finally:
-            idle.append(True)
-
-    def _step(self, q: Any) -> np.ndarray:
+        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``."""
         q = vector_fast(q, self._shape, "q")
         if not math.isfinite(float(q @ q)):  # NaN or inf somewhere: say where
             joint_vector(q, self.robot.n)
@@ -252,22 +281,47 @@ class MPC:
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
         start = time.perf_counter()
+        self._deadline = math.inf if self.time_budget is None else start + self.time_budget
         last = self.last
-        last.iterations, last.qps, last.structured, last.relaxed = 0, 0, 0, False
+        last.iterations, last.qps, last.structured = 0, 0, 0
+        last.relaxed = last.softened = last.fallback = False
+        self.terms.prepare(q)
         self._fill_parameters()
-        guess = np.empty_like(self._inputs)  # the last plan shifted by one stage, then rest
-        guess[:-1], guess[-1] = self._inputs[1:], 0.0
-        inputs = self._solve_nlp(q, guess) if self._nlp is not None else self._solve_qps(q, guess)
-        # a structured step's first input is inside its box by construction (the rate
-        # change clipped, every other row implied); a dense one is checked and projected
-        qd = inputs[0].copy() if last.structured else self._first(q, inputs[0])
-        inputs[0] = qd
-        self._inputs = inputs
-        self._states = self._rollout(q, inputs, np.empty((self.horizon + 1, self.robot.n)))
+        first = self._first_box(q)
+        guess = self._shifted(q)
+        if self._nlp is not None:
+            inputs = self._solve_nlp(q, first, guess)
+        else:
+            inputs = self._solve_qps(q, first, guess)
+        self._inputs, self._states = inputs, self.terms.repair(q, self._previous, inputs)[1]
+        qd = inputs[0].copy()
         self._previous = qd.copy()
         self.time += self.dt
         last.solve_time = time.perf_counter() - start
-        return qd.copy()
+        return qd
+
+    def _first_box(self, q: np.ndarray) -> Box:
+        """The first input's exact box; where it is empty, the hard constraints' bounds
+        first, then the others in order, each skipped on a joint it would empty (as the
+        per-step controller relaxes), and the step says so."""
+        lb, ub, each_lb, each_ub = self.terms.box(q, self._previous)
+        if np.all(lb <= ub):
+            return lb.copy(), ub.copy()
+        low, high = np.full(lb.size, -np.inf), np.full(lb.size, np.inf)
+        order = sorted(range(each_lb.shape[1]), key=lambda c: not self.terms.hard[c])
+        for c in order:
+            keep = np.maximum(low, each_lb[:, c]) <= np.minimum(high, each_ub[:, c])
+            low = np.where(keep, np.maximum(low, each_lb[:, c]), low)
+            high = np.where(keep, np.minimum(high, each_ub[:, c]), high)
+        self.last.relaxed = True
+        return low, high
+
+    def _shifted(self, q: np.ndarray) -> np.ndarray:
+        """The last plan shifted by one stage, its new last input braked (rest, clipped
+        into its box), repaired into every stage's bounds from the current state."""
+        shifted = np.empty_like(self._inputs)
+        shifted[:-1], shifted[-1] = self._inputs[1:], 0.0
+        return self.terms.repair(q, self._previous, shifted)[0]
 
     def _rollout(self, q: np.ndarray, inputs: np.ndarray, states: np.ndarray) -> np.ndarray:
         """The states (N+1, n) the inputs (N, n) lead to from q, written into ``states``."""
@@ -278,42 +332,68 @@ class MPC:
         return states
 
     def _linearise(self, q: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        """Evaluate the stages along the plan of ``inputs`` from ``q``; its states."""
+        """Evaluate the stages (costs and constraint terms) along the plan of ``inputs``
+        from ``q``; its states."""
         stage = self.stage
         states = self._rollout(q, inputs, stage.q)
         stage.qd_prev[0] = self._previous
         stage.qd_prev[1:] = inputs
         stage.trigger()
+        self.terms.evaluate(states, inputs, self._previous)
         self.last.errors = stage.errors[0].copy()  # stage 0 is the current state
         return states
 
-    def _solve_qps(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        condensed, last = self.condensed, self.last
-        inputs = guess
+    def _solve_qps(self, q: np.ndarray, first: Box, guess: np.ndarray) -> np.ndarray:
+        inputs, last = guess, self.last
         rounds = 1 if self.method == "rti" else self.max_iterations
-        for _ in range(rounds):
+        for done in range(rounds):
             states = self._linearise(q, inputs)
-            new = self._solve_box(q, states, inputs)
-            if new is None:
-                condensed.update(q, self._previous, states, self.stage)
-                new = self._solve_qp(q).reshape(inputs.shape)
-                last.cost = condensed.model_cost(q, states, new, self.stage)
+            new = self._solve_once(q, first, states, inputs)
+            if new is None:  # out of time: the last iterate, or the shifted plan
+                last.fallback = True
+                given = f"the iterate of QP {done}" if done else "the last plan's next input"
+                last.status = f"{last.status}; over the time budget: {given}"
+                return inputs
             change = float(np.max(np.abs(new - inputs)))
             inputs = new
             if change < self.tolerance:
                 break
         return inputs
 
-    def _solve_box(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> np.ndarray | None:
-        """The structure-exploiting path (:mod:`qpik.mpc.lq`): when no collision row is in
-        range and the input bounds imply every other row; None otherwise, or when it
-        does not converge."""
-        lq, last = self.lq, self.last
-        self._write_collisions(q, states, inputs)
-        rows = self.condensed.qp.l[self.condensed.extra]
-        if lq is None or not lq.usable or np.isfinite(rows).any() or not lq.implied(q, self._previous):
+    def _solve_once(
+        self, q: np.ndarray, first: Box, states: np.ndarray, inputs: np.ndarray
+    ) -> np.ndarray | None:
+        """One QP along the plan (states, inputs): structured when it may be, else dense and
+        repaired; None when the dense QP ran out of time."""
+        qp = self.condensed.qp
+        lb, ub = qp.lb.copy(), qp.ub.copy()
+        lb[: q.size], ub[: q.size] = first
+        written = self.rows.write(
+            q, self._previous, states, inputs, lb, ub, qp.C, qp.l, qp.u, self.condensed.extra.start
+        )
+        if not written:
+            new = self._solve_box(q, first, inputs)
+            if new is not None:
+                return new
+        self.condensed.update(q, first, states, self.stage)
+        U = self._solve_dense(q)
+        if U is None:
             return None
-        solution = lq.solve(q, self._previous, inputs, self.stage)
+        new = U.reshape(inputs.shape)
+        self.last.cost = self.condensed.model_cost(q, states, new, self.stage)
+        repaired = self.terms.repair(q, self._previous, new)[0]
+        if not float(np.max(np.abs(repaired[0] - new[0]))) <= _BOUND_TOL:
+            self.solver.reset()
+            raise SolverError(f"{self.solver.name} returned a first input outside its box")
+        return repaired
+
+    def _solve_box(self, q: np.ndarray, first: Box, inputs: np.ndarray) -> np.ndarray | None:
+        """The structure-exploiting path (:mod:`qpik.mpc.lq`): when the input bounds imply
+        the joint structure; None otherwise, or when it does not converge."""
+        lq, last = self.lq, self.last
+        if lq is None or not lq.usable or not lq.implied(q, self._previous):
+            return None
+        solution = lq.solve(q, self._previous, first, inputs, self.stage)
         if solution is None:
             return None
         last.status, last.qps, last.structured = "optimal", last.qps + 1, last.structured + 1
@@ -321,28 +401,49 @@ class MPC:
         last.cost = solution[1]
         return solution[0]
 
-    def _collision_blocks(self) -> Iterator[tuple[HorizonCollision, slice]]:
-        """Each collision constraint and its block of the condensed QP's rows."""
-        start = self.condensed.extra.start
-        for collision in self.collisions:
-            yield collision, slice(start, start + collision.rows)
-            start += collision.rows
+    def _solve_dense(self, q: np.ndarray) -> np.ndarray | None:
+        """The condensed QP, softened and relaxed in turn while infeasible (module
+        docstring); None when it ran out of time."""
+        qp, last, rows = self.condensed.qp, self.last, self.rows
+        steps: list[tuple[str, Callable[[], bool]]] = [
+            ("", lambda: True),
+            ("demands cut to their floors", lambda: rows.soften(qp.l)),
+            ("predictions dropped", self._drop_predictions),
+            ("first-stage rows relaxed", lambda: rows.relax_first(qp.C, qp.l, qp.u, qp.lb, qp.ub)),
+        ]
+        failure: InfeasibleError | None = None
+        for name, apply in steps:
+            if not apply():
+                continue
+            try:
+                U = self._solve_qp()
+            except InfeasibleError as exc:
+                failure = exc
+                continue
+            except OverBudgetError:
+                return None
+            if name:
+                last.status = f"{last.status}; {name}"
+                last.softened |= name.startswith("demands")
+                last.relaxed |= not name.startswith("demands")
+            return U
+        assert failure is not None
+        suspects = rows.demanding(qp.l, qp.u)
+        raise InfeasibleError(
+            f"{failure}; the first stage's rows conflict with its box: {', '.join(suspects)}",
+            conflicts=suspects,
+        ) from None
 
-    def _write_collisions(self, q: np.ndarray, states: np.ndarray, inputs: np.ndarray) -> None:
-        qp = self.condensed.qp
-        for collision, block in self._collision_blocks():
-            collision.write(q, states, inputs, qp.C[block], qp.l[block], qp.u[block])
+    def _drop_predictions(self) -> bool:
+        self.condensed.relax()
+        self.rows.drop_predictions(self.condensed.qp.l, self.condensed.qp.u)
+        return True
 
-    def _solve_qp(self, q: np.ndarray) -> np.ndarray:
+    def _solve_qp(self) -> np.ndarray:
         solver, last, qp = self.solver, self.last, self.condensed.qp
-        try:
-            U = solver.solve(qp)
-        except InfeasibleError:
-            self.condensed.relax(q)
-            for collision, block in self._collision_blocks():
-                collision.relax(qp.l[block])
-            last.relaxed = True
-            U = solver.solve(qp)
+        if time.perf_counter() >= self._deadline:
+            raise OverBudgetError("no time left for the constrained QP")
+        U = solver.solve(qp)
         last.status = solver.status
         last.iterations += solver.iterations
         last.qps += 1
@@ -351,70 +452,44 @@ class MPC:
             raise SolverError(f"{solver.name} returned no finite plan")
         return U
 
-    def _solve_nlp(self, q: np.ndarray, guess: np.ndarray) -> np.ndarray:
+    def _solve_nlp(self, q: np.ndarray, first: Box, guess: np.ndarray) -> np.ndarray:
         assert self._nlp is not None
         condensed, last = self.condensed, self.last
         self._linearise(q, guess)  # the bounds and the current errors
-        condensed.update(q, self._previous, self.stage.q, self.stage)
+        condensed.update(q, first, self.stage.q, self.stage)
         try:
             inputs = self._nlp.solve(q, self._previous, guess)
         except InfeasibleError:
-            condensed.relax(q)
+            condensed.relax()
             last.relaxed = True
             inputs = self._nlp.solve(q, self._previous, guess)
         last.status, last.iterations, last.qps = self._nlp.status, self._nlp.iterations, 0
         last.cost = self._nlp.cost
-        return inputs
-
-    def _first(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """The first input inside its box (rates, and the position after one step),
-        a backend's tolerance-sized overshoot projected back."""
-        lo, hi = self.condensed.first_box(q, self._previous, self.last.relaxed)
-        inside = np.minimum(np.maximum(qd, lo), hi)
-        if not float(np.max(np.abs(inside - qd))) <= _BOUND_TOL:
-            self.solver.reset()
-            raise SolverError(f"{self.solver.name} returned a first input outside its limits")
-        return inside
+        return self.terms.repair(q, self._previous, inputs)[0]
 
     def __repr__(self) -> str:
         tasks = ", ".join(map(repr, self.tasks))
+        constraints = ", ".join(map(repr, self.constraints))
         return (
-            f"MPC({self.robot!r}, tasks=[{tasks}], horizon={self.horizon}, dt={self.dt:g}, "
-            f"method={self.method!r}, solver={self.solver.name!r})"
+            f"MPC({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], horizon={self.horizon}, "
+            f"dt={self.dt:g}, method={self.method!r}, solver={self.solver.name!r})"
         )
 
-    _made_with: tuple[tuple[Any, ...], dict[str, Any]]  # the arguments of the call that made it
 
-    def __new__(cls, *args: Any, **kwargs: Any) -> MPC:
-        """An MPC that keeps the arguments it was made with, for :meth:`__reduce__`."""
-        mpc = super().__new__(cls)
-        mpc._made_with = (args, kwargs)
-        return mpc
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Pickled and copied as the arguments it was made with (its own tasks and
-        constraints) and its state (plan, last command, clock, previews): the copy builds
-        its model again (compiled code from the disk cache) and steps as this MPC does, to
-        the backend's tolerance (its workspace starts without a hot start)."""
-        args, kwargs = self._made_with
-        arguments = inspect.signature(type(self).__init__).bind(self, *args, **kwargs).arguments
-        del arguments["self"]
-        arguments |= {"tasks": self.tasks, "constraints": self.constraints}
-        state = {
-            "_inputs": self._inputs,
-            "_states": self._states,
-            "_previous": self._previous,
-            "time": self.time,
-            "_unready": self._unready,
-            "references": list(self._references.values()),
-        }
-        return _restored, (type(self), arguments, state)
+def _check_tasks(tasks: list[Task], constraints: list[Constraint]) -> None:
+    if not tasks:
+        raise InvalidInputError("an MPC needs at least one task")
+    for task in tasks:
+        if not isinstance(task, Task):
+            raise InvalidInputError(f"tasks must be qpik tasks, got {task!r}")
+    for constraint in constraints:
+        if not isinstance(constraint, Constraint):
+            raise InvalidInputError(f"constraints must be qpik constraints, got {constraint!r}")
 
 
-def _restored(kind: type[MPC], arguments: dict[str, Any], state: dict[str, Any]) -> MPC:
-    """An MPC from what :meth:`MPC.__reduce__` kept."""
-    mpc = kind(**arguments)
-    references = state.pop("references")
-    mpc.__dict__.update(state)
-    mpc._references = {id(entry[0]): entry for entry in references}
-    return mpc
+def _slice_of(owner: Task, name: str) -> slice:
+    """Where the parameter ``name`` lies in the owner's flat array: each parameter is a view
+    of a slice of that array (:mod:`qpik.parameters`)."""
+    view, flat = owner.parameters[name], owner.bind()
+    start = (view.ctypes.data - flat.ctypes.data) // flat.itemsize
+    return slice(start, start + view.size)

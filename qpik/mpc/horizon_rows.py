@@ -1,0 +1,222 @@
+r"""The rows of the condensed QP beyond the joint structure: every constraint's other terms.
+
+On the inputs :math:`U = (u_0, \dots, u_{N-1})`, with :math:`x_k = q_0 + \Delta t\sum_{i<k}
+u_i`:
+
+- the first stage's rows (exact): :math:`l_0 \le C_0 u_0 \le u_0`, numeric rows included;
+- a bound piece p of joint j at stage k ≥ 1 (:mod:`qpik.mpc.terms`), linearised along the
+  plan: :math:`u_{k,j} - \Delta t\,\partial_q p \sum_{i<k} u_i - \partial_{\dot q_{prev}} p\,
+  u_{k-1} \ge p - \partial_q p\,(\bar x_k - q_0) - \partial_{\dot q_{prev}} p\,\bar u_{k-1}`
+  (≤ for an upper piece);
+- a row of stage k ≥ 1 along the plan: :math:`l_k \le C_k u_k \le u_k`.
+
+A row that no input within the bounds (the first input's box, the rates) can break is
+implied and left out; of the others each predicted stage keeps the ``per_stage`` that
+the bounds threaten most (:math:`l - \min_{box} c^T U`), the first stage all of its own.
+When no row is left, the QP is the joint structure alone (see :mod:`qpik.mpc.lq`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpik.mpc.terms import StageTerms
+
+
+class HorizonRows:
+    """The extra rows of a horizon of ``N`` stages (module docstring), written into a
+    condensed QP's rows from ``start`` on by :meth:`write`."""
+
+    def __init__(self, terms: StageTerms, N: int, per_stage: int) -> None:
+        self.terms, self.N, self.n, self.per_stage = terms, N, terms.n, per_stage
+        self.first = terms.row_count + terms.numeric_C.shape[0]
+        self.capacity = self.first + (N - 1) * per_stage
+        self._floor = np.full(self.capacity, np.nan)
+        self._relaxable = np.zeros(self.first, dtype=bool)
+        self._relaxable[: terms.row_count] = terms.relaxable
+        self._labels = [*terms.labels, *(["a numeric row"] * terms.numeric_C.shape[0])]
+        self._used: list[int] = []
+        self._start = 0
+
+    def write(
+        self,
+        q0: np.ndarray,
+        previous: np.ndarray,
+        states: np.ndarray,
+        inputs: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+        C: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+        start: int,
+    ) -> int:
+        """Write, from row ``start`` of C, l, u, the rows along the plan (states (N+1, n),
+        inputs (N, n), after the command ``previous``) that the bounds (lb, ub: on U) do
+        not imply; how many."""
+        N, n, terms = self.N, self.n, self.terms
+        self._start = start
+        block = slice(start, start + self.capacity)
+        C_, l_, u_ = C[block], l[block], u[block]
+        for i in self._used:
+            C_[i] = 0.0
+        l_[:], u_[:] = -np.inf, np.inf
+        self._floor[:] = np.nan
+        self._used = []
+        low, high = lb.reshape(N, n), ub.reshape(N, n)
+        Cs, ls, us, floors = terms.rows()
+        if terms.numeric:
+            terms.fill_numeric(q0, previous)
+        self._write_first(Cs[0], ls[0], us[0], floors[0], low[0], high[0], C_, l_, u_)
+        if N > 1:
+            self._write_rows(Cs, ls, us, floors, low, high, C_, l_, u_)
+            self._write_pieces(q0, states, inputs, low, high, C_, l_, u_)
+        return len(self._used)
+
+    def _write_first(
+        self,
+        Cs: np.ndarray,
+        ls: np.ndarray,
+        us: np.ndarray,
+        floors: np.ndarray,
+        low: np.ndarray,
+        high: np.ndarray,
+        C: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+    ) -> None:
+        terms = self.terms
+        rows = np.concatenate([Cs, terms.numeric_C]) if terms.numeric else Cs
+        lower = np.concatenate([ls, terms.numeric_l]) if terms.numeric else ls
+        upper = np.concatenate([us, terms.numeric_u]) if terms.numeric else us
+        floor = np.concatenate([floors, np.full(terms.numeric_l.size, np.nan)]) if terms.numeric else floors
+        least, most = _range(rows, low, high)
+        keep = np.flatnonzero((lower > least + 1e-12) | (upper < most - 1e-12))
+        for i in keep:
+            C[i, : self.n] = rows[i]
+            l[i], u[i], self._floor[i] = lower[i], upper[i], floor[i]
+            self._used.append(int(i))
+
+    def _write_rows(
+        self,
+        Cs: np.ndarray,
+        ls: np.ndarray,
+        us: np.ndarray,
+        floors: np.ndarray,
+        low: np.ndarray,
+        high: np.ndarray,
+        C: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+    ) -> None:
+        if not Cs.shape[1]:
+            return
+        n = self.n
+        least, most = _range(Cs[1:], low[1:, None, :], high[1:, None, :])
+        threat = np.maximum(ls[1:] - least, most - us[1:])
+        for k, j in self._chosen(threat):
+            i = self._slot(k)
+            if i is None:
+                continue
+            C[i, k * n : (k + 1) * n] = Cs[k, j]
+            l[i], u[i], self._floor[i] = ls[k, j], us[k, j], floors[k, j]
+
+    def _write_pieces(
+        self,
+        q0: np.ndarray,
+        states: np.ndarray,
+        inputs: np.ndarray,
+        low: np.ndarray,
+        high: np.ndarray,
+        C: np.ndarray,
+        l: np.ndarray,
+        u: np.ndarray,
+    ) -> None:
+        terms, N, n, dt = self.terms, self.N, self.n, self.terms.dt
+        if not terms.m:
+            return
+        P, Pq, Pp = terms.pieces()
+        P, Pq, Pp = P[1:], Pq[1:], Pp[1:]  # stages 1..N-1 (stage 0's are in the first box)
+        k = np.arange(1, N)
+        before = inputs[:-1]  # the input before stage k
+        offset = states[1:N] - q0
+        bound = P - np.einsum("kmn,kn->km", Pq, offset) - np.einsum("kmn,kn->km", Pp, before)
+        # the worst each piece's row can meet within the bounds: its own input at its
+        # bound, the earlier inputs as far as the rates go (the sum of their widths)
+        width = np.maximum(np.abs(low), np.abs(high))
+        reach = np.cumsum(width, axis=0)[:-1]  # Σ_{i<k} of each joint's width, k = 1..N-1
+        with np.errstate(invalid="ignore"):
+            spread = dt * np.einsum("kmn,kn->km", np.abs(Pq), reach) + np.einsum(
+                "kmn,kn->km", np.abs(Pp), width[:-1]
+            )
+        spread = np.nan_to_num(spread, nan=np.inf)
+        joint, lower = terms.piece_joint, terms.piece_lower
+        own_low, own_high = low[1:, joint], high[1:, joint]
+        threat = np.where(lower, bound - (own_low - spread), (own_high + spread) - bound)
+        threat = np.where(np.isfinite(bound), threat, -np.inf)
+        for stage, m in self._chosen(threat):
+            i = self._slot(stage)
+            if i is None:
+                continue
+            kk = int(k[stage - 1])
+            row = C[i].reshape(N, n)
+            row[:kk] -= dt * Pq[stage - 1, m]
+            row[kk - 1] -= Pp[stage - 1, m]
+            row[kk, joint[m]] += 1.0
+            if lower[m]:
+                l[i] = bound[stage - 1, m]
+            else:
+                u[i] = bound[stage - 1, m]
+
+    def _chosen(self, threat: np.ndarray) -> list[tuple[int, int]]:
+        """(stage k ≥ 1, index) of the threatened candidates, the worst first in each stage."""
+        stages, index = np.nonzero(threat > 1e-12)
+        order = np.lexsort((-threat[stages, index], stages))
+        return [(int(stages[o]) + 1, int(index[o])) for o in order]
+
+    def _slot(self, k: int) -> int | None:
+        """A free row of stage k ≥ 1, or None when its share is taken."""
+        base = self.first + (k - 1) * self.per_stage
+        for i in range(base, base + self.per_stage):
+            if i not in self._used:
+                self._used.append(i)
+                return i
+        return None
+
+    def soften(self, l: np.ndarray) -> bool:
+        """Cut every demand above its hard floor to the floor; whether there was one."""
+        block = l[self._start : self._start + self.capacity]
+        soft = ~np.isnan(self._floor) & (block > self._floor)
+        block[soft] = self._floor[soft]
+        return bool(soft.any())
+
+    def drop_predictions(self, l: np.ndarray, u: np.ndarray) -> None:
+        """Switch off the rows past the first stage."""
+        dropped = slice(self._start + self.first, self._start + self.capacity)
+        l[dropped], u[dropped] = -np.inf, np.inf
+
+    def relax_first(
+        self, C: np.ndarray, l: np.ndarray, u: np.ndarray, lb: np.ndarray, ub: np.ndarray
+    ) -> bool:
+        """Widen the first stage's rows of relaxable constraints to what the first input's
+        box admits; whether there were any."""
+        n, rows = self.n, slice(self._start, self._start + self.first)
+        least, most = _range(C[rows, :n], lb[:n], ub[:n])
+        relaxable = self._relaxable
+        l[rows] = np.where(relaxable, np.minimum(l[rows], most), l[rows])
+        u[rows] = np.where(relaxable, np.maximum(u[rows], least), u[rows])
+        return bool(relaxable.any())
+
+    def demanding(self, l: np.ndarray, u: np.ndarray) -> list[str]:
+        """The constraints of the first stage's rows that exclude standing still."""
+        rows = slice(self._start, self._start + self.first)
+        ask = (l[rows] > 0.0) | (u[rows] < 0.0)
+        return sorted({self._labels[i] for i in np.flatnonzero(ask)}) or ["the first input's box"]
+
+
+def _range(C: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The least and the most of each row c·x over the box low ≤ x ≤ high (rows on the last axis)."""
+    with np.errstate(invalid="ignore"):
+        a, b = C * low, C * high
+    a, b = np.where(C == 0.0, 0.0, a), np.where(C == 0.0, 0.0, b)
+    return np.minimum(a, b).sum(axis=-1), np.maximum(a, b).sum(axis=-1)
