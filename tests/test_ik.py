@@ -132,9 +132,10 @@ def test_the_loop_in_c_is_the_loop_in_python(method: str) -> None:
             iteration.native = loop
         np.testing.assert_array_equal(native.q, python.q)
         assert (native.iterations, native.converged) == (python.iterations, python.converged)
-    with pytest.raises(qpik.InvalidInputError, match="NaN or inf"):  # before any loop runs
-        Target(robot, np.full((4, 4), np.nan), None, False, checked=False)
-    for bad in (2.0 * np.eye(4), np.diag([1.0, 1.0, -1.0, 1.0])):  # both loops refuse a non-rigid pose
+    nan_translation = np.eye(4)
+    nan_translation[0, 3] = np.nan
+    # both loops refuse a target that is no pose (NaN or inf anywhere, or not rigid)
+    for bad in (np.full((4, 4), np.nan), nan_translation, 2.0 * np.eye(4), np.diag([1.0, 1.0, -1.0, 1.0])):
         solver = kind(Target(robot, bad, None, False, checked=False), TOL)
         iteration = solver._iteration
         for loop in (iteration.native, None):

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import time
 import weakref
+from collections.abc import Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -28,8 +30,8 @@ _CACHE: weakref.WeakKeyDictionary[
 class DirectSearch:
     name = "direct"
 
-    def __init__(self, target: Target, tol: float) -> None:
-        self.target, self.tol = target, tol
+    def __init__(self, target: Target, tol: float, constraints: Sequence[Any] = ()) -> None:
+        self.target, self.tol = target, tol  # (constraints: only method "qp" takes them)
         robot = target.robot
         key = (target.frame, target.position_only)
         cache = _CACHE.setdefault(robot, {})

@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 import weakref
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import Any
 
 import casadi as ca
@@ -122,8 +123,8 @@ class IterativeMethod(ABC):
 
     name = "abstract"
 
-    def __init__(self, target: Target, tol: float) -> None:
-        self.target, self.tol = target, tol
+    def __init__(self, target: Target, tol: float, constraints: Sequence[Any] = ()) -> None:
+        self.target, self.tol = target, tol  # (constraints: only method "qp" takes them)
         robot = target.robot
         key = (self.name, target.frame, target.position_only)
         cache = _CACHE.setdefault(robot, {})
@@ -139,8 +140,9 @@ class IterativeMethod(ABC):
                 "p": ca.norm_2(e[:3]),
                 "R": ca.norm_2(e[3:]) if e.numel() > 3 else ca.SX(0.0),
                 "step": size,
-                # the target's own check, on the first call (NaN or inf anywhere makes it NaN)
-                "rigid": rigidity_error(T) + 0.0 * ca.sum1(T),
+                # the target's own check, on the first call: a NaN or an inf anywhere makes it
+                # inf (CasADi simplifies 0 * sum(T) to 0, so the test is a comparison)
+                "rigid": rigidity_error(T) + ca.if_else(ca.fabs(ca.sum1(T)) < ca.inf, 0.0, ca.inf),
             }
             function = dense_function(
                 f"ik_{self.name}_{robot.name}_{target.frame}", [q, T, lo, hi, mu], outputs

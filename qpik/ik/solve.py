@@ -10,7 +10,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from qpik._checks import finite_array, positive, vector_fast
+from qpik._checks import positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InvalidInputError
 from qpik.ik.direct import DirectSearch
@@ -67,11 +67,11 @@ def solve_ik(
     limit = _restarts(restarts, timeout)
     budget_time = math.inf if timeout is None else positive(timeout, "timeout")
     budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
-    # every method checks its input here, before any work: a NaN or an inf anywhere in the
-    # target or q0 is an InvalidInputError (a rigid rotation is checked by the methods)
+    # every method refuses a NaN or an inf anywhere in the target or q0 before it iterates
+    # (an InvalidInputError): here, or in the first compiled call of dls and newton
     goal = Target(robot, target, frame, position_only, checked=method not in ITERATED)
-    q = robot.q_neutral if q0 is None else _start(q0, robot.n)  # each attempt clips it
-    solver = _SOLVERS[method](goal, tol, list(constraints or ()))
+    q = robot.q_neutral if q0 is None else vector_fast(q0, (robot.n,), "q0")  # each attempt clips it
+    solver = _SOLVERS[method](goal, tol, constraints or ())
     try:
         # the clock starts once the method is built (compiled, or loaded, and warmed up):
         # a first solve's compilation counts neither against the timeout nor in the time
@@ -98,11 +98,11 @@ class _Method(Protocol):
     def release(self) -> None: ...
 
 
-_SOLVERS: dict[str, Callable[[Target, float, list[Constraint]], _Method]] = {
-    "dls": lambda goal, tol, _: DampedLeastSquares(goal, tol),
-    "newton": lambda goal, tol, _: IteratedJacobian(goal, tol),
+_SOLVERS: dict[str, Callable[[Target, float, Sequence[Constraint]], _Method]] = {
+    "dls": DampedLeastSquares,
+    "newton": IteratedJacobian,
     "qp": ConstrainedQP,
-    "direct": lambda goal, tol, _: DirectSearch(goal, tol),
+    "direct": DirectSearch,
 }
 
 
@@ -133,14 +133,6 @@ def _attempts(
         attempts += 1
         rng = np.random.default_rng(seed) if rng is None else rng
         q = goal.seed(rng)
-
-
-def _start(q0: Any, n: int) -> np.ndarray:
-    """``q0`` as a float64 vector of n, finite (a sum reaches any NaN or inf: ~0.3 µs)."""
-    q = vector_fast(q0, (n,), "q0")
-    if not math.isfinite(sum(q.tolist())):
-        finite_array(q, "q0")
-    return q
 
 
 def _restarts(restarts: bool | int, timeout: float | None) -> float:

@@ -8,14 +8,13 @@ both at any q.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from qpik import spatial
-from qpik._checks import finite_array, rigid_transform, vector_fast
+from qpik._checks import rigid_transform, vector_fast
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.robot import Robot
 
@@ -33,16 +32,13 @@ class Target:
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise FrameNotFoundError(self.frame, robot.frame_names)
-        # checked=False: shape, type and finiteness here (a sum reaches any NaN or inf,
-        # ~0.3 µs); the method's compiled iteration checks that the rotation is rigid on its
-        # first call (qpik.ik.iteration)
+        # checked=False: only shape and type here; the method's compiled iteration checks
+        # that the pose is finite and rigid on its first call (qpik.ik.iteration)
         self.pose = rigid_transform(target, "target") if checked else vector_fast(target, (4, 4), "target")
         self.position_only = bool(position_only)
         self.rows = 3 if position_only else 6
         self.lo, self.hi = robot.q_min, robot.q_max
         self.T = self.pose.reshape(-1)
-        if not checked and not math.isfinite(sum(self.T.tolist())):
-            finite_array(self.pose, "target")  # raises, unless a finite sum overflowed
 
     def seed(self, rng: np.random.Generator) -> np.ndarray:
         """A random configuration within the limits (±π where a joint has none)."""
