@@ -47,8 +47,17 @@ class Parametrized:
         :meth:`set_parameter`; the value reaches every compiled problem using this object."""
         if not isinstance(name, str) or not name.isidentifier():
             raise InvalidInputError(f"a parameter name must be an identifier, got {name!r}")
+        if "_slices" not in self.__dict__:
+            raise InvalidInputError(
+                f"{type(self).__name__}: call super().__init__(...) before self.parameter({name!r}, ...)"
+            )
         if name in self._slices:
-            raise InvalidInputError(f"{type(self).__name__} already has a parameter {name!r}")
+            reserved = name in ("weight", "gain", "lm")
+            base = "; the Task base class declares weight, gain and lm" if reserved else ""
+            raise InvalidInputError(
+                f"{type(self).__name__} already has a parameter {name!r} (declared: "
+                f"{', '.join(self._slices)}{base}): choose another name"
+            )
         if self._bound:
             raise InvalidInputError(
                 f"{type(self).__name__} is already used by a compiled problem: declare {name!r} in __init__"

@@ -263,7 +263,9 @@ class Problem:
         # not finite iff q or a parameter is not (every parameter is finite when declared or
         # set; only a write into a live view can bring a NaN or an inf)
         check = ca.sum1(ca.vertcat(q, *parameters))
-        errors = [ca.norm_2(e) for e in (terms[id(t)].error for t in self.error_tasks) if e is not None]
+        # each task's error over its rows of nonzero weight (a row of weight 0 is not asked for)
+        weighted = [(terms[id(t)].weight, terms[id(t)].error) for t in self.error_tasks]
+        errors = [ca.norm_2(ca.if_else(w > 0, e, 0.0)) for w, e in weighted if e is not None]
         outputs: dict[str, Expr] = {
             "lb": bounds.lb,
             "ub": bounds.ub,

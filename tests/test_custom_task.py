@@ -96,3 +96,44 @@ def test_an_error_of_the_wrong_shape_is_named() -> None:
         qpik.Controller(qpik.robots.ur5e(), [Flat()])
     with pytest.raises(qpik.InvalidInputError, match="3 weights for 1 error rows"):
         qpik.Controller(qpik.robots.panda(), [ElbowHeight("link4", 0.5, weight=[1.0, 2.0, 3.0])])
+
+
+def test_a_parameter_before_the_base_class_or_under_its_names_is_named() -> None:
+    class Early(qpik.tasks.Task):
+        def __init__(self) -> None:
+            self.parameter("height", 0.5)  # before super().__init__()
+            super().__init__()
+
+        def error(self, ctx: qpik.tasks.BuildContext) -> ca.SX:
+            return ctx.q
+
+    with pytest.raises(qpik.InvalidInputError, match=r"call super\(\)\.__init__\(\.\.\.\) before"):
+        Early()
+    for reserved in ("weight", "gain", "lm"):
+
+        class Clash(qpik.tasks.Task):
+            def __init__(self, name: str = reserved) -> None:
+                super().__init__()
+                self.parameter(name, 1.0)
+
+            def error(self, ctx: qpik.tasks.BuildContext) -> ca.SX:
+                return ctx.q
+
+        with pytest.raises(qpik.InvalidInputError, match=rf"'{reserved}'.*Task base class declares"):
+            Clash()
+
+
+def test_errors_count_only_rows_of_nonzero_weight() -> None:
+    """A frame task without orientation weight reports the position error alone (0 here,
+    where the target differs only by a turn)."""
+    robot = qpik.robots.panda()
+    task = qpik.tasks.FrameTask(orientation_weight=0.0)
+    turn = np.eye(4)
+    turn[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
+    task.set_target(robot.fk(robot.q_neutral) @ turn)
+    controller = qpik.Controller(robot, [task])
+    controller.step(robot.q_neutral, 0.01)
+    assert controller.last.errors[0] == pytest.approx(0.0, abs=1e-12)
+    task.orientation_weight = 1.0
+    controller.step(robot.q_neutral, 0.01)
+    assert controller.last.errors[0] == pytest.approx(np.pi / 2, abs=1e-9)

@@ -21,14 +21,16 @@ The MPC evaluates the same ``error`` at every stage of its horizon.
 
 A new task is ten lines::
 
-    class Upright(qpik.tasks.Task):
-        \"\"\"Keep the tool's z-axis vertical: e = e_z - R(q) e_z.\"\"\"
+    class PointDown(qpik.tasks.Task):
+        \"\"\"Keep the tool's z axis pointing down: e = (0, 0, -1) - R(q) e_z.\"\"\"
         def error(self, ctx):
-            return ca.DM([0, 0, 1]) - ctx.chain.pose(ctx.robot.tip)[:3, 2]
+            return ca.DM([0, 0, -1]) - ctx.chain.pose(ctx.robot.tip)[:3, 2]
 
 Parameters (targets, extra weights) are declared in ``__init__``, after
 ``super().__init__(...)``, with ``self.parameter(name, value)`` and read while building
-as ``ctx.params[name]``;
+as ``ctx.params[name]``; the base class's own are ``weight``, ``gain`` and ``lm``
+(declaring one of them again, or any before ``super().__init__``, raises
+:class:`~qpik.InvalidInputError`);
 :meth:`Task.evaluate` gives the numeric A, b, weight and error at any q, to debug a task.
 
 Terms that are not the error of a configuration (minimum-norm rates, a gradient
