@@ -26,11 +26,13 @@ velocity and acceleration limits, and the mean µs per step. All backends of one
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -203,7 +205,11 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
     parser.add_argument("--backends", nargs="+", default=list(BACKENDS))
+    parser.add_argument("--mpc", action="store_true", help="soak qpik.MPC instead (see mpc_soak)")
     args = parser.parse_args()
+    if args.mpc:
+        mpc_main(args.robots, args.steps if args.steps != 100_000 else 2000, args.jobs)
+        return
     print(f"Soak: {args.steps} steps per combination, dt = {DT * 1e3:g} ms\n")
     print(
         "| robot        | backend            | levels   | accel |   steps | exceptions                   "
@@ -225,3 +231,183 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+
+
+# -- the MPC soak ---------------------------------------------------------------------------------
+#
+#     python benchmarks/soak.py --mpc [--steps N] [--robots ...]
+#
+# Every robot × {rti, sqp} × {limits only, + collision (a static box in front of the arm and
+# self-collision)} runs N MPC steps (N = 20, dt = 10 ms; default N steps 2000) against the
+# hostile schedule above, plus "previews": a segment whose target comes as a set_reference
+# running from the current pose to it. Per combination: exceptions by type (raw: not a qpik
+# error), the worst excess of each limit over every stage of every plan and over the executed
+# commands (rad, rad/s, rad/s²; the first stage's rate change against the last applied
+# command), the least distance over the run by coal on the shapes (mm), relaxed and fallback
+# steps, and the step time's median, p99 and max.
+
+MPC_DT, MPC_HORIZON = 0.01, 20
+MPC_MODES = (*MODES, "previews")
+
+
+@dataclass
+class MPCReport:
+    """What one MPC combination did."""
+
+    robot: str
+    method: str
+    collision: bool
+    steps: int = 0
+    exceptions: Counter[str] = field(default_factory=Counter)
+    raw: int = 0
+    plan: np.ndarray = field(default_factory=lambda: np.zeros(3))  # worst excess q, v, a over plans
+    executed: np.ndarray = field(default_factory=lambda: np.zeros(3))  # and over executed commands
+    closest: float = np.inf  # m, the referee's least margin over min_distance (collision runs)
+    relaxed: int = 0
+    fallback: int = 0
+    times: list[float] = field(default_factory=list)
+
+
+def mpc_build(
+    robot: qpik.Robot, method: str, collision: bool
+) -> tuple[qpik.MPC, qpik.tasks.FrameTask, qc.CollisionAvoidance | None]:
+    """An MPC of one combination, its tracking task and (with collision) its collision
+    constraint: a static box just beyond the tool's neutral position, and self-collision."""
+    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.3)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    limits: list[qc.Constraint] = [
+        qc.JointPositionLimits(),
+        qc.JointVelocityLimits(),
+        qc.JointAccelerationLimits(a_max=acceleration_limit(robot)),
+    ]
+    avoid = None
+    if collision:
+        tool = robot.fk(robot.q_neutral)[:3, 3]
+        centre = tool * (1.0 + 0.3 / max(float(np.linalg.norm(tool)), 1e-3))
+        box = qpik.collision.Obstacle(
+            qpik.collision.Box([0.1, 0.3, 0.2]), pose=qpik.spatial.translation(centre)
+        )
+        avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01, on_infeasible="relax")
+        limits.append(avoid)
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=MPC_HORIZON, dt=MPC_DT, method=method)  # type: ignore[arg-type]
+    return mpc, track, avoid
+
+
+def plan_excess(robot: qpik.Robot, mpc: qpik.MPC, q: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """The worst excess (q, v, a) of the last plan over its limits, relative to them (1 where a
+    limit is below 1): positions on every state (a start past a limit may stay), rates on every
+    input, rate changes between consecutive inputs, the first against ``previous``."""
+    plan, a = mpc.plan, acceleration_limit(robot)
+    lo, hi = np.minimum(robot.q_min, q), np.maximum(robot.q_max, q)
+    scale_q = np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+    position = np.max(np.maximum(plan.q - hi, lo - plan.q) / scale_q)
+    velocity = np.max((np.abs(plan.qd) - robot.v_max) / np.maximum(1.0, robot.v_max))
+    change = np.abs(np.diff(np.vstack([previous, plan.qd]), axis=0)) / MPC_DT
+    acceleration = np.max((change - a) / np.maximum(1.0, a))
+    return np.array([position, velocity, acceleration])
+
+
+def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: int = 0) -> MPCReport:
+    """Run ``steps`` hostile MPC steps of one combination."""
+    robot = make_robot(robot_name)
+    report = MPCReport(robot_name, method, collision)
+    mpc, track, box = mpc_build(robot, method, collision)
+    referee = None if box is None else referee_distances(robot, box)
+    rng = np.random.default_rng(seed)
+    q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
+    previous = np.zeros(robot.n)
+    k = 0
+    while k < steps:
+        mode = MPC_MODES[rng.integers(len(MPC_MODES))]
+        length = min(int(rng.integers(50, 300)), steps - k)
+        for i in range(length):
+            if mode == "jumping" or i == 0:
+                target = _target(robot, rng, "reachable" if mode == "previews" else mode, q)
+                track.set_target(target)
+                if mode == "previews":
+                    start = robot.fk(q)
+                    poses = []
+                    for s in range(1, MPC_HORIZON + 1):
+                        pose = target.copy()
+                        pose[:3, 3] = start[:3, 3] + (target[:3, 3] - start[:3, 3]) * s / MPC_HORIZON
+                        poses.append(pose)
+                    mpc.set_reference(track, poses)
+                else:
+                    mpc.clear_reference(track)
+            begin = time.perf_counter()
+            try:
+                qd = mpc.step(q)
+            except Exception as exc:
+                report.times.append(time.perf_counter() - begin)
+                report.exceptions[type(exc).__name__] += 1
+                report.raw += not isinstance(exc, qpik.QpikError)
+                report.steps += 1
+                mpc.reset()
+                previous = np.zeros(robot.n)
+                continue
+            report.times.append(time.perf_counter() - begin)
+            report.plan = np.maximum(report.plan, plan_excess(robot, mpc, q, previous))
+            report.relaxed += mpc.last.relaxed
+            report.fallback += mpc.last.fallback
+            q_next = robot.integrate(q, qd, MPC_DT)
+            executed = np.array(
+                [
+                    np.max(
+                        np.maximum(q_next - np.maximum(robot.q_max, q), np.minimum(robot.q_min, q) - q_next)
+                    ),
+                    np.max(np.abs(qd) - robot.v_max),
+                    np.max(np.abs(qd - previous) / MPC_DT - acceleration_limit(robot)),
+                ]
+            )
+            report.executed = np.maximum(report.executed, executed)
+            q, previous = q_next, qd
+            if referee is not None:
+                report.closest = min(report.closest, float(referee(q)))
+            report.steps += 1
+        k += length
+    return report
+
+
+def referee_distances(robot: qpik.Robot, avoid: qc.CollisionAvoidance) -> Callable[[np.ndarray], float]:
+    """q → the least margin (m) over the pairs ``avoid`` watches, each pair's distance by coal
+    on qpik's shapes (tests/referee.py, the independent referee) less its own minimum
+    distance: negative inside it."""
+    root = str(Path(__file__).resolve().parents[1])
+    if root not in sys.path:
+        sys.path.insert(0, root)
+    from tests.referee import least_allowed, pair_distances
+
+    pairs = avoid.pairs(robot)
+    allowed = least_allowed(pairs, avoid.min_distance)
+    return lambda q: float(np.min(pair_distances(robot, pairs, q) - allowed))
+
+
+def _mpc_row(r: MPCReport) -> str:
+    exceptions = ", ".join(f"{name} {count}" for name, count in r.exceptions.most_common()) or "—"
+    t = np.array(r.times) * 1e3
+    closest = f"{r.closest * 1e3:8.2f}" if np.isfinite(r.closest) else "       —"
+    return (
+        f"| {r.robot:<12} | {r.method:<4} | {'yes' if r.collision else 'no':<9} | {r.steps:>6} | "
+        f"{exceptions:<24} | {r.raw:>3} | {' '.join(f'{max(x, 0):.0e}' for x in r.plan):<17} | "
+        f"{' '.join(f'{max(x, 0):.0e}' for x in r.executed):<17} | {closest} | {r.relaxed:>5} | "
+        f"{r.fallback:>5} | {np.median(t):6.2f} | {np.percentile(t, 99):6.2f} | {t.max():7.2f} |"
+    )
+
+
+def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
+    print(f"MPC soak: {steps} steps per combination, N = {MPC_HORIZON}, dt = {MPC_DT * 1e3:g} ms")
+    print("excess: relative over every plan's stages (q v a) and absolute over executed commands\n")
+    print(
+        "| robot        | meth | collision |  steps | exceptions               | raw | plan excess q v a "
+        "| executed q v a    | d-ds  mm | relax | fallb | med ms | p99 ms |  max ms |"
+    )
+    print("|" + "|".join("-" * w for w in (14, 6, 11, 8, 26, 5, 19, 19, 10, 7, 7, 8, 8, 9)) + "|")
+    combos = [
+        (name, method, collision)
+        for name in robots
+        for method in ("rti", "sqp")
+        for collision in (False, True)
+    ]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for report in pool.map(mpc_soak, *zip(*combos, strict=True), [steps] * len(combos)):
+            print(_mpc_row(report), flush=True)

@@ -30,7 +30,9 @@ Methods:
   is a box-bounded LQ problem, solved in O(N) by projected Newton with a Riccati
   recursion (:mod:`qpik.mpc.lq`, :mod:`qpik.mpc.riccati`; ``structured=False`` turns
   this off). Otherwise it is condensed onto the inputs and solved by a qpik backend
-  (default qpOASES, hot-started). ``last.structured`` says which ran.
+  (default DAQP, warm-started: of DAQP, qpOASES and ProxQP it has the shortest steps
+  under hostile targets, ``benchmarks/mpc.py --hostile-solvers``). ``last.structured``
+  says which ran.
 - ``"sqp"``: the same QPs iterated from the shifted plan until the inputs change by
   less than ``tolerance`` (Gauss–Newton SQP).
 - ``"nlp"``: the full nonlinear program with ipopt (:mod:`qpik.mpc.nlp`), the reference;
@@ -51,10 +53,13 @@ satisfies them; then the first stage's rows of a constraint that may be relaxed
 accelerations against the last command and braking room (it brakes as hard as the box
 allows, no harder).
 
-Time: with ``time_budget`` (s, default Δt/2), a constrained QP that qpOASES cannot finish
-within the budget left is abandoned, and the step returns the last plan's next input
-(the shifted plan, repaired into the current box: feasible by construction); ``last.status``
-says so.
+Time: with ``time_budget`` (s, default Δt/2), sqp starts no QP past the budget and returns
+its last iterate (repaired: feasible), and ``last.status`` and ``last.fallback`` say so.
+Every step solves at least one QP, whose first stage holds the constraints' rows as the
+per-step controller does: the shifted plan, which keeps every bound, need not keep a
+collision row at the current state, so it is never executed unchecked. A backend's solve
+is not interrupted (qpOASES through CasADi does not honour its CPU-time limit), so one
+dense QP can overrun the budget; ``benchmarks/mpc.py`` measures the step times.
 """
 
 from __future__ import annotations
@@ -70,7 +75,6 @@ import numpy as np
 from qpik._checks import joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
-from qpik.mpc.budget import BudgetedQpoases, OverBudgetError
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.horizon_rows import HorizonRows
 from qpik.mpc.lq import HorizonLQ
@@ -121,6 +125,8 @@ class MPCInfo:
 
 
 Reference = Callable[[float], Any] | np.ndarray
+
+
 Box = tuple[np.ndarray, np.ndarray]  # lower and upper bounds
 
 
@@ -144,8 +150,8 @@ class MPC:
         rows_per_stage: the most binding rows (beyond the joint structure) kept per
             predicted stage; the first stage keeps all of its own.
         structured: allow the O(N) box-LQ path.
-        time_budget: s per step for the constrained QP (qpOASES), default dt/2; None for
-            no limit.
+        time_budget: s per step after which sqp starts no further QP, default dt/2;
+            None for no limit.
     """
 
     def __init__(
@@ -156,7 +162,7 @@ class MPC:
         horizon: int = 20,
         dt: float = 0.01,
         method: Method = "rti",
-        solver: str = "qpoases",
+        solver: str = "daqp",
         terminal_weight: float = 1.0,
         regularization: float = 1e-9,
         max_iterations: int = 30,
@@ -198,11 +204,7 @@ class MPC:
             positive(terminal_weight, "terminal_weight"),
             self.rows.capacity,
         )
-        self.solver: QPSolver = (
-            BudgetedQpoases(self.time_budget)
-            if solver == "qpoases" and self.time_budget is not None
-            else make_solver(solver)
-        )
+        self.solver: QPSolver = make_solver(solver)
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
         self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
         self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
@@ -283,7 +285,7 @@ class MPC:
         start = time.perf_counter()
         self._deadline = math.inf if self.time_budget is None else start + self.time_budget
         last = self.last
-        last.iterations, last.qps, last.structured = 0, 0, 0
+        last.status, last.iterations, last.qps, last.structured = "not run", 0, 0, 0
         last.relaxed = last.softened = last.fallback = False
         self.terms.prepare(q)
         self._fill_parameters()
@@ -347,24 +349,21 @@ class MPC:
         inputs, last = guess, self.last
         rounds = 1 if self.method == "rti" else self.max_iterations
         for done in range(rounds):
+            if done and time.perf_counter() >= self._deadline:  # sqp: the iterate so far
+                last.fallback = True
+                last.status = f"{last.status}; stopped at the time budget after {done} QPs"
+                break
             states = self._linearise(q, inputs)
             new = self._solve_once(q, first, states, inputs)
-            if new is None:  # out of time: the last iterate, or the shifted plan
-                last.fallback = True
-                given = f"the iterate of QP {done}" if done else "the last plan's next input"
-                last.status = f"{last.status}; over the time budget: {given}"
-                return inputs
             change = float(np.max(np.abs(new - inputs)))
             inputs = new
             if change < self.tolerance:
                 break
         return inputs
 
-    def _solve_once(
-        self, q: np.ndarray, first: Box, states: np.ndarray, inputs: np.ndarray
-    ) -> np.ndarray | None:
+    def _solve_once(self, q: np.ndarray, first: Box, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """One QP along the plan (states, inputs): structured when it may be, else dense and
-        repaired; None when the dense QP ran out of time."""
+        repaired."""
         qp = self.condensed.qp
         lb, ub = qp.lb.copy(), qp.ub.copy()
         lb[: q.size], ub[: q.size] = first
@@ -376,10 +375,7 @@ class MPC:
             if new is not None:
                 return new
         self.condensed.update(q, first, states, self.stage)
-        U = self._solve_dense(q)
-        if U is None:
-            return None
-        new = U.reshape(inputs.shape)
+        new = self._solve_dense(q).reshape(inputs.shape)
         self.last.cost = self.condensed.model_cost(q, states, new, self.stage)
         repaired = self.terms.repair(q, self._previous, new)[0]
         if not float(np.max(np.abs(repaired[0] - new[0]))) <= _BOUND_TOL:
@@ -401,9 +397,9 @@ class MPC:
         last.cost = solution[1]
         return solution[0]
 
-    def _solve_dense(self, q: np.ndarray) -> np.ndarray | None:
+    def _solve_dense(self, q: np.ndarray) -> np.ndarray:
         """The condensed QP, softened and relaxed in turn while infeasible (module
-        docstring); None when it ran out of time."""
+        docstring)."""
         qp, last, rows = self.condensed.qp, self.last, self.rows
         steps: list[tuple[str, Callable[[], bool]]] = [
             ("", lambda: True),
@@ -420,8 +416,6 @@ class MPC:
             except InfeasibleError as exc:
                 failure = exc
                 continue
-            except OverBudgetError:
-                return None
             if name:
                 last.status = f"{last.status}; {name}"
                 last.softened |= name.startswith("demands")
@@ -441,8 +435,6 @@ class MPC:
 
     def _solve_qp(self) -> np.ndarray:
         solver, last, qp = self.solver, self.last, self.condensed.qp
-        if time.perf_counter() >= self._deadline:
-            raise OverBudgetError("no time left for the constrained QP")
         U = solver.solve(qp)
         last.status = solver.status
         last.iterations += solver.iterations
