@@ -1,0 +1,182 @@
+"""qpik.MPC under hostile targets: the reproductions of issue 20 (accelerations broken at the
+first stage, near a position limit, plans through obstacles), a custom constraint honoured on
+every stage, and a short MPC soak (benchmarks/soak.py --mpc). Limits are judged on every stage
+of every plan and on every executed command, collision distances by coal (tests/referee.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import qpik
+from qpik import constraints as qc
+from tests.referee import coal, least_allowed, pair_distances
+
+DT = 0.01
+_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "soak.py"
+_SPEC = importlib.util.spec_from_file_location("qpik_soak_mpc", _PATH)
+assert _SPEC is not None and _SPEC.loader is not None
+soak = importlib.util.module_from_spec(_SPEC)
+sys.modules["qpik_soak_mpc"] = soak
+_SPEC.loader.exec_module(soak)
+
+
+def _excess(mpc: qpik.MPC, q: np.ndarray, previous: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """The worst relative excess (positions, rates, rate changes) of the last plan."""
+    robot, plan = mpc.robot, mpc.plan
+    lo, hi = np.minimum(robot.q_min, q), np.maximum(robot.q_max, q)
+    position = np.max(np.maximum(plan.q - hi, lo - plan.q) / np.maximum(1.0, np.abs(hi)))
+    rate = np.max((np.abs(plan.qd) - v) / np.maximum(1.0, v))
+    change = np.abs(np.diff(np.vstack([previous, plan.qd]), axis=0)) / DT
+    return np.array([position, rate, np.max((change - a) / np.maximum(1.0, a))])
+
+
+def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
+    """Reproduction 1: a new target every 100 steps (half a random in-limit pose, half the
+    current pose moved by normal(0, 1.5 m)), every other one previewed to the goal."""
+    robot = qpik.robots.panda()
+    track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT)
+    rng = np.random.default_rng(11)
+    q, previous = robot.q_neutral.copy(), np.zeros(robot.n)
+    worst, dense, steepest = np.full(3, -np.inf), 0, 0.0
+    for k in range(600):
+        if k % 100 == 0:
+            if rng.random() < 0.5:
+                T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
+            else:
+                T = robot.fk(q)
+                T[:3, 3] += rng.normal(0, 1.5, 3)
+            track.set_target(T)
+            if k // 100 % 2:
+                start, poses = robot.fk(q), []
+                for i in range(1, 21):
+                    pose = T.copy()
+                    pose[:3, 3] = start[:3, 3] + (T[:3, 3] - start[:3, 3]) * i / 20
+                    poses.append(pose)
+                mpc.set_reference(track, poses)
+            else:
+                mpc.clear_reference(track)
+        qd = mpc.step(q)
+        worst = np.maximum(worst, _excess(mpc, q, previous, robot.v_max, robot.a_max))
+        dense += mpc.last.qps - mpc.last.structured
+        steepest = max(steepest, float(np.max(np.abs(qd - previous) / DT / robot.a_max)))
+        previous, q = qd, robot.integrate(q, qd, DT)
+    assert np.all(worst <= 1e-9), worst
+    assert steepest > 1.0 - 1e-9 and dense > 100  # not vacuous: braking at the limit, the dense QP ran
+
+
+def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> None:
+    """Reproduction 2: the wrist driven towards q_min + 1 rad at 1 rad/s, 4 rad/s²."""
+    robot = qpik.robots.ur5e()
+    q = robot.q_neutral.copy()
+    q[5] = robot.q_min[5] + 1.0
+    posture = qpik.tasks.PostureTask(np.r_[q[:5], -7.0], weight=1)
+    v, a = np.full(6, 1.0), np.full(6, 4.0)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(1.0), qc.JointAccelerationLimits(4.0)]
+    mpc = qpik.MPC(robot, [posture], limits)
+    previous, worst, relaxed = np.zeros(6), np.full(3, -np.inf), 0
+    for _ in range(300):
+        qd = mpc.step(q)
+        worst = np.maximum(worst, _excess(mpc, q, previous, v, a))
+        relaxed += mpc.last.relaxed
+        previous, q = qd, robot.integrate(q, qd, DT)
+    assert np.all(worst <= 1e-9), worst
+    assert relaxed == 0
+    assert q[5] - robot.q_min[5] < 1e-3 and abs(qd[5]) < 1e-6  # not vacuous: it stopped at the limit
+
+
+@pytest.mark.skipif(coal is None, reason="needs coal, the referee")
+@pytest.mark.parametrize("method", ["rti", "sqp"])
+def test_ur5e_under_a_box_keeps_clear_of_it_and_of_itself(method: str) -> None:
+    """Reproduction 3: the tool sent under a box, self-collision on; the executed distances
+    hold min_distance - 0.1 mm by coal's judgement."""
+    robot = qpik.robots.ur5e()
+    box = qpik.collision.Obstacle(
+        qpik.collision.Box([0.1, 0.3, 0.2]), pose=qpik.spatial.translation(np.array([0.45, 0.0, 0.35]))
+    )
+    avoid = qc.CollisionAvoidance([box], min_distance=0.01)
+    track = qpik.tasks.FrameTask(orientation_weight=0)
+    T = robot.fk(robot.q_neutral)
+    T[:3, 3] = [0.45, 0.0, 0.1]
+    track.set_target(T)
+    limits = [qc.JointVelocityLimits(1.0), qc.JointAccelerationLimits(4.0), avoid]
+    mpc = qpik.MPC(robot, [track, qpik.tasks.DampingTask(1e-4)], limits, horizon=20, method=method)  # type: ignore[arg-type]
+    pairs = avoid.pairs(robot)
+    allowed = least_allowed(pairs, avoid.min_distance)
+    q, closest, near = robot.q_neutral.copy(), np.inf, 0
+    for _ in range(250):
+        q = robot.integrate(q, mpc.step(q), DT)
+        margin = pair_distances(robot, pairs, q) - allowed
+        closest = min(closest, float(margin.min()))
+        near += float(margin.min()) < 0.02
+    assert closest >= -1e-4, closest
+    assert near > 10  # not vacuous: the arm pressed on a limit distance
+
+
+class TablePlane(qc.Constraint):
+    r"""A custom constraint: the tool stays above the plane z = h, as a velocity damper on
+    the tool's height, :math:`\dot z \ge -\gamma (z - h)`, γ = 10/s (a symbolic row)."""
+
+    def __init__(self, height: float) -> None:
+        super().__init__()
+        self.parameter("height", height)
+
+    def build(self, ctx: qpik.context.BuildContext) -> qc.ConstraintRows:
+        z = ctx.chain.pose(ctx.robot.tip)[2, 3]
+        row = ca.jacobian(z, ctx.q)
+        return qc.ConstraintRows(C=row, l=-10.0 * (z - ctx.params["height"]), u=ca.inf)
+
+
+def test_a_custom_constraint_that_works_in_a_controller_holds_on_every_stage() -> None:
+    robot = qpik.robots.ur5e()
+    start = robot.fk(robot.q_neutral)
+    height = start[2, 3] - 0.05
+    track = qpik.tasks.FrameTask(orientation_weight=0.1)
+    low = start.copy()
+    low[2, 3] -= 0.3  # the target lies under the plane
+    track.set_target(low)
+    tasks = [track, qpik.tasks.DampingTask(1e-4)]
+    plane = TablePlane(height)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(1.0)]
+    controller = qpik.Controller(robot, tasks, [*limits, plane])
+    q = robot.q_neutral.copy()
+    for _ in range(100):
+        q = robot.integrate(q, controller.step(q, DT), DT)
+    assert robot.fk(q)[2, 3] >= height - 1e-4  # it works in a Controller
+    mpc = qpik.MPC(robot, tasks, [*limits, plane], horizon=10)
+    q, lowest_plan, lowest = robot.q_neutral.copy(), np.inf, np.inf
+    for _ in range(150):
+        q = robot.integrate(q, mpc.step(q), DT)
+        lowest = min(lowest, robot.fk(q)[2, 3])
+        lowest_plan = min(lowest_plan, min(robot.fk(x)[2, 3] for x in mpc.plan.q[1:]))
+    assert lowest >= height - 5e-4, lowest - height  # the row's own first-order error at full speed
+    assert lowest_plan >= height - 2e-3, lowest_plan - height  # the plan's own states, linearised
+    assert lowest <= height + 2e-3  # not vacuous: the tool pressed on the plane
+
+
+@pytest.fixture(scope="module")
+def mpc_reports() -> list:
+    combos = [
+        (name, method, collision)
+        for name in ("ur5e", "panda", "planar_2link")
+        for method in ("rti", "sqp")
+        for collision in (False, True)
+    ]
+    return [soak.mpc_soak(*combo, steps=150, seed=2) for combo in combos]
+
+
+def test_short_mpc_soak_no_exception_and_no_limit_excess(mpc_reports: list) -> None:
+    for r in mpc_reports:
+        assert r.steps == 150 and not r.exceptions, r
+        assert np.all(r.plan <= 1e-9) and np.all(r.executed <= 1e-9), r
+        if r.collision and coal is not None:
+            assert r.closest >= -1e-4, r
+    assert any(r.executed[2] > -1e-9 for r in mpc_reports)  # not vacuous: an acceleration limit bound
