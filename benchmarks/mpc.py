@@ -184,9 +184,56 @@ def run(
     return 1e3 * np.median(times[skip:]), 1e3 * np.percentile(times[skip:], 90), 1e3 * max(errors[skip:])
 
 
+def hostile(steps: int = 1000, solver: str = "daqp") -> tuple[float, float, float, float]:
+    """Issue 20's run 1 on the Panda (N = 20, dt = 10 ms, position, velocity and acceleration
+    limits): a new target every 100 steps, half the pose of a random in-limit q, half the
+    current pose moved by normal(0, 1.5 m) per axis (seed 11), every other one previewed
+    from the current pose to the goal. Step time median, p99, max (ms) and the worst
+    relative excess of an acceleration limit over every stage of every plan."""
+    robot = qpik.robots.panda()
+    track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, solver=solver)
+    rng = np.random.default_rng(11)
+    q, previous, times, worst = robot.q_neutral.copy(), np.zeros(robot.n), [], -np.inf
+    for k in range(steps):
+        if k % 100 == 0:
+            if rng.random() < 0.5:
+                T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
+            else:
+                T = robot.fk(q)
+                T[:3, 3] += rng.normal(0, 1.5, 3)
+            track.set_target(T)
+            if k // 100 % 2:
+                start, poses = robot.fk(q), []
+                for i in range(1, 21):
+                    pose = T.copy()
+                    pose[:3, 3] = start[:3, 3] + (T[:3, 3] - start[:3, 3]) * i / 20
+                    poses.append(pose)
+                mpc.set_reference(track, poses)
+            else:
+                mpc.clear_reference(track)
+        begin = time.perf_counter()
+        qd = mpc.step(q)
+        times.append(time.perf_counter() - begin)
+        change = np.abs(np.diff(np.vstack([previous, mpc.plan.qd]), axis=0)) / DT
+        worst = max(worst, float(np.max((change - robot.a_max) / robot.a_max)))
+        previous, q = qd, robot.integrate(q, qd, DT)
+    t = 1e3 * np.array(times)
+    return float(np.median(t)), float(np.percentile(t, 99)), float(t.max()), worst
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--hostile-steps", type=int, default=1000)
+    parser.add_argument(
+        "--hostile-solvers",
+        nargs="+",
+        default=["daqp"],
+        help="backends of the hostile row (daqp qpoases proxsuite)",
+    )
     args = parser.parse_args()
     robot = qpik.robots.ur5e()
     path = poses(robot, args.steps + 42)
@@ -222,6 +269,15 @@ def main() -> None:
     for other in ("Opti + ipopt, N=20", "nlpsol + fatrop, N=20", "qpik rti, N=20, dense QP"):
         if other in results:
             print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
+    print(
+        f"\nHostile (issue 20, run 1): Panda, N=20, {args.hostile_steps} steps, jumping and previewed targets"
+    )
+    columns = f"{'median (ms)':>11} | {'p99 (ms)':>9} | {'max (ms)':>9} | {'a excess (rel.)':>15}"
+    print(f"| {'backend':10} | {columns} |")
+    print(f"|{'-' * 12}|{'-' * 13}|{'-' * 11}|{'-' * 11}|{'-' * 17}|")
+    for solver in args.hostile_solvers:
+        median, p99, most, worst = hostile(args.hostile_steps, solver)
+        print(f"| {solver:10} | {median:11.3f} | {p99:9.3f} | {most:9.3f} | {max(worst, 0.0):15.1e} |")
 
 
 if __name__ == "__main__":
