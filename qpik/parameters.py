@@ -33,13 +33,30 @@ from qpik.exceptions import InvalidInputError
 
 
 class Parametrized:
-    """Base of everything that owns problem parameters (tasks, constraints)."""
+    """Base of everything that owns problem parameters (tasks, constraints).
+
+    Its parameters are live: a write reaches every compiled problem at its next step.
+    The public attributes a subclass lists in ``fixed_after_build`` are read when a
+    problem is built (a frame's name, a limit baked into the rows): once one is, writing
+    them raises :class:`~qpik.InvalidInputError` saying how to change them, so that no
+    setting is silently ignored."""
+
+    fixed_after_build: tuple[str, ...] = ()
 
     def __init__(self) -> None:
         self._values = np.zeros(0)  # the flat array compiled problems read
         self._slices: dict[str, slice] = {}
         self._views: dict[str, np.ndarray] = {}
         self._bound = False
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in type(self).fixed_after_build and self.__dict__.get("_bound", False):
+            raise InvalidInputError(
+                f"{type(self).__name__}.{name} is read when a controller or MPC is built, and this "
+                f"{type(self).__name__} is in one: make a new one with the {name} you want and "
+                "build again (weights, gains, targets and other parameters are live)"
+            )
+        super().__setattr__(name, value)
 
     def parameter(self, name: str, value: Any) -> np.ndarray:
         """Declare the parameter ``name`` with its initial ``value`` (a number or an array of

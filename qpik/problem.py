@@ -132,6 +132,9 @@ class Problem:
         self.row_limit = _row_limit(constraint_rows)
         self.error_tasks = [t for t in self.tasks if terms[id(t)].error is not None]
         self.owners = owners
+        for item in (*self.tasks, *self.constraints):  # built: their fixed settings are read now
+            for owner in (item, *item.parts()):
+                owner.bind()
         parameters = [symbols[id(o)][0] for o in owners]
         outputs = self._outputs(terms, bounds, (C, l, u), regularization, parameters)
         for k, (_, rows) in enumerate(constraint_rows):  # what split stages read from this function

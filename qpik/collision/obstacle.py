@@ -25,6 +25,8 @@ class Obstacle(Parametrized):
     for twice that time. (The steps are those of every controller using the obstacle:
     one shared by several controllers at once should be given its twist.)"""
 
+    fixed_after_build = ("shape", "name")
+
     def __init__(self, shape: Shape, pose: Any = None, name: str | None = None, twist: Any = None) -> None:
         super().__init__()
         if not isinstance(shape, Shape):

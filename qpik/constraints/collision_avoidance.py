@@ -78,6 +78,8 @@ class CollisionAvoidance(Constraint):
     ``controller.last.relaxed``. Joint position limits are never relaxed.
     """
 
+    fixed_after_build = ("obstacles", "self_collision", "exclude", "include", "relaxable", "max_pairs")
+
     min_distance = ScalarParameter("min_distance")
     influence_distance = ScalarParameter("influence")
     gain = ScalarParameter("gain")

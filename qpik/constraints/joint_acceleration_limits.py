@@ -38,6 +38,8 @@ class JointAccelerationLimits(Constraint):
     or without position limits get no braking bound.
     """
 
+    fixed_after_build = ("a_max", "braking", "margin")
+
     def __init__(self, a_max: Any = None, braking: bool = True, margin: float = 0.0) -> None:
         super().__init__()
         self.a_max = None if a_max is None else positive_limits(a_max, "a_max")

@@ -22,6 +22,8 @@ class JointPositionLimits(Constraint):
     Joints without limits are not bounded.
     """
 
+    fixed_after_build = ("margin",)
+
     hard = True  # never relaxed: no command past a joint limit
 
     def __init__(self, margin: float = 0.0) -> None:

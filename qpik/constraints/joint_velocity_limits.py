@@ -16,6 +16,8 @@ class JointVelocityLimits(Constraint):
     r""":math:`-v_{max} \le \dot q \le v_{max}`; ``v_max`` defaults to the robot's
     (rad/s or m/s, scalar or one per joint)."""
 
+    fixed_after_build = ("v_max",)
+
     def __init__(self, v_max: Any = None) -> None:
         super().__init__()
         self.v_max = None if v_max is None else positive_limits(v_max, "v_max")

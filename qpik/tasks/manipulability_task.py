@@ -33,6 +33,8 @@ class ManipulabilityTask(RateTask):
     improves manipulability, as the notes suggest (§4.3). It has no error.
     """
 
+    fixed_after_build = ("frame",)
+
     gain = ScalarParameter("gain", positive)  # type: ignore[assignment]
 
     def __init__(

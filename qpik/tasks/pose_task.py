@@ -46,6 +46,8 @@ class PoseTask(Task):
     """Base of :class:`FrameTask`, :class:`PositionTask` and :class:`OrientationTask`:
     subclasses say which error rows they keep (``position``, ``orientation``)."""
 
+    fixed_after_build = ("frame", "orientation")
+
     has_position: ClassVar[bool] = True
     has_orientation: ClassVar[bool] = True
 
