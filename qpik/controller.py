@@ -66,7 +66,18 @@ class StepInfo:
     relaxed: bool = False
     softened: bool = False  # rows' demands above their hard floors cut to what the joints admit
     errors: np.ndarray = field(default_factory=lambda: np.zeros(0))  # each error task's ‖e‖
+    parts: np.ndarray = field(default_factory=lambda: np.zeros(0))  # ‖e‖ of each named part
+    part_names: tuple[tuple[Task, str], ...] = ()
     tasks: tuple[Task, ...] = ()
+
+    @property
+    def error_parts(self) -> dict[Task, dict[str, float]]:
+        """The norm of each named part of the tasks' errors (:meth:`Task.error_parts`): a pose
+        task's ``{"position": m, "orientation": rad}``, over its rows of nonzero weight."""
+        found: dict[Task, dict[str, float]] = {}
+        for (task, name), value in zip(self.part_names, self.parts, strict=False):
+            found.setdefault(task, {})[name] = float(value)
+        return found
 
     @property
     def task_errors(self) -> dict[Task, float]:
@@ -149,7 +160,7 @@ class Controller:
     @property
     def last(self) -> StepInfo:
         """What happened in the last step, as a copy that later steps leave alone."""
-        info = replace(self._info, errors=self._info.errors.copy())
+        info = replace(self._info, errors=self._info.errors.copy(), parts=self._info.parts.copy())
         if info.levels == 1:  # one level: its backend's figures, read here rather than every step
             solver = self.problem.levels[0].solver
             assert solver is not None
@@ -173,7 +184,12 @@ class Controller:
         self._dt = math.nan
         self._unready = [t for t in self._tasks if not t.ready]
         self._error_tasks = tuple(self.problem.error_tasks)
-        self._info = StepInfo(errors=self.problem.errors, tasks=self._error_tasks)  # rewritten every step
+        self._info = StepInfo(  # rewritten every step
+            errors=self.problem.errors,
+            tasks=self._error_tasks,
+            parts=self.problem.error_parts,
+            part_names=tuple(self.problem.error_part_names),
+        )
         self._projector = _projector(self.problem)
         self._project = self._projector.trigger
         self._unprojected = self._projector.inputs[0]

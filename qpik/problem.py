@@ -268,7 +268,15 @@ class Problem:
         check = ca.sum1(ca.vertcat(q, *parameters))
         # each task's error over its rows of nonzero weight (a row of weight 0 is not asked for)
         weighted = [(terms[id(t)].weight, terms[id(t)].error) for t in self.error_tasks]
-        errors = [ca.norm_2(ca.if_else(w > 0, e, 0.0)) for w, e in weighted if e is not None]
+        asked = [ca.if_else(w > 0, e, 0.0) for w, e in weighted if e is not None]
+        errors = [ca.norm_2(e) for e in asked]
+        # the named parts of each error (a pose task's position and orientation)
+        self.error_part_names = [(t, name) for t in self.error_tasks for name in t.error_parts()]
+        parts = [
+            ca.norm_2(e[s])
+            for t, e in zip(self.error_tasks, asked, strict=True)
+            for s in t.error_parts().values()
+        ]
         outputs: dict[str, Expr] = {
             "lb": bounds.lb,
             "ub": bounds.ub,
@@ -277,6 +285,7 @@ class Problem:
             "bounds_ub": bounds.each_ub,
             "check": check,
             "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
+            "error_parts": ca.vertcat(*parts) if parts else ca.SX.zeros(1),
         }
         if self.rows:
             outputs |= dict(zip(("C", "l", "u"), rows, strict=True))
@@ -301,6 +310,7 @@ class Problem:
         self.gap, self.check = out["gap"], out["check"]
         self.bounds_lb, self.bounds_ub = out["bounds_lb"], out["bounds_ub"]
         self.errors = out["errors"][:, 0]
+        self.error_parts = out["error_parts"][:, 0]
         C, l, u = (
             (out["C"], out["l"][:, 0], out["u"][:, 0])
             if self.rows

@@ -137,3 +137,17 @@ def test_errors_count_only_rows_of_nonzero_weight() -> None:
     task.orientation_weight = 1.0
     controller.step(robot.q_neutral, 0.01)
     assert controller.last.errors[0] == pytest.approx(np.pi / 2, abs=1e-9)
+
+
+def test_a_pose_task_reports_its_position_and_orientation_errors_apart() -> None:
+    robot = qpik.robots.panda()
+    task = qpik.tasks.FrameTask()
+    turn = np.eye(4)
+    turn[:2, :2] = [[0.0, -1.0], [1.0, 0.0]]
+    task.set_target(robot.fk(robot.q_neutral) @ qpik.spatial.translation([0.1, 0.0, 0.0]) @ turn)
+    controller = qpik.Controller(robot, [task, qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)])
+    controller.step(robot.q_neutral, 0.01)
+    parts = controller.last.error_parts[task]
+    assert parts["position"] == pytest.approx(0.1, abs=1e-12)
+    assert parts["orientation"] == pytest.approx(np.pi / 2, abs=1e-9)
+    assert controller.last.errors[0] == pytest.approx(np.hypot(0.1, np.pi / 2), abs=1e-9)

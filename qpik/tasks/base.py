@@ -115,6 +115,11 @@ class Task(Parametrized, ABC):
     def priority(self) -> int:
         return self._priority
 
+    def error_parts(self) -> dict[str, slice]:
+        """Named groups of the error's rows reported apart (``StepInfo.error_parts``): a pose
+        task's ``position`` (m) and ``orientation`` (rad); default none."""
+        return {}
+
     @property
     def weight(self) -> Any:
         """The weight: a float, or an array with one value per error row."""

@@ -48,6 +48,11 @@ class PoseTask(Task):
 
     fixed_after_build = ("frame", "orientation")
 
+    def error_parts(self) -> dict[str, slice]:
+        if self.has_position and self.has_orientation:
+            return {"position": slice(0, 3), "orientation": slice(3, 6)}
+        return {}
+
     has_position: ClassVar[bool] = True
     has_orientation: ClassVar[bool] = True
 
