@@ -107,7 +107,7 @@ class Problem:
         constraints: Sequence[Constraint],
         regularization: float = 1e-9,
     ) -> None:
-        _check_items(tasks, constraints)
+        check_items(tasks, constraints)
         self.robot, self.tasks, self.constraints = robot, list(tasks), list(constraints)
         n = robot.n
         chain = robot.symbolic
@@ -343,9 +343,11 @@ class Problem:
         return self.function.mode
 
 
-def _check_items(tasks: Sequence[Task], constraints: Sequence[Constraint]) -> None:
+def check_items(tasks: Sequence[Task], constraints: Sequence[Constraint], what: str = "a problem") -> None:
+    """Named errors for an empty task list, an item of the wrong kind, or one listed twice
+    (``what`` names the thing being made)."""
     if not tasks:
-        raise InvalidInputError("a problem needs at least one task")
+        raise InvalidInputError(f"{what} needs at least one task")
     for task in tasks:
         if not isinstance(task, Task):
             raise InvalidInputError(f"tasks must be qpik tasks, got {task!r}")

@@ -81,6 +81,7 @@ from qpik.mpc.lq import HorizonLQ
 from qpik.mpc.nlp import HorizonNLP
 from qpik.mpc.stage import StageModel
 from qpik.mpc.terms import StageTerms
+from qpik.problem import check_items
 from qpik.robot import Robot
 from qpik.solvers import make_solver
 from qpik.solvers.base import QPSolver
@@ -173,7 +174,7 @@ class MPC:
     ) -> None:
         self._check(robot, horizon, method, rows_per_stage)
         self.tasks, self.constraints = list(tasks), list(constraints)
-        _check_tasks(self.tasks, self.constraints)
+        check_items(self.tasks, self.constraints, "an MPC")
         self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
         self._shape = (robot.n,)
         self.robot, self.horizon, self.method = robot, horizon, method
@@ -466,17 +467,6 @@ class MPC:
             f"MPC({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], horizon={self.horizon}, "
             f"dt={self.dt:g}, method={self.method!r}, solver={self.solver.name!r})"
         )
-
-
-def _check_tasks(tasks: list[Task], constraints: list[Constraint]) -> None:
-    if not tasks:
-        raise InvalidInputError("an MPC needs at least one task")
-    for task in tasks:
-        if not isinstance(task, Task):
-            raise InvalidInputError(f"tasks must be qpik tasks, got {task!r}")
-    for constraint in constraints:
-        if not isinstance(constraint, Constraint):
-            raise InvalidInputError(f"constraints must be qpik constraints, got {constraint!r}")
 
 
 def _slice_of(owner: Task, name: str) -> slice:
