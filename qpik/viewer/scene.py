@@ -12,6 +12,8 @@ on the gizmo in real time; ``qpik view ROBOT`` does that from the command line.
 
 from __future__ import annotations
 
+import errno
+import socket
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -72,8 +74,13 @@ class Viewer:
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise InvalidInputError(f"frame {self.frame!r} is not one of {robot.frame_names}")
-        self.server = viser.ViserServer(host=host, port=port or _free_port(), verbose=False)
-        self.url = f"http://{host}:{self.server.get_port()}"
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise InvalidInputError(f"port must be 0-65535 (0: any free one), got {port!r}")
+        port = port or _free_port(host)
+        _check_bindable(host, port)  # viser's server thread would die on it and leave us waiting
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.port = self.server.get_port()  # another one when that port is taken
+        self.url = f"http://{host}:{self.port}"
         scene = self.server.scene
         middle = 0.5 * robot.fk(robot.q_neutral, self.frame)[:3, 3]  # between the base and the hand
 
@@ -171,12 +178,28 @@ def _place(handle: Any, T: np.ndarray) -> None:
     handle.wxyz = tuple(spatial.quat_from_matrix(T[:3, :3]))
 
 
-def _free_port() -> int:
-    import socket
-
+def _free_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
+        try:
+            probe.bind((host, 0))
+        except OSError as exc:
+            raise InvalidInputError(f"cannot serve the viewer on {host}: {exc.strerror or exc}") from None
         return int(probe.getsockname()[1])
+
+
+def _check_bindable(host: str, port: int) -> None:
+    """Raise :class:`~qpik.InvalidInputError` when the viewer cannot serve at ``host:port``
+    (a port below 1024 without the right, an address not of this machine, ...); a port
+    another program holds is fine: viser then takes the next free one."""
+    with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            if exc.errno != errno.EADDRINUSE:
+                raise InvalidInputError(
+                    f"cannot serve the viewer at {host}:{port}: {exc.strerror or exc}"
+                ) from None
 
 
 def visual_shapes(source: str | Path, robot: Robot, package_dirs: PackageDirs = ()) -> list[LinkGeometry]:
