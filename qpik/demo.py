@@ -110,7 +110,15 @@ def report(run: CircleRun) -> str:
         f"{run.manipulability.max():.4f}",
         f"  {'step time median / p99':<38}{np.median(run.step_time) * us:>7.1f} / "
         f"{np.percentile(run.step_time, 99) * us:.1f} µs",
-        f"  {'backend solve time median / p99':<38}{np.median(run.solve_time) * us:>7.1f} / "
-        f"{np.percentile(run.solve_time, 99) * us:.1f} µs",
+        f"  {'backend solve time median / p99':<38}{_solve_times(run.solve_time)}",
     ]
     return "\n".join(lines)
+
+
+def _solve_times(seconds: np.ndarray) -> str:
+    """The backend's solve times, median / p99 in µs; "n/a" when it timed none of them (a
+    backend that cannot time its solve reports 0)."""
+    if not np.any(seconds > 0.0):
+        return f"{'n/a':>7} (the backend does not time its solves)"
+    us = 1e6
+    return f"{np.median(seconds) * us:>7.1f} / {np.percentile(seconds, 99) * us:.1f} µs"
