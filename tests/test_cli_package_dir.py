@@ -4,6 +4,7 @@ missing mesh as one warning line (never a traceback), run as a user runs ``qpik`
 from __future__ import annotations
 
 import importlib.metadata
+import re
 import shutil
 import subprocess
 import sys
@@ -72,9 +73,11 @@ def test_a_missing_mesh_is_one_warning_line_and_the_command_goes_on(lone_urdf: P
     warning, error = view.stderr.splitlines()  # collision avoidance refuses the arm with holes
     assert view.returncode == 2 and "Traceback" not in view.stderr
     assert warning.startswith("qpik: warning: ") and error.startswith(
-        "qpik: robot 'ur10' lacks the collision shapes"
+        "qpik: ur10_robot.urdf: the collision meshes of links base_link"
     )
-    assert "forearm.stl" in error
+    assert "forearm.stl" in error and "--package-dir DIR" in error
+    python_words = re.compile(r"package_dirs|\btip=|\brobot\.[a-z_]+\(")  # not the command's words
+    assert python_words.search(view.stderr) is None and python_words.search(info.stderr) is None
 
 
 def test_package_dir_is_for_urdf_files() -> None:
