@@ -74,7 +74,7 @@ import numpy as np
 
 from qpik._checks import joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
-from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
+from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.horizon_rows import HorizonRows
 from qpik.mpc.lq import HorizonLQ
@@ -177,6 +177,7 @@ class MPC:
         check_items(self.tasks, self.constraints, "an MPC")
         self._unready = list(self.tasks)  # tasks not yet seen ready (a target, once set, stays)
         self._shape = (robot.n,)
+        self._idle = [True]  # the step's token (see step)
         self.robot, self.horizon, self.method = robot, horizon, method
         self.dt = positive(dt, "dt")
         self.max_iterations = int(positive(max_iterations, "max_iterations"))
@@ -275,7 +276,24 @@ class MPC:
     # -- the step ----------------------------------------------------------------------------
 
     def step(self, q: Any) -> np.ndarray:
-        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``."""
+        """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``.
+
+        One step at a time: a call from another thread while a step runs raises
+        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
+        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
+        try:
+            idle.pop()
+        except IndexError:
+            raise ConcurrentUseError(
+                "MPC.step was called while another thread's step on this MPC was running; an MPC "
+                "steps for one thread at a time: give each thread its own, or hold a lock around step"
+            ) from None
+        try:
+            return self._step(q)
+        finally:
+            idle.append(True)
+
+    def _step(self, q: Any) -> np.ndarray:
         q = vector_fast(q, self._shape, "q")
         if not math.isfinite(float(q @ q)):  # NaN or inf somewhere: say where
             joint_vector(q, self.robot.n)
