@@ -64,6 +64,7 @@ dense QP can overrun the budget; ``benchmarks/mpc.py`` measures the step times.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -485,6 +486,42 @@ class MPC:
             f"MPC({self.robot!r}, tasks=[{tasks}], constraints=[{constraints}], horizon={self.horizon}, "
             f"dt={self.dt:g}, method={self.method!r}, solver={self.solver.name!r})"
         )
+
+    _made_with: tuple[tuple[Any, ...], dict[str, Any]]  # the arguments of the call that made it
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> MPC:
+        """An MPC that keeps the arguments it was made with, for :meth:`__reduce__`."""
+        mpc = super().__new__(cls)
+        mpc._made_with = (args, kwargs)
+        return mpc
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled and copied as the arguments it was made with (its own tasks and
+        constraints) and its state (plan, last command, clock, previews): the copy builds
+        its model again (compiled code from the disk cache) and steps as this MPC does, to
+        the backend's tolerance (its workspace starts without a warm start)."""
+        args, kwargs = self._made_with
+        arguments = inspect.signature(type(self).__init__).bind(self, *args, **kwargs).arguments
+        del arguments["self"]
+        arguments |= {"tasks": self.tasks, "constraints": self.constraints}
+        state = {
+            "_inputs": self._inputs,
+            "_states": self._states,
+            "_previous": self._previous,
+            "time": self.time,
+            "_unready": self._unready,
+            "references": list(self._references.values()),
+        }
+        return _restored, (type(self), arguments, state)
+
+
+def _restored(kind: type[MPC], arguments: dict[str, Any], state: dict[str, Any]) -> MPC:
+    """An MPC from what :meth:`MPC.__reduce__` kept."""
+    mpc = kind(**arguments)
+    references = state.pop("references")
+    mpc.__dict__.update(state)
+    mpc._references = {id(entry[0]): entry for entry in references}
+    return mpc
 
 
 def _slice_of(owner: Task, name: str) -> slice:
