@@ -78,6 +78,28 @@ def test_kinematics_from_four_threads_equal_the_single_thread_results(
     assert wrong == [0] * THREADS
 
 
+def test_distances_from_four_threads_equal_the_single_thread_results(frequent_switches: None) -> None:
+    from qpik.collision import Box, Obstacle, PairDistances, distances
+
+    robot = qpik.robots.panda()
+    box = Obstacle(Box([0.1, 0.3, 0.3]), pose=qpik.spatial.translation([0.5, 0.0, 0.3]))
+    measure = PairDistances(robot, [box])
+    rng = np.random.default_rng(8)
+    qs = [np.array([random_q(robot, rng) for _ in range(150)]) for _ in range(THREADS)]
+    expected = [[measure.values(q) for q in block] for block in qs]
+    first = [distances(robot, q, [box])[0].distance for q in qs[0][:1]]
+    wrong = [0] * THREADS
+
+    def work(k: int) -> None:
+        for q, values in zip(qs[k], expected[k], strict=True):
+            wrong[k] += not np.array_equal(measure.values(q), values)
+        for q, value in zip(qs[0][:1], first, strict=True):  # built anew in every thread at once
+            wrong[k] += distances(robot, q, [box])[0].distance != value
+
+    _in_threads(work)
+    assert wrong == [0] * THREADS
+
+
 def test_threads_that_ask_for_new_frames_at_once_share_one_compiled_function(
     frequent_switches: None,
 ) -> None:
