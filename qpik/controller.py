@@ -228,6 +228,9 @@ class Controller:
             self._unready = [t for t in self._unready if not t.ready]
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
+        for owner in problem.advancers:
+            if owner.advancing:
+                owner.advance(dt)
         for constraint in problem.preparing:
             constraint.prepare(dt)
         if problem.updating:

@@ -42,6 +42,7 @@ class Parametrized:
     setting is silently ignored."""
 
     fixed_after_build: tuple[str, ...] = ()
+    advancing = False  # whether advance() has work at the next step (kept current by an owner)
 
     def __init__(self) -> None:
         self._values = np.zeros(0)  # the flat array compiled problems read
@@ -116,6 +117,11 @@ class Parametrized:
     def parameter_count(self) -> int:
         """How many numbers the flat parameter array holds."""
         return int(self._values.size)
+
+    def advance(self, dt: float) -> None:
+        """Called at the start of each step of ``dt`` s by a controller or MPC using this
+        owner while :attr:`advancing` is true (default: nothing): state the parameters
+        follow from step to step (an obstacle's estimated twist)."""
 
     def parts(self) -> tuple[Parametrized, ...]:
         """Other parameter owners this one builds with (a collision constraint's obstacles):

@@ -168,6 +168,8 @@ class Problem:
         self.trigger = self._trigger_all if self.stepwise or active is not None else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
         self.preparing = [c for c in self.constraints if c.has_prepare]
+        # the owners (obstacles, say) with state to carry from step to step
+        self.advancers = [o for o in self.owners if type(o).advance is not Parametrized.advance]
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
         """Compile each constraint's staged rows, writing over its block of C, l and u."""

@@ -39,9 +39,9 @@ class Obstacle(Parametrized):
         self._moved = False  # set_pose without a twist since the last step
         self._elapsed = 0.0  # s of controller steps since the pose _seen
         self._interval = np.inf  # s between the last two moves
-        self.estimating = False  # moved without a twist at least once: advance() has work
+        self.advancing = False  # a twist being estimated: advance() has work
         self.set_pose(np.eye(4) if pose is None else pose, twist)
-        self._seen, self._moved, self.estimating = self.pose, False, False
+        self._seen, self._moved, self.advancing = self.pose, False, False
 
     @property
     def pose(self) -> np.ndarray:
@@ -61,7 +61,7 @@ class Obstacle(Parametrized):
             self._view("twist")[...] = velocity
             self._seen, self._elapsed, self._interval = pose, 0.0, np.inf
         self._moved = velocity is None
-        self.estimating = self.estimating or self._moved
+        self.advancing = self.advancing or self._moved
 
     def advance(self, dt: float) -> None:
         """One controller step of ``dt`` s has begun: after a :meth:`set_pose` without a
@@ -79,7 +79,7 @@ class Obstacle(Parametrized):
             self._seen, self._moved, self._elapsed = pose, False, 0.0
         elif self._elapsed > 2.0 * self._interval:
             self._view("twist")[...] = 0.0
-            self._interval = np.inf
+            self._interval, self.advancing = np.inf, False
 
     def __repr__(self) -> str:
         return f"Obstacle({self.shape!r}, name={self.name!r})"

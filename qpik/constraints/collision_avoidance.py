@@ -128,12 +128,6 @@ class CollisionAvoidance(Constraint):
     def parts(self) -> tuple[Parametrized, ...]:
         return self.obstacles
 
-    def prepare(self, dt: float) -> None:
-        """Each obstacle moved without a twist gets one estimated (:meth:`Obstacle.advance`)."""
-        for obstacle in self.obstacles:
-            if obstacle.estimating:
-                obstacle.advance(dt)
-
     def pairs(self, robot: Any) -> list[Pair]:
         """The pairs this constraint watches on ``robot``."""
         return collision_pairs(

@@ -120,6 +120,7 @@ class StageTerms:
             np.zeros(start),
         )
         self.preparing = [c for c in self.constraints if c.has_prepare]
+        self.advancers = [o for o in self.owners if type(o).advance is not Parametrized.advance]
         self.updating = [c for c in self.constraints if c.has_update]
         self.relaxable = np.array(
             [
@@ -229,7 +230,10 @@ class StageTerms:
     # -- step ----------------------------------------------------------------------------------
 
     def prepare(self, q: np.ndarray) -> None:
-        """The constraints' per-step hooks (obstacles advanced, numeric data written)."""
+        """The per-step hooks (obstacles advanced, numeric data written)."""
+        for owner in self.advancers:
+            if owner.advancing:
+                owner.advance(self.dt)
         for c in self.preparing:
             c.prepare(self.dt)
         for c in self.updating:
