@@ -1,6 +1,8 @@
 """Soak: hostile targets on every built-in robot × backend × hierarchy × acceleration limits.
 
     python benchmarks/soak.py [--steps N] [--jobs J] [--robots ur5e panda ...] [--backends daqp ...]
+    python benchmarks/soak.py --collision [--steps N]   (collision avoidance; see collision_soak)
+    python benchmarks/soak.py --mpc [--steps N]         (the MPC; see mpc_soak)
 
 Each combination runs N control steps (dt = 4 ms) of a tracking set-up against a
 target schedule meant to break it: segments of 50-400 steps, each one of
@@ -206,9 +208,15 @@ def main() -> None:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=ROBOTS)
     parser.add_argument("--backends", nargs="+", default=list(BACKENDS))
     parser.add_argument("--mpc", action="store_true", help="soak qpik.MPC instead (see mpc_soak)")
+    parser.add_argument(
+        "--collision", action="store_true", help="soak CollisionAvoidance instead (see collision_soak)"
+    )
     args = parser.parse_args()
     if args.mpc:
         mpc_main(args.robots, args.steps if args.steps != 100_000 else 2000, args.jobs)
+        return
+    if args.collision:
+        collision_main(args.robots, args.steps if args.steps != 100_000 else 20_000, args.jobs)
         return
     print(f"Soak: {args.steps} steps per combination, dt = {DT * 1e3:g} ms\n")
     print(
@@ -227,10 +235,6 @@ def main() -> None:
         for future in futures:
             for report in future.result():
                 print(_row(report), flush=True)
-
-
-if __name__ == "__main__":
-    main()
 
 
 # -- the MPC soak ---------------------------------------------------------------------------------
@@ -368,10 +372,10 @@ def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: in
     return report
 
 
-def referee_distances(robot: qpik.Robot, avoid: qc.CollisionAvoidance) -> Callable[[np.ndarray], float]:
-    """q → the least margin (m) over the pairs ``avoid`` watches, each pair's distance by coal
-    on qpik's shapes (tests/referee.py, the independent referee) less its own minimum
-    distance: negative inside it."""
+def referee_margins(robot: qpik.Robot, avoid: qc.CollisionAvoidance) -> Callable[[np.ndarray], np.ndarray]:
+    """q → each pair ``avoid`` watches, its margin (m) over its own minimum distance: its
+    distance by coal on qpik's shapes (tests/referee.py, the independent referee) less that
+    minimum, negative inside it."""
     root = str(Path(__file__).resolve().parents[1])
     if root not in sys.path:
         sys.path.insert(0, root)
@@ -379,7 +383,13 @@ def referee_distances(robot: qpik.Robot, avoid: qc.CollisionAvoidance) -> Callab
 
     pairs = avoid.pairs(robot)
     allowed = least_allowed(pairs, avoid.min_distance)
-    return lambda q: float(np.min(pair_distances(robot, pairs, q) - allowed))
+    return lambda q: pair_distances(robot, pairs, q) - allowed
+
+
+def referee_distances(robot: qpik.Robot, avoid: qc.CollisionAvoidance) -> Callable[[np.ndarray], float]:
+    """q → the least margin (m) over the pairs ``avoid`` watches (:func:`referee_margins`)."""
+    margins = referee_margins(robot, avoid)
+    return lambda q: float(np.min(margins(q)))
 
 
 def _mpc_row(r: MPCReport) -> str:
@@ -411,3 +421,123 @@ def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for report in pool.map(mpc_soak, *zip(*combos, strict=True), [steps] * len(combos)):
             print(_mpc_row(report), flush=True)
+
+
+# -- the collision soak ---------------------------------------------------------------------------
+#
+#     python benchmarks/soak.py --collision [--steps N] [--robots ...]
+#
+# Every robot × {without, with acceleration limits} × {a static ball, a ball drifting at up to
+# 0.2 m/s moved by set_pose alone (its twist estimated)} runs N steps (dt = 4 ms; default N
+# 20,000) of the hostile schedule above with CollisionAvoidance against a box and the ball
+# and self-collision (min_distance 10 mm; on_infeasible="relax" with acceleration limits,
+# where a fast arm can be past braking for several pairs at once; "raise" without). Per
+# combination: exceptions by type (raw: not a qpik error), exceptions followed by another
+# failing step, softened and relaxed steps, coal's least margin over each pair's own
+# minimum distance (mm; negative inside it), how much deeper than at the start any pair
+# went (a pair that starts inside may stay) and the mean µs per step.
+
+
+@dataclass
+class CollisionReport:
+    """What one collision combination did."""
+
+    robot: str
+    accel: bool
+    drifting: bool
+    steps: int = 0
+    exceptions: Counter[str] = field(default_factory=Counter)
+    raw: int = 0
+    unrecovered: int = 0
+    softened: int = 0
+    relaxed: int = 0
+    closest: float = np.inf  # m: the referee's least margin over the pairs' own minimum
+    deeper: float = 0.0  # m: the most any pair went deeper than it started (0 for one outside)
+    seconds: float = 0.0
+
+
+def collision_soak(
+    robot_name: str, accel: bool, drifting: bool, steps: int, seed: int = 0
+) -> CollisionReport:
+    """Run ``steps`` hostile steps of one collision combination."""
+    robot = make_robot(robot_name)
+    report = CollisionReport(robot_name, accel, drifting)
+    tool = robot.fk(robot.q_neutral)[:3, 3]
+    reach = max(float(np.linalg.norm(tool)), 0.2)
+    box = qpik.collision.Obstacle(
+        qpik.collision.Box([0.1, 0.3, 0.2]), pose=qpik.spatial.translation(tool * 1.5), name="box"
+    )
+    centre = np.array([0.0, 0.6 * reach, 0.5 * reach])
+    ball = qpik.collision.Obstacle(
+        qpik.collision.Sphere(0.08), pose=qpik.spatial.translation(centre), name="ball"
+    )
+    relax = "relax" if accel else "raise"
+    avoid = qc.CollisionAvoidance([box, ball], self_collision=True, min_distance=0.01, on_infeasible=relax)
+    controller, tracking = build(robot, "weighted", accel)
+    controller.add_constraint(avoid)
+    margins = referee_margins(robot, avoid)
+    rng = np.random.default_rng(seed)
+    q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
+    inside = np.minimum(margins(q), 0.0)  # a pair that starts inside may stay, not go deeper
+    live, failed = [q], False
+    for k, T in enumerate(hostile_targets(robot, rng, steps, live)):
+        if T is not None:
+            for task in tracking:
+                task.set_target(T)
+        if drifting:  # at most 0.2 m/s, never outrunning the arm
+            drift = 0.15 * reach * np.array([np.sin(0.9 * k * DT), np.cos(1.3 * k * DT) - 1.0, 0.0])
+            ball.set_pose(qpik.spatial.translation(centre + drift))
+        start = time.perf_counter()
+        try:
+            qd = controller.step(q, DT)
+        except Exception as exc:
+            report.seconds += time.perf_counter() - start
+            report.exceptions[type(exc).__name__] += 1
+            report.raw += not isinstance(exc, qpik.QpikError)
+            report.unrecovered += failed
+            failed = True
+            report.steps += 1
+            continue
+        report.seconds += time.perf_counter() - start
+        failed = False
+        report.softened += controller.last.softened
+        report.relaxed += controller.last.relaxed
+        q = robot.integrate(q, qd, DT)
+        live[0] = q
+        if k % 10 == 0:  # the referee costs far more than a step
+            margin = margins(q)
+            report.closest = min(report.closest, float(margin.min()))
+            report.deeper = max(report.deeper, float(np.max(inside - margin)))
+        report.steps += 1
+    return report
+
+
+def _collision_row(r: CollisionReport) -> str:
+    exceptions = ", ".join(f"{name} {count}" for name, count in r.exceptions.most_common()) or "—"
+    mean = r.seconds / max(r.steps, 1) * 1e6
+    return (
+        f"| {r.robot:<12} | {'yes' if r.accel else 'no':<5} | {'drifting' if r.drifting else 'static':<8} | "
+        f"{r.steps:>7} | {exceptions:<28} | {r.raw:>3} | {r.unrecovered:>11} | {r.softened:>8} | "
+        f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.deeper * 1e3:>9.3f} | {mean:>7.1f} |"
+    )
+
+
+def collision_main(robots: list[str], steps: int, jobs: int) -> None:
+    print(f"Collision soak: {steps} steps per combination, dt = {DT * 1e3:g} ms, min_distance 10 mm")
+    print("margin: coal's least distance over each pair's own minimum, every 10th step (mm);")
+    print("deeper: how much further in than it started any pair went (mm)\n")
+    print(
+        "| robot        | accel | ball     |   steps | exceptions                   | raw | unrecovered "
+        "| softened | relaxed | margin mm | deeper mm | µs/step |"
+    )
+    print("|" + "|".join("-" * w for w in (14, 7, 10, 9, 30, 5, 13, 10, 9, 11, 11, 9)) + "|")
+    combos = [
+        (name, accel, drifting) for name in robots for accel in (False, True) for drifting in (False, True)
+    ]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for report in pool.map(collision_soak, *zip(*combos, strict=True), [steps] * len(combos)):
+            print(_collision_row(report), flush=True)
+
+
+if __name__ == "__main__":
+    main()
