@@ -487,6 +487,10 @@ def collision_soak(
         if drifting:  # at most 0.2 m/s, never outrunning the arm
             drift = 0.15 * reach * np.array([np.sin(0.9 * k * DT), np.cos(1.3 * k * DT) - 1.0, 0.0])
             ball.set_pose(qpik.spatial.translation(centre + drift))
+        if k % 10 == 0:  # the arm and the ball at the same instant (the referee costs far more than a step)
+            margin = margins(q)
+            report.closest = min(report.closest, float(margin.min()))
+            report.deeper = max(report.deeper, float(np.max(inside - margin)))
         start = time.perf_counter()
         try:
             qd = controller.step(q, DT)
@@ -504,10 +508,6 @@ def collision_soak(
         report.relaxed += controller.last.relaxed
         q = robot.integrate(q, qd, DT)
         live[0] = q
-        if k % 10 == 0:  # the referee costs far more than a step
-            margin = margins(q)
-            report.closest = min(report.closest, float(margin.min()))
-            report.deeper = max(report.deeper, float(np.max(inside - margin)))
         report.steps += 1
     return report
 

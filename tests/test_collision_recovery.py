@@ -231,12 +231,12 @@ def test_a_short_collision_soak(name: str, accelerations: bool, motion: str) -> 
             ball.set_pose(
                 translation(centre + 0.1 * np.array([np.sin(k * dt), np.cos(1.3 * k * dt) - 1.0, 0.0]))
             )
+        if k % 5 == 0:  # the arm and the ball at the same instant
+            assert np.all(_deepest(robot, avoid, q) <= allowed)
         try:
             qd = controller.step(q, dt)
         except qpik.QpikError as exc:
             failures.append(f"step {k}: {exc!r}")
             continue
         q = robot.integrate(q, qd, dt)
-        if k % 5 == 0:
-            assert np.all(_deepest(robot, avoid, q) <= allowed)
     assert not failures, failures[:3]

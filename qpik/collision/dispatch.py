@@ -74,11 +74,12 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   const casadi_real* kin = arg[NIN - 1];  /* the kinematics, from the problem's function */
   casadi_real *ahead = w, *pose = ahead + 16 * NFRAME;
   casadi_real *pose_ahead = pose + 16 * NSHAPE, *zeros = pose_ahead + 16 * NSHAPE;
-  casadi_real *obstacle_pose = zeros + 6 * NQ, *jacobian = obstacle_pose + 16 * NOBSTACLE;
+  casadi_real *obstacle_pose = zeros + 6 * NQ, *obstacle_ahead = obstacle_pose + 16 * NOBSTACLE;
+  casadi_real *jacobian = obstacle_ahead + 16 * NOBSTACLE;
   casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
   const casadi_real *screen = kin + SCREEN, *frames = kin + FRAMES, *leading;
   casadi_real params[3], own[3], distance, touching, room, contact = 0.0;
-  int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE];  /* computed in this call */
+  int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE], moved[NOBSTACLE + 1];  /* in this call */
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
@@ -104,6 +105,7 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
   for (i = 0; i < NROW; ++i) { res[1][i] = -INFINITY; res[2][i] = INFINITY; }
   for (i = 0; i < NFRAME; ++i) known[i] = 0;
   for (i = 0; i < NSHAPE; ++i) placed[i] = placed_ahead[i] = 0;
+  for (i = 0; i < NOBSTACLE; ++i) moved[i] = 0;
   for (k = 0; k < NPAIR; ++k) {
     const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_a, *ahead_b, *twist;
     own[0] = qpik_floor[k] < params[0] ? qpik_floor[k] : params[0];
@@ -134,7 +136,13 @@ CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casa
     ahead_a = qpik_shape_pose(qpik_a_shape[k], leading, pose_ahead, placed_ahead, sub_arg,
                               sub_res, iw, sub_w);
     if (qpik_b_shape[k] < 0) {
-      ahead_b = T_b;
+      const long o = qpik_b_obstacle[k];
+      if (!moved[o]) {  /* where the obstacle's twist takes it in a step, once per call */
+        sub_arg[0] = arg[4 + o]; sub_arg[1] = arg[1]; sub_res[0] = obstacle_ahead + 16 * o;
+        @MOVING@(sub_arg, sub_res, iw, sub_w, 0);
+        moved[o] = 1;
+      }
+      ahead_b = obstacle_ahead + 16 * o;
       J_b = o_b = zeros;
       twist = arg[4 + qpik_b_obstacle[k]] + 16;
     } else {
@@ -173,7 +181,7 @@ CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, cas
     if (w > most_w) most_w = w;
   }
   *sz_arg = NIN + most_a; *sz_res = 5 + most_r; *sz_iw = most_iw;
-  *sz_w = 16 * NFRAME + 32 * NSHAPE + 6 * NQ + 16 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
+  *sz_w = 16 * NFRAME + 32 * NSHAPE + 6 * NQ + 32 * NOBSTACLE + 6 * NQ * NFRAME + 1 + most_w;
   return 0;
 }
 """
@@ -192,7 +200,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         kinds.append(next(i for i, near in enumerate(nears) if near is item.near))
     kinematics = plan.kinematics
     measures = [gap for gap in gaps if gap is not None]
-    parts = [*plan.jacobians, *plan.placing, plan.ahead, plan.room, *measures, *nears]  # unique names
+    parts = [*plan.jacobians, *plan.placing, plan.ahead, plan.room, plan.moving, *measures, *nears]
     offsets = [0]  # where each kinematics output starts in the prelude's vector
     for i in range(kinematics.n_out() - 1):
         offsets.append(offsets[-1] + kinematics.nnz_out(i))
@@ -251,6 +259,7 @@ def native_rows(plan: RowsPlan) -> ca.Function | None:
         "FLOOR": ", ".join("INFINITY" if p.floor is None else repr(p.floor) for p in plan.pairs) or "0",
         # the room's call where acceleration limits make it more than 0
         "ROOM": f"{plan.room.name()}(sub_arg, sub_res, iw, sub_w, 0);" if plan.braking else "",
+        "MOVING": plan.moving.name(),
         "NAME": plan.name,
     }
     defines = {

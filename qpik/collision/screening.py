@@ -20,7 +20,8 @@ pieces in :mod:`qpik.collision.dispatch`'s C loop 3.7 µs.
 Second order: the rows are the distance's linearisation, which a fast arm outruns
 (a capsule turning while its witness point slides along it loses distance at
 second order in the step). Each near piece is therefore also evaluated where the
-last step's rates would take the arm, :math:`q + \Delta t\,\dot q_{prev}`; the part
+last step's rates would take the arm, :math:`q + \Delta t\,\dot q_{prev}`, against a
+moving obstacle where its twist takes it (:func:`_moving`); the part
 of that change the linearisation misses, when it closes the gap, tightens the
 piece's bound by as much (consecutive commands are close, and the term is
 quadratic in them).
@@ -54,7 +55,7 @@ from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, pose
 from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
-from qpik.spatial import skew
+from qpik.spatial import skew, so3_exp
 
 CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
 _IMMOVABLE = 1e-9  # m/s per rad/s: a piece no joint moves has no row
@@ -244,7 +245,7 @@ def _piece_row(
     floor_rate, demand = law(d, params, dt, braking, obstacle)
     low = ca.if_else(on, (demand - approach) / size, -ca.inf)
     floor = ca.if_else(on, (floor_rate - approach) / size, -ca.inf)
-    linear = d + dt * (row @ qd)  # where the linearisation puts the piece
+    linear = d + dt * (row @ qd + approach)  # where the linearisation puts the piece
     inputs = [d, p_a, p_b, normal, J_a, o_a, J_b, o_b, T_b, twist, params, dt, qd]
     return ca.Function(f"row_{kind}", inputs, [row / size, low, floor, linear, dt * size])
 
@@ -414,6 +415,7 @@ class RowsPlan:
     parameter_count: int
     room: ca.Function
     braking: bool
+    moving: ca.Function
     prelude: ca.Function = field(init=False)
     rest: ca.Function = field(init=False)
     function: ca.Function = field(init=False)
@@ -501,7 +503,20 @@ def rows_function(
         parameter_count,
         room_function(name, robot, shapes, accelerations),
         len(limits) == n and all(np.isfinite(limits)),
+        _moving(name, obstacles),
     )
+
+
+def _moving(name: str, obstacles: Sequence[Obstacle]) -> ca.Function:
+    r"""``(obstacle array, dt)`` → the obstacle's pose a step ahead, moved by its twist
+    :math:`[v; \omega]`: :math:`R' = \exp(\Delta t\,[\omega]_\times) R`, :math:`p' = p + \Delta t\,v`
+    (what the second-order correction measures a moving obstacle's pairs against)."""
+    size = obstacles[0].parameter_count if obstacles else 22
+    data, dt = ca.SX.sym("obstacle", size), ca.SX.sym("dt")
+    T = ca.reshape(data[:16], 4, 4).T  # the pose is stored row-major, then the twist
+    R = so3_exp(dt * data[19:22]) @ T[:3, :3]
+    ahead = ca.vertcat(ca.horzcat(R, T[:3, 3] + dt * data[16:19]), ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+    return ca.Function(f"{name}_moving", [data, dt], [ca.densify(ahead)])
 
 
 def _prelude(plan: RowsPlan) -> ca.Function:
@@ -568,7 +583,7 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
         if isinstance(p.b, Obstacle):
             data = others[which[id(p.b)]]
             placed_b = ca.reshape(data[:16], 4, 4).T  # the obstacle pose is stored row-major
-            b_side = [b_size, placed_b, zeros6n, zeros3, placed_b, data[16:22]]
+            b_side = [b_size, placed_b, zeros6n, zeros3, plan.moving(data, dt), data[16:22]]
         else:
             b = p.b
             b_side = [
