@@ -3,18 +3,18 @@ r"""How far beyond the influence distance pairs must be watched for the arm to b
 A pair's rows hold its distance only where they exist, within the influence distance.
 With joint acceleration limits, an arm that enters that zone fast cannot slow down at
 once to what the rows allow, and the QP has no answer. The rows let a pair approach at
-most as fast as it can still brake at :math:`\beta/2`, with :math:`\beta = \sum_j |r_j|
+most as fast as it can still brake at :math:`\beta/4`, with :math:`\beta = \sum_j |r_j|
 a_j` its braking deceleration (r its row, :math:`\dot d = r^T\dot q`;
 :func:`~qpik.constraints.collision_avoidance._rate`); from its speed
 :math:`s = |r^T\dot q|` that takes the distance
 
-.. math:: \frac{s^2}{\beta} \le \tau s, \qquad \tau = \max_j \frac{|\dot q_j|}{a_j}
+.. math:: \frac{2 s^2}{\beta} \le 2\tau s, \qquad \tau = \max_j \frac{|\dot q_j|}{a_j}
 
 (the mediant inequality: :math:`s/\beta \le \max_j |\dot q_j|/a_j`), plus a step of
 travel :math:`s\Delta t`. Any two points of the robot separate or close at most at
 :math:`S = 2\sum_j \ell_j |\dot q_j|`, with :math:`\ell_j` the largest distance of a robot
 shape from joint j's axis (its lever; 1 for a prismatic joint). So every pair is
-watched out to the influence distance plus :math:`S(\tau + \Delta t)`, computed at
+watched out to the influence distance plus :math:`S(2\tau + \Delta t)`, computed at
 every step from the last command: nothing extra at rest, the room braking needs when
 fast (:func:`room_function`).
 """
@@ -65,4 +65,4 @@ def room_function(
         return ca.Function(f"{name}_room", [qd, dt], [ca.SX(0.0)])
     speed = 2.0 * ca.dot(ca.DM(levers(robot, shapes)), ca.fabs(qd))
     stopping = ca.mmax(ca.fabs(qd) / ca.DM(a))
-    return ca.Function(f"{name}_room", [qd, dt], [speed * (stopping + dt)])
+    return ca.Function(f"{name}_room", [qd, dt], [speed * (2.0 * stopping + dt)])

@@ -293,13 +293,15 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: b
     Above :math:`d_s` both are the velocity damper :math:`-\gamma (d - d_s)` and, where the
     piece's braking deceleration β is finite (joint acceleration limits in the problem),
     also :math:`-\max\big(0, \sqrt{2\beta' g} - \beta'\Delta t/2\big)` with
-    :math:`g = d - d_s` and :math:`\beta' = \beta/2`: the fastest approach from which
+    :math:`g = d - d_s` and :math:`\beta' = \beta/4`: the fastest approach from which
     braking at β' in steps of Δt stops at :math:`d_s`, the bound
     :class:`~qpik.constraints.JointAccelerationLimits` puts on a joint's rate towards its
-    limit, applied to the distance. Half of β, because the damper's own speed limit
-    :math:`\gamma g` must be followable too: tracking it down takes the deceleration
-    :math:`\gamma^2 g`, which stays below β wherever :math:`\gamma g` is the smaller of the
-    two, :math:`g \le \beta/\gamma^2`.
+    limit, applied to the distance. A quarter of β: the damper's own speed limit
+    :math:`\gamma g` must be followable too (tracking it down takes the deceleration
+    :math:`\gamma^2 g`, below β/2 wherever :math:`\gamma g` is the smaller of the two), and
+    the rows of several pairs in range share the joints' deceleration, which each β
+    counts whole; measured (``benchmarks/soak.py --collision``, 3,000 hostile steps at
+    full speed): with β/2 the UR5e went 14 mm into a static box, with β/4 it holds.
 
     Below :math:`d_s` (a start inside, an obstacle that appeared there, a linearisation
     that erred) the floor is 0, no approach, which standing still always meets, and the
@@ -313,7 +315,7 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: b
     may not come closer."""
     gamma = ca.fmin(params[2], 1.0 / dt)
     gap = distance - params[0]
-    stop = ca.fmax(0.0, ca.sqrt(braking * ca.fmax(gap, 0.0)) - 0.25 * braking * dt)
+    stop = ca.fmax(0.0, ca.sqrt(0.5 * braking * ca.fmax(gap, 0.0)) - 0.125 * braking * dt)
     outside = ca.fmax(-gamma * gap, ca.if_else(braking < NO_LIMIT, -stop, -ca.inf))
     back = -gamma * gap if obstacle else ca.if_else(gap > -RECOVERY, -gamma * gap, 0.0)
     return ca.if_else(gap >= 0, outside, 0.0), ca.if_else(gap >= 0, outside, back)
