@@ -48,22 +48,28 @@ HIERARCHIES = ("weighted", "2 levels", "3 levels")
 MODES = ("reachable", "at limits", "unreachable", "far", "held", "jumping")
 
 
+@dataclass(kw_only=True)
+class Counts:
+    """Steps run, their exceptions and their time, in any soak."""
+
+    steps: int = 0
+    exceptions: Counter[str] = field(default_factory=Counter)
+    raw: int = 0  # exceptions that are not qpik errors
+    unrecovered: int = 0  # exceptions followed by another failing step
+    seconds: float = 0.0  # in the step
+
+
 @dataclass
-class Report:
+class Report(Counts):
     """What one combination did."""
 
     robot: str
     backend: str
     hierarchy: str
     accel: bool
-    steps: int = 0
-    exceptions: Counter[str] = field(default_factory=Counter)
-    raw: int = 0  # exceptions that are not qpik errors
-    unrecovered: int = 0  # exceptions followed by another failing step
     position: float = 0.0  # worst excess over the limits (rad or m)
     velocity: float = 0.0  # rad/s
     acceleration: float = 0.0  # rad/s²
-    seconds: float = 0.0  # in Controller.step
 
 
 def make_robot(name: str) -> qpik.Robot:
@@ -138,6 +144,23 @@ def _target(robot: qpik.Robot, rng: np.random.Generator, mode: str, q: np.ndarra
     return T
 
 
+def timed_step(controller: qpik.Controller, q: np.ndarray, counts: Counts, failed: bool) -> np.ndarray | None:
+    """One step, timed into ``counts``; an exception is counted by type (raw when it is not
+    a qpik error, unrecovered when the step before failed too) and gives None."""
+    start = time.perf_counter()
+    try:
+        qd = controller.step(q, DT)
+    except Exception as exc:
+        counts.seconds += time.perf_counter() - start
+        counts.exceptions[type(exc).__name__] += 1
+        counts.raw += not isinstance(exc, qpik.QpikError)
+        counts.unrecovered += failed
+        counts.steps += 1
+        return None
+    counts.seconds += time.perf_counter() - start
+    return qd
+
+
 def soak(
     controller: qpik.Controller, tracking: list[qpik.tasks.PoseTask], report: Report, steps: int, seed: int
 ) -> Report:
@@ -154,19 +177,10 @@ def soak(
         if T is not None:
             for task in tracking:
                 task.set_target(T)
-        start = time.perf_counter()
-        try:
-            qd = controller.step(q, DT)
-        except Exception as exc:
-            report.seconds += time.perf_counter() - start
-            report.exceptions[type(exc).__name__] += 1
-            report.raw += not isinstance(exc, qpik.QpikError)
-            report.unrecovered += failed
-            failed = True
-            report.steps += 1
+        qd = timed_step(controller, q, report, failed)
+        failed = qd is None
+        if qd is None:
             continue
-        report.seconds += time.perf_counter() - start
-        failed = False
         q = robot.integrate(q, qd, DT)
         report.position = max(report.position, float(np.max(q - robot.q_max)), float(np.max(robot.q_min - q)))
         report.velocity = max(report.velocity, float(np.max(np.abs(qd) - robot.v_max)))
@@ -439,21 +453,16 @@ def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
 
 
 @dataclass
-class CollisionReport:
+class CollisionReport(Counts):
     """What one collision combination did."""
 
     robot: str
     accel: bool
     drifting: bool
-    steps: int = 0
-    exceptions: Counter[str] = field(default_factory=Counter)
-    raw: int = 0
-    unrecovered: int = 0
     softened: int = 0
     relaxed: int = 0
     closest: float = np.inf  # m: the referee's least margin over the pairs' own minimum
     deeper: float = 0.0  # m: the most any pair went deeper than it started (0 for one outside)
-    seconds: float = 0.0
 
 
 def collision_soak(
@@ -491,19 +500,10 @@ def collision_soak(
             margin = margins(q)
             report.closest = min(report.closest, float(margin.min()))
             report.deeper = max(report.deeper, float(np.max(inside - margin)))
-        start = time.perf_counter()
-        try:
-            qd = controller.step(q, DT)
-        except Exception as exc:
-            report.seconds += time.perf_counter() - start
-            report.exceptions[type(exc).__name__] += 1
-            report.raw += not isinstance(exc, qpik.QpikError)
-            report.unrecovered += failed
-            failed = True
-            report.steps += 1
+        qd = timed_step(controller, q, report, failed)
+        failed = qd is None
+        if qd is None:
             continue
-        report.seconds += time.perf_counter() - start
-        failed = False
         report.softened += controller.last.softened
         report.relaxed += controller.last.relaxed
         q = robot.integrate(q, qd, DT)
