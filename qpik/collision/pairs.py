@@ -27,6 +27,7 @@ form.
 from __future__ import annotations
 
 import itertools
+import threading
 import weakref
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -289,5 +290,24 @@ def distances(
     (negative in penetration), witness points (world) and the unit normal from a to b;
     convex meshes, cylinders and two boxes through the compiled convex distances
     (:mod:`qpik.collision.convex`), and only non-convex meshes (or every such pair where
-    nothing compiles) from python-fcl, whose distance is unsigned (0 in contact)."""
-    return PairDistances(robot, obstacles, self_collision)(q)
+    nothing compiles) from python-fcl, whose distance is unsigned (0 in contact).
+
+    The :class:`PairDistances` behind it is kept per robot, for the same obstacles and
+    geometry, so that a loop of calls builds it once."""
+    obstacles = tuple(obstacles)
+    geometry = (tuple(map(id, robot.geometry)), robot.disabled_collisions)
+    key = (tuple(map(id, obstacles)), bool(self_collision), geometry)
+    with _DISTANCES_LOCK:
+        kept = _DISTANCES.setdefault(robot, {})
+        monitor = kept.get(key)
+    if monitor is None:
+        monitor = PairDistances(robot, obstacles, self_collision)  # (it holds the obstacles)
+        with _DISTANCES_LOCK:
+            if len(kept) >= 8:  # a few sets of obstacles at a time
+                kept.pop(next(iter(kept)))
+            kept[key] = monitor
+    return monitor(q)
+
+
+_DISTANCES: weakref.WeakKeyDictionary[Any, dict[Any, PairDistances]] = weakref.WeakKeyDictionary()
+_DISTANCES_LOCK = threading.Lock()
