@@ -176,3 +176,11 @@ class ActiveRows:
         self._index[:m] = index
         self._used = m
         return grown
+
+
+def row_range(C: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The least and the most of each row c·x over the box low ≤ x ≤ high (rows on the last axis)."""
+    with np.errstate(invalid="ignore"):
+        a, b = C * low, C * high
+    a, b = np.where(C == 0.0, 0.0, a), np.where(C == 0.0, 0.0, b)
+    return np.minimum(a, b).sum(axis=-1), np.maximum(a, b).sum(axis=-1)

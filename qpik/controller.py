@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import joint_vector, positive, vector_fast
+from qpik.active_rows import row_range
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
@@ -403,9 +404,7 @@ class Controller:
     def _reach(self, k: int) -> np.ndarray:
         r""":math:`\max_{lb \le \dot q \le ub} c_i^T \dot q` for the QP's first ``k`` rows."""
         problem = self.problem
-        C = problem.levels[0].qp.C[:k]
-        with np.errstate(invalid="ignore"):  # 0 × inf where a row does not move a joint
-            return np.where(C > 0, C * problem.ub, np.where(C < 0, C * problem.lb, 0.0)).sum(axis=1)
+        return row_range(problem.levels[0].qp.C[:k], problem.lb, problem.ub)[1]
 
     def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
         r"""After an infeasible QP: widen the rows of relaxable constraints to admit the

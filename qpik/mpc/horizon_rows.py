@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from qpik.active_rows import row_range
 from qpik.mpc.terms import StageTerms
 
 
@@ -90,7 +91,7 @@ class HorizonRows:
         lower = np.concatenate([ls, terms.numeric_l]) if terms.numeric else ls
         upper = np.concatenate([us, terms.numeric_u]) if terms.numeric else us
         floor = np.concatenate([floors, np.full(terms.numeric_l.size, np.nan)]) if terms.numeric else floors
-        least, most = _range(rows, low, high)
+        least, most = row_range(rows, low, high)
         keep = np.flatnonzero((lower > least + 1e-12) | (upper < most - 1e-12))
         for i in keep:
             C[i, : self.n] = rows[i]
@@ -112,7 +113,7 @@ class HorizonRows:
         if not Cs.shape[1]:
             return
         n = self.n
-        least, most = _range(Cs[1:], low[1:, None, :], high[1:, None, :])
+        least, most = row_range(Cs[1:], low[1:, None, :], high[1:, None, :])
         threat = np.maximum(ls[1:] - least, most - us[1:])
         for k, j in self._chosen(threat):
             i = self._slot(k)
@@ -201,7 +202,7 @@ class HorizonRows:
         """Widen the first stage's rows of relaxable constraints to what the first input's
         box admits; whether there were any."""
         n, rows = self.n, slice(self._start, self._start + self.first)
-        least, most = _range(C[rows, :n], lb[:n], ub[:n])
+        least, most = row_range(C[rows, :n], lb[:n], ub[:n])
         relaxable = self._relaxable
         l[rows] = np.where(relaxable, np.minimum(l[rows], most), l[rows])
         u[rows] = np.where(relaxable, np.maximum(u[rows], least), u[rows])
@@ -212,11 +213,3 @@ class HorizonRows:
         rows = slice(self._start, self._start + self.first)
         ask = (l[rows] > 0.0) | (u[rows] < 0.0)
         return sorted({self._labels[i] for i in np.flatnonzero(ask)}) or ["the first input's box"]
-
-
-def _range(C: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The least and the most of each row c·x over the box low ≤ x ≤ high (rows on the last axis)."""
-    with np.errstate(invalid="ignore"):
-        a, b = C * low, C * high
-    a, b = np.where(C == 0.0, 0.0, a), np.where(C == 0.0, 0.0, b)
-    return np.minimum(a, b).sum(axis=-1), np.maximum(a, b).sum(axis=-1)
