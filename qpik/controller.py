@@ -232,8 +232,6 @@ class Controller:
         for owner in problem.advancers:
             if owner.advancing:
                 owner.advance(dt)
-        for constraint in problem.preparing:
-            constraint.prepare(dt)
         if problem.updating:
             joint_vector(q, self.robot.n)  # numeric constraints get a checked q
             for constraint in problem.updating:

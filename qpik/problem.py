@@ -167,9 +167,7 @@ class Problem:
         # the staged and numeric rows, the active rows packed)
         self.trigger = self._trigger_all if self.stepwise or active is not None else self.function.trigger
         self.updating = [c for c in self.constraints if c.has_update]
-        self.preparing = [c for c in self.constraints if c.has_prepare]
-        # the owners (obstacles, say) with state to carry from step to step
-        self.advancers = [o for o in self.owners if type(o).advance is not Parametrized.advance]
+        self.advancers = advancers((*self.tasks, *self.constraints))
 
     def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
         """Compile each constraint's staged rows, writing over its block of C, l and u."""
@@ -369,6 +367,13 @@ def parameter_owners(items: Sequence[Parametrized]) -> list[Parametrized]:
             if owner.parameters:
                 seen.setdefault(id(owner), owner)
     return list(seen.values())
+
+
+def advancers(items: Sequence[Parametrized]) -> list[Parametrized]:
+    """The items and parts with state to carry from step to step
+    (:meth:`~qpik.parameters.Parametrized.advance`: an obstacle's estimated twist)."""
+    found = {id(o): o for item in items for o in (item, *item.parts())}
+    return [o for o in found.values() if type(o).advance is not Parametrized.advance]
 
 
 def _tightest(limits: Iterable[dict[str, np.ndarray]]) -> dict[str, tuple[float, ...]]:

@@ -116,14 +116,6 @@ class Constraint(Parametrized, ABC):
     def update(self, q: np.ndarray) -> None:
         """Write numeric, per-step data into this constraint's parameters (default: nothing)."""
 
-    def prepare(self, dt: float) -> None:
-        """Called by the controller at the start of every step of ``dt`` s, before anything
-        is evaluated (default: nothing; see :attr:`has_prepare`)."""
-
-    @property
-    def has_prepare(self) -> bool:
-        return type(self).prepare is not Constraint.prepare
-
     def joint_limits(self, ctx: BuildContext) -> dict[str, np.ndarray]:
         """The joint limits this constraint imposes by kind (``"v_max"`` in rad/s,
         ``"a_max"`` in rad/s², one value per joint): the other constraints of the problem

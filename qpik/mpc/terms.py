@@ -48,7 +48,7 @@ from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
-from qpik.problem import _checked, _tightest, parameter_owners
+from qpik.problem import _checked, _tightest, advancers, parameter_owners
 from qpik.robot import Robot
 
 _ROUNDING = 1e-10  # rad/s: a box emptied by less than this is rounding (as the per-step problem)
@@ -119,8 +119,7 @@ class StageTerms:
             np.zeros(start),
             np.zeros(start),
         )
-        self.preparing = [c for c in self.constraints if c.has_prepare]
-        self.advancers = [o for o in self.owners if type(o).advance is not Parametrized.advance]
+        self.advancers = advancers(self.constraints)
         self.updating = [c for c in self.constraints if c.has_update]
         self.relaxable = np.array(
             [
@@ -234,8 +233,6 @@ class StageTerms:
         for owner in self.advancers:
             if owner.advancing:
                 owner.advance(self.dt)
-        for c in self.preparing:
-            c.prepare(self.dt)
         for c in self.updating:
             c.update(q)
 
