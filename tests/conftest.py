@@ -1,12 +1,23 @@
-"""Shared fixtures: every built-in robot, random joint vectors inside the limits."""
+"""Shared fixtures: every built-in robot, random joint vectors inside the limits, backends
+registered for one test; Hypothesis runs the same examples every time."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import qpik
 from qpik.compiled import compiler
+from qpik.solvers import QPSolver, register_backend, unregister_backend
+
+# a failure is the code's, not the draw's: the examples are derived from each test's name
+settings.register_profile("qpik", derandomize=True, deadline=None, print_blob=True)
+settings.load_profile("qpik")
+
+RegisterBackend = Callable[[str, Callable[[], QPSolver]], str]
 
 requires_compiler = pytest.mark.skipif(compiler() is None, reason="no C compiler: CasADi's VM is used")
 
@@ -29,3 +40,18 @@ def random_q(robot: qpik.Robot, rng: np.random.Generator) -> np.ndarray:
     lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
     hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
     return rng.uniform(lo, hi)
+
+
+@pytest.fixture
+def registered_backend() -> Iterator[RegisterBackend]:
+    """``registered_backend(name, factory)`` registers a QP backend for this test only."""
+    names: list[str] = []
+
+    def register(name: str, factory: Callable[[], QPSolver]) -> str:
+        register_backend(name, factory)
+        names.append(name)
+        return name
+
+    yield register
+    for name in names:
+        unregister_backend(name)

@@ -9,7 +9,8 @@ import pytest
 
 import qpik
 from qpik import constraints as qc
-from qpik.solvers import QP, QPSolver, make_solver, register_backend
+from qpik.solvers import QP, QPSolver, make_solver, register_backend, unregister_backend
+from tests.conftest import RegisterBackend
 
 DT = 0.01
 
@@ -51,9 +52,11 @@ def _panda_controller(solver: str, hierarchy: bool = False) -> tuple[qpik.Contro
     return qpik.Controller(robot, [track, posture], limits, solver=solver), robot
 
 
-def test_injected_faults_become_solver_errors_and_the_next_step_works() -> None:
+def test_injected_faults_become_solver_errors_and_the_next_step_works(
+    registered_backend: RegisterBackend,
+) -> None:
     faults = {2: "raise", 4: "nan", 6: "outside", 7: "raise", 8: "nan"}
-    register_backend("faulty", lambda: FaultyBackend(faults))
+    registered_backend("faulty", lambda: FaultyBackend(faults))
     controller, robot = _panda_controller("faulty")
     reference, _ = _panda_controller("daqp")
     q = robot.q_neutral.copy()
@@ -76,14 +79,14 @@ def test_injected_faults_become_solver_errors_and_the_next_step_works() -> None:
     assert np.any(np.isclose(np.abs(expected), robot.v_max))  # the bounds were active
 
 
-def test_a_fault_in_a_lower_level_keeps_the_higher_levels_rates() -> None:
+def test_a_fault_in_a_lower_level_keeps_the_higher_levels_rates(registered_backend: RegisterBackend) -> None:
     made: list[int] = []
 
     def factory() -> QPSolver:
         made.append(1)
         return make_solver("daqp") if len(made) % 2 else FaultyBackend({k: "raise" for k in range(100)})
 
-    register_backend("faulty-lower", factory)
+    registered_backend("faulty-lower", factory)
     controller, robot = _panda_controller("faulty-lower", hierarchy=True)
     alone, _ = _panda_controller("daqp")
     alone.remove_task(alone.tasks[1])
@@ -114,3 +117,13 @@ def test_a_backend_name_cannot_shadow_a_builtin() -> None:
         register_backend("daqp", lambda: make_solver("osqp"))
     with pytest.raises(qpik.InvalidInputError, match="unknown solver 'nope'"):
         make_solver("nope")
+
+
+def test_an_unregistered_backend_is_unknown_again() -> None:
+    register_backend("for-a-moment", lambda: make_solver("osqp"))
+    assert make_solver("for-a-moment").name == "osqp"
+    unregister_backend("for-a-moment")
+    with pytest.raises(qpik.InvalidInputError, match="unknown solver 'for-a-moment'"):
+        make_solver("for-a-moment")
+    with pytest.raises(qpik.InvalidInputError, match="no backend 'for-a-moment' was registered"):
+        unregister_backend("for-a-moment")

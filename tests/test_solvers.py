@@ -7,6 +7,7 @@ import pytest
 
 import qpik
 from qpik import constraints as qc
+from tests.conftest import RegisterBackend
 
 BACKENDS = ["daqp", "proxsuite", "osqp", "qpoases", "qpsolvers:clarabel", "qpsolvers:quadprog"]
 DT = 0.01
@@ -105,12 +106,10 @@ class _Flaky(qpik.solvers.QPSolver):
         raise qpik.solvers.BackendError("gave up")
 
 
-def test_a_failure_on_a_feasible_problem_stays_a_solver_error() -> None:
+def test_a_failure_on_a_feasible_problem_stays_a_solver_error(registered_backend: RegisterBackend) -> None:
     robot = qpik.robots.ur5e()
-    qpik.solvers.register_backend(
-        "flaky_test", _Flaky
-    ) if "flaky_test" not in qpik.solvers._REGISTERED else None
-    controller = qpik.Controller(robot, [qpik.tasks.PostureTask(robot.q_neutral)], solver="flaky_test")
+    solver = registered_backend("flaky_test", _Flaky)
+    controller = qpik.Controller(robot, [qpik.tasks.PostureTask(robot.q_neutral)], solver=solver)
     with pytest.raises(qpik.SolverError, match="flaky reports gave up"):
         controller.step(robot.q_neutral, DT)
 

@@ -34,6 +34,14 @@ def register_backend(name: str, factory: Callable[[], QPSolver]) -> None:
     _REGISTERED[name] = factory
 
 
+def unregister_backend(name: str) -> None:
+    """Undo :func:`register_backend`: ``solver=name`` is unknown again (controllers already
+    built keep their workspaces)."""
+    if name not in _REGISTERED:
+        raise InvalidInputError(f"no backend {name!r} was registered")
+    del _REGISTERED[name]
+
+
 def make_solver(name: str) -> QPSolver:
     """A fresh backend workspace for ``name``."""
     if not isinstance(name, str):
@@ -51,4 +59,12 @@ def make_solver(name: str) -> QPSolver:
     return getattr(importlib.import_module(module), cls)()  # type: ignore[no-any-return]
 
 
-__all__ = ["BACKENDS", "QP", "BackendError", "QPSolver", "make_solver", "register_backend"]
+__all__ = [
+    "BACKENDS",
+    "QP",
+    "BackendError",
+    "QPSolver",
+    "make_solver",
+    "register_backend",
+    "unregister_backend",
+]
