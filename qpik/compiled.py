@@ -18,6 +18,7 @@ cache (default ``$XDG_CACHE_HOME/qpik`` or ``~/.cache/qpik``); ``CC`` picks the 
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import os
 import re
@@ -26,6 +27,7 @@ import subprocess
 import tempfile
 import threading
 from collections.abc import Callable, Mapping, Sequence
+from importlib import resources
 from pathlib import Path
 from typing import Literal
 
@@ -106,6 +108,13 @@ def _compile(compiler_path: str, options: Sequence[str], name: str, source: str)
                 "virtual machine (the same numbers, several times slower)",
             )
             return None
+
+
+@functools.cache
+def native_source(package: str, filename: str) -> str:
+    """The text of the C file ``native/FILENAME`` shipped as package data in ``package``
+    (a dotted name, such as ``"qpik.mpc"``)."""
+    return resources.files(package).joinpath("native", filename).read_text()
 
 
 # C99's fmax/fmin are library calls unless NaNs are ruled out (-ffinite-math-only, which

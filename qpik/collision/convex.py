@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import functools
 import weakref
-from importlib import resources
 
 import casadi as ca
 import numpy as np
 
 from qpik.collision.mesh import Mesh
 from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
-from qpik.compiled import C_TYPES, c_interface, compiler, register_source, shared_library
+from qpik.compiled import C_TYPES, c_interface, compiler, native_source, register_source, shared_library
 
 KINDS: dict[type[Shape], int] = {Sphere: 0, Capsule: 1, Box: 2, Cylinder: 3, Mesh: 4, HalfSpace: 5}
 
@@ -84,7 +83,7 @@ def _hull_data(mesh: Mesh) -> np.ndarray:
 
 @functools.cache
 def _library_source() -> str:
-    return C_TYPES + resources.files("qpik.collision").joinpath("native/convex.c").read_text()
+    return C_TYPES + native_source("qpik.collision", "convex.c")
 
 
 def _wrapper(name: str, kind_a: int, size_a: int, kind_b: int, size_b: int) -> str:

@@ -1,0 +1,321 @@
+/* qpik's box-bounded LQ solver for the MPC horizon: projected Newton with a Riccati
+   recursion (the method and its return codes: qpik/mpc/riccati.py), and the test of
+   whether the horizon's other rows are implied by the input bounds. Compiled and loaded
+   by qpik.mpc.riccati through qpik.compiled.shared_library. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* A and B are mostly zero (an integrator chain): they are used by their nonzeros,
+   column by column (m, value) */
+typedef struct {
+  int N, nz, nu;
+  const double *Q, *q, *R, *r, *z0, *lo, *hi;
+  int *Ac, *Ar, *Bc, *Br; /* column starts, rows */
+  double *Av, *Bv;
+} Problem;
+
+static void sparse_columns(int rows, int cols, const double* M, int* start, int* row, double* value) {
+  int k = 0;
+  for (int j = 0; j < cols; ++j) {
+    start[j] = k;
+    for (int i = 0; i < rows; ++i)
+      if (M[i * cols + j] != 0.0) { row[k] = i; value[k] = M[i * cols + j]; ++k; }
+  }
+  start[cols] = k;
+}
+
+/* y = A x + B w */
+static void step(const Problem* p, const double* x, const double* w, double* y) {
+  memset(y, 0, sizeof(double) * p->nz);
+  for (int j = 0; j < p->nz; ++j)
+    for (int e = p->Ac[j]; e < p->Ac[j + 1]; ++e) y[p->Ar[e]] += p->Av[e] * x[j];
+  for (int j = 0; j < p->nu; ++j)
+    for (int e = p->Bc[j]; e < p->Bc[j + 1]; ++e) y[p->Br[e]] += p->Bv[e] * w[j];
+}
+
+static double rollout(const Problem* p, const double* w, double* z) {
+  int N = p->N, nz = p->nz, nu = p->nu;
+  double J = 0.0;
+  memcpy(z, p->z0, sizeof(double) * nz);
+  for (int k = 0; k < N; ++k) {
+    const double* wk = w + k * nu;
+    double* zn = z + (k + 1) * nz;
+    step(p, z + k * nz, wk, zn);
+    const double *Q = p->Q + (long)k * nz * nz, *q = p->q + (long)k * nz;
+    const double *R = p->R + (long)k * nu * nu, *r = p->r + (long)k * nu;
+    for (int i = 0; i < nz; ++i) {
+      double v = 0.0;
+      for (int j = 0; j < nz; ++j) v += Q[i * nz + j] * zn[j];
+      J += zn[i] * (0.5 * v + q[i]);
+    }
+    for (int i = 0; i < nu; ++i) {
+      double v = 0.0;
+      for (int j = 0; j < nu; ++j) v += R[i * nu + j] * wk[j];
+      J += wk[i] * (0.5 * v + r[i]);
+    }
+  }
+  return J;
+}
+
+/* gradient of the cost in w at the rollout z (adjoint pass) */
+static void gradient(const Problem* p, const double* w, const double* z, double* g, double* lam,
+                     double* next) {
+  int N = p->N, nz = p->nz, nu = p->nu;
+  memset(next, 0, sizeof(double) * nz);
+  for (int k = N - 1; k >= 0; --k) {
+    const double* zn = z + (k + 1) * nz;
+    const double *Q = p->Q + (long)k * nz * nz, *q = p->q + (long)k * nz;
+    for (int i = 0; i < nz; ++i) { /* lam = Q z + q + A^T next */
+      double v = q[i];
+      for (int j = 0; j < nz; ++j) v += Q[i * nz + j] * zn[j];
+      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * next[p->Ar[e]];
+      lam[i] = v;
+    }
+    const double *R = p->R + (long)k * nu * nu, *r = p->r + (long)k * nu, *wk = w + k * nu;
+    for (int i = 0; i < nu; ++i) { /* g = R w + r + B^T lam */
+      double v = r[i];
+      for (int j = 0; j < nu; ++j) v += R[i * nu + j] * wk[j];
+      for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * lam[p->Br[e]];
+      g[k * nu + i] = v;
+    }
+    memcpy(next, lam, sizeof(double) * nz);
+  }
+}
+
+static int cholesky(int n, double* L) { /* in place, lower; 0 on success */
+  for (int j = 0; j < n; ++j) {
+    double d = L[j * n + j];
+    for (int k = 0; k < j; ++k) d -= L[j * n + k] * L[j * n + k];
+    if (!(d > 0.0)) return 1;
+    d = sqrt(d);
+    L[j * n + j] = d;
+    for (int i = j + 1; i < n; ++i) {
+      double v = L[i * n + j];
+      for (int k = 0; k < j; ++k) v -= L[i * n + k] * L[j * n + k];
+      L[i * n + j] = v / d;
+    }
+  }
+  return 0;
+}
+
+/* L L^T X = B for the m columns of X (n x m, row-major), B given in X; d = 1 / diag(L) */
+static void chol_solve(int n, int m, const double* L, const double* d, double* X) {
+  for (int i = 0; i < n; ++i) {
+    double* Xi = X + i * m;
+    for (int k = 0; k < i; ++k) {
+      double l = L[i * n + k];
+      const double* Xk = X + k * m;
+      for (int c = 0; c < m; ++c) Xi[c] -= l * Xk[c];
+    }
+    for (int c = 0; c < m; ++c) Xi[c] *= d[i];
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    double* Xi = X + i * m;
+    for (int k = i + 1; k < n; ++k) {
+      double l = L[k * n + i];
+      const double* Xk = X + k * m;
+      for (int c = 0; c < m; ++c) Xi[c] -= l * Xk[c];
+    }
+    for (int c = 0; c < m; ++c) Xi[c] *= d[i];
+  }
+}
+
+/* minimiser over the free inputs (free[k*nu+i]), the others held at w; result in wn.
+   With w = K z + kappa (K zero and kappa = w on the held inputs), the free rows of
+   H K + G and H kappa + h vanish, so the value function is
+   P = Q + A^T P A + G^T K,  s = q + A^T s + G^T kappa. */
+static int newton(const Problem* p, const int* free_, const double* w, double* wn, double* zbuf,
+                  double* work) {
+  int N = p->N, nz = p->nz, nu = p->nu;
+  double *K = work, *kap = K + (long)N * nu * nz;
+  double *P = kap + (long)N * nu, *s = P + nz * nz, *PA = s + nz, *PB = PA + nz * nz;
+  double *H = PB + nz * nu, *G = H + nu * nu, *h = G + nu * nz, *L = h + nu;
+  double *Pn = L + nu * nu, *sn = Pn + nz * nz;
+  double *diag = sn + nz, *col = diag + nu; /* col: nu x (nz + 1) */
+  int idx[64];
+  memcpy(P, p->Q + (long)(N - 1) * nz * nz, sizeof(double) * nz * nz);
+  memcpy(s, p->q + (long)(N - 1) * nz, sizeof(double) * nz);
+  for (int k = N - 1; k >= 0; --k) {
+    const double *R = p->R + (long)k * nu * nu, *r = p->r + (long)k * nu, *wk = w + k * nu;
+    for (int i = 0; i < nz; ++i) { /* PA = P A, PB = P B */
+      const double* Pi = P + i * nz;
+      for (int j = 0; j < nz; ++j) {
+        double v = 0.0;
+        for (int e = p->Ac[j]; e < p->Ac[j + 1]; ++e) v += Pi[p->Ar[e]] * p->Av[e];
+        PA[i * nz + j] = v;
+      }
+      for (int j = 0; j < nu; ++j) {
+        double v = 0.0;
+        for (int e = p->Bc[j]; e < p->Bc[j + 1]; ++e) v += Pi[p->Br[e]] * p->Bv[e];
+        PB[i * nu + j] = v;
+      }
+    }
+    for (int i = 0; i < nu; ++i) { /* H = R + B^T P B, G = B^T P A, h = B^T s + r */
+      for (int j = 0; j < nu; ++j) {
+        double v = R[i * nu + j];
+        for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * PB[p->Br[e] * nu + j];
+        H[i * nu + j] = v;
+      }
+      for (int j = 0; j < nz; ++j) {
+        double v = 0.0;
+        for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * PA[p->Br[e] * nz + j];
+        G[i * nz + j] = v;
+      }
+      double v = r[i];
+      for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * s[p->Br[e]];
+      h[i] = v;
+    }
+    double *Kt = K + (long)k * nu * nz, *kt = kap + (long)k * nu;
+    int f = 0;
+    for (int i = 0; i < nu; ++i) if (free_[k * nu + i]) idx[f++] = i;
+    for (int i = 0; i < nu; ++i) {
+      for (int j = 0; j < nz; ++j) Kt[i * nz + j] = 0.0;
+      kt[i] = free_[k * nu + i] ? 0.0 : wk[i];
+    }
+    if (f > 0) {
+      for (int a = 0; a < f; ++a)
+        for (int b = 0; b < f; ++b) L[a * f + b] = H[idx[a] * nu + idx[b]];
+      if (cholesky(f, L)) return 1;
+      for (int a = 0; a < f; ++a) diag[a] = 1.0 / L[a * f + a];
+      int m = nz + 1; /* right-hand sides: the columns of -G_F, then the constant */
+      for (int a = 0; a < f; ++a) {
+        int i = idx[a];
+        double* X = col + a * m;
+        for (int j = 0; j < nz; ++j) X[j] = -G[i * nz + j];
+        double v = h[i];
+        for (int b = 0; b < nu; ++b) if (!free_[k * nu + b]) v += H[i * nu + b] * wk[b];
+        X[nz] = -v;
+      }
+      chol_solve(f, m, L, diag, col);
+      for (int a = 0; a < f; ++a) {
+        memcpy(Kt + idx[a] * nz, col + a * m, sizeof(double) * nz);
+        kt[idx[a]] = col[a * m + nz];
+      }
+    }
+    if (k == 0) break;
+    const double *Q = p->Q + (long)(k - 1) * nz * nz, *q = p->q + (long)(k - 1) * nz;
+    for (int i = 0; i < nz; ++i) {
+      double* Pi = Pn + i * nz;
+      memcpy(Pi, Q + i * nz, sizeof(double) * nz);
+      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) {
+        double a = p->Av[e];
+        const double* row = PA + p->Ar[e] * nz;
+        for (int j = 0; j < nz; ++j) Pi[j] += a * row[j];
+      }
+      for (int a = 0; a < f; ++a) {
+        double g = G[idx[a] * nz + i];
+        const double* row = Kt + idx[a] * nz;
+        for (int j = 0; j < nz; ++j) Pi[j] += g * row[j];
+      }
+      double v = q[i];
+      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * s[p->Ar[e]];
+      for (int m = 0; m < nu; ++m) v += G[m * nz + i] * kt[m];
+      sn[i] = v;
+    }
+    for (int i = 0; i < nz; ++i)
+      for (int j = 0; j < nz; ++j) P[i * nz + j] = 0.5 * (Pn[i * nz + j] + Pn[j * nz + i]);
+    memcpy(s, sn, sizeof(double) * nz);
+  }
+  memcpy(zbuf, p->z0, sizeof(double) * nz); /* forward */
+  for (int k = 0; k < N; ++k) {
+    const double *Kt = K + (long)k * nu * nz, *kt = kap + (long)k * nu, *zk = zbuf + k * nz;
+    double* wk = wn + k * nu;
+    for (int i = 0; i < nu; ++i) {
+      double v = kt[i];
+      for (int j = 0; j < nz; ++j) v += Kt[i * nz + j] * zk[j];
+      wk[i] = v;
+    }
+    step(p, zk, wk, zbuf + (k + 1) * nz);
+  }
+  return 0;
+}
+
+static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+long qpik_box_lq(int N, int nz, int nu, const double* A, const double* B, const double* Q, const double* q,
+                 const double* R, const double* r, const double* z0, const double* lo, const double* hi,
+                 double* w, double* z, double* cost, int max_iter, double tol, double crowded) {
+  if (nu > 64) return -2;
+  long nw = (long)N * nu;
+  long newton_size = nw * nz + nw + 4 * nz * nz + 3 * nz * nu + 3 * nu * nu + 4 * nz + 4 * nu;
+  long size = newton_size
+              + 3 * nw + (N + 1) * nz + 2 * nz /* g, wn, wt, zt, lam, next */
+              + nz * nz + nz * nu /* A, B values */;
+  double* work = (double*)malloc(sizeof(double) * size);
+  int* ints = (int*)malloc(sizeof(int) * (nw + 2 * (nz + nu + 2) + nz * nz + nz * nu));
+  if (!work || !ints) { free(work); free(ints); return -3; }
+  double* g = work + newton_size;
+  double *wn = g + nw, *wt = wn + nw, *zt = wt + nw, *lam = zt + (N + 1) * nz, *next = lam + nz;
+  double *Av = next + nz, *Bv = Av + nz * nz;
+  int *free_ = ints, *Ac = free_ + nw, *Bc = Ac + nz + 1, *Ar = Bc + nu + 1, *Br = Ar + nz * nz;
+  sparse_columns(nz, nz, A, Ac, Ar, Av);
+  sparse_columns(nz, nu, B, Bc, Br, Bv);
+  Problem p = {N, nz, nu, Q, q, R, r, z0, lo, hi, Ac, Ar, Bc, Br, Av, Bv};
+  long held = 0;
+  for (long i = 0; i < nw; ++i) {
+    w[i] = clip(w[i], lo[i], hi[i]);
+    held += w[i] <= lo[i] + 1e-9 || w[i] >= hi[i] - 1e-9;
+  }
+  long result = held > crowded * nw ? -4 : -1;
+  if (result == -4) max_iter = 0;
+  for (int it = 0; it < max_iter; ++it) {
+    double J = rollout(&p, w, z);
+    gradient(&p, w, z, g, lam, next);
+    double pg = 0.0, scale = 1.0;
+    for (long i = 0; i < nw; ++i) {
+      double d = fabs(w[i] - clip(w[i] - g[i], lo[i], hi[i]));
+      if (d > pg) pg = d;
+      if (fabs(g[i]) > scale) scale = fabs(g[i]);
+    }
+    if (pg <= tol * scale) { result = it; break; }
+    double eps = pg < 1e-6 ? pg : 1e-6;
+    for (long i = 0; i < nw; ++i) {
+      int held = (w[i] <= lo[i] + eps && g[i] > 0.0) || (w[i] >= hi[i] - eps && g[i] < 0.0) || lo[i] >= hi[i];
+      free_[i] = !held;
+    }
+    if (newton(&p, free_, w, wn, zt, work)) break;
+    double alpha = 1.0;
+    int accepted = 0;
+    for (int ls = 0; ls < 40; ++ls) {
+      double slope = 0.0;
+      for (long i = 0; i < nw; ++i) {
+        wt[i] = clip(w[i] + alpha * (wn[i] - w[i]), lo[i], hi[i]);
+        slope += g[i] * (wt[i] - w[i]);
+      }
+      double Jt = rollout(&p, wt, zt);
+      if (Jt <= J + 1e-4 * slope || (slope >= 0.0 && Jt <= J)) { accepted = 1; break; }
+      alpha *= 0.5;
+    }
+    if (!accepted) break;
+    memcpy(w, wt, sizeof(double) * nw);
+  }
+  *cost = rollout(&p, w, z);
+  free(work);
+  free(ints);
+  return result;
+}
+
+/* Whether the rows of the horizon other than the input bounds (rates, positions, stopping
+   room) hold for every input sequence within the bounds; see HorizonLQ.implied. */
+int qpik_box_implied(int n, int N, double dt, int braked, const double* lo, const double* hi, const double* v,
+                     const double* a, const double* stop, const double* q0, const double* prev) {
+  for (int j = 0; j < n; ++j) {
+    double low = fmin(lo[j] - q0[j], 0.0), high = fmax(hi[j] - q0[j], 0.0);
+    if (!braked) {
+      double reach = N * dt * v[j];
+      if (-reach < low || reach > high) return 0;
+      continue;
+    }
+    if (fabs(prev[j]) + N * a[j] * dt > v[j]) return 0;
+    int ks[2] = {1, N};
+    for (int c = 0; c < 2; ++c) {
+      double k = ks[c], spread = a[j] * dt * dt * k * (k + 1) / 2, drift = dt * k * prev[j];
+      if (drift - spread < low || drift + spread > high) return 0;
+    }
+    double spread = a[j] * dt * dt * N * (N + 1) / 2 + stop[j] * N * a[j] * dt;
+    double end = dt * N * prev[j] + stop[j] * prev[j];
+    if (end - spread < low || end + spread > high) return 0;
+  }
+  return 1;
+}
