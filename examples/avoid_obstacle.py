@@ -3,12 +3,12 @@ the Panda reaches for targets behind a box, never closer to it (or to itself) th
 
     python examples/avoid_obstacle.py [--quick] [--plot FILE]
 
-The same scene runs as ``qpik demo --scene obstacle``; see :mod:`qpik.obstacle_demo`.
+The same scene runs as ``qpik demo --scene obstacle``; see :mod:`qpik.demos.obstacle`.
 """
 
-from qpik import gallery
-from qpik.obstacle_demo import report, run_obstacle
-from qpik.plotting import plot_obstacle_run
+from qpik.demos import gallery
+from qpik.demos.obstacle import report, run_obstacle
+from qpik.demos.plotting import plot_obstacle_run
 
 args = gallery.arguments(__doc__, "avoid_obstacle")
 run = run_obstacle(steps_per_target=150 if args.quick else 300)

@@ -4,12 +4,12 @@ acceleration limits, the per-step controller against the MPC, which previews the
 
     python examples/mpc_preview.py [--quick] [--plot FILE]
 
-The same scene runs as ``qpik demo --mpc``; see :mod:`qpik.mpc_demo`.
+The same scene runs as ``qpik demo --mpc``; see :mod:`qpik.demos.mpc`.
 """
 
-from qpik import gallery
-from qpik.mpc_demo import report, run_square
-from qpik.plotting import plot_square_runs
+from qpik.demos import gallery
+from qpik.demos.mpc import report, run_square
+from qpik.demos.plotting import plot_square_runs
 
 args = gallery.arguments(__doc__, "mpc_preview")
 runs = run_square(laps=0.5 if args.quick else 1.0)

@@ -20,7 +20,8 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
-from qpik import gallery, tasks
+from qpik import tasks
+from qpik.demos import gallery
 
 DT, RADIUS, PERIOD = 0.002, 0.1, 4.0
 

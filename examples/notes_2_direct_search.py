@@ -17,7 +17,7 @@ within the 5 ms budget it solves about half the poses, damped least squares 99.5
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_2_direct_search")
 robot = qpik.robots.panda()

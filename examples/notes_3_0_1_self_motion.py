@@ -15,7 +15,8 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
-from qpik import gallery, spatial, tasks
+from qpik import spatial, tasks
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_3_0_1_self_motion")
 robot = qpik.robots.panda()

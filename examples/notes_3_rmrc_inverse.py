@@ -14,7 +14,7 @@ the smallest of its infinitely many exact solutions.
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_3_rmrc_inverse")
 arm = qpik.robots.planar_2link()

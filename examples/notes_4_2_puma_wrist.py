@@ -14,7 +14,7 @@ and the SVD pseudo-inverses of §4.3 keep them bounded and give up the lost dire
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_2_puma_wrist")
 puma = qpik.robots.puma560()

@@ -15,7 +15,7 @@ below the threshold. Both pay with the part of ẋ they do not deliver.
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_3_pseudo_inverses")
 arm = qpik.robots.planar_chain(3)

@@ -14,7 +14,8 @@ steps drift, and the same steps followed by Newton iterations on the pose do not
 import numpy as np
 
 import qpik
-from qpik import gallery, spatial
+from qpik import spatial
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_4_1_iterated_jacobian")
 ur5e = qpik.robots.ur5e()

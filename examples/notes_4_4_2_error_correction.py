@@ -12,7 +12,7 @@ it closer (the error left by one step is taken back within about 1/γ seconds), 
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_4_2_error_correction")
 robot = qpik.robots.ur5e()

@@ -16,7 +16,8 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
-from qpik import gallery, spatial, tasks
+from qpik import spatial, tasks
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_4_3_qp_limits_drift")
 arm = qpik.robots.planar_2link(1.0, 0.8)

@@ -12,7 +12,7 @@ up: the drawn circle spirals off, the more the longer the step.
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_4_euler_drift")
 robot = qpik.robots.ur5e()

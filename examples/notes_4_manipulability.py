@@ -12,7 +12,7 @@ position rows, computed from qpik's Jacobian, against the notes' l1 l2 |sin θ2|
 import numpy as np
 
 import qpik
-from qpik import gallery
+from qpik.demos import gallery
 
 args = gallery.arguments(__doc__, "notes_4_manipulability")
 arm = qpik.robots.planar_2link()  # l1 = l2 = 1 m

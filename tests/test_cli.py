@@ -120,7 +120,7 @@ def test_the_mpc_demo_runs_the_steps_asked_for(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """``qpik demo --mpc --steps 50`` ignored ``--steps``."""
-    from qpik import mpc_demo
+    from qpik.demos import mpc as mpc_demo
 
     run_square, asked = mpc_demo.run_square, []
 

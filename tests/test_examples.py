@@ -11,7 +11,7 @@ import pytest
 
 import qpik
 from qpik.cli import main
-from qpik.demo import run_circle
+from qpik.demos.circle import run_circle
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -128,7 +128,7 @@ def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
 
 
 def test_obstacle_example_reaches_the_free_targets() -> None:
-    from qpik.obstacle_demo import run_obstacle
+    from qpik.demos.obstacle import run_obstacle
 
     run = run_obstacle(steps_per_target=300)
     assert run.to_box.min() >= run.min_distance - 1e-4 and run.to_self.min() >= run.min_distance - 1e-4

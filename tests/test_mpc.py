@@ -8,7 +8,7 @@ import pytest
 
 import qpik
 from qpik import constraints as qc
-from qpik.mpc_demo import run_square
+from qpik.demos.mpc import run_square
 
 DT = 0.01
 
@@ -184,7 +184,7 @@ def test_bad_input_is_named() -> None:
 
 def test_collision_distances_hold_over_the_horizon() -> None:
     from qpik.collision import Box, Obstacle, PairDistances
-    from qpik.obstacle_demo import BOX_CENTRE, BOX_SIZE, TARGETS
+    from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
 
     robot = qpik.robots.panda()
     box = Obstacle(Box(BOX_SIZE), pose=qpik.spatial.translation(np.array(BOX_CENTRE)), name="box")

@@ -220,5 +220,7 @@ def test_planar_manipulability_is_measured_on_the_rows_it_moves_in() -> None:
         J = robot.jacobian(np.array([0.4, theta2]))
         assert qpik.manipulability(J) == 0.0
         assert qpik.manipulability(J[rows]) == pytest.approx(abs(np.sin(theta2)), rel=1e-12)
-    run = __import__("qpik.demo", fromlist=["run_circle"]).run_circle(qpik.robots.planar_chain(4), steps=50)
+    from qpik.demos.circle import run_circle
+
+    run = run_circle(qpik.robots.planar_chain(4), steps=50)
     assert run.manipulability.min() > 0.0

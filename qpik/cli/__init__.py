@@ -30,8 +30,8 @@ from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 import qpik
-from qpik import cli_commands as commands
-from qpik.cli_commands import ROBOTS, UsageError
+from qpik.cli import commands
+from qpik.cli.commands import ROBOTS, UsageError
 
 _CLOSED_PIPE = 128 + getattr(signal, "SIGPIPE", 13)  # the status of a command SIGPIPE ends
 _INTERRUPTED = 128 + signal.SIGINT
@@ -276,7 +276,3 @@ _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "ik": commands.ik,
     "view": commands.view,
 }
-
-
-if __name__ == "__main__":
-    sys.exit(main())

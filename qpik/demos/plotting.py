@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from qpik.demo import CircleRun
-from qpik.mpc_demo import TrackingRun
-from qpik.obstacle_demo import ObstacleRun
+from qpik.demos.circle import CircleRun
+from qpik.demos.mpc import TrackingRun
+from qpik.demos.obstacle import ObstacleRun
 
 
 def _figure(rows: int, height: float) -> tuple[Any, Any]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import qpik
-from qpik.cli_report import report, robots_table
+from qpik.cli.report import report, robots_table
 
 
 class UsageError(Exception):
@@ -108,8 +108,8 @@ def demo(args: argparse.Namespace) -> int:
 
 
 def _circle_demo(args: argparse.Namespace) -> int:
-    from qpik.demo import report as demo_report
-    from qpik.demo import run_circle
+    from qpik.demos.circle import report as demo_report
+    from qpik.demos.circle import run_circle
 
     robot = load_robot("ur5e" if args.robot is None else args.robot, args.tip, geometry=False)
     solver = "daqp" if args.solver is None else args.solver
@@ -117,15 +117,15 @@ def _circle_demo(args: argparse.Namespace) -> int:
     run = run_circle(robot, solver=solver, steps=args.steps or 1000)
     print(demo_report(run))
     if args.plot:
-        from qpik.plotting import plot_run
+        from qpik.demos.plotting import plot_run
 
         _save_plot(lambda: plot_run(run, args.plot))
     return 0
 
 
 def _obstacle_demo(args: argparse.Namespace) -> int:
-    from qpik.obstacle_demo import TARGETS, run_obstacle
-    from qpik.obstacle_demo import report as obstacle_report
+    from qpik.demos.obstacle import TARGETS, run_obstacle
+    from qpik.demos.obstacle import report as obstacle_report
 
     steps = args.steps or 1200
     if steps < len(TARGETS):
@@ -133,7 +133,7 @@ def _obstacle_demo(args: argparse.Namespace) -> int:
     run = run_obstacle(steps_per_target=steps // len(TARGETS))
     print(obstacle_report(run))
     if args.plot:
-        from qpik.plotting import plot_obstacle_run
+        from qpik.demos.plotting import plot_obstacle_run
 
         _save_plot(lambda: plot_obstacle_run(run, args.plot))
     return 0
@@ -143,8 +143,8 @@ _MPC_SETTLED = 31  # steps: the MPC report compares the runs after their first 0
 
 
 def _mpc_demo(args: argparse.Namespace) -> int:
-    from qpik.mpc_demo import DT, SIDE, SPEED, run_square
-    from qpik.mpc_demo import report as mpc_report
+    from qpik.demos.mpc import DT, SIDE, SPEED, run_square
+    from qpik.demos.mpc import report as mpc_report
 
     lap = round(4 * SIDE / SPEED / DT)  # steps
     steps = args.steps or lap
@@ -157,7 +157,7 @@ def _mpc_demo(args: argparse.Namespace) -> int:
     runs = run_square(laps=steps / lap, solver=args.solver)
     print(mpc_report(runs))
     if args.plot:
-        from qpik.plotting import plot_square_runs
+        from qpik.demos.plotting import plot_square_runs
 
         _save_plot(lambda: plot_square_runs(runs, args.plot))
     return 0
