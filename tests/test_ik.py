@@ -11,7 +11,7 @@ from qpik import spatial
 
 ARMS = ["ur5e", "panda", "iiwa14", "puma560", "planar_2link", "planar_chain"]
 TOL = 1e-5
-BUDGET = 0.1  # s: a timeout no loaded machine reaches (benchmarks/ik.py runs the 5 ms protocol)
+RESTARTS = 50  # a budget of work, not of time: a solve gives the same answer on any machine
 
 
 def _robot(name: str) -> qpik.Robot:
@@ -37,9 +37,17 @@ def test_random_reachable_poses(name: str, method: str) -> None:
     solved = 0
     for k, T in enumerate(_poses(robot, count)):
         result = qpik.solve_ik(
-            robot, T, q0=_mid(robot), method=method, position_only=planar, seed=k, timeout=BUDGET
+            robot,
+            T,
+            q0=_mid(robot),
+            method=method,
+            position_only=planar,
+            seed=k,
+            timeout=None,
+            restarts=RESTARTS,
         )
         assert np.all(result.q >= robot.q_min) and np.all(result.q <= robot.q_max)
+        assert result.restarts <= RESTARTS
         if result.success:
             solved += 1
             e = spatial.pose_error(robot.fk(result.q), T)
@@ -59,14 +67,18 @@ def test_newton_takes_the_notes_step() -> None:
 
 
 def test_direct_search_is_the_weaker_baseline() -> None:
+    """The notes' §2 point as work, not time: from one start, a quasi-Newton descent on the
+    Frobenius distance converges no more often than damped least squares and needs many
+    times its iterations to get there."""
     robot = qpik.robots.ur5e()
     direct, dls = [], []
-    for k, T in enumerate(_poses(robot, 40, seed=3)):
-        direct.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="direct", seed=k))
-        dls.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="dls", seed=k))
+    for T in _poses(robot, 40, seed=3):
+        direct.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="direct", restarts=False, timeout=None))
+        dls.append(qpik.solve_ik(robot, T, q0=_mid(robot), method="dls", restarts=False, timeout=None))
     rate = [np.mean([r.success for r in results]) for results in (direct, dls)]
-    time = [np.median([r.time for r in results]) for results in (direct, dls)]
-    assert rate[0] < rate[1] or time[0] > 10 * time[1]
+    work = [np.median([r.iterations for r in results if r.success]) for results in (direct, dls)]
+    assert rate[0] <= rate[1] + 0.1 and rate[1] >= 0.5
+    assert work[0] >= 3 * work[1], work
     assert all(np.all(r.q >= robot.q_min) and np.all(r.q <= robot.q_max) for r in direct)
 
 
@@ -75,8 +87,8 @@ def test_unreachable_target_returns_the_best_q(method: str) -> None:
     robot = qpik.robots.panda()
     T = robot.fk(robot.q_neutral)
     T[:3, 3] = [3.0, 0.0, 0.5]  # 3 m away
-    result = qpik.solve_ik(robot, T, method=method, seed=0, timeout=2e-3)
-    assert not result.success
+    result = qpik.solve_ik(robot, T, method=method, seed=0, timeout=None, restarts=3)
+    assert not result.success and result.restarts == 3  # no attempt converged: it spent the budget
     assert np.all(np.isfinite(result.q))
     assert np.all(result.q >= robot.q_min) and np.all(result.q <= robot.q_max)
     assert result.position_error > 1.5
@@ -85,8 +97,8 @@ def test_unreachable_target_returns_the_best_q(method: str) -> None:
 def test_results_are_reproducible_and_bad_input_is_named() -> None:
     robot = qpik.robots.panda()
     T = _poses(robot, 1, seed=5)[0]
-    a = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=1.0)
-    b = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=1.0)
+    a = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=None)
+    b = qpik.solve_ik(robot, T, q0=robot.q_min + 1e-3, seed=4, timeout=None)
     np.testing.assert_array_equal(a.q, b.q)
     assert a.method == "dls" and a.iterations >= 1
     with pytest.raises(qpik.InvalidInputError, match="target"):
@@ -114,6 +126,8 @@ def test_the_loop_in_c_is_the_loop_in_python(method: str) -> None:
     from qpik.ik.newton import IteratedJacobian
     from qpik.ik.target import Target
 
+    # private on purpose: the C loop replaces the Python one behind one public call, so the
+    # only way to run both on the same attempt is to take the compiled loop out (_iteration)
     kind = DampedLeastSquares if method == "dls" else IteratedJacobian
     robot = qpik.robots.panda()
     rng = np.random.default_rng(3)
