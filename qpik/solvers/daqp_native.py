@@ -2,22 +2,23 @@ r"""DAQP's C interface driven from one small compiled call per solve.
 
 The ``daqp.Model`` wrapper converts and checks every array on each ``update`` and
 builds a result dictionary on each ``solve``, and qpik stacks the bounds and rows for
-it in numpy; for the 7-variable QPs of an arm that costs several times the solve
-proper (measured on the Panda with 16 collision rows: ~15 µs a step, of which DAQP's
-own work is ~2 µs). :class:`NativeDaqp` instead keeps DAQP's ``DAQPProblem`` aimed at
-its own stacked buffers and the QP's arrays, and one C function (compiled once and
-cached, as the problems are) stacks the bounds, clamps the rows' infinite bounds to
-DAQP's 1e30, refreshes DAQP's factorisation (``daqp_update_ldp``) and solves
+it in numpy; for the small QPs of an arm that costs several times the solve proper.
+:class:`NativeDaqp` instead keeps DAQP's ``DAQPProblem`` aimed at its own stacked
+buffers and the QP's arrays, and one C function (``native/daqp_driver.c``, compiled
+once and cached, as the problems are) stacks the bounds, clamps the rows' infinite
+bounds to DAQP's 1e30, refreshes DAQP's factorisation (``daqp_update_ldp``) and solves
 (``daqp_solve``): one call, through a CasADi buffer as the compiled problems are
 called (cheaper than ctypes once other code has run between steps).
 
 DAQP's entry points are taken from the library the ``daqp`` package ships, by address,
-so nothing links against it. Its ``DAQPProblem`` and ``DAQPResult`` layouts are written
-out below (DAQP's ``include/types.h`` and ``include/api.h``), and the workspace is
-opaque (zeroed, larger than DAQP's, filled by DAQP). A compiler does not check those
-layouts against the installed DAQP, so :func:`available` solves two QPs with known
-minimisers through them once per process; without a compiler, or when that check
-fails, qpik drives DAQP through ``daqp.Model``.
+so nothing links against it. The wheel ships no C header, so the ``DAQPProblem`` and
+``DAQPResult`` layouts are written out below (DAQP's ``include/types.h`` and
+``include/api.h``), and the workspace is opaque (zeroed, larger than DAQP's, filled by
+DAQP). The library does carry its debug information, from which
+``tests/test_daqp_layout.py`` reads DAQP's own layouts and compares them with these;
+at run time :func:`available` also solves two QPs with known minimisers through them
+once per process. Without a compiler, or when that check fails, qpik drives DAQP
+through ``daqp.Model``.
 """
 
 from __future__ import annotations
@@ -28,70 +29,12 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from qpik.compiled import C_TYPES, CompiledFunction, c_interface, shared_library
+from qpik.compiled import C_TYPES, CompiledFunction, c_interface, native_source, shared_library
 from qpik.solvers.base import QP
 
 EQUALITY = 5  # DAQP's sense flags ACTIVE | IMMUTABLE
 _WORKSPACE_BYTES = 1 << 14  # more than DAQP's DAQPWorkspace (a few hundred bytes)
 
-_SOURCE = (
-    C_TYPES
-    + r"""
-#include <stdint.h>
-#include <string.h>
-typedef int (*qpik_update_fn)(int, void*, void*);
-typedef void (*qpik_solve_fn)(void*, void*);
-typedef struct {
-  qpik_update_fn update; qpik_solve_fn solve; void* work; void* problem; void* result;
-  const double *lb, *ub, *C, *l, *u, *A, *b;
-  double *lower, *upper, *rows; /* rows: the stack of C and A, or NULL when one is empty */
-  const int* exitflag; /* the result's */
-  long n, r, e; int mask;
-} qpik_daqp;
-
-/* Stack the bounds (simple bounds, then rows with infinite bounds as +-1e30, then the
-   equalities) and, with both kinds of rows, the rows; then, when `solve`, refresh DAQP's
-   factorisation and solve. Returns DAQP's update flag when negative, else the solve's
-   exit flag (0 without `solve`). */
-int qpik_daqp_run(qpik_daqp* s, int solve) {
-  long n = s->n, r = s->r, e = s->e, i;
-  memcpy(s->lower, s->lb, n * sizeof(double));
-  memcpy(s->upper, s->ub, n * sizeof(double));
-  for (i = 0; i < r; ++i) {
-    s->lower[n + i] = s->l[i] > -1e30 ? s->l[i] : -1e30;
-    s->upper[n + i] = s->u[i] < 1e30 ? s->u[i] : 1e30;
-  }
-  for (i = 0; i < e; ++i) s->lower[n + r + i] = s->upper[n + r + i] = s->b[i];
-  if (s->rows) {
-    memcpy(s->rows, s->C, r * n * sizeof(double));
-    memcpy(s->rows + r * n, s->A, e * n * sizeof(double));
-  }
-  if (solve) {
-    int flag = s->update(s->mask, s->work, s->problem);
-    if (flag < 0) return flag;
-    s->solve(s->result, s->work);
-    return *s->exitflag;
-  }
-  return 0;
-}
-
-/* The same update and solve as a function of CasADi's C interface: input the address of
-   a qpik_daqp (as a double: exact below 2^53), output the exit flag. Called through a
-   CasADi buffer, as the compiled problems are, it costs less than a ctypes call. */
-CASADI_SYMBOL_EXPORT int qpik_daqp_solve(const casadi_real** arg, casadi_real** res,
-                                         casadi_int* iw, casadi_real* w, int mem) {
-  (void)iw; (void)w; (void)mem;
-  res[0][0] = qpik_daqp_run((qpik_daqp*)(uintptr_t)arg[0][0], 1);
-  return 0;
-}
-CASADI_SYMBOL_EXPORT int qpik_daqp_solve_work(casadi_int* sz_arg, casadi_int* sz_res,
-                                              casadi_int* sz_iw, casadi_int* sz_w) {
-  *sz_arg = 1; *sz_res = 1; *sz_iw = 0; *sz_w = 0;
-  return 0;
-}
-"""
-)
-_SOURCE += c_interface("qpik_daqp_solve", [("call", 1, 1)], [("flag", 1, 1)])
 _UPDATE_ALL = 1 | 2 | 4 | 8  # DAQP_UPDATE_Rinv | _M | _v | _d: H, rows, f and bounds changed
 
 
@@ -145,7 +88,9 @@ class _Library:
         import daqp
 
         daqp_library = ctypes.CDLL(daqp.__file__)
-        driver = shared_library("qpik_daqp_run", _SOURCE)
+        source = C_TYPES + native_source("qpik.solvers", "daqp_driver.c")
+        source += c_interface("qpik_daqp_solve", [("call", 1, 1)], [("flag", 1, 1)])
+        driver = shared_library("qpik_daqp_run", source)
         if driver is None:
             raise OSError("no C compiler for the DAQP driver")
         self.run = ctypes.PyDLL(str(driver)).qpik_daqp_run  # a µs call: keeps the GIL
