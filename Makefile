@@ -4,12 +4,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint gallery view-check clean
+.PHONY: demo test bench lint docs gallery view-check clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,plot,sim,mesh,view]'
+	$(PY) -m pip install --quiet -e '.[dev,plot,sim,mesh,view,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -43,10 +43,15 @@ view-check: $(STAMP)
 		--screenshot=docs/viewer.png http://127.0.0.1:$(VIEW_PORT) 2>/dev/null; \
 	status=$$?; wait; test $$status -eq 0 && test -s docs/viewer.png && echo "screenshot: docs/viewer.png"
 
+# the HTML reference (docs/_build/html/index.html): the README's sections and the public
+# API's docstrings; any warning fails the build, and nothing is fetched from the network
+docs: $(STAMP)
+	$(VENV)/bin/sphinx-build -b html -W --keep-going -q docs docs/_build/html
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check qpik tests examples benchmarks
 	$(VENV)/bin/ruff format --check qpik tests examples benchmarks
 	$(VENV)/bin/mypy qpik --ignore-missing-imports
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/guide

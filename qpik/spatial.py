@@ -125,7 +125,7 @@ def so3_log(R: Any) -> Any:
 
 
 def quat_to_rotvec(quat: Any) -> Any:
-    r"""Rotation vector of a unit quaternion ``[w, x, y, z]`` (shortest rotation, |θ| ≤ π)."""
+    r"""Rotation vector of a unit quaternion ``[w, x, y, z]`` (shortest, :math:`|\theta| \le \pi`)."""
     w = quat[0]
     v = quat[1:4]
     if is_symbolic(quat):
