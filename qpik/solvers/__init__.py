@@ -2,13 +2,18 @@
 ``"qpsolvers:<name>"``, and any backend registered with :func:`register_backend`.
 
 A backend's module is imported when it is first asked for, so ``import qpik``
-loads none of them.
+loads none of them. Every workspace :func:`make_solver` gives has DAQP, an exact
+active-set method, as its referee: after a failure its backend does not call infeasible
+(ProxQP out of iterations, quadprog's "not found"), DAQP says whether the constraints
+admit any x at all, so that "no x exists" (:class:`~qpik.InfeasibleError`) is told from
+"the backend failed on a problem that has one" (:class:`~qpik.SolverError`).
 """
 
 from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
+from functools import partial
 
 from qpik.exceptions import InvalidInputError
 from qpik.solvers.base import QP, BackendError, QPSolver
@@ -20,6 +25,7 @@ _BUILTIN = {
     "qpoases": ("qpik.solvers.qpoases_solver", "QpoasesSolver"),
 }
 _REGISTERED: dict[str, Callable[[], QPSolver]] = {}
+_REFEREE = "daqp"
 BACKENDS = tuple(_BUILTIN)
 """The backends qpik drives directly (besides ``"qpsolvers:<name>"``)."""
 
@@ -43,7 +49,13 @@ def unregister_backend(name: str) -> None:
 
 
 def make_solver(name: str) -> QPSolver:
-    """A fresh backend workspace for ``name``."""
+    """A fresh backend workspace for ``name``, refereed by DAQP (see the module docstring)."""
+    solver = _workspace(name)
+    solver.referee = partial(_workspace, _REFEREE)  # (whose own failures have no referee)
+    return solver
+
+
+def _workspace(name: str) -> QPSolver:
     if not isinstance(name, str):
         raise InvalidInputError(f"solver must be a name, got {name!r}")
     if name.startswith("qpsolvers:"):

@@ -14,14 +14,17 @@ Failure is never fatal: whatever a backend raises or returns (an exception, a
 failed setup, an exit flag, no solution) becomes :class:`~qpik.SolverError` or
 :class:`~qpik.InfeasibleError` with the backend's words, the workspace is dropped,
 and the next :meth:`QPSolver.solve` sets it up from scratch. A failure the backend
-does not call infeasible is checked (:mod:`qpik.solvers.feasibility`): when the
-constraints admit nothing it is an :class:`~qpik.InfeasibleError` too, whatever the
-backend's words were (ProxQP's iteration limit, quadprog's "not found").
+does not call infeasible goes to a *referee*, another backend that is asked only whether
+the constraints admit any x (:meth:`QPSolver.admits_solution`): when they admit nothing it
+is an :class:`~qpik.InfeasibleError` too, whatever the failing backend's words were
+(ProxQP's iteration limit, quadprog's "not found"). This module knows no backend by
+name: :func:`qpik.solvers.make_solver` gives each workspace its referee.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -63,15 +66,18 @@ class BackendError(Exception):
 
 
 class QPSolver(ABC):
-    """One backend workspace. After :meth:`solve`: ``status``, ``iterations``, ``solve_time`` (s)."""
+    """One backend workspace. After :meth:`solve`: ``status``, ``iterations``, ``solve_time`` (s).
+
+    ``referee`` (None: none) makes the backend that judges this one's failures, a fresh
+    workspace each time; :func:`qpik.solvers.make_solver` sets it."""
 
     name: str = "abstract"
-    second_opinion = True  # a failure other than "infeasible" is checked (qpik.solvers.feasibility)
 
     def __init__(self) -> None:
         self.status = "not run"
         self.iterations = 0
         self.solve_time = 0.0
+        self.referee: Callable[[], QPSolver] | None = None
         self._sizes: tuple[int, int, int] | None = None
 
     def solve(self, qp: QP) -> np.ndarray:
@@ -90,11 +96,10 @@ class QPSolver(ABC):
             message = f"{self.name} reports {failure.status}"
             if failure.infeasible:
                 raise InfeasibleError(message + ": the constraints admit no joint velocity") from None
-            from qpik.solvers.feasibility import admits_solution  # (it builds on this module)
-
-            if self.second_opinion and admits_solution(qp) is False:
+            referee = None if self.referee is None else self.referee()
+            if referee is not None and referee.admits_solution(qp) is False:
                 raise InfeasibleError(
-                    message + "; DAQP confirms that the constraints admit no joint velocity"
+                    f"{message}; {referee.name} confirms that the constraints admit no joint velocity"
                 ) from None
             raise SolverError(message) from None
         except QpikError:
@@ -107,6 +112,24 @@ class QPSolver(ABC):
         if fresh:
             self._sizes = qp.sizes
         return x
+
+    def admits_solution(self, qp: QP) -> bool | None:
+        r"""True when some x satisfies qp's bounds, rows and equalities, False when none does,
+        None when this backend cannot tell. It solves, in this workspace,
+
+        .. math:: \min_x \tfrac12 \|x\|^2 \quad\text{s.t. qp's bounds, rows and equalities,}
+
+        so the verdict is as exact as the backend's infeasibility detection (an active-set
+        method's dual finds the contradiction)."""
+        n = qp.g.size
+        probe = QP(np.eye(n), np.zeros(n), qp.lb, qp.ub, qp.C, qp.l, qp.u, qp.A, qp.b)
+        try:
+            self.solve(probe)
+        except InfeasibleError:
+            return False
+        except QpikError:
+            return None
+        return True
 
     @abstractmethod
     def _solve(self, qp: QP, fresh: bool) -> np.ndarray:
