@@ -76,6 +76,7 @@ napoleon_google_docstring = True
 napoleon_numpy_docstring = False
 napoleon_use_rtype = False
 napoleon_attr_annotations = True
+napoleon_use_ivar = True  # a class's attributes as one field list, not one entry each
 
 myst_heading_anchors = 3
 # a guide page is one of the README's "## " sections, so its title is an H2

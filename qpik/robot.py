@@ -68,15 +68,39 @@ class _Fixed:
 class Robot:
     """A serial kinematic chain of revolute and prismatic joints.
 
-    Attributes: ``n`` (number of joints), ``joint_names``, ``frame_names``,
-    ``q_min``, ``q_max`` (rad or m), ``v_max`` (rad/s or m/s), ``a_max``
-    (rad/s² or m/s²), ``q_neutral``, ``tip`` (the default frame), ``name``, and
-    for DH robots ``dh`` (the rows) and ``convention``.
-
     Most users build robots with :meth:`from_dh`, :meth:`from_urdf` or ``qpik.robots``;
     the constructor takes the chain itself (:mod:`qpik.chain`). ``jit=False`` keeps
     every compiled function of this robot (its kinematics and its controllers'
     problems) in CasADi's virtual machine.
+
+    Args:
+        joints: the chain's joints in order, base to tip (:class:`qpik.chain.Joint`, each
+            with its limits).
+        steps: the chain's fixed transforms, joint motions and named frames in order
+            (:mod:`qpik.chain`).
+        tip: the default frame of ``fk``, ``jacobian`` and tasks (default the last frame).
+        name: the robot's name, used in messages and exported models.
+        q_neutral: the neutral configuration, shape ``(n,)`` (rad or m; default mid-range
+            where both limits are finite, else 0 moved inside the one limit).
+        dh: the DH rows it was made from, kept for reference (:meth:`from_dh`).
+        convention: ``"standard"`` or ``"modified"``, with ``dh``.
+        jit: compile with CasADi's JIT when a C compiler is present.
+
+    Raises:
+        FrameNotFoundError: ``tip`` is not one of the chain's frames.
+        InvalidInputError: the chain is malformed or ``q_neutral`` is outside the limits.
+
+    Attributes:
+        n (int): the number of joints.
+        joint_names (tuple[str, ...]): the joints' names, base to tip.
+        frame_names (tuple[str, ...]): every named frame of the chain.
+        q_min, q_max (numpy.ndarray): position limits, shape ``(n,)``, rad (revolute) or
+            m (prismatic); read-only (:meth:`with_limits` changes them).
+        v_max (numpy.ndarray): velocity limits, shape ``(n,)``, rad/s or m/s.
+        a_max (numpy.ndarray): acceleration limits, shape ``(n,)``, rad/s² or m/s².
+        q_neutral (numpy.ndarray): the neutral configuration, shape ``(n,)``.
+        tip (str): the default frame.
+        name, dh, convention: as given (``dh`` and ``convention`` for a DH robot only).
     """
 
     def __init__(
@@ -162,6 +186,16 @@ class Robot:
         controller built on it can miss a change; this is how to change them.
 
         >>> arm = qpik.robots.ur5e().with_limits(a_max=10.0, v_max=[1.0] * 6)
+
+        Args:
+            **limits: ``q_min``, ``q_max`` (rad or m), ``v_max`` (rad/s or m/s), ``a_max``
+                (rad/s² or m/s²), each a number or shape ``(n,)``; ``q_neutral`` shape ``(n,)``.
+
+        Returns:
+            Robot: the new robot; this one is unchanged.
+
+        Raises:
+            InvalidInputError: an unknown keyword or a value of the wrong shape.
         """
         unknown = set(limits) - {*_LIMITS, "q_neutral"}
         if unknown:
@@ -219,6 +253,21 @@ class Robot:
 
         ``tool`` is a 4×4 transform from the last DH frame to the ``tool`` frame;
         ``base`` places the ``base`` frame in the world.
+
+        Args:
+            rows: one row per joint (:mod:`qpik.dh`): lengths in m, angles in rad, with the
+                joint's type and limits.
+            convention: ``"standard"`` (distal) or ``"modified"`` (proximal, Craig's) DH.
+            tool: 4×4 transform from the last DH frame to the ``tool`` frame (default identity).
+            base: 4×4 pose of the ``base`` frame in the world (default identity).
+            name: the robot's name.
+            q_neutral: the neutral configuration, shape ``(n,)`` (rad or m).
+
+        Returns:
+            Robot: frames ``base``, ``link1`` … ``linkN`` and ``tool`` (the tip).
+
+        Raises:
+            InvalidInputError: a malformed row or transform.
         """
         tool_T = None if tool is None else rigid_transform(tool, "tool")
         base_T = None if base is None else rigid_transform(base, "base")
@@ -251,7 +300,26 @@ class Robot:
         (:meth:`check_geometry`). ``geometry=False`` reads kinematics only;
         ``geometry="capsules"`` replaces each mesh by its bounding capsule
         (:meth:`with_capsules`). An ``srdf`` file or text adds its ``<disable_collisions>``
-        pairs (:meth:`disable_collisions`)."""
+        pairs (:meth:`disable_collisions`).
+
+        Args:
+            source: a path to a ``.urdf`` or ``.xacro`` file, or URDF XML text.
+            base: the chain's first link (default the root link).
+            tip: the chain's last link and the robot's default frame (required when the
+                tree branches).
+            name: the robot's name (default the URDF's).
+            geometry: ``True`` reads the ``<collision>`` shapes, ``False`` kinematics only,
+                ``"capsules"`` each mesh as its bounding capsule.
+            srdf: an SRDF path or text whose ``<disable_collisions>`` pairs are left out.
+            package_dirs: folders where ``package://`` names are looked up, one or several.
+
+        Returns:
+            Robot: its frames are the chain's link names.
+
+        Raises:
+            InvalidInputError: the URDF cannot be read, ``base`` or ``tip`` is not one of its
+                links, or no chain of moving joints runs from ``base`` to ``tip``.
+        """
         if geometry not in (True, False, "capsules"):
             raise InvalidInputError(f"geometry must be True, False or 'capsules', got {geometry!r}")
         urdf = document(source)
@@ -320,7 +388,21 @@ class Robot:
             )
 
     def attach(self, frame: str, shape: Shape, offset: Any = None, name: str | None = None) -> LinkGeometry:
-        """Attach ``shape`` to ``frame`` at ``offset`` (4×4 in the frame, default identity)."""
+        """Attach ``shape`` to ``frame`` at ``offset``.
+
+        Args:
+            frame: the frame the shape moves with.
+            shape: the shape (:mod:`qpik.collision.shapes`), in m.
+            offset: 4×4 pose of the shape in the frame (default identity).
+            name: a name unique on this robot (default ``"<frame>_<k>"``).
+
+        Returns:
+            LinkGeometry: the attached item.
+
+        Raises:
+            FrameNotFoundError: ``frame`` is not one of the robot's frames.
+            InvalidInputError: the robot already has geometry named ``name``.
+        """
         if frame not in self.frame_names:
             raise FrameNotFoundError(frame, self.frame_names)
         name = f"{frame}_{len(self._geometry)}" if name is None else name
@@ -332,7 +414,11 @@ class Robot:
 
     def add_geometry(self, items: Iterable[LinkGeometry]) -> None:
         """Attach each of ``items`` (a model such as
-        :func:`~qpik.collision.capsules_between_origins` makes)."""
+        :func:`~qpik.collision.capsules_between_origins` makes).
+
+        Args:
+            items: the shapes with their frames, offsets and names (:class:`LinkGeometry`).
+        """
         for item in items:
             self.attach(item.frame, item.shape, item.offset, item.name)
 
@@ -344,7 +430,14 @@ class Robot:
 
     def disable_collisions(self, pairs: Iterable[tuple[str, str]]) -> None:
         """Never check the shapes of these pairs of frames against each other (an SRDF's
-        ``<disable_collisions>``)."""
+        ``<disable_collisions>``).
+
+        Args:
+            pairs: pairs of frame names.
+
+        Raises:
+            FrameNotFoundError: a name is not one of the robot's frames.
+        """
         for a, b in pairs:
             for frame in (a, b):
                 if frame not in self.frame_names:
@@ -408,11 +501,36 @@ class Robot:
         return evaluator
 
     def fk(self, q: Any, frame: str | None = None) -> np.ndarray:
-        """4×4 pose of ``frame`` (default the tip) in the world frame."""
+        """Forward kinematics.
+
+        Args:
+            q: joint positions, shape ``(n,)`` (rad or m).
+            frame: a frame name (default the tip).
+
+        Returns:
+            numpy.ndarray: the 4×4 pose of ``frame`` in the world frame (m).
+
+        Raises:
+            FrameNotFoundError: ``frame`` is not one of the robot's frames.
+            InvalidInputError: ``q`` has the wrong shape or is not finite.
+        """
         return self._evaluate(q, frame).pose.copy()
 
     def jacobian(self, q: Any, frame: str | None = None) -> np.ndarray:
-        """6×n geometric Jacobian ``[linear; angular]`` of ``frame``'s origin, world-aligned."""
+        """The geometric Jacobian of ``frame``'s origin, world-aligned.
+
+        Args:
+            q: joint positions, shape ``(n,)`` (rad or m).
+            frame: a frame name (default the tip).
+
+        Returns:
+            numpy.ndarray: shape ``(6, n)``, rows ``[linear; angular]``: ``J @ qd`` is the
+            frame's twist (m/s; rad/s) in the world frame.
+
+        Raises:
+            FrameNotFoundError: ``frame`` is not one of the robot's frames.
+            InvalidInputError: ``q`` has the wrong shape or is not finite.
+        """
         return self._evaluate(q, frame).jac.copy()
 
     def twist_rows(self, frame: str | None = None, position_only: bool = False) -> tuple[int, ...]:
@@ -420,18 +538,46 @@ class Robot:
         of its Jacobian that are not zero in every configuration (symbolically). A planar
         arm in the xy plane gives (0, 1, 5); with ``position_only``, (0, 1). Measures of a
         Jacobian (Yoshikawa's manipulability, singular directions) are meant on these rows:
-        on all six, a planar arm's manipulability is 0 everywhere."""
+        on all six, a planar arm's manipulability is 0 everywhere.
+
+        Args:
+            frame: a frame name (default the tip).
+            position_only: only the linear rows 0–2.
+
+        Returns:
+            tuple[int, ...]: the row indices, ascending.
+        """
         J = self.symbolic.jacobian(self.tip if frame is None else frame)
         rows = range(3) if position_only else range(6)
         return tuple(i for i in rows if not all(J[i, j].is_zero() for j in range(self.n)))
 
     def fk_jacobian(self, q: Any, frame: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(fk(q, frame), jacobian(q, frame))`` from one evaluation."""
+        """``(fk(q, frame), jacobian(q, frame))`` from one evaluation.
+
+        Args:
+            q: joint positions, shape ``(n,)`` (rad or m).
+            frame: a frame name (default the tip).
+
+        Returns:
+            tuple[numpy.ndarray, numpy.ndarray]: the 4×4 pose and the 6×n Jacobian.
+        """
         evaluator = self._evaluate(q, frame)
         return evaluator.pose.copy(), evaluator.jac.copy()
 
     def integrate(self, q: Any, qd: Any, dt: float) -> np.ndarray:
-        r"""One explicit Euler step :math:`q + \Delta t\,\dot q` (all joints are in R)."""
+        r"""One explicit Euler step :math:`q + \Delta t\,\dot q` (all joints are in R).
+
+        Args:
+            q: joint positions, shape ``(n,)`` (rad or m).
+            qd: joint velocities, shape ``(n,)`` (rad/s or m/s).
+            dt: the step, s (a positive float).
+
+        Returns:
+            numpy.ndarray: the next joint positions, shape ``(n,)``.
+
+        Raises:
+            InvalidInputError: a wrong shape, a non-finite value or ``dt`` not positive.
+        """
         q = vector_fast(q, self._shape, "q")
         qd = vector_fast(qd, self._shape, "qd")
         if type(dt) is not float or not 0.0 < dt < math.inf:
