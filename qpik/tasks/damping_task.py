@@ -14,6 +14,10 @@ class DampingTask(RateTask):
     Among the rates that achieve the other tasks equally well it picks the smallest,
     the Moore–Penrose choice of the notes (§4.3). It has no error and no gain; the MPC
     applies it to every stage's rates.
+
+    Args:
+        weight: w ≥ 0 (a scalar or one per joint; rates in rad/s or m/s).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
     """
 
     def __init__(self, weight: float = 1e-3, priority: int = 0) -> None:

@@ -27,6 +27,10 @@ class DriftCorrectionTask(Task):
     Added to a feed-forward tracking task (:math:`\|\dot x - J\dot q\|^2`), it removes the
     drift that Euler integration of resolved rates accumulates. Call
     :meth:`set_reference` every step with the reference for the end of the step.
+
+    Args:
+        weight: :math:`\gamma` ≥ 0, in (m/s)²/rad² relative to Cartesian rows.
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
     """
 
     def __init__(self, weight: float, priority: int = 0) -> None:
@@ -43,7 +47,14 @@ class DriftCorrectionTask(Task):
         return self._reference_size is not None
 
     def set_reference(self, q_d: Any) -> None:
-        """The reference joint vector :math:`q_d` for the end of the coming step."""
+        """Set the reference joint vector :math:`q_d` for the end of the coming step.
+
+        Args:
+            q_d: shape ``(n,)`` (rad or m); its length is fixed by the first call.
+
+        Raises:
+            InvalidInputError: not a 1-D vector, a different length, or a non-finite value.
+        """
         q_d = finite_array(q_d, "q_d")
         if q_d.ndim != 1:
             raise InvalidInputError(f"q_d must be a 1-D joint vector, got shape {q_d.shape}")
@@ -54,7 +65,17 @@ class DriftCorrectionTask(Task):
             self._view("reference")[...] = self.stage_target(q_d)[1]
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
-        """``("reference", the joint vector)``, once :meth:`set_reference` has fixed its size."""
+        """``("reference", the joint vector)``, once :meth:`set_reference` has fixed its size.
+
+        Args:
+            value: shape ``(n,)`` (rad or m).
+
+        Returns:
+            tuple[str, numpy.ndarray]: ``"reference"`` and shape ``(n,)``.
+
+        Raises:
+            InvalidInputError: :meth:`set_reference` was never called, or a wrong shape.
+        """
         if self._reference_size is None:
             raise InvalidInputError(f"{self!r} needs set_reference(q_d) once before a preview")
         return "reference", finite_array(value, "q_d", (self._reference_size,))

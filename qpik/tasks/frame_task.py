@@ -22,6 +22,19 @@ class FrameTask(PoseTask):
     :math:`\gamma` in 1/s (``None`` = 1/dt) and ``lm_damping`` :math:`\mu` (default
     :data:`~qpik.tasks.pose_task.LM_DAMPING`), which brings the arm to rest when the
     target is out of reach.
+
+    Args:
+        frame: the frame to move (default the robot's tip).
+        position_weight: weight ≥ 0 of the three position rows (residual in m/s).
+        orientation_weight: weight ≥ 0 of the three orientation rows (residual in rad/s).
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt.
+        lm_damping: :math:`\mu` ≥ 0; 0 for the undamped notes' QP.
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+        orientation: ``"rotation_vector"`` or ``"quaternion"`` (see :class:`PoseTask`).
+
+    Raises:
+        InvalidInputError: a negative weight, a bad gain or damping, or an unknown
+            ``orientation``.
     """
 
     def __init__(
@@ -42,6 +55,7 @@ class FrameTask(PoseTask):
 
     @property
     def position_weight(self) -> float:
+        """The weight of the position rows (live)."""
         return float(self._view("weight")[0])
 
     @position_weight.setter
@@ -50,6 +64,7 @@ class FrameTask(PoseTask):
 
     @property
     def orientation_weight(self) -> float:
+        """The weight of the orientation rows (live)."""
         return float(self._view("weight")[3])
 
     @orientation_weight.setter

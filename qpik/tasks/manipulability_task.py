@@ -14,7 +14,14 @@ def yoshikawa_symbolic(J: ca.SX) -> ca.SX:
     r"""The product of the singular values of J, :math:`|\prod_i R_{ii}|` for the QR
     factorisation of :math:`J^T` (or of J when it is tall); it equals
     :math:`\sqrt{\det(J J^T)}` when m ≤ n, and CasADi differentiates it without a
-    symbolic determinant."""
+    symbolic determinant.
+
+    Args:
+        J: a symbolic m×n Jacobian.
+
+    Returns:
+        casadi.SX: the scalar index.
+    """
     _, R = ca.qr(J.T if J.size1() <= J.size2() else J)
     diagonal = ca.diag(R)
     product = diagonal[0]
@@ -31,6 +38,13 @@ class ManipulabilityTask(RateTask):
     (a rate task: :math:`A = I`, :math:`b = k\nabla m`, gain :math:`k` in 1/s per unit of m).
     At a lower priority than tracking it chooses the self-motion :math:`\dot q_1` that
     improves manipulability, as the notes suggest (§4.3). It has no error.
+
+    Args:
+        frame: the frame whose Jacobian is measured (default the robot's tip); fixed after
+            the build.
+        weight: w ≥ 0 (rates in rad/s or m/s).
+        gain: k > 0, in 1/s per unit of m (live).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
     """
 
     fixed_after_build = ("frame",)
@@ -47,7 +61,15 @@ class ManipulabilityTask(RateTask):
 
     @staticmethod
     def gradient(ctx: BuildContext, frame: str) -> ca.SX:
-        """Symbolic :math:`\\nabla_q m(q)` of the frame's full 6×n Jacobian."""
+        """Symbolic :math:`\\nabla_q m(q)` of the frame's full 6×n Jacobian.
+
+        Args:
+            ctx: the build context (see :meth:`Task.error`).
+            frame: the frame's name.
+
+        Returns:
+            casadi.SX: n×1.
+        """
         return ca.gradient(yoshikawa_symbolic(ctx.chain.jacobian(frame)), ctx.q)
 
     def rates(self, ctx: BuildContext) -> tuple[ca.SX, ca.SX]:

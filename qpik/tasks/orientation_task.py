@@ -14,7 +14,16 @@ from qpik.tasks.pose_task import LM_DAMPING, PoseTask
 class OrientationTask(PoseTask):
     r"""Turn a frame to :math:`R_d`: error :math:`e_R = \log(R_d R^T)` (or the quaternion
     difference), :math:`A = E(e_R) J_\omega`, :math:`\dot x_{ff} = F(e_R)\,\omega_d` as in
-    :mod:`qpik.tasks.pose_task`; position is free."""
+    :mod:`qpik.tasks.pose_task`; position is free.
+
+    Args:
+        frame: the frame to turn (default the robot's tip).
+        weight: w ≥ 0, a scalar or one per row (residual in rad/s).
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt.
+        lm_damping: :math:`\mu` ≥ 0 (see :class:`Task`).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+        orientation: ``"rotation_vector"`` or ``"quaternion"`` (see :class:`PoseTask`).
+    """
 
     has_position: ClassVar[bool] = False
 
@@ -30,8 +39,16 @@ class OrientationTask(PoseTask):
         super().__init__(frame, weight, gain, lm_damping, priority, orientation)
 
     def set_target(self, T: Any, twist: Any = None) -> None:
-        """Target rotation: a 3×3 rotation or a 4×4 pose (its position is ignored); ``twist``
-        is the angular velocity (3) or a full twist (6)."""
+        """Set the target orientation.
+
+        Args:
+            T: the target rotation, 3×3 (world frame), or a 4×4 pose whose position is ignored.
+            twist: the target's angular velocity, shape ``(3,)`` (rad/s), or a full twist
+                ``[v; ω]``, shape ``(6,)`` (default zero).
+
+        Raises:
+            InvalidInputError: a wrong shape, a non-finite value or not a rotation.
+        """
         if np.shape(T) == (3, 3):
             T = spatial.transform(finite_array(T, "target", (3, 3)))
         if twist is not None and np.shape(twist) == (3,):

@@ -43,8 +43,21 @@ a peer library's default."""
 
 
 class PoseTask(Task):
-    """Base of :class:`FrameTask`, :class:`PositionTask` and :class:`OrientationTask`:
-    subclasses say which error rows they keep (``position``, ``orientation``)."""
+    r"""Base of :class:`FrameTask`, :class:`PositionTask` and :class:`OrientationTask`:
+    subclasses say which error rows they keep (``position``, ``orientation``).
+
+    Args:
+        frame: the frame to move (default the robot's tip); fixed after the build.
+        weight: W, a scalar ≥ 0 or one value per error row.
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt.
+        lm_damping: :math:`\mu` ≥ 0 (see :class:`Task`).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+        orientation: the orientation error, ``"rotation_vector"`` (:math:`\log(R_d R^T)`)
+            or ``"quaternion"`` (the notes' §4.4.1); fixed after the build.
+
+    Raises:
+        InvalidInputError: an unknown ``orientation``, or a bad weight, gain or damping.
+    """
 
     fixed_after_build = ("frame", "orientation")
 
@@ -80,22 +93,46 @@ class PoseTask(Task):
 
     @property
     def target(self) -> np.ndarray:
-        """The current target pose (4×4)."""
+        """The current target pose, 4×4 (m)."""
         return self._view("target").reshape(4, 4).copy()
 
     def set_target(self, T: Any, twist: Any = None) -> None:
-        """Set the target pose (4×4 rigid transform) and its twist ``[v; ω]`` (world frame,
-        m/s and rad/s; default zero). The new target reaches every controller using this task."""
+        """Set the target pose and its twist. The new target reaches every controller using
+        this task at its next step.
+
+        Args:
+            T: the target pose, a 4×4 rigid transform in the world frame (m).
+            twist: the target's twist ``[v; ω]``, shape ``(6,)``, world frame, m/s and rad/s
+                (default zero): the feed-forward of a moving target.
+
+        Raises:
+            InvalidInputError: ``T`` is not a rigid transform, or ``twist`` not 6 finite values.
+        """
         self._view("target")[...] = self.stage_target(T)[1]
         self._view("twist")[...] = 0.0 if twist is None else finite_array(twist, "twist", (6,))
         self._ready = True
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
-        """``("target", the pose row-major)`` for a 4×4 rigid transform."""
+        """``("target", the pose row-major)`` for a 4×4 rigid transform.
+
+        Args:
+            value: a 4×4 rigid transform (m).
+
+        Returns:
+            tuple[str, numpy.ndarray]: ``"target"`` and shape ``(16,)``.
+        """
         return "target", rigid_transform(value, "target").reshape(-1)
 
     def stage_targets(self, values: Any, count: int) -> tuple[str, np.ndarray]:
-        """``("target", (count, 16) poses row-major)``, checked at once."""
+        """``("target", (count, 16) poses row-major)``, checked at once.
+
+        Args:
+            values: ``count`` 4×4 rigid transforms, shape ``(count, 4, 4)`` (m).
+            count: the number of stages.
+
+        Returns:
+            tuple[str, numpy.ndarray]: ``"target"`` and shape ``(count, 16)``.
+        """
         return "target", rigid_transforms(values, "targets", count).reshape(count, 16)
 
     # -- the error and its exact derivative ---------------------------------------------------

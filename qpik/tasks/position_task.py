@@ -14,7 +14,15 @@ from qpik.tasks.pose_task import LM_DAMPING, PoseTask
 class PositionTask(PoseTask):
     r"""Move a frame's origin to :math:`p_d`: error :math:`e = p_d - p`, :math:`A = J_v`,
     :math:`\dot x_{ff} = v_d`, term :math:`w\,\|J_v\dot q - v_d - \gamma e\|^2`; orientation
-    is free."""
+    is free.
+
+    Args:
+        frame: the frame whose origin moves (default the robot's tip).
+        weight: w ≥ 0, a scalar or one per row (x, y, z; residual in m/s).
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt.
+        lm_damping: :math:`\mu` ≥ 0 (see :class:`Task`).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+    """
 
     has_orientation: ClassVar[bool] = False
 
@@ -29,8 +37,17 @@ class PositionTask(PoseTask):
         super().__init__(frame, weight, gain, lm_damping, priority, "rotation_vector")
 
     def set_target(self, T: Any, twist: Any = None) -> None:
-        """Target position: a 3-vector or a 4×4 pose (its rotation is ignored); ``twist`` is
-        the linear velocity (3) or a full twist (6)."""
+        """Set the target position.
+
+        Args:
+            T: the target position, shape ``(3,)`` (m, world frame), or a 4×4 pose whose
+                rotation is ignored.
+            twist: the target's linear velocity, shape ``(3,)`` (m/s), or a full twist
+                ``[v; ω]``, shape ``(6,)`` (default zero).
+
+        Raises:
+            InvalidInputError: a wrong shape or a non-finite value.
+        """
         if np.shape(T) == (3,):
             T = spatial.translation(finite_array(T, "target", (3,)))
         if twist is not None and np.shape(twist) == (3,):

@@ -19,7 +19,17 @@ class PostureTask(Task):
 
     At a lower priority than a tracking task it acts only in that task's null space:
     the notes' self-motion (§3.0.1), used to shape the elbow of a redundant arm.
-    ``weight`` is a scalar or one value per joint; ``gain`` is in 1/s (``None`` = 1/dt).
+
+    Args:
+        q_target: the reference configuration :math:`q_t`, shape ``(n,)`` (rad or m).
+        weight: w ≥ 0, a scalar or shape ``(n,)`` (residual in rad/s or m/s).
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt.
+        lm_damping: :math:`\mu` ≥ 0 (see :class:`Task`).
+
+    Raises:
+        InvalidInputError: ``q_target`` is not a non-empty 1-D vector, or ``weight`` has
+            neither 1 nor n values.
     """
 
     def __init__(
@@ -42,14 +52,29 @@ class PostureTask(Task):
 
     @property
     def target(self) -> np.ndarray:
+        """The reference configuration, shape ``(n,)``."""
         return self._view("target").copy()
 
     def set_target(self, q_target: Any) -> None:
-        """New reference configuration (length n); it reaches every controller using this task."""
+        """Set the reference configuration; it reaches every controller using this task.
+
+        Args:
+            q_target: shape ``(n,)`` (rad or m).
+
+        Raises:
+            InvalidInputError: a wrong shape or a non-finite value.
+        """
         self._view("target")[...] = self.stage_target(q_target)[1]
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
-        """``("target", the joint vector)`` for a reference configuration of n joints."""
+        """``("target", the joint vector)`` for a reference configuration of n joints.
+
+        Args:
+            value: shape ``(n,)`` (rad or m).
+
+        Returns:
+            tuple[str, numpy.ndarray]: ``"target"`` and shape ``(n,)``.
+        """
         return "target", finite_array(value, "q_target", (self.n,))
 
     def error(self, ctx: BuildContext) -> ca.SX:
