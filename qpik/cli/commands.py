@@ -12,7 +12,13 @@ from pathlib import Path
 import numpy as np
 
 import qpik
+from qpik import constraints as qc
+from qpik import spatial, tasks
 from qpik.cli.report import report, robots_table
+from qpik.collision import Box, Obstacle
+from qpik.collision.urdf_geometry import files_by_folder
+from qpik.demos import circle, mpc, obstacle, plotting
+from qpik.viewer import Viewer, visual_shapes
 
 
 class UsageError(Exception):
@@ -108,34 +114,24 @@ def demo(args: argparse.Namespace) -> int:
 
 
 def _circle_demo(args: argparse.Namespace) -> int:
-    from qpik.demos.circle import report as demo_report
-    from qpik.demos.circle import run_circle
-
     robot = load_robot("ur5e" if args.robot is None else args.robot, args.tip, geometry=False)
     solver = "daqp" if args.solver is None else args.solver
     qpik.solvers.make_solver(solver)  # an unknown backend is named before the run
-    run = run_circle(robot, solver=solver, steps=args.steps or 1000)
-    print(demo_report(run))
+    run = circle.run_circle(robot, solver=solver, steps=args.steps or 1000)
+    print(circle.report(run))
     if args.plot:
-        from qpik.demos.plotting import plot_run
-
-        _save_plot(lambda: plot_run(run, args.plot))
+        _save_plot(lambda: plotting.plot_run(run, args.plot))
     return 0
 
 
 def _obstacle_demo(args: argparse.Namespace) -> int:
-    from qpik.demos.obstacle import TARGETS, run_obstacle
-    from qpik.demos.obstacle import report as obstacle_report
-
-    steps = args.steps or 1200
-    if steps < len(TARGETS):
-        raise UsageError(f"--steps must be >= {len(TARGETS)} for the obstacle scene, got {steps}")
-    run = run_obstacle(steps_per_target=steps // len(TARGETS))
-    print(obstacle_report(run))
+    steps, targets = args.steps or 1200, len(obstacle.TARGETS)
+    if steps < targets:
+        raise UsageError(f"--steps must be >= {targets} for the obstacle scene, got {steps}")
+    run = obstacle.run_obstacle(steps_per_target=steps // targets)
+    print(obstacle.report(run))
     if args.plot:
-        from qpik.demos.plotting import plot_obstacle_run
-
-        _save_plot(lambda: plot_obstacle_run(run, args.plot))
+        _save_plot(lambda: plotting.plot_obstacle_run(run, args.plot))
     return 0
 
 
@@ -143,10 +139,7 @@ _MPC_SETTLED = 31  # steps: the MPC report compares the runs after their first 0
 
 
 def _mpc_demo(args: argparse.Namespace) -> int:
-    from qpik.demos.mpc import DT, SIDE, SPEED, run_square
-    from qpik.demos.mpc import report as mpc_report
-
-    lap = round(4 * SIDE / SPEED / DT)  # steps
+    lap = round(4 * mpc.SIDE / mpc.SPEED / mpc.DT)  # steps
     steps = args.steps or lap
     if steps < _MPC_SETTLED:
         raise UsageError(
@@ -154,12 +147,10 @@ def _mpc_demo(args: argparse.Namespace) -> int:
         )
     if args.solver is not None:
         qpik.solvers.make_solver(args.solver)
-    runs = run_square(laps=steps / lap, solver=args.solver)
-    print(mpc_report(runs))
+    runs = mpc.run_square(laps=steps / lap, solver=args.solver)
+    print(mpc.report(runs))
     if args.plot:
-        from qpik.demos.plotting import plot_square_runs
-
-        _save_plot(lambda: plot_square_runs(runs, args.plot))
+        _save_plot(lambda: plotting.plot_square_runs(runs, args.plot))
     return 0
 
 
@@ -171,8 +162,6 @@ _DEMOS: dict[str, Callable[[argparse.Namespace], int]] = {
 
 
 def ik(args: argparse.Namespace) -> int:
-    from qpik import spatial
-
     _no_meshes(args)
     robot = load_robot(args.robot, args.tip, geometry=False)
     rotation = np.eye(3) if args.rpy is None else spatial.rpy_to_matrix(np.array(args.rpy))
@@ -196,11 +185,6 @@ def view(args: argparse.Namespace) -> int:
     """The viewer with a controller on its gizmo: frame task, posture in the null space,
     joint limits, and the box (and the arm itself) kept 1 cm away with ``--obstacle``. A
     URDF's ``<visual>`` shapes are drawn when it has some."""
-    from qpik import constraints as qc
-    from qpik import tasks
-    from qpik.collision import Box, Obstacle
-    from qpik.viewer import Viewer, visual_shapes
-
     robot = load_robot(args.robot, args.tip, args.package_dir, geometry=True)
     source, package_dirs = args.robot, args.package_dir or ()
     if args.obstacle:
@@ -213,7 +197,7 @@ def view(args: argparse.Namespace) -> int:
     if args.obstacle:
         hand = robot.fk(robot.q_neutral)[:3, 3]
         box = Obstacle(
-            Box([0.1, 0.3, 0.3]), pose=qpik.spatial.translation(hand + np.array([0.25, 0.0, 0.0])), name="box"
+            Box([0.1, 0.3, 0.3]), pose=spatial.translation(hand + np.array([0.25, 0.0, 0.0])), name="box"
         )
         obstacles.append(box)
         limits.append(qc.CollisionAvoidance([box], min_distance=0.01))
@@ -239,8 +223,6 @@ def view(args: argparse.Namespace) -> int:
 
 def _whole_collision_model(robot: qpik.Robot, source: str, purpose: str) -> None:
     """Refuse, in the command's words, a robot whose collision meshes did not all load."""
-    from qpik.collision.urdf_geometry import files_by_folder
-
     if robot.missing_geometry:
         links = ", ".join(robot.missing_geometry)
         files = files_by_folder(f for group in robot.missing_geometry.values() for f in group)
