@@ -54,6 +54,7 @@ class StagedRows:
 
     @property
     def count(self) -> int:
+        """The number of rows."""
         return int(self.function.size_out(0)[1])
 
 
@@ -70,10 +71,19 @@ class NumericRows:
 
 @dataclass(frozen=True)
 class ConstraintRows:
-    """Bounds (``lb``, ``ub``: n each, or None) and rows (``C``: r×n, ``l``, ``u``: r, or None),
-    with an optional name per row (``labels``) for error messages; or ``stage``, rows
-    from a compiled function of their own, and/or ``numeric``, rows written in numpy
-    (then ``C``, ``l``, ``u`` stay None)."""
+    r"""What a constraint adds to the QP: bounds :math:`lb \le \dot q \le ub` and rows
+    :math:`l \le C\dot q \le u` (rad/s or m/s for the bounds; each row in its own unit).
+
+    Attributes:
+        lb, ub: bounds on the joint rates, n×1 each (±inf where a joint is not bounded), or None.
+        C: the rows, r×n, or None.
+        l, u: the rows' lower and upper values, r×1 each (or a number), or None.
+        labels: an optional name per row, for error messages.
+        stage (StagedRows | None): rows from a compiled function of their own (then ``C``,
+            ``l``, ``u`` stay None).
+        numeric (NumericRows | None): rows written in numpy, after the staged rows.
+        limit (int | None): at most this many of the rows reach the QP at once.
+    """
 
     lb: Expr | None = None
     ub: Expr | None = None
@@ -104,22 +114,46 @@ class Constraint(Parametrized, ABC):
     """Base class of all constraints. ``hard`` ones are never relaxed by
     ``Controller(on_infeasible="relax")``. When the QP has no solution, the rows of a
     ``relaxable`` constraint that exclude q̇ = 0 are widened to admit it and the QP is
-    solved again (see :class:`~qpik.constraints.CollisionAvoidance`)."""
+    solved again (see :class:`~qpik.constraints.CollisionAvoidance`).
+
+    Attributes:
+        hard (bool): never relaxed.
+        relaxable (bool): rows that exclude q̇ = 0 may be widened when the QP is infeasible.
+    """
 
     hard: bool = False
     relaxable: bool = False
 
     @abstractmethod
     def build(self, ctx: BuildContext) -> ConstraintRows:
-        """The symbolic bounds and rows of this constraint."""
+        """The symbolic bounds and rows of this constraint.
+
+        Args:
+            ctx: the build context: ``ctx.q`` (n×1, rad or m), ``ctx.dt`` (s), ``ctx.qd_prev``
+                (n×1, rad/s or m/s), ``ctx.chain``, ``ctx.params``, ``ctx.limits``.
+
+        Returns:
+            ConstraintRows: bounds and/or rows, linear in q̇.
+        """
 
     def update(self, q: np.ndarray) -> None:
-        """Write numeric, per-step data into this constraint's parameters (default: nothing)."""
+        """Write numeric, per-step data into this constraint's parameters (default: nothing).
+
+        Args:
+            q: the current joint positions, shape ``(n,)`` (rad or m).
+        """
 
     def joint_limits(self, ctx: BuildContext) -> dict[str, np.ndarray]:
         """The joint limits this constraint imposes by kind (``"v_max"`` in rad/s,
         ``"a_max"`` in rad/s², one value per joint): the other constraints of the problem
-        read the tightest of each kind in ``ctx.limits`` (default: none)."""
+        read the tightest of each kind in ``ctx.limits`` (default: none).
+
+        Args:
+            ctx: the build context.
+
+        Returns:
+            dict[str, numpy.ndarray]: kind → shape ``(n,)``.
+        """
         return {}
 
     def violation(self, robot: Any, q: np.ndarray) -> float:
@@ -127,7 +161,15 @@ class Constraint(Parametrized, ABC):
         arm in, in its own units (m for distances); 0 inside it, and always 0 for a
         constraint on the joint rates alone (the default). Where the rows of a constraint
         only stop a violation from growing (a start inside an obstacle's margin), this
-        says that it is there: :func:`qpik.solve_ik` accepts no q with a violation."""
+        says that it is there: :func:`qpik.solve_ik` accepts no q with a violation.
+
+        Args:
+            robot: the robot.
+            q: joint positions, shape ``(n,)`` (rad or m).
+
+        Returns:
+            float: ≥ 0, in the constraint's units (m for distances, rad or m for joints).
+        """
         return 0.0
 
     def __repr__(self) -> str:
@@ -135,6 +177,7 @@ class Constraint(Parametrized, ABC):
 
     @property
     def has_update(self) -> bool:
+        """Whether the constraint overrides :meth:`update` (the controller calls it each step)."""
         return type(self).update is not Constraint.update
 
     @staticmethod

@@ -76,6 +76,27 @@ class CollisionAvoidance(Constraint):
     motion; with ``"relax"`` it widens those rows to admit standing still (the arm stops
     closing in but is not pushed) and solves again, and says so in
     ``controller.last.relaxed``. Joint position limits are never relaxed.
+
+    Args:
+        obstacles: the obstacles (:class:`~qpik.collision.Obstacle`, different names);
+            fixed after the build.
+        self_collision: also keep the robot's own shapes apart (shapes not on neighbouring
+            frames, less the pairs the robot disables and those that sampling finds never
+            close).
+        min_distance: :math:`d_s` ≥ 0, m (live).
+        influence_distance: :math:`d_i` > ``min_distance``, m: pieces farther apart get no
+            row (live).
+        gain: γ ≥ 0, 1/s (live).
+        exclude: pairs of shape names (the robot's geometry, obstacles) never checked.
+        include: pairs of shape names checked even where the defaults leave them out.
+        on_infeasible: ``"raise"`` (:class:`~qpik.InfeasibleError`) or ``"relax"`` (widen
+            the demanding rows to admit standing still).
+        max_pairs: at most this many pairs in range reach the QP (the closest), or None.
+
+    Raises:
+        InvalidInputError: an obstacle that is not an :class:`~qpik.collision.Obstacle`,
+            two obstacles of one name, ``min_distance`` not below ``influence_distance``,
+            a negative distance or gain, or a bad ``on_infeasible`` or ``max_pairs``.
     """
 
     fixed_after_build = ("obstacles", "self_collision", "exclude", "include", "relaxable", "max_pairs")
@@ -129,14 +150,33 @@ class CollisionAvoidance(Constraint):
         return self.obstacles
 
     def pairs(self, robot: Any) -> list[Pair]:
-        """The pairs this constraint watches on ``robot``."""
+        """The pairs this constraint watches on ``robot``.
+
+        Args:
+            robot: the robot, with its collision geometry.
+
+        Returns:
+            list[Pair]: the watched pairs of shapes.
+
+        Raises:
+            InvalidInputError: the robot's collision model is incomplete
+                (:meth:`qpik.Robot.check_geometry`).
+        """
         return collision_pairs(
             robot, self.obstacles, self.self_collision, self.min_distance, self.exclude, self.include
         )
 
     def violation(self, robot: Any, q: np.ndarray) -> float:
         """How far (m) the closest watched pair is inside ``min_distance`` at ``q``, 0 when
-        none is (the obstacles at their current poses)."""
+        none is (the obstacles at their current poses).
+
+        Args:
+            robot: the robot.
+            q: joint positions, shape ``(n,)`` (rad or m).
+
+        Returns:
+            float: ≥ 0, m.
+        """
         distances = self._monitors.get(robot)
         if distances is None:
             distances = PairDistances(

@@ -36,6 +36,17 @@ class JointAccelerationLimits(Constraint):
     stay feasible together. Pass the same ``margin`` m as to
     :class:`~qpik.constraints.JointPositionLimits`. Joints without an acceleration limit
     or without position limits get no braking bound.
+
+    Args:
+        a_max: the acceleration limit :math:`a`, rad/s² or m/s², a scalar or shape ``(n,)``
+            (default the robot's ``a_max``, which must be finite for every joint).
+        braking: also bound the rate towards each position limit so that the joint can
+            stop in time.
+        margin: m ≥ 0 (rad or m), the position limits' margin the braking bound keeps.
+
+    Raises:
+        InvalidInputError: a limit that is not positive, or a negative margin; at the build,
+            a robot without acceleration limits and no ``a_max``.
     """
 
     fixed_after_build = ("a_max", "braking", "margin")
@@ -47,7 +58,17 @@ class JointAccelerationLimits(Constraint):
         self.margin = non_negative(margin, "margin")
 
     def accelerations(self, ctx: BuildContext) -> np.ndarray:
-        """The limit of each joint: ``a_max``, or the robot's when it has one for every joint."""
+        """The limit of each joint: ``a_max``, or the robot's when it has one for every joint.
+
+        Args:
+            ctx: the build context.
+
+        Returns:
+            numpy.ndarray: shape ``(n,)``, rad/s² or m/s².
+
+        Raises:
+            InvalidInputError: no ``a_max`` was given and the robot lacks a limit.
+        """
         a = self._joint_limits(ctx, "a_max", self.a_max)
         unlimited = [name for name, limit in zip(ctx.robot.joint_names, a, strict=True) if math.isinf(limit)]
         if self.a_max is None and unlimited:

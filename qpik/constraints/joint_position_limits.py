@@ -20,6 +20,12 @@ class JointPositionLimits(Constraint):
     or come back, so the bound always contains :math:`\dot q = 0` and never makes the QP
     infeasible on its own. ``margin`` :math:`m` (rad or m) keeps a distance from the limits.
     Joints without limits are not bounded.
+
+    Args:
+        margin: m ≥ 0, rad (revolute) or m (prismatic).
+
+    Raises:
+        InvalidInputError: a negative or non-finite margin.
     """
 
     fixed_after_build = ("margin",)

@@ -13,8 +13,14 @@ from qpik.context import BuildContext
 
 
 class JointVelocityLimits(Constraint):
-    r""":math:`-v_{max} \le \dot q \le v_{max}`; ``v_max`` defaults to the robot's
-    (rad/s or m/s, scalar or one per joint)."""
+    r""":math:`-v_{max} \le \dot q \le v_{max}`.
+
+    Args:
+        v_max: rad/s or m/s, a scalar or shape ``(n,)`` (default the robot's ``v_max``).
+
+    Raises:
+        InvalidInputError: a limit that is not positive.
+    """
 
     fixed_after_build = ("v_max",)
 
