@@ -4,16 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
 
 import casadi as ca
 
-from qpik.parameters import ParameterSymbols
+from qpik.parameters import ParameterSymbols, Parametrized
+from qpik.robot import Robot
 from qpik.symbolic_chain import SymbolicChain
-
-if TYPE_CHECKING:
-    from qpik.parameters import Parametrized
-    from qpik.robot import Robot
 
 Expr = ca.SX | ca.DM
 """A symbolic expression, or a constant one."""

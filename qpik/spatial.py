@@ -19,6 +19,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from qpik.compiled import CompiledFunction, dense_function
 from qpik.exceptions import InvalidInputError
 
 _SMALL = 1e-10  # below this θ² the closed forms switch to their Taylor series
@@ -421,8 +422,6 @@ def pose_error(T: Any, T_target: Any, kind: OrientationError = "rotation_vector"
 
 @functools.cache
 def _pose_error_function(kind: OrientationError) -> Any:
-    from qpik.compiled import CompiledFunction, dense_function
-
     a, b = ca.SX.sym("T", 16), ca.SX.sym("T_target", 16)
     T, T_target = ca.reshape(a, 4, 4).T, ca.reshape(b, 4, 4).T
     e = pose_error(T, T_target, kind)
