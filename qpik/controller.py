@@ -191,12 +191,7 @@ class Controller:
             parts=self.problem.error_parts,
             part_names=tuple(self.problem.error_part_names),
         )
-        self._projector = _projector(self.problem)
-        self._project = self._projector.trigger
-        self._unprojected = self._projector.inputs[0]
-        self._projected = self._projector.outputs["inside"][:, 0]
-        self._moved = self._projector.outputs["moved"]
-        self._again = self._projector.outputs["again"][:, 0]  # of the last level solved
+        self._projection = _BoundsProjection(self.problem)
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -220,6 +215,29 @@ class Controller:
             idle.append(True)
 
     def _step(self, q: Any, dt: float) -> np.ndarray:
+        """Evaluate the problem, solve it (softening or relaxing it when it is infeasible)
+        and remember the command."""
+        self._evaluate(q, dt)
+        relaxed = self.problem.gap.item() > 0.0  # the bounds leave some joint no rate
+        if relaxed:
+            self._relax_bounds()
+        try:
+            qd = self._solve_with_settled_rows()
+            softened = False
+        except InfeasibleError as infeasible:  # a backend's verdict, with the suspects named
+            self._info.softened = False  # what `last` says if relaxing the rows fails too
+            cut = self._soften()
+            softened = cut is not None
+            qd = cut if cut is not None else self._relax_rows(infeasible)
+            relaxed |= not softened
+        self.problem.qd_prev[...] = qd
+        self._info.relaxed, self._info.softened = relaxed, softened
+        return qd
+
+    def _evaluate(self, q: Any, dt: float) -> None:
+        """Write the step's inputs (``q``, ``dt``, the per-step state of tasks and
+        constraints) and run the compiled problem; a task without a target, or a NaN or an
+        inf in ``q`` or in a parameter, is a named error."""
         problem = self.problem
         q = vector_fast(q, self._shape, "q")
         if dt != self._dt:
@@ -232,45 +250,40 @@ class Controller:
         for owner in problem.advancers:
             if owner.advancing:
                 owner.advance(dt)
-        if problem.updating:
+        if problem.constraints_to_update:
             joint_vector(q, self.robot.n)  # numeric constraints get a checked q
-            for constraint in problem.updating:
+            for constraint in problem.constraints_to_update:
                 constraint.update(q)
         problem.q[...] = q
         problem.trigger()
-        if not math.isfinite(problem.check.item()):
+        if not math.isfinite(problem.input_sum.item()):
             joint_vector(q, self.robot.n)
             self._name_non_finite_parameter()
-        relaxed = problem.gap.item() > 0.0
-        if relaxed:
-            self._relax_bounds()
-        previous = None  # the last command, kept once a second pass is to overwrite it
+
+    def _solve_with_settled_rows(self) -> np.ndarray:
+        """The levels solved; then, while rows that correct their linearisation at second
+        order read a last command other than the answer (a pair in contact), solved again
+        with those rows evaluated at the answer (:meth:`_solve_again`), at most
+        ``_SECOND_ORDER_PASSES`` times. An infeasible pass puts the last command back
+        before it raises."""
+        qd = self._solve_levels()
+        if not self._projection.rows_read_another_command():
+            return qd
+        problem = self.problem
+        last_command = problem.qd_prev.copy()
         try:
-            qd = self._solve()
-            # the projection compared the answer with qd_prev, the command the rows read
-            if self._again[0] > 0.0:  # (see _projector)
-                previous = problem.qd_prev.copy()
-                for _ in range(_SECOND_ORDER_PASSES):
-                    qd = self._solve_again(qd)
-                    if not self._again[0] > 0.0:
-                        break
-        except InfeasibleError as exc:  # a backend's verdict, with the suspects named
-            if previous is not None:
-                problem.qd_prev[...] = previous
-            self._info.softened = False
-            softened = self._soften()
-            if softened is None:
-                qd = self._relax_rows(exc)
-                relaxed = True
-            else:
-                qd = softened
-        else:
-            self._info.softened = False
-        problem.qd_prev[...] = qd
-        self._info.relaxed = relaxed
+            for _ in range(_SECOND_ORDER_PASSES):
+                qd = self._solve_again(qd)
+                if not self._projection.rows_read_another_command():
+                    break
+        except InfeasibleError:
+            problem.qd_prev[...] = last_command
+            raise
         return qd
 
-    def _solve(self) -> np.ndarray:
+    def _solve_levels(self) -> np.ndarray:
+        """The top level's QP, then each lower one with the levels above frozen at their
+        answer (module docstring), the figures of every solve summed into ``last``."""
         levels, last = self.problem.levels, self._info
         top = levels[0]
         qd = self._solve_level(top)
@@ -285,7 +298,7 @@ class Controller:
         )
         for k in range(1, len(levels)):
             level = levels[k]
-            if not _freeze(level, qd):
+            if _freeze_levels_above(level, qd) == 0:
                 last.status = f"{last.status}; level {k} has no freedom left"
                 break
             try:
@@ -310,22 +323,19 @@ class Controller:
         assert solver is not None
         qd = solver.solve(level.qp)
         try:
-            self._unprojected[...] = qd
+            overshoot = self._projection.overshoot(qd)
         except (TypeError, ValueError):
             solver.reset()
             raise SolverError(
                 f"{solver.name} returned no solution of {self.robot.n} values: {qd!r}"
             ) from None
-        self._project()
-        if not self._moved.item() <= _BOUND_TOL2:  # also catches NaN
+        if not overshoot <= _BOUND_TOL2:  # also catches NaN
             solver.reset()
             if not np.all(np.isfinite(qd)):
                 self._name_non_finite()
                 raise SolverError(f"{solver.name} returned a non-finite q̇: {qd}")
-            raise SolverError(
-                f"{solver.name} returned q̇ outside its bounds by {np.sqrt(self._moved.item()):.3g}"
-            )
-        return self._projected.copy()
+            raise SolverError(f"{solver.name} returned q̇ outside its bounds by {np.sqrt(overshoot):.3g}")
+        return self._projection.inside.copy()
 
     def _name_non_finite_parameter(self) -> None:
         """Raise :class:`~qpik.InvalidInputError` naming the parameter that holds a NaN or an
@@ -349,7 +359,7 @@ class Controller:
             for name in ("A", "b", "weight", "damping"):
                 if not np.all(np.isfinite(getattr(terms, name))):
                     raise InvalidInputError(f"{task!r} gives a non-finite {name} at q = {q}")
-        for column, owner in enumerate(problem.bounding):
+        for column, owner in enumerate(problem.bound_owners):
             if np.any(np.isnan(problem.bounds_lb[:, column])) or np.any(
                 np.isnan(problem.bounds_ub[:, column])
             ):
@@ -370,7 +380,7 @@ class Controller:
         problem = self.problem
         problem.qd_prev[...] = qd
         problem.restage()
-        return self._solve()
+        return self._solve_levels()
 
     def _soften(self) -> np.ndarray | None:
         r"""After an infeasible QP: where rows ask more than their hard floor (a collision
@@ -392,11 +402,9 @@ class Controller:
         for attempt in (np.maximum(floor, np.minimum(demand, reach)), floor):
             l[:k] = np.where(soft, attempt, demand)
             try:
-                qd = self._solve()
+                return self._solve_levels()
             except InfeasibleError:
                 continue
-            self._info.softened = True
-            return qd
         return None
 
     def _reach(self, k: int) -> np.ndarray:
@@ -424,13 +432,13 @@ class Controller:
             np.minimum(l[:k], still, out=l[:k], where=widen)
             np.maximum(u[:k], still, out=u[:k], where=widen)
             try:
-                return self._solve()
+                return self._solve_levels()
             except InfeasibleError:
                 pass
-        suspects = [*problem.row_owners, *problem.bounding]
+        suspects = [*problem.row_owners, *problem.bound_owners]
         detail = f"; rows that demand motion: {', '.join(names)}" if names else ""
         raise InfeasibleError(
-            f"{exc}; rows from {problem.row_owners}, bounds from {problem.bounding}{detail}",
+            f"{exc}; rows from {problem.row_owners}, bounds from {problem.bound_owners}{detail}",
             conflicts=names or map(repr, suspects),
         ) from None
 
@@ -443,7 +451,7 @@ class Controller:
             empty = np.flatnonzero(problem.lb > problem.ub)
             j = int(empty[0])
             lo, hi = int(np.argmax(LB[j])), int(np.argmin(UB[j]))
-            a, b = problem.bounding[lo], problem.bounding[hi]
+            a, b = problem.bound_owners[lo], problem.bound_owners[hi]
             raise InfeasibleError(
                 f"no joint velocity satisfies the constraints: on {names[j]}, {a!r} needs "
                 f"q̇ >= {LB[j, lo]:.4g} but {b!r} needs q̇ <= {UB[j, hi]:.4g}"
@@ -452,11 +460,11 @@ class Controller:
             )
         lb = np.full(self.robot.n, -np.inf)
         ub = np.full(self.robot.n, np.inf)
-        hard_first = sorted(range(LB.shape[1]), key=lambda c: not problem.bounding[c].hard)
-        for c in hard_first:
-            keep = np.maximum(lb, LB[:, c]) <= np.minimum(ub, UB[:, c])
-            lb = np.where(keep, np.maximum(lb, LB[:, c]), lb)
-            ub = np.where(keep, np.minimum(ub, UB[:, c]), ub)
+        hard_first = sorted(range(LB.shape[1]), key=lambda column: not problem.bound_owners[column].hard)
+        for column in hard_first:
+            keep = np.maximum(lb, LB[:, column]) <= np.minimum(ub, UB[:, column])
+            lb = np.where(keep, np.maximum(lb, LB[:, column]), lb)
+            ub = np.where(keep, np.minimum(ub, UB[:, column]), ub)
         problem.lb[...], problem.ub[...] = lb, ub
 
     def __repr__(self) -> str:
@@ -496,9 +504,39 @@ def _without(items: list[Any], item: object) -> list[Any]:
     return [x for x in items if x is not item]
 
 
+class _BoundsProjection:
+    """A level's answer projected onto the bounds by the compiled :func:`_projector`:
+    :meth:`overshoot` projects it, :attr:`inside` then holds the projection, and
+    :meth:`rows_read_another_command` says whether the step's rows are to be evaluated
+    again at it."""
+
+    __slots__ = ("_answer", "_compiled", "_overshoot", "_project", "_restage", "inside")
+
+    def __init__(self, problem: Problem) -> None:
+        compiled = self._compiled = _projector(problem)  # holds the buffers its trigger runs on
+        self._project = compiled.trigger
+        self._answer = compiled.inputs[0]
+        self.inside = compiled.outputs["inside"][:, 0]
+        self._overshoot = compiled.outputs["overshoot"]
+        self._restage = compiled.outputs["restage"][:, 0]
+
+    def overshoot(self, qd: np.ndarray) -> float:
+        """Project ``qd`` (TypeError or ValueError when it is not n numbers) and return its
+        squared distance from the bounds (NaN when it is not finite)."""
+        self._answer[...] = qd
+        self._project()
+        return self._overshoot.item()  # type: ignore[no-any-return]
+
+    def rows_read_another_command(self) -> bool:
+        """Whether, for the answer last projected, staged or numeric rows with a pair in
+        contact read a last command that differs from it by more than ``_SAME_COMMAND``
+        per step: their second-order correction then extrapolated the wrong motion."""
+        return bool(self._restage[0] > 0.0)
+
+
 def _projector(problem: Problem) -> CompiledFunction:
     r"""Compiled :math:`\dot q \mapsto` (``inside`` :math:`= \min(\max(\dot q, lb), ub)`,
-    ``moved`` :math:`= \|\dot q - \text{inside}\|^2`, ``again``: 1 where the command
+    ``overshoot`` :math:`= \|\dot q - \text{inside}\|^2`, ``restage``: 1 where the command
     moved from the last one, :math:`\Delta t \max_j |\text{inside}_j - \dot q_{prev,j}|`,
     by more than ``_SAME_COMMAND`` while a staged or numeric constraint reports a pair in
     contact, whose rows then read the new command, else 0), reading lb, ub, the last
@@ -511,8 +549,8 @@ def _projector(problem: Problem) -> CompiledFunction:
     touching = ca.sum1(ca.vertcat(*contacts)) > 0 if count else ca.SX(0)
     outputs = {
         "inside": inside,
-        "moved": ca.sumsqr(qd - inside),
-        "again": ca.logic_and(change * dt > _SAME_COMMAND, touching),
+        "overshoot": ca.sumsqr(qd - inside),
+        "restage": ca.logic_and(change * dt > _SAME_COMMAND, touching),
     }
     function = dense_function(f"qpik_project_{n}_{count}", [qd, lb, ub, last, dt, *contacts], outputs)
     inputs = [None, problem.lb, problem.ub, problem.qd_prev, problem.dt]
@@ -520,23 +558,28 @@ def _projector(problem: Problem) -> CompiledFunction:
     return CompiledFunction(function, jit=problem.robot.jit, inputs=inputs)
 
 
-def _freeze(level: Level, qd: np.ndarray) -> bool:
-    r"""Write the frozen rows :math:`Z_k \dot q = Z_k \dot q^*` of ``level`` into its QP; False
-    when they pin every joint (nothing is left for the level to do)."""
-    frozen, keep, pattern = level.frozen, level.keep, level.pattern
-    assert frozen is not None and keep is not None and pattern is not None
-    changed = pattern[0] != level.kept  # the pattern is exact up to 52 rows
-    if changed or (keep.size > 52 and not np.array_equal(level.index, np.flatnonzero(keep))):
-        level.kept = float(pattern[0])  # rank changed: new rows, new workspace size
-        level.index = np.flatnonzero(keep)
-        rows = level.index.size
-        # all rows kept: the QP reads the compiled output itself; otherwise a copy of the kept ones
-        A = frozen if rows == keep.size else np.empty((rows, frozen.shape[1]))
+def _freeze_levels_above(level: Level, qd: np.ndarray) -> int:
+    r"""Write the rows :math:`Z_k \dot q = Z_k \dot q^*` that hold the levels above
+    ``level`` at their answer :math:`\dot q^*` into its QP; the number of directions they
+    leave free (0: they pin every joint, and nothing is left for the level to do)."""
+    frozen, independent, mask = level.frozen, level.independent, level.independent_mask
+    assert frozen is not None and independent is not None and mask is not None
+    # the mask is an exact integer up to 52 rows; beyond, the rows themselves are compared
+    changed = mask.item() != level.held_mask
+    if changed or (
+        independent.size > 52 and not np.array_equal(level.held_rows, np.flatnonzero(independent))
+    ):
+        level.held_mask = int(mask.item())  # rank changed: new rows, new workspace size
+        level.held_rows = np.flatnonzero(independent)
+        rows = level.held_rows.size
+        # all rows held: the QP reads the compiled output itself; otherwise a copy of the held ones
+        A = frozen if rows == independent.size else np.empty((rows, frozen.shape[1]))
         level.qp = level.qp.with_equalities(A, np.empty(rows))
     A = level.qp.A
-    if A.shape[0] == frozen.shape[1]:
-        return False
+    free = frozen.shape[1] - A.shape[0]
+    if free == 0:
+        return 0
     if A is not frozen:
-        np.take(frozen, level.index, axis=0, out=A)
+        np.take(frozen, level.held_rows, axis=0, out=A)
     np.matmul(A, qd, out=level.qp.b)
-    return True
+    return free

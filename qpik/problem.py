@@ -21,8 +21,8 @@ remainder is below ``1e-5`` of its own norm: a direction the rows before it alre
 fix, to that precision). :math:`Z_k \dot q = Z_k \dot q^*` holds exactly when
 :math:`S_j \dot q = S_j \dot q^*` for all j < k, and its kept rows are orthonormal even
 where a task's Jacobian is singular, so a backend never sees a dependent (or badly
-conditioned) set of equalities. ``keep{k}`` marks the kept rows (1 or 0) and
-``pattern{k}`` sums :math:`2^i` over them, so a change of rank is one comparison.
+conditioned) set of equalities. ``independent{k}`` marks the kept rows (1 or 0) and
+``independent_mask{k}`` sums :math:`2^i` over them, so a change of rank is one comparison.
 
 It also returns the bounds :math:`lb = \max_c lb_c`, :math:`ub = \min_c ub_c` over
 the constraints (an interval emptied by less than 1e-10 by rounding becomes the
@@ -63,21 +63,24 @@ _DEPENDENT = 1e-10  # squared relative remainder below which a frozen row is tak
 
 @dataclass
 class Level:
-    """One priority level: its tasks, its QP (views of the problem's outputs) and, below
-    the top level, the frozen rows ``frozen`` (m×n, orthonormal or zero) with ``keep``
-    (m: 1 for the rows kept) and ``pattern`` (1 value). ``solver`` is the level's backend
-    workspace, set by the controller; ``kept`` (the pattern seen last) and ``index`` (its
-    rows) say which frozen rows the QP's ``A`` holds."""
+    r"""One priority level: its tasks, its QP (views of the problem's outputs) and, below
+    the top level, the frozen rows ``frozen`` (m×n, orthonormal or zero), ``independent``
+    (m: 1.0 for each row the rows before it leave independent, else 0.0) and
+    ``independent_mask`` (1 value: :math:`\sum_i 2^i` over those rows, an integer held
+    exactly up to 52 rows). ``solver`` is the level's backend workspace, set by the
+    controller; ``held_mask`` (the ``independent_mask`` the QP was last sized for, -1
+    before the first) and ``held_rows`` (their indices) say which frozen rows the QP's
+    ``A`` holds."""
 
     priority: int
     tasks: list[Task]
     qp: QP
     frozen: np.ndarray | None = None
-    keep: np.ndarray | None = None
-    pattern: np.ndarray | None = None
+    independent: np.ndarray | None = None
+    independent_mask: np.ndarray | None = None
     solver: QPSolver | None = None
-    kept: float = -1.0
-    index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    held_mask: int = -1
+    held_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
 
 @dataclass(frozen=True)
@@ -91,13 +94,59 @@ class _Bounds:
     owners: list[Constraint]
 
 
+Built = list[tuple[Constraint, ConstraintRows]]
+"""Each constraint with the rows its ``build`` gave (checked)."""
+
+
+class SymbolicInputs:
+    """What every build of tasks and constraints on one robot starts from, the per-step
+    problem's and the MPC's alike: the symbols ``q`` (n), ``dt`` (1) and ``qd_prev`` (n),
+    the parameter ``owners`` of ``items`` (their parts included, each once) with one SX
+    vector each (named ``prefix`` + its index), and the base context, whose ``limits`` are
+    the tightest joint limits of ``constraints``. :meth:`objectives` and :meth:`rows` build
+    the tasks' QP terms and the constraints' rows in it."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        items: Sequence[Parametrized],
+        constraints: Sequence[Constraint] = (),
+        prefix: str = "p",
+    ) -> None:
+        chain = robot.symbolic
+        self.robot, self.q = robot, chain.q
+        self.dt, self.qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", robot.n)
+        self.owners = parameter_owners(items)
+        self._symbols = {id(o): o.parameter_symbols(f"{prefix}{i}") for i, o in enumerate(self.owners)}
+        self.parameters = [self._symbols[id(o)][0] for o in self.owners]
+        base = BuildContext(robot, chain, self.q, self.dt, self.qd_prev, {})
+        self.base = replace(base, limits=_tightest(c.joint_limits(base) for c in constraints))
+
+    def context(self, owner: Parametrized) -> BuildContext:
+        """The base context with ``owner``'s parameter symbols (and its parts')."""
+        return self.base.for_owner_in(owner, self._symbols)
+
+    def symbol(self, owner: Parametrized) -> ca.SX:
+        """The parameter vector of one of the owners."""
+        return self._symbols[id(owner)][0]
+
+    def objectives(self, tasks: Sequence[Task]) -> list[TaskObjective]:
+        """Each task's QP term (:meth:`~qpik.tasks.Task.objective`), in order."""
+        return [task.objective(self.context(task)) for task in tasks]
+
+    def rows(self, constraints: Sequence[Constraint]) -> Built:
+        """Each constraint's rows, checked for their sizes, in order."""
+        n = self.robot.n
+        return [(c, _checked(c, c.build(self.context(c)), n)) for c in constraints]
+
+
 class Problem:
     """The compiled per-step QP data of a set of tasks and constraints on one robot.
 
     After ``trigger()``, read ``levels`` (per priority, highest first), ``lb``, ``ub``,
-    ``gap``, ``bounds_lb``/``bounds_ub`` (n × one column per bounding constraint),
-    ``errors`` (one norm per task with an error) and ``check`` (not finite iff q or a
-    parameter is not).
+    ``gap``, ``bounds_lb``/``bounds_ub`` (n × one column per constraint of
+    ``bound_owners``), ``errors`` (one norm per task with an error) and ``input_sum``
+    (not finite iff q or a parameter is not).
     """
 
     def __init__(
@@ -109,98 +158,101 @@ class Problem:
     ) -> None:
         check_items(tasks, constraints)
         self.robot, self.tasks, self.constraints = robot, list(tasks), list(constraints)
-        n = robot.n
-        chain = robot.symbolic
-        dt, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-        owners = parameter_owners([*self.tasks, *self.constraints])
-        symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(owners)}
-        base = BuildContext(robot, chain, chain.q, dt, qd_prev, {})
-        base = replace(base, limits=_tightest(c.joint_limits(base) for c in self.constraints))
-
-        def context(owner: Parametrized) -> BuildContext:
-            return base.for_owner_in(owner, symbols)
-
-        terms = {id(t): t.objective(context(t)) for t in self.tasks}
-        constraint_rows = [(c, _checked(c, c.build(context(c)), n)) for c in self.constraints]
+        inputs = SymbolicInputs(robot, [*self.tasks, *self.constraints], self.constraints)
+        objectives = dict(zip(map(id, self.tasks), inputs.objectives(self.tasks), strict=True))
+        built = inputs.rows(self.constraints)
+        self.owners = inputs.owners
         self.priorities = sorted({t.priority for t in self.tasks})
-        bounds = _combine_bounds(constraint_rows, n)
-        self.bounding = bounds.owners  # constraints with bounds, in column order
-        self.row_owners = [c for c, rows in constraint_rows if rows.count]
-        C, l, u = _general_rows(constraint_rows, n)
-        self.rows = C.shape[0]
-        self.row_labels, self.relaxable = _row_labels(constraint_rows)
-        self.row_limit = _row_limit(constraint_rows)
-        self.error_tasks = [t for t in self.tasks if terms[id(t)].error is not None]
-        self.owners = owners
+        bounds = _combine_bounds(built, robot.n)
+        self.bound_owners = bounds.owners  # constraints with bounds, in column order
+        self.row_owners = [c for c, rows in built if rows.count]
+        general = _general_rows(built, robot.n)
+        self.rows = general[0].shape[0]
+        self.row_labels, self.relaxable = _row_labels(built)
+        self.error_tasks = [t for t in self.tasks if objectives[id(t)].error is not None]
+        self.error_part_names = [(t, name) for t in self.error_tasks for name in t.error_parts()]
         for item in (*self.tasks, *self.constraints):  # built: their fixed settings are read now
             for owner in (item, *item.parts()):
                 owner.bind()
-        parameters = [symbols[id(o)][0] for o in owners]
-        outputs = self._outputs(terms, bounds, (C, l, u), regularization, parameters)
-        for k, (_, rows) in enumerate(constraint_rows):  # what split stages read from this function
-            if rows.stage is not None and rows.stage.split is not None:
-                owned = [symbols[id(o)][0] for o in rows.stage.owners]
-                outputs[f"prelude{k}"] = rows.stage.split[0].call([chain.q, *owned])[0]
-        function = dense_function(
-            f"qp_{robot.name}", [chain.q, dt, qd_prev, *(symbols[id(o)][0] for o in owners)], outputs
-        )
-        self.function = CompiledFunction(
-            function, jit=robot.jit, inputs=[None, None, None, *(o.bind() for o in owners)]
-        )
+        self.function = self._compile(inputs, objectives, bounds, general, built, regularization)
         self.q, self.dt, self.qd_prev = self.function.inputs[:3]
-        self._read_outputs()
-        self.stages = self._bind_stages(constraint_rows)
-        self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
-        # each stage's count of pairs in contact, and 1.0 where numpy rows have pairs in
-        # contact: then those rows read qd_prev (see restage)
+        out = self.function.outputs
+        self.lb, self.ub, self.gap = out["lb"][:, 0], out["ub"][:, 0], out["gap"]
+        self.bounds_lb, self.bounds_ub = out["bounds_lb"], out["bounds_ub"]
+        self.input_sum = out["input_sum"]
+        self.errors, self.error_parts = out["errors"][:, 0], out["error_parts"][:, 0]
+        self.active = _active_rows(out, self.rows, robot.n, built)
+        self.levels = self._levels()
+        # each row's hard lower bound where a stage tells it apart from its demand (NaN: the
+        # row's l is hard throughout), for the controller's softening; the stages write it
+        self.floor = np.full(self.rows, np.nan)
+        self.stages = self._bind_stages(built)
+        self.numeric = _numeric_blocks(built)
+        self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
+        # each stage's count of pairs in contact, and the numpy rows' flag: while one is
+        # nonzero, those rows read qd_prev (see restage)
         self.contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
-        if self.numeric:
-            self.contacts.append(self.numeric_contact)
-        self.stepwise = bool(self.stages or self.numeric)  # rows from a stage or numpy (may read qd_prev)
-        active = self.active
+        self.contacts += [self.numeric_contact] if self.numeric else []
+        self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
         # the compiled packing runs with the other compiled calls, unless numpy rows follow them
         self._packed_in_loop: ActiveRows | None = None
-        if active is not None and active.pack is not None and not self.numeric:
-            self._packed_in_loop = active
-            self._triggers.append(active.pack)
+        if self.active is not None and self.active.pack is not None and not self.numeric:
+            self._packed_in_loop = self.active
+            self._triggers.append(self.active.pack)
         # `trigger`: everything the QPs read, evaluated at the inputs (the compiled function,
         # the staged and numeric rows, the active rows packed)
-        self.trigger = self._trigger_all if self.stepwise or active is not None else self.function.trigger
-        self.updating = [c for c in self.constraints if c.has_update]
+        after_call = self.stages or self.numeric or self.active
+        self.trigger = self._trigger_all if after_call else self.function.trigger
+        self.constraints_to_update = [c for c in self.constraints if c.has_update]
         self.advancers = advancers((*self.tasks, *self.constraints))
 
-    def _bind_stages(self, rows: list[tuple[Constraint, ConstraintRows]]) -> list[CompiledFunction]:
-        """Compile each constraint's staged rows, writing over its block of C, l and u."""
+    def _compile(
+        self,
+        inputs: SymbolicInputs,
+        objectives: dict[int, TaskObjective],
+        bounds: _Bounds,
+        general: tuple[Expr, Expr, Expr],
+        built: Built,
+        regularization: float,
+    ) -> CompiledFunction:
+        """The problem's one compiled function, its parameter inputs bound to the owners'
+        arrays."""
+        outputs = self._outputs(objectives, bounds, general, regularization, inputs.parameters)
+        for k, (_, rows) in enumerate(built):  # what split stages read from this function
+            if rows.stage is not None and rows.stage.split is not None:
+                owned = [inputs.symbol(o) for o in rows.stage.owners]
+                outputs[f"prelude{k}"] = rows.stage.split[0].call([inputs.q, *owned])[0]
+        arguments = [inputs.q, inputs.dt, inputs.qd_prev, *inputs.parameters]
+        function = dense_function(f"qp_{self.robot.name}", arguments, outputs)
+        arrays = [o.bind() for o in inputs.owners]
+        return CompiledFunction(function, jit=self.robot.jit, inputs=[None, None, None, *arrays])
+
+    def _bind_stages(self, built: Built) -> list[CompiledFunction]:
+        """Compile each constraint's staged rows, writing over its block of C, l and u (and
+        of ``floor``)."""
         out = self.function.outputs
         stages, start = [], 0
-        # each row's hard lower bound where a stage tells it apart from its demand (NaN: the
-        # row's l is hard throughout); see Controller's softening
-        self.floor = np.full(self.rows, np.nan)
-        self.numeric: list[tuple[NumericRows, slice]] = []
-        self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
-        for k, (_, c) in enumerate(rows):
-            if c.numeric is not None:
-                at = start + (0 if c.stage is None else c.stage.count)
-                self.numeric.append((c.numeric, slice(at, at + c.numeric.count)))
-            if c.stage is not None:
-                block = slice(start, start + c.stage.count)
-                arrays: list[np.ndarray | None] = [o.bind() for o in c.stage.owners]
+        for k, (_, rows) in enumerate(built):
+            staged = rows.stage
+            if staged is not None:
+                block = slice(start, start + staged.count)
+                arrays: list[np.ndarray | None] = [o.bind() for o in staged.owners]
                 bound = {"C": out["C"][block], "l": out["l"][block], "u": out["u"][block]}
                 bound["floor"] = self.floor[block]
-                function = c.stage.function
+                function = staged.function
                 targets = [bound.get(function.name_out(i)) for i in range(function.n_out())]
-                if c.stage.split is not None:
-                    function = c.stage.split[1]
+                if staged.split is not None:
+                    function = staged.split[1]
                     arrays.append(out[f"prelude{k}"].reshape(-1))
                 stage = CompiledFunction(
                     function,
                     jit=self.robot.jit,
                     inputs=[self.q, self.dt, self.qd_prev, *arrays],
                     outputs=targets,
-                    native=c.stage.native,
+                    native=staged.native,
                 )
                 stages.append(stage)
-            start += c.count
+            start += rows.count
         return stages
 
     def select_rows(self) -> None:
@@ -255,72 +307,68 @@ class Problem:
 
     def _outputs(
         self,
-        terms: dict[int, TaskObjective],
+        objectives: dict[int, TaskObjective],
         bounds: _Bounds,
-        rows: tuple[Expr, Expr, Expr],
+        general: tuple[Expr, Expr, Expr],
         regularization: float,
         parameters: Sequence[ca.SX],
     ) -> dict[str, Expr]:
         """The named outputs of the compiled function (see the module docstring)."""
         q = self.robot.symbolic.q
-        # not finite iff q or a parameter is not (every parameter is finite when declared or
-        # set; only a write into a live view can bring a NaN or an inf)
-        check = ca.sum1(ca.vertcat(q, *parameters))
-        # each task's error over its rows of nonzero weight (a row of weight 0 is not asked for)
-        weighted = [(terms[id(t)].weight, terms[id(t)].error) for t in self.error_tasks]
-        asked = [ca.if_else(w > 0, e, 0.0) for w, e in weighted if e is not None]
-        errors = [ca.norm_2(e) for e in asked]
-        # the named parts of each error (a pose task's position and orientation)
-        self.error_part_names = [(t, name) for t in self.error_tasks for name in t.error_parts()]
-        parts = [
-            ca.norm_2(e[s])
-            for t, e in zip(self.error_tasks, asked, strict=True)
-            for s in t.error_parts().values()
-        ]
         outputs: dict[str, Expr] = {
             "lb": bounds.lb,
             "ub": bounds.ub,
             "gap": ca.mmax(bounds.lb - bounds.ub),
             "bounds_lb": bounds.each_lb,
             "bounds_ub": bounds.each_ub,
-            "check": check,
-            "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
-            "error_parts": ca.vertcat(*parts) if parts else ca.SX.zeros(1),
+            # every parameter is finite when declared or set; only a write into a live view
+            # can bring a NaN or an inf, which this sum then shows
+            "input_sum": ca.sum1(ca.vertcat(q, *parameters)),
+            **self._error_outputs(objectives),
         }
         if self.rows:
-            outputs |= dict(zip(("C", "l", "u"), rows, strict=True))
+            outputs |= dict(zip(("C", "l", "u"), general, strict=True))
         above: list[ca.SX] = []  # S_j of the levels above
         inherited = ca.SX(0.0)  # the damping of the levels above
         for k, priority in enumerate(self.priorities):
-            level = [terms[id(t)] for t in self.tasks if t.priority == priority]
+            level = [objectives[id(t)] for t in self.tasks if t.priority == priority]
             H, g, S, damping = _level_terms(level, q.numel(), regularization)
             outputs |= {f"H{k}": H + inherited * ca.SX.eye(q.numel()), f"g{k}": g}
             inherited += damping
             if k:
-                Z, keep = orthonormal_rows(ca.vertcat(*above))
-                pattern = ca.dot(keep, ca.DM([2.0**i for i in range(keep.numel())]))
-                outputs |= {f"Z{k}": Z, f"keep{k}": keep, f"pattern{k}": pattern}
+                Z, independent = orthonormal_rows(ca.vertcat(*above))
+                mask = ca.dot(independent, ca.DM([2.0**i for i in range(independent.numel())]))
+                outputs |= {f"Z{k}": Z, f"independent{k}": independent, f"independent_mask{k}": mask}
             above.append(S)
         return outputs
 
-    def _read_outputs(self) -> None:
-        out = self.function.outputs
-        n = self.robot.n
-        self.lb, self.ub = out["lb"][:, 0], out["ub"][:, 0]
-        self.gap, self.check = out["gap"], out["check"]
-        self.bounds_lb, self.bounds_ub = out["bounds_lb"], out["bounds_ub"]
-        self.errors = out["errors"][:, 0]
-        self.error_parts = out["error_parts"][:, 0]
-        C, l, u = (
-            (out["C"], out["l"][:, 0], out["u"][:, 0])
-            if self.rows
-            else (np.zeros((0, n)), np.zeros(0), np.zeros(0))
-        )
-        limited, limit = self.row_limit
-        self.active = ActiveRows(C, l, u, limited, limit) if self.rows > SPARSE else None
+    def _error_outputs(self, objectives: dict[int, TaskObjective]) -> dict[str, Expr]:
+        """The norm of each task's error, and of each named part of it (a pose task's
+        position and orientation), over the rows of nonzero weight (a row of weight 0 is
+        not asked for)."""
+        weighted = [(objectives[id(t)].weight, objectives[id(t)].error) for t in self.error_tasks]
+        asked = [ca.if_else(w > 0, e, 0.0) for w, e in weighted if e is not None]
+        errors = [ca.norm_2(e) for e in asked]
+        parts = [
+            ca.norm_2(e[s])
+            for t, e in zip(self.error_tasks, asked, strict=True)
+            for s in t.error_parts().values()
+        ]
+        return {
+            "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
+            "error_parts": ca.vertcat(*parts) if parts else ca.SX.zeros(1),
+        }
+
+    def _levels(self) -> list[Level]:
+        """One level per priority, its QP reading the compiled outputs (and the packed rows)."""
+        out, n = self.function.outputs, self.robot.n
         if self.active is not None:
             C, l, u = self.active.C, self.active.l, self.active.u
-        self.levels: list[Level] = []
+        elif self.rows:
+            C, l, u = out["C"], out["l"][:, 0], out["u"][:, 0]
+        else:
+            C, l, u = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        levels = []
         for k, priority in enumerate(self.priorities):
             qp = QP(
                 H=out[f"H{k}"],
@@ -334,8 +382,12 @@ class Problem:
                 b=np.zeros(0),
             )
             tasks = [t for t in self.tasks if t.priority == priority]
-            frozen = (out[f"Z{k}"], out[f"keep{k}"][:, 0], out[f"pattern{k}"][0]) if k else (None, None, None)
-            self.levels.append(Level(priority, tasks, qp, *frozen))
+            level = Level(priority, tasks, qp)
+            if k:
+                level.frozen, level.independent = out[f"Z{k}"], out[f"independent{k}"][:, 0]
+                level.independent_mask = out[f"independent_mask{k}"][0]
+            levels.append(level)
+        return levels
 
     @property
     def mode(self) -> str:
@@ -425,15 +477,15 @@ def _checked(constraint: Constraint, rows: Any, n: int) -> ConstraintRows:
     return rows
 
 
-def _combine_bounds(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> _Bounds:
+def _combine_bounds(built: Built, n: int) -> _Bounds:
     unbounded = np.inf * ca.DM.ones(n)
     lbs: list[Expr] = []
     ubs: list[Expr] = []
     owners = []
-    for constraint, c in rows:
-        if c.lb is not None or c.ub is not None:
-            lbs.append(-unbounded if c.lb is None else c.lb)
-            ubs.append(unbounded if c.ub is None else c.ub)
+    for constraint, rows in built:
+        if rows.lb is not None or rows.ub is not None:
+            lbs.append(-unbounded if rows.lb is None else rows.lb)
+            ubs.append(unbounded if rows.ub is None else rows.ub)
             owners.append(constraint)
     if not lbs:
         lbs, ubs = [-unbounded], [unbounded]
@@ -442,38 +494,38 @@ def _combine_bounds(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> _B
     return _Bounds(lb, ub, ca.horzcat(*lbs), ca.horzcat(*ubs), owners)
 
 
-def _general_rows(rows: list[tuple[Constraint, ConstraintRows]], n: int) -> tuple[Expr, Expr, Expr]:
+def _general_rows(built: Built, n: int) -> tuple[Expr, Expr, Expr]:
     Cs: list[Expr] = []
     ls: list[Expr | float] = []
     us: list[Expr | float] = []
-    for constraint, c in rows:
-        if c.placeholders:  # written over by the stage or in numpy
-            Cs.append(ca.DM.zeros(c.count, n))
-            ls.append(-ca.inf * ca.DM.ones(c.count))
-            us.append(ca.inf * ca.DM.ones(c.count))
+    for constraint, rows in built:
+        if rows.placeholders:  # written over by the stage or in numpy
+            Cs.append(ca.DM.zeros(rows.count, n))
+            ls.append(-ca.inf * ca.DM.ones(rows.count))
+            us.append(ca.inf * ca.DM.ones(rows.count))
             continue
-        if c.C is None:
+        if rows.C is None:
             continue
-        if c.l is None or c.u is None:
+        if rows.l is None or rows.u is None:
             raise InvalidInputError(f"{constraint!r} gave rows C without both l and u")
-        Cs.append(c.C)
-        ls.append(c.l)
-        us.append(c.u)
+        Cs.append(rows.C)
+        ls.append(rows.l)
+        us.append(rows.u)
     if not Cs:
         return ca.SX(0, n), ca.SX(0, 1), ca.SX(0, 1)
     return ca.vertcat(*Cs), ca.vertcat(*ls), ca.vertcat(*us)
 
 
-def _row_labels(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[list[str], np.ndarray]:
+def _row_labels(built: Built) -> tuple[list[str], np.ndarray]:
     """A name for every general row (the constraint's, or its own label) and the mask of
     the rows of relaxable constraints."""
     labels: list[str] = []
     relaxable: list[bool] = []
-    for constraint, c in rows:
-        count = c.count
+    for constraint, rows in built:
+        count = rows.count
         if not count:
             continue
-        named = c.labels if c.labels is not None else [""] * count
+        named = rows.labels if rows.labels is not None else [""] * count
         if len(named) != count:
             raise InvalidInputError(f"{constraint!r} gave {len(named)} labels for {count} rows")
         labels += [f"{constraint!r}" + (f": {name}" if name else "") for name in named]
@@ -481,12 +533,28 @@ def _row_labels(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[list[str
     return labels, np.array(relaxable, dtype=bool)
 
 
-def _row_limit(rows: list[tuple[Constraint, ConstraintRows]]) -> tuple[np.ndarray, int | None]:
-    """The mask of the rows whose constraint bounds how many reach the QP, and that bound
-    (summed over such constraints; None: no bound)."""
-    mask = np.concatenate([np.full(c.count, c.limit is not None) for _, c in rows] or [np.zeros(0, bool)])
-    limits = [c.limit for _, c in rows if c.limit is not None]
-    return mask, (sum(limits) if limits else None)
+def _active_rows(out: dict[str, np.ndarray], count: int, n: int, built: Built) -> ActiveRows | None:
+    """The packing of the ``count`` general rows in the compiled outputs ``out``, when
+    there are more than :data:`~qpik.active_rows.SPARSE`; the rows of a constraint that
+    bounds how many of its rows reach the QP (``ConstraintRows.limit``) are packed within
+    the sum of those bounds."""
+    if count <= SPARSE:
+        return None
+    limited = np.concatenate([np.full(rows.count, rows.limit is not None) for _, rows in built])
+    limits = [rows.limit for _, rows in built if rows.limit is not None]
+    return ActiveRows(out["C"], out["l"][:, 0], out["u"][:, 0], limited, sum(limits) if limits else None)
+
+
+def _numeric_blocks(built: Built) -> list[tuple[NumericRows, slice]]:
+    """Each constraint's numpy rows and their block of the general rows (after its staged
+    rows)."""
+    blocks, start = [], 0
+    for _, rows in built:
+        if rows.numeric is not None:
+            at = start + (0 if rows.stage is None else rows.stage.count)
+            blocks.append((rows.numeric, slice(at, at + rows.numeric.count)))
+        start += rows.count
+    return blocks
 
 
 def _level_terms(
@@ -498,9 +566,9 @@ def _level_terms(
     damping = ca.SX(regularization)
     stacked = []
     for term in terms:
-        WA = ca.diag(term.weight) @ term.A
-        H += term.A.T @ WA
-        g -= WA.T @ term.b
+        AtWA, AtWb = term.normal_terms(term.b)
+        H += AtWA
+        g -= AtWb
         damping += term.damping
         stacked.append(ca.diag(ca.sqrt(term.weight)) @ term.A)
     return H + damping * ca.SX.eye(n), g, ca.vertcat(*stacked), damping - regularization

@@ -59,8 +59,15 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class TaskObjective:
-    """A task's symbolic QP term: ``A`` (m×n), ``b`` (m), ``weight`` (m), ``damping``
-    (scalar) and ``error`` (m, or None for a :class:`RateTask`)."""
+    r"""A task's symbolic QP term for m error rows and n joints.
+
+    Attributes:
+        A (casadi.SX): the task matrix, m×n.
+        b (casadi.SX): the desired value of ``A @ qd``, m×1 (m/s or rad/s per row).
+        weight (casadi.SX): the per-row weights W, m×1.
+        damping (casadi.SX): the Levenberg–Marquardt damping :math:`\lambda`, a scalar.
+        error (casadi.SX | None): the error e(q), m×1, or None for a :class:`RateTask`.
+    """
 
     A: ca.SX
     b: ca.SX
@@ -68,11 +75,32 @@ class TaskObjective:
     damping: ca.SX
     error: ca.SX | None
 
+    def normal_terms(self, rhs: ca.SX) -> tuple[ca.SX, ca.SX]:
+        r""":math:`A^T W A` and :math:`A^T W r` for a right-hand side :math:`r` (``b``, or the
+        error): the pieces of every quadratic the term adds, to a step's QP or to a stage of
+        a horizon.
+
+        Args:
+            rhs: the right-hand side :math:`r`, m×1.
+
+        Returns:
+            tuple[casadi.SX, casadi.SX]: :math:`A^T W A` (n×n) and :math:`A^T W r` (n×1).
+        """
+        WA = ca.diag(self.weight) @ self.A
+        return self.A.T @ WA, WA.T @ rhs
+
 
 @dataclass(frozen=True)
 class TaskEvaluation:
-    """:class:`TaskObjective` evaluated at one configuration (numpy arrays; ``error`` is
-    empty for a :class:`RateTask`)."""
+    r""":class:`TaskObjective` evaluated at one configuration, as numpy arrays.
+
+    Attributes:
+        A (numpy.ndarray): shape ``(m, n)``.
+        b (numpy.ndarray): shape ``(m,)``, m/s or rad/s per row.
+        weight (numpy.ndarray): shape ``(m,)``.
+        damping (float): the Levenberg–Marquardt damping :math:`\lambda`.
+        error (numpy.ndarray): shape ``(m,)`` (m or rad per row); empty for a :class:`RateTask`.
+    """
 
     A: np.ndarray
     b: np.ndarray
@@ -82,10 +110,22 @@ class TaskEvaluation:
 
 
 class Task(Parametrized, ABC):
-    """Base class of all tasks; ``priority`` 0 is the highest and is fixed at construction.
+    r"""Base class of all tasks; ``priority`` 0 is the highest and is fixed at construction.
 
-    ``weight`` is a scalar or one value per error row (the row count is checked when the
-    task is built); ``gain`` in 1/s or ``None`` (= 1/dt); ``lm_damping`` ≥ 0.
+    ``weight``, ``gain`` and ``lm_damping`` are live: a value written after a controller
+    is built takes effect at its next step.
+
+    Args:
+        weight: W, a scalar ≥ 0 or one value per error row (the row count is checked when
+            the task is built); it multiplies the squared residual (m/s or rad/s per row).
+        gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt (remove the whole error in one step).
+        lm_damping: :math:`\mu` ≥ 0, the Levenberg–Marquardt factor: the term adds
+            :math:`\lambda\|\dot q\|^2` with :math:`\lambda = \mu\, e^T W e`.
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+
+    Raises:
+        InvalidInputError: a negative or non-finite weight, gain or damping, or a priority
+            that is not an integer ≥ 0.
     """
 
     gain = GainParameter()
@@ -113,6 +153,7 @@ class Task(Parametrized, ABC):
 
     @property
     def priority(self) -> int:
+        """The priority level (0 is the highest), fixed at construction."""
         return self._priority
 
     def error_parts(self) -> dict[str, slice]:
@@ -139,23 +180,68 @@ class Task(Parametrized, ABC):
 
     @abstractmethod
     def error(self, ctx: BuildContext) -> ca.SX:
-        """The symbolic error e(q): target minus current, a column of m values."""
+        """The symbolic error e(q): target minus current, a column of m values.
+
+        Args:
+            ctx: the build context: ``ctx.q`` (n×1 joint symbols), ``ctx.chain`` (the
+                symbolic kinematics), ``ctx.params`` (this task's parameters), ``ctx.dt``.
+
+        Returns:
+            casadi.SX: m×1, in m (positions) or rad (angles) per row.
+        """
 
     def jacobian(self, ctx: BuildContext, error: ca.SX) -> ca.SX:
         """The task matrix :math:`A = -\\partial e/\\partial q` (m×n); by default CasADi
-        differentiates ``error``. Override it with an exact, cheaper expression."""
+        differentiates ``error``. Override it with an exact, cheaper expression.
+
+        Args:
+            ctx: the build context (see :meth:`error`).
+            error: the symbolic error :meth:`error` returned, m×1.
+
+        Returns:
+            casadi.SX: m×n.
+        """
         return -ca.jacobian(error, ctx.q)
 
     def feedforward(self, ctx: BuildContext, error: ca.SX) -> ca.SX | float:
-        """The feed-forward rate :math:`\\dot x_{ff}` of the error's rows (default 0)."""
+        """The feed-forward rate :math:`\\dot x_{ff}` of the error's rows (default 0).
+
+        Args:
+            ctx: the build context (see :meth:`error`).
+            error: the symbolic error, m×1.
+
+        Returns:
+            casadi.SX | float: m×1 (m/s or rad/s per row), or 0.
+        """
         return 0.0
 
     def weights(self, ctx: BuildContext, rows: int) -> ca.SX:
-        """The per-row weights W of the QP term (the ``weight`` parameter, broadcast)."""
+        """The per-row weights W of the QP term (the ``weight`` parameter, broadcast).
+
+        Args:
+            ctx: the build context (see :meth:`error`).
+            rows: m, the number of error rows.
+
+        Returns:
+            casadi.SX: m×1.
+
+        Raises:
+            InvalidInputError: the task has several weights, but not m.
+        """
         return _broadcast(self, ctx.params["weight"], rows)
 
     def objective(self, ctx: BuildContext) -> TaskObjective:
-        """The QP term of the module docstring, built from :meth:`error`."""
+        """The QP term of the module docstring, built from :meth:`error`.
+
+        Args:
+            ctx: the build context (see :meth:`error`).
+
+        Returns:
+            TaskObjective: A, b, W, the damping and the error.
+
+        Raises:
+            InvalidInputError: the error is not a column of SX, or does not depend on q.
+        """
         e = _column(self, self.error(ctx), "error")
         m, n = e.numel(), ctx.q.numel()
         A = _matrix(self, self.jacobian(ctx, e), m, n)
@@ -170,13 +256,33 @@ class Task(Parametrized, ABC):
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
         """For a preview (:meth:`qpik.MPC.set_reference`): the name of the parameter that holds
-        this task's target, and ``value`` checked as a target and flattened like it. A task
-        without a target raises :class:`~qpik.InvalidInputError`."""
+        this task's target, and ``value`` checked as a target and flattened like it.
+
+        Args:
+            value: one target, as the task's ``set_target`` takes it.
+
+        Returns:
+            tuple[str, numpy.ndarray]: the parameter's name and the flat target.
+
+        Raises:
+            InvalidInputError: the task has no target, or ``value`` is not one.
+        """
         raise InvalidInputError(f"{self!r} has no target to preview")
 
     def stage_targets(self, values: Any, count: int) -> tuple[str, np.ndarray]:
-        """:meth:`stage_target` for a sequence of ``count`` targets: the name and a
-        (count, size) array."""
+        """:meth:`stage_target` for a sequence of ``count`` targets.
+
+        Args:
+            values: a sequence of ``count`` targets, one per stage.
+            count: the number of stages.
+
+        Returns:
+            tuple[str, numpy.ndarray]: the parameter's name and an array of shape
+            ``(count, size)``.
+
+        Raises:
+            InvalidInputError: not ``count`` targets, or one is not a target.
+        """
         if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != count:
             size = len(values) if hasattr(values, "__len__") else "no sequence"
             raise InvalidInputError(
@@ -189,7 +295,20 @@ class Task(Parametrized, ABC):
 
     def evaluate(self, robot: Robot, q: Any, dt: float = 0.01, qd_prev: Any = None) -> TaskEvaluation:
         """The task's numeric A, b, weight, damping and error at ``q`` (current parameters),
-        for a step of ``dt`` seconds after the command ``qd_prev`` (default zero)."""
+        to debug a task.
+
+        Args:
+            robot: the robot the task is built for.
+            q: joint positions, shape ``(n,)`` (rad or m).
+            dt: the step, s.
+            qd_prev: the previous command, shape ``(n,)`` (rad/s or m/s; default zero).
+
+        Returns:
+            TaskEvaluation: the term's arrays.
+
+        Raises:
+            InvalidInputError: a wrong shape, a non-finite value or ``dt`` not positive.
+        """
         q = joint_vector(q, robot.n)
         qd_prev = np.zeros(robot.n) if qd_prev is None else joint_vector(qd_prev, robot.n, "qd_prev")
         size, function = self._evaluators.get(robot, (-1, None))
@@ -215,7 +334,12 @@ class Task(Parametrized, ABC):
 class RateTask(Task):
     r"""A term on the joint rates that is not the error of a configuration:
     :math:`w\,\|A\dot q - b\|^2` with A and b given by :meth:`rates` (no gain, no error,
-    no Levenberg–Marquardt damping). The MPC applies it to every stage's rates."""
+    no Levenberg–Marquardt damping). The MPC applies it to every stage's rates.
+
+    Args:
+        weight: w, a scalar ≥ 0 or one value per row of A.
+        priority: the priority level, an integer ≥ 0 (0 is the highest).
+    """
 
     def __init__(self, weight: Any = 1.0, priority: int = 0) -> None:
         self._init_task(weight, priority)
@@ -233,7 +357,14 @@ class RateTask(Task):
 
     @abstractmethod
     def rates(self, ctx: BuildContext) -> tuple[ca.SX, ca.SX]:
-        """``(A, b)``: the rows and the desired value of :math:`A\\dot q`."""
+        """The rows and the desired value of :math:`A\\dot q`.
+
+        Args:
+            ctx: the build context (see :meth:`Task.error`).
+
+        Returns:
+            tuple[casadi.SX, casadi.SX]: ``A`` (m×n) and ``b`` (m×1, rad/s or m/s).
+        """
 
     def objective(self, ctx: BuildContext) -> TaskObjective:
         rates = self.rates(ctx)
