@@ -32,6 +32,18 @@ def manipulability(J: Any, kind: ManipulabilityKind = "yoshikawa") -> float:
     - ``"condition"``: :math:`\sigma_1/\sigma_r` (∞ at a singularity);
     - ``"inverse_condition"``: :math:`\sigma_r/\sigma_1` in [0, 1];
     - ``"min_singular_value"``: :math:`\sigma_r`.
+
+    Args:
+        J: a Jacobian, shape ``(m, n)`` (e.g. :meth:`qpik.Robot.jacobian`, or the rows
+            :meth:`qpik.Robot.twist_rows` names).
+        kind: one of the measures above.
+
+    Returns:
+        float: the measure, in the units of J's singular values (m per rad for the linear
+        rows of an arm's Jacobian; unitless for ``"condition"`` and ``"inverse_condition"``).
+
+    Raises:
+        InvalidInputError: J is not a finite non-empty matrix, or ``kind`` is unknown.
     """
     J = _matrix(J)
     sigma = np.linalg.svd(J, compute_uv=False)
@@ -49,7 +61,18 @@ def manipulability(J: Any, kind: ManipulabilityKind = "yoshikawa") -> float:
 def singular_directions(J: Any, tol: float = 1e-6) -> np.ndarray:
     r"""Unit task-space directions the arm cannot move in: an m×k matrix whose columns span
     the left null space of ``J`` (left singular vectors with :math:`\sigma < \text{tol}`,
-    plus those beyond the rank when m > n). k = 0 away from singularities."""
+    plus those beyond the rank when m > n). k = 0 away from singularities.
+
+    Args:
+        J: a Jacobian, shape ``(m, n)``.
+        tol: singular values below ``tol`` (absolute, J's units) count as lost.
+
+    Returns:
+        numpy.ndarray: shape ``(m, k)``, orthonormal columns.
+
+    Raises:
+        InvalidInputError: J is not a finite non-empty matrix, or ``tol`` < 0.
+    """
     J = _matrix(J)
     tol = non_negative(tol, "tol")
     U, sigma, _ = np.linalg.svd(J)
@@ -60,7 +83,18 @@ def singular_directions(J: Any, tol: float = 1e-6) -> np.ndarray:
 
 def nullspace(J: Any, rcond: float = 1e-10) -> np.ndarray:
     r"""Orthonormal basis (n×k) of the null space :math:`N(J)`: the joint rates that do not
-    move the task (the notes' self-motion, §3.0.1). ``rcond`` is relative to :math:`\sigma_1`."""
+    move the task (the notes' self-motion, §3.0.1).
+
+    Args:
+        J: a Jacobian, shape ``(m, n)``.
+        rcond: singular values below ``rcond`` · :math:`\sigma_1` count as zero (> 0).
+
+    Returns:
+        numpy.ndarray: shape ``(n, k)``, orthonormal columns (k = n − rank).
+
+    Raises:
+        InvalidInputError: J is not a finite non-empty matrix, or ``rcond`` ≤ 0.
+    """
     J = _matrix(J)
     rcond = positive(rcond, "rcond")
     _, sigma, Vt = np.linalg.svd(J)
@@ -80,6 +114,21 @@ def pinv(J: Any, method: PinvMethod = "damped", damping: float = 1e-4, rcond: fl
       :math:`1/(2\sqrt\lambda)` everywhere, singular poses included.
     - ``"svd"``: :math:`V \Sigma^{+} U^T`, dropping singular values below
       ``rcond`` · :math:`\sigma_1`.
+
+    Args:
+        J: a Jacobian, shape ``(m, n)``.
+        method: ``"moore-penrose"``, ``"damped"`` or ``"svd"``.
+        damping: :math:`\lambda` > 0 for ``"damped"``, in the units of :math:`J J^T`
+            (m² for linear rows of an arm's Jacobian).
+        rcond: the relative cut-off (> 0) for ``"svd"``.
+
+    Returns:
+        numpy.ndarray: shape ``(n, m)``.
+
+    Raises:
+        InvalidInputError: J is not a finite non-empty matrix, ``method`` is unknown,
+            ``damping`` or ``rcond`` is not positive, or J is singular for
+            ``"moore-penrose"``.
     """
     J = _matrix(J)
     m, n = J.shape
