@@ -42,8 +42,13 @@ _BALL = Sphere(1.0)
 
 @dataclass(frozen=True)
 class Contact:
-    """Signed ``distance``, witness points ``point_a``, ``point_b`` and unit ``normal``
-    from a to b, in the world frame (CasADi expressions)."""
+    """A symbolic contact between two shapes, in the world frame (CasADi expressions).
+
+    Attributes:
+        distance (casadi.SX): the signed distance, m (negative: penetration depth).
+        point_a, point_b (casadi.SX): the witness points on a and b, 3×1, m.
+        normal (casadi.SX): the unit normal from a to b, 3×1.
+    """
 
     distance: ca.SX
     point_a: ca.SX
@@ -51,6 +56,7 @@ class Contact:
     normal: ca.SX
 
     def swapped(self) -> Contact:
+        """The same contact seen from b: points exchanged, normal reversed."""
         return Contact(self.distance, self.point_b, self.point_a, -self.normal)
 
 
@@ -71,7 +77,15 @@ def closest_segment_points(p1: ca.SX, p2: ca.SX, q1: ca.SX, q2: ca.SX) -> tuple[
     :math:`s, t \in [0, 1]`: the unclamped minimiser of :math:`\|P(s) - Q(t)\|^2`, s clamped,
     then t optimal for it and clamped, then s optimal for that t and clamped, which is the
     minimiser over the square (each step solves a convex one-dimensional problem exactly).
-    Parallel segments and segments reduced to points take the same path with s = 0 first."""
+    Parallel segments and segments reduced to points take the same path with s = 0 first.
+
+    Args:
+        p1, p2: the first segment's ends, 3×1 (m; SX or numbers).
+        q1, q2: the second segment's ends, 3×1.
+
+    Returns:
+        tuple[casadi.SX, casadi.SX]: the closest point on each segment, 3×1 each.
+    """
     d1, d2, r = p2 - p1, q2 - q1, p1 - q1
     a, e, b = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d1, d2)
     c, f = ca.dot(d1, r), ca.dot(d2, r)
@@ -200,7 +214,18 @@ def _half_space(T_plane: ca.SX, shape: Shape, T: ca.SX) -> Contact:
 
 
 def contact(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> Contact:
-    """The signed distance, witness points and normal of two shapes at poses T_a, T_b."""
+    """The signed distance, witness points and normal of two shapes, symbolically.
+
+    Args:
+        shape_a, shape_b: the shapes (a pair :func:`closed_form` accepts).
+        T_a, T_b: their 4×4 world poses (SX, m).
+
+    Returns:
+        Contact: distance, witness points and the normal from a to b.
+
+    Raises:
+        InvalidInputError: the pair has no closed-form distance.
+    """
     round_ = (Sphere, Capsule)
     if isinstance(shape_a, round_) and isinstance(shape_b, round_):
         P, Q = closest_segment_points(*_segment(shape_a, T_a), *_segment(shape_b, T_b))
@@ -244,7 +269,15 @@ def pieces(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> list[tuple
     shape (``"a end 1"``, …). Where the closest points jump (a capsule parallel to a
     face or to another capsule: the nearest set is an interval, and its ends are ends
     of a segment), the end pieces are smooth, so rows on every piece near contact hold
-    the distance where a row on the closest points alone would let the far end in."""
+    the distance where a row on the closest points alone would let the far end in.
+
+    Args:
+        shape_a, shape_b: the shapes (a pair :func:`closed_form` accepts).
+        T_a, T_b: their 4×4 world poses (SX, m).
+
+    Returns:
+        list[tuple[str, Contact]]: each piece's name and contact, the closest points first.
+    """
     found = [contact(shape_a, T_a, shape_b, T_b)]
     for side, shape, T, other, T_other in (
         ("a", shape_a, T_a, shape_b, T_b),
@@ -260,8 +293,13 @@ def pieces(shape_a: Shape, T_a: ca.SX, shape_b: Shape, T_b: ca.SX) -> list[tuple
 
 @dataclass(frozen=True)
 class Distance:
-    """A numeric :class:`Contact`: signed ``distance`` (m), ``point_a``, ``point_b`` (world,
-    m) and the unit ``normal`` from a to b."""
+    """A numeric :class:`Contact`, in the world frame.
+
+    Attributes:
+        distance (float): the signed distance, m (negative: penetration depth).
+        point_a, point_b (numpy.ndarray): the witness points on a and b, shape ``(3,)``, m.
+        normal (numpy.ndarray): the unit normal from a to b, shape ``(3,)``.
+    """
 
     distance: float
     point_a: np.ndarray
@@ -277,8 +315,19 @@ def _pair_function(shape_a: Shape, shape_b: Shape) -> ca.Function:
 
 
 def distance(shape_a: Shape, pose_a: Any, shape_b: Shape, pose_b: Any) -> Distance:
-    """The signed distance between two shapes at poses (4×4 rigid transforms), with the
-    witness points and the normal from a to b (see :func:`contact`)."""
+    """The signed distance between two shapes, with the witness points and the normal from
+    a to b (see :func:`contact`).
+
+    Args:
+        shape_a, shape_b: the shapes (a pair with a closed-form distance).
+        pose_a, pose_b: their 4×4 world poses (rigid transforms, m).
+
+    Returns:
+        Distance: the numeric contact.
+
+    Raises:
+        InvalidInputError: not shapes, not rigid transforms, or no closed-form distance.
+    """
     for shape, name in ((shape_a, "shape_a"), (shape_b, "shape_b")):
         if not isinstance(shape, Shape):
             raise InvalidInputError(f"{name} must be a qpik.collision shape, got {shape!r}")

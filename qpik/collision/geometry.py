@@ -14,8 +14,17 @@ from qpik.exceptions import InvalidInputError
 
 @dataclass(frozen=True, eq=False)
 class LinkGeometry:
-    """``shape`` fixed to the robot frame ``frame`` at the pose ``offset`` (4×4, in that
-    frame's coordinates), called ``name``."""
+    """A shape fixed to one of the robot's frames.
+
+    Args:
+        name: the shape's name, unique on the robot.
+        frame: the robot frame it moves with.
+        shape: the shape (:mod:`qpik.collision.shapes`, m).
+        offset: its 4×4 pose in ``frame``'s coordinates (m; default identity).
+
+    Raises:
+        InvalidInputError: ``shape`` is not a shape, or ``offset`` not a rigid transform.
+    """
 
     name: str
     frame: str
@@ -36,8 +45,21 @@ class LinkGeometry:
 
 
 def capsule_between(name: str, frame: str, radius: float, start: Any, end: Any) -> LinkGeometry:
-    """The capsule of ``radius`` (m) around the segment from ``start`` to ``end`` (3 each, in
-    ``frame``'s coordinates, m); a sphere when the two points coincide."""
+    """The capsule around a segment; a sphere when the two points coincide.
+
+    Args:
+        name: the shape's name.
+        frame: the robot frame it moves with.
+        radius: > 0, m.
+        start, end: the segment's ends in ``frame``'s coordinates, shape ``(3,)`` each, m.
+
+    Returns:
+        LinkGeometry: the capsule (or sphere), centred between the ends, its z axis along
+        the segment.
+
+    Raises:
+        InvalidInputError: a radius that is not positive, or ends that are not 3 finite values.
+    """
     r = positive(radius, f"radius of {name!r}")
     a, b = finite_array(start, "start", (3,)), finite_array(end, "end", (3,))
     axis = b - a
@@ -58,7 +80,20 @@ def capsules_between_origins(robot: Any, radius: Any, frames: list[str] | None =
     through frame i-1's origin; the previous frame with modified DH), checked at two
     random configurations. Consecutive capsules share an end: the chain has no gaps.
     Frames at the same origin as the previous one (a DH wrist) get no shape: the
-    neighbouring capsules' rounded ends already cover that joint."""
+    neighbouring capsules' rounded ends already cover that joint.
+
+    Args:
+        robot: the robot.
+        radius: m, one value or one per frame in ``frames``.
+        frames: the frames that end a segment (default every frame after the first).
+
+    Returns:
+        list[LinkGeometry]: the capsules, to pass to :meth:`qpik.Robot.add_geometry`.
+
+    Raises:
+        InvalidInputError: the first frame, an unknown frame, or two origins with no rigid
+            segment between them.
+    """
     names = list(robot.frame_names)
     frames = names[1:] if frames is None else frames
     radii = np.broadcast_to(np.asarray(radius, dtype=float), (len(frames),))

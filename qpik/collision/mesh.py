@@ -28,8 +28,18 @@ from qpik.exceptions import InvalidInputError
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Mesh(Shape):
-    """A triangle mesh: ``vertices`` (m × 3, m) and ``faces`` (k × 3 vertex indices), used as
-    its convex hull unless ``convex=False``."""
+    """A triangle mesh, used as its convex hull unless ``convex=False``.
+
+    Args:
+        vertices: shape ``(v, 3)`` with v ≥ 4, m, in the shape's own frame.
+        faces: shape ``(k, 3)``, integer vertex indices.
+        convex: keep the convex hull only (distances by compiled GJK); ``False`` keeps the
+            triangles (distances by python-fcl).
+        source: where the mesh came from, for messages.
+
+    Raises:
+        InvalidInputError: wrong shapes, indices out of range, or no convex hull (a flat mesh).
+    """
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -68,8 +78,20 @@ class Mesh(Shape):
         """A mesh from a file, its vertices scaled by ``scale`` (one value or three): every
         format trimesh reads (STL, OBJ, PLY, ...; COLLADA ``.dae`` through pycollada, both in
         the ``mesh`` extra), a file of several parts as one mesh (each part placed by the
-        file's own transforms). Raises :class:`~qpik.InvalidInputError` naming the file when
-        it is missing, a reader is not installed, or it holds no usable triangles."""
+        file's own transforms).
+
+        Args:
+            path: the mesh file.
+            scale: the factor from the file's units to m, one value or shape ``(3,)``.
+            convex: as for :class:`Mesh`.
+
+        Returns:
+            Mesh: the mesh.
+
+        Raises:
+            InvalidInputError: naming the file when it is missing, a reader is not installed,
+                or it holds no usable triangles.
+        """
         location = Path(path)
         if not location.is_file():
             raise InvalidInputError(f"mesh file not found: {location}")
@@ -96,7 +118,7 @@ class Mesh(Shape):
 
     @property
     def radius(self) -> float:
-        """Radius of the ball about the mesh's origin that holds it."""
+        """Radius of the ball about the mesh's origin that holds it, m."""
         return float(np.max(np.linalg.norm(self.vertices, axis=1)))
 
     def fcl_geometry(self) -> fcl.CollisionGeometry:

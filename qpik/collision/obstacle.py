@@ -23,7 +23,19 @@ class Obstacle(Parametrized):
     move divided by the steps' time between them (:meth:`advance`), so that the
     collision rows see it coming; it falls back to zero once the obstacle has not moved
     for twice that time. (The steps are those of every controller using the obstacle:
-    one shared by several controllers at once should be given its twist.)"""
+    one shared by several controllers at once should be given its twist.)
+
+    Args:
+        shape: the obstacle's shape (:mod:`qpik.collision.shapes`, m), in its own frame.
+        pose: its 4×4 pose in the world (m; default identity).
+        name: a name, unique among a constraint's obstacles (default the shape's kind).
+        twist: its twist ``[v; ω]``, shape ``(6,)``, world frame, m/s and rad/s, about the
+            pose's origin (default zero).
+
+    Raises:
+        InvalidInputError: ``shape`` is not a shape, ``pose`` not a rigid transform, or
+            ``twist`` not 6 finite values.
+    """
 
     fixed_after_build = ("shape", "name")
 
@@ -45,15 +57,25 @@ class Obstacle(Parametrized):
 
     @property
     def pose(self) -> np.ndarray:
+        """The current pose, 4×4 (m)."""
         return self._view("pose").reshape(4, 4).copy()
 
     @property
     def twist(self) -> np.ndarray:
+        """The current twist ``[v; ω]``, shape ``(6,)`` (m/s, rad/s), given or estimated."""
         return self._view("twist").copy()
 
     def set_pose(self, T: Any, twist: Any = None) -> None:
-        """Move the obstacle to pose ``T`` (4×4 rigid transform), moving at ``twist`` (6);
-        without one, the next controller step estimates it from the motion."""
+        """Move the obstacle; it reaches every compiled problem using the obstacle.
+
+        Args:
+            T: the new pose, a 4×4 rigid transform in the world (m).
+            twist: its twist ``[v; ω]``, shape ``(6,)`` (m/s, rad/s); without one, the next
+                controller step estimates it from the motion.
+
+        Raises:
+            InvalidInputError: ``T`` is not a rigid transform, or ``twist`` not 6 finite values.
+        """
         pose = rigid_transform(T, "pose")
         velocity = None if twist is None else finite_array(twist, "twist", (6,))
         self._view("pose")[...] = pose.reshape(-1)
@@ -66,7 +88,11 @@ class Obstacle(Parametrized):
     def advance(self, dt: float) -> None:
         """One controller step of ``dt`` s has begun: after a :meth:`set_pose` without a
         twist, write the twist of the move since the previous one (world frame, about the
-        pose's origin); a twist not renewed for twice the time between moves becomes 0."""
+        pose's origin); a twist not renewed for twice the time between moves becomes 0.
+
+        Args:
+            dt: the step, s.
+        """
         self._elapsed += dt
         if self._moved:
             pose = self.pose

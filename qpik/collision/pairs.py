@@ -56,7 +56,13 @@ class Pair:
     """Two shapes to keep apart: ``a`` on the robot, ``b`` on the robot or an obstacle.
     ``floor`` (m), for a self pair that is always closer than the minimum distance (two
     links beside one joint, say): the closest it came over the sampled configurations,
-    which it keeps instead of the minimum distance; None for the others."""
+    which it keeps instead of the minimum distance; None for the others.
+
+    Args:
+        a: a shape on the robot.
+        b: a shape on the robot, or an obstacle.
+        floor: m, or None.
+    """
 
     a: LinkGeometry
     b: LinkGeometry | Obstacle
@@ -64,12 +70,20 @@ class Pair:
 
     @property
     def name(self) -> str:
+        """``"<a>–<b>"``, the two shapes' names."""
         return f"{self.a.name}–{self.b.name}"
 
 
 @dataclass(frozen=True)
 class PairDistance(Distance):
-    """A :class:`~qpik.collision.Distance` of the pair named ``a``–``b``."""
+    """A :class:`~qpik.collision.Distance` of the pair named ``a``–``b``.
+
+    Attributes:
+        distance (float): the signed distance, m.
+        point_a, point_b (numpy.ndarray): the witness points, shape ``(3,)``, world frame, m.
+        normal (numpy.ndarray): the unit normal from a to b, shape ``(3,)``.
+        a, b (str): the two shapes' names.
+    """
 
     a: str = ""
     b: str = ""
@@ -106,9 +120,24 @@ def collision_pairs(
     exclude: Iterable[tuple[str, str]] = (),
     include: Iterable[tuple[str, str]] = (),
 ) -> list[Pair]:
-    """The pairs to watch on ``robot`` (see the module docstring); raises
-    :class:`~qpik.InvalidInputError` naming the links and files when some of the robot's
-    shapes could not be loaded (:meth:`~qpik.Robot.check_geometry`)."""
+    """The pairs to watch on ``robot`` (see the module docstring).
+
+    Args:
+        robot: the robot, with its collision geometry.
+        obstacles: the obstacles, each against every robot shape.
+        self_collision: also the robot's shapes against each other.
+        min_distance: m, the distance the sampling judges "always touching" by.
+        exclude: pairs of shape names never watched.
+        include: pairs of shape names watched whatever the sampling says.
+
+    Returns:
+        list[Pair]: the watched pairs.
+
+    Raises:
+        InvalidInputError: the robot has no geometry, some of its shapes could not be loaded
+            (naming the links and files, :meth:`~qpik.Robot.check_geometry`), or a pair in
+            ``exclude`` or ``include`` does not name two shapes.
+    """
     robot.check_geometry()
     geometry = robot.geometry
     if not geometry:
@@ -242,7 +271,18 @@ def _table_function(chain: Any, pairs: Sequence[Pair], obstacles: Sequence[Obsta
 class PairDistances:
     """The signed distances of the :func:`collision_pairs` of ``robot`` at a configuration:
     ``self(q)`` → one :class:`PairDistance` per pair; :meth:`values` → just the distances.
-    Obstacles are read at their current pose."""
+    Obstacles are read at their current pose.
+
+    Args:
+        robot: the robot, with its collision geometry.
+        obstacles: the obstacles.
+        self_collision: also the robot's shapes against each other.
+        min_distance: m, as for :func:`collision_pairs`.
+        exclude, include: pairs of shape names, as for :func:`collision_pairs`.
+
+    Raises:
+        InvalidInputError: as :func:`collision_pairs`.
+    """
 
     def __init__(
         self,
@@ -273,7 +313,14 @@ class PairDistances:
         return table
 
     def values(self, q: Any) -> np.ndarray:
-        """The signed distance of every pair (m), in :attr:`pairs` order."""
+        """The signed distance of every pair, in :attr:`pairs` order.
+
+        Args:
+            q: joint positions, shape ``(n,)`` (rad or m).
+
+        Returns:
+            numpy.ndarray: shape ``(len(pairs),)``, m.
+        """
         return self._table(q)[:, 0]
 
     def __call__(self, q: Any) -> list[PairDistance]:
@@ -293,7 +340,20 @@ def distances(
     nothing compiles) from python-fcl, whose distance is unsigned (0 in contact).
 
     The :class:`PairDistances` behind it is kept per robot, for the same obstacles and
-    geometry, so that a loop of calls builds it once."""
+    geometry, so that a loop of calls builds it once.
+
+    Args:
+        robot: the robot, with its collision geometry.
+        q: joint positions, shape ``(n,)`` (rad or m).
+        obstacles: the obstacles, at their current poses.
+        self_collision: also the robot's shapes against each other.
+
+    Returns:
+        list[PairDistance]: one per watched pair (m).
+
+    Raises:
+        InvalidInputError: as :func:`collision_pairs`, or a bad ``q``.
+    """
     obstacles = tuple(obstacles)
     geometry = (tuple(map(id, robot.geometry)), robot.disabled_collisions)
     key = (tuple(map(id, obstacles)), bool(self_collision), geometry)

@@ -24,7 +24,14 @@ class Shape:
 
     def with_dimensions(self, **values: Any) -> Shape:
         """A copy with other dimension values, unchecked: symbols (CasADi SX), so that one
-        distance function serves every shape of this kind."""
+        distance function serves every shape of this kind.
+
+        Args:
+            **values: dimension name → value (``radius=``, ``length=``, ``size=``).
+
+        Returns:
+            Shape: a shape of the same kind.
+        """
         copy = object.__new__(type(self))
         for name in self.__dataclass_fields__:  # type: ignore[attr-defined]
             object.__setattr__(copy, name, values.get(name, getattr(self, name)))
@@ -33,7 +40,14 @@ class Shape:
 
 @dataclass(frozen=True, init=False)
 class Sphere(Shape):
-    """A ball of ``radius`` (m) around the frame's origin."""
+    """A ball around the frame's origin.
+
+    Args:
+        radius: > 0, m.
+
+    Raises:
+        InvalidInputError: a radius that is not positive and finite.
+    """
 
     radius: float
 
@@ -56,17 +70,40 @@ class _Rod(Shape):
 @dataclass(frozen=True, init=False)
 class Capsule(_Rod):
     """The points within ``radius`` of the segment from z = -length/2 to z = +length/2
-    (m; ``length`` is the segment's, the capsule is ``length + 2 radius`` long)."""
+    (``length`` is the segment's, the capsule is ``length + 2 radius`` long).
+
+    Args:
+        radius: > 0, m.
+        length: > 0, m, the length of the axis segment.
+
+    Raises:
+        InvalidInputError: a dimension that is not positive and finite.
+    """
 
 
 @dataclass(frozen=True, init=False)
 class Cylinder(_Rod):
-    """A solid cylinder of ``radius`` around local z, from z = -length/2 to +length/2 (m)."""
+    """A solid cylinder around local z, from z = -length/2 to +length/2.
+
+    Args:
+        radius: > 0, m.
+        length: > 0, m.
+
+    Raises:
+        InvalidInputError: a dimension that is not positive and finite.
+    """
 
 
 @dataclass(frozen=True, init=False)
 class Box(Shape):
-    """A box of edge lengths ``size`` = (x, y, z) (m), centred on the frame's origin."""
+    """A box centred on the frame's origin, edges along its axes.
+
+    Args:
+        size: the edge lengths (x, y, z), shape ``(3,)``, each > 0, m.
+
+    Raises:
+        InvalidInputError: not three positive finite lengths.
+    """
 
     size: tuple[float, float, float]
 
@@ -78,7 +115,7 @@ class Box(Shape):
 
     @property
     def half(self) -> np.ndarray:
-        """Half the edge lengths."""
+        """Half the edge lengths, shape ``(3,)``, m."""
         return 0.5 * np.asarray(self.size)
 
 
