@@ -29,8 +29,7 @@ from collections.abc import Sequence
 import casadi as ca
 
 from qpik.compiled import CompiledFunction, dense_function
-from qpik.context import BuildContext
-from qpik.problem import parameter_owners
+from qpik.problem import SymbolicInputs
 from qpik.robot import Robot
 from qpik.tasks.base import RateTask, Task, TaskObjective
 
@@ -58,37 +57,33 @@ class StageModel:
         self, robot: Robot, tasks: Sequence[Task], dt: float, stages: int, regularization: float
     ) -> None:
         n = robot.n
-        chain = robot.symbolic
-        q, step, qd_prev, u = chain.q, ca.SX.sym("dt"), ca.SX.sym("qd_prev", n), ca.SX.sym("u", n)
-        self.owners = parameter_owners(tasks)
-        symbols = {id(o): o.parameter_symbols(f"p{i}") for i, o in enumerate(self.owners)}
-        base = BuildContext(robot, chain, q, step, qd_prev, {})
-
-        def context(task: Task) -> BuildContext:
-            return base.for_owner_in(task, symbols)
-
+        symbolic = SymbolicInputs(robot, tasks)
+        q, step, qd_prev, u = symbolic.q, symbolic.dt, symbolic.qd_prev, ca.SX.sym("u", n)
+        self.owners = symbolic.owners
         levels = sorted({t.priority for t in tasks})
         terms: list[tuple[float, TaskObjective]] = [
-            (PRIORITY_RATIO ** levels.index(t.priority), t.objective(context(t))) for t in tasks
+            (PRIORITY_RATIO ** levels.index(t.priority), objective)
+            for t, objective in zip(tasks, symbolic.objectives(tasks), strict=True)
         ]
         M, R = ca.SX.zeros(n, n), ca.SX.zeros(n, n)
         v, r = ca.SX.zeros(n), ca.SX.zeros(n)
         cost, input_cost, damping = ca.SX(0.0), ca.SX(0.0), ca.SX(regularization)
         errors = []
         for s, term in terms:
-            WA = ca.diag(term.weight) @ term.A
             if term.error is None:  # a rate task: its rows apply to the stage's input
-                R += s * (term.A.T @ WA)
-                r += s * (WA.T @ term.b)
+                AtWA, AtWb = term.normal_terms(term.b)
+                R += s * AtWA
+                r += s * AtWb
                 input_cost += 0.5 * s * ca.dot(term.weight * (term.A @ u - term.b), term.A @ u - term.b)
             else:
-                M += s * (term.A.T @ WA)
-                v += s * (WA.T @ term.error)
+                AtWA, AtWe = term.normal_terms(term.error)
+                M += s * AtWA
+                v += s * AtWe
                 cost += 0.5 * s * ca.dot(term.weight * term.error, term.error)
                 errors.append(ca.norm_2(term.error))
         input_cost += 0.5 * damping * ca.dot(u, u)
         scale = ca.SX.sym("scale")
-        inputs = [q, step, qd_prev, scale, *(symbols[id(o)][0] for o in self.owners)]
+        inputs = [q, step, qd_prev, scale, *symbolic.parameters]
         outputs = {
             "M": M,
             "v": v,

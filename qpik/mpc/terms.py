@@ -37,7 +37,7 @@ inside its stage's bounds at the states the plan reaches (one compiled call).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -45,10 +45,9 @@ import numpy as np
 
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
-from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
-from qpik.problem import _checked, _tightest, advancers, parameter_owners
+from qpik.problem import SymbolicInputs, advancers
 from qpik.robot import Robot
 
 _ROUNDING = 1e-10  # rad/s: a box emptied by less than this is rounding (as the per-step problem)
@@ -92,15 +91,12 @@ class StageTerms:
                 raise InvalidInputError(f"constraints must be qpik constraints, got {c!r}")
         self.n, self.N, self.dt, self.constraints = robot.n, N, dt, list(constraints)
         n = robot.n
-        chain = robot.symbolic
-        q, step, previous = chain.q, ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-        self.owners: list[Parametrized] = parameter_owners(self.constraints)
-        symbols = {id(o): o.parameter_symbols(f"c{i}") for i, o in enumerate(self.owners)}
-        base = BuildContext(robot, chain, q, step, previous, {})
-        base = replace(base, limits=_tightest(c.joint_limits(base) for c in self.constraints))
-        built = [(c, _checked(c, c.build(base.for_owner_in(c, symbols)), n)) for c in self.constraints]
+        symbolic = SymbolicInputs(robot, self.constraints, self.constraints, prefix="c")
+        q, step, previous = symbolic.q, symbolic.dt, symbolic.qd_prev
+        self.owners: list[Parametrized] = symbolic.owners
+        built = symbolic.rows(self.constraints)
         self.hard = [c.hard for c, rows in built if rows.lb is not None or rows.ub is not None]
-        params = [symbols[id(o)][0] for o in self.owners]
+        params = symbolic.parameters
         arguments = [q, step, previous, *params]
         found = _recognise(built, n, q, step, previous, params, dt)
         self.structure = found.structure
