@@ -82,6 +82,15 @@ def positive(value: Any, name: str) -> float:
     return number
 
 
+def integer(value: Any, name: str, minimum: int = 0) -> int:
+    """``value`` itself when it is an ``int`` of at least ``minimum`` (a bool is not one):
+    counts, sizes, priorities."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        least = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise InvalidInputError(f"{name} must be {least}, got {value!r}")
+    return value
+
+
 def non_negative(value: Any, name: str) -> float:
     """A finite float >= 0 (weights, margins, damping)."""
     number = finite_scalar(value, name)

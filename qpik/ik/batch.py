@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik._checks import finite_array
+from qpik._checks import finite_array, integer
 from qpik.exceptions import BatchError, InvalidInputError
 from qpik.ik.solve import solve_ik
 from qpik.robot import Robot
@@ -145,9 +145,7 @@ def solve_ik_batch(
     }
     solve_ik(robot, poses[0], **options) if M else None  # bad options fail here, not in a worker
     workers = os.cpu_count() or 1
-    size = chunk_size or max(1, min(500, -(-M // (4 * workers))))
-    if not isinstance(size, int) or size < 1:
-        raise InvalidInputError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    size = integer(chunk_size or max(1, min(500, -(-M // (4 * workers)))), "chunk_size", 1)
     blobs = (pickle.dumps(robot), pickle.dumps(options))
     keys = [hashlib.sha256(blob).digest() for blob in blobs]
     # a pool's workers fork from this process after this line, so they find this robot

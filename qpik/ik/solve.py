@@ -10,7 +10,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from qpik._checks import positive, vector_fast
+from qpik._checks import integer, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InvalidInputError
 from qpik.ik.direct import DirectSearch
@@ -139,6 +139,4 @@ def _restarts(restarts: bool | int, timeout: float | None) -> float:
     """How many restarts at most."""
     if isinstance(restarts, bool):
         return (math.inf if timeout is not None else MAX_RESTARTS) if restarts else 0
-    if not isinstance(restarts, int) or restarts < 0:
-        raise InvalidInputError(f"restarts must be True, False or a count >= 0, got {restarts!r}")
-    return restarts
+    return integer(restarts, "restarts (True, False or a count)")

@@ -73,7 +73,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from qpik._checks import joint_vector, positive, vector_fast
+from qpik._checks import integer, joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
 from qpik.mpc.condensed import CondensedQP
@@ -219,12 +219,10 @@ class MPC:
     def _check(robot: Robot, horizon: int, method: str, rows_per_stage: int) -> None:
         if not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
-        if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
-            raise InvalidInputError(f"horizon must be an integer >= 1, got {horizon!r}")
+        integer(horizon, "horizon", 1)
         if method not in METHODS:
             raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
-        if not isinstance(rows_per_stage, int) or isinstance(rows_per_stage, bool) or rows_per_stage < 1:
-            raise InvalidInputError(f"rows_per_stage must be an integer >= 1, got {rows_per_stage!r}")
+        integer(rows_per_stage, "rows_per_stage", 1)
 
     # -- state -------------------------------------------------------------------------------
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import math
 
-from qpik._checks import positive
+from qpik._checks import integer, positive
 from qpik.collision.geometry import capsules_between_origins
 from qpik.dh import DHRow
-from qpik.exceptions import InvalidInputError
 from qpik.robot import Robot
 
 
@@ -34,8 +33,7 @@ def planar_chain(n: int, link_length: float | None = None, v_max: float = math.p
     ``link_length`` defaults to ``1/n`` so that the reach is 1 m whatever ``n``.
     ``geometry``: a capsule of radius ``0.05 · link_length`` around each link.
     """
-    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-        raise InvalidInputError(f"n must be a positive integer, got {n!r}")
+    integer(n, "n", 1)
     length = 1.0 / n if link_length is None else positive(link_length, "link_length")
     rows = [DHRow(a=length, alpha=0.0, d=0.0, v_max=v_max) for _ in range(n)]
     robot = Robot.from_dh(rows, name=f"planar_chain_{n}")

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from qpik._checks import finite_array, joint_vector, positive
+from qpik._checks import finite_array, integer, joint_vector, positive
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import GainParameter, Parametrized, ScalarParameter, gain_symbol
@@ -140,9 +140,7 @@ class Task(Parametrized, ABC):
 
     def _init_task(self, weight: Any, priority: int) -> None:
         Parametrized.__init__(self)
-        if not isinstance(priority, int) or isinstance(priority, bool) or priority < 0:
-            raise InvalidInputError(f"priority must be an integer >= 0, got {priority!r}")
-        self._priority = priority
+        self._priority = integer(priority, "priority")
         self.parameter("weight", _weights(weight, None))
         # per robot: the evaluate function, and the parameter count it was built for
         self._evaluators: weakref.WeakKeyDictionary[Robot, tuple[int, ca.Function]] = (
