@@ -27,7 +27,14 @@ _CASADI = (ca.SX, ca.MX, ca.DM)
 
 
 def is_symbolic(*values: Any) -> bool:
-    """True when any value is a CasADi matrix (then results are CasADi too)."""
+    """True when any value is a CasADi matrix (then results are CasADi too).
+
+    Args:
+        *values: numbers, numpy arrays or CasADi matrices.
+
+    Returns:
+        bool: whether any is a CasADi matrix.
+    """
     return any(isinstance(v, _CASADI) for v in values)
 
 
@@ -52,37 +59,80 @@ def _entries(v: Any, count: int) -> list[Any]:
 
 
 def skew(v: Any) -> Any:
-    r"""The cross-product matrix :math:`[v]_\times` with :math:`[v]_\times u = v \times u`."""
+    r"""The cross-product matrix :math:`[v]_\times` with :math:`[v]_\times u = v \times u`.
+
+    Args:
+        v: a 3-vector (numpy or CasADi).
+
+    Returns:
+        the 3×3 skew-symmetric matrix, of the same kind as ``v``.
+    """
     x, y, z = _entries(v, 3)
     return _matrix([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]], is_symbolic(v))
 
 
 def vee(S: Any) -> Any:
-    r"""Inverse of :func:`skew` on the skew-symmetric part: :math:`\tfrac12(S - S^T)^\vee`."""
+    r"""Inverse of :func:`skew` on the skew-symmetric part: :math:`\tfrac12(S - S^T)^\vee`.
+
+    Args:
+        S: a 3×3 matrix (numpy or CasADi).
+
+    Returns:
+        the 3-vector, of the same kind as ``S``.
+    """
     items = [0.5 * (S[2, 1] - S[1, 2]), 0.5 * (S[0, 2] - S[2, 0]), 0.5 * (S[1, 0] - S[0, 1])]
     return _vector(items, is_symbolic(S))
 
 
 def rot_x(angle: Any) -> Any:
-    """Rotation by ``angle`` (rad) about x."""
+    """Rotation by ``angle`` (rad) about x.
+
+    Args:
+        angle: rad (a number or a CasADi scalar).
+
+    Returns:
+        the 3×3 rotation matrix.
+    """
     c, s = _trig(angle)
     return _matrix([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], is_symbolic(angle))
 
 
 def rot_y(angle: Any) -> Any:
-    """Rotation by ``angle`` (rad) about y."""
+    """Rotation by ``angle`` (rad) about y.
+
+    Args:
+        angle: rad (a number or a CasADi scalar).
+
+    Returns:
+        the 3×3 rotation matrix.
+    """
     c, s = _trig(angle)
     return _matrix([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], is_symbolic(angle))
 
 
 def rot_z(angle: Any) -> Any:
-    """Rotation by ``angle`` (rad) about z."""
+    """Rotation by ``angle`` (rad) about z.
+
+    Args:
+        angle: rad (a number or a CasADi scalar).
+
+    Returns:
+        the 3×3 rotation matrix.
+    """
     c, s = _trig(angle)
     return _matrix([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], is_symbolic(angle))
 
 
 def rotation_about(axis: Any, angle: Any) -> Any:
-    r"""Rodrigues' formula for a unit ``axis``: :math:`R = I + s[\hat a] + (1-c)[\hat a]^2`."""
+    r"""Rodrigues' formula for a unit ``axis``: :math:`R = I + s[\hat a] + (1-c)[\hat a]^2`.
+
+    Args:
+        axis: a unit 3-vector.
+        angle: rad.
+
+    Returns:
+        the 3×3 rotation matrix (CasADi when either argument is).
+    """
     symbolic = is_symbolic(axis, angle)
     c, s = _trig(angle)
     K = skew(ca.DM(axis) if symbolic and not is_symbolic(axis) else axis)
@@ -97,6 +147,12 @@ def so3_exp(omega: Any) -> Any:
               \quad \theta = \|\omega\|,
 
     with the Taylor series of both coefficients near :math:`\theta = 0`.
+
+    Args:
+        omega: the rotation vector, 3 values, rad.
+
+    Returns:
+        the 3×3 rotation matrix, of the same kind as ``omega``.
     """
     K = skew(omega)
     if is_symbolic(omega):
@@ -121,12 +177,25 @@ def so3_log(R: Any) -> Any:
     Computed through the unit quaternion :math:`[\psi; \hat n]` with :math:`\psi \ge 0`:
     :math:`\omega = 2\,\mathrm{atan2}(\|\hat n\|, \psi)\,\hat n / \|\hat n\|`, which stays
     accurate at both :math:`\theta = 0` and :math:`\theta = \pi`.
+
+    Args:
+        R: a 3×3 rotation matrix.
+
+    Returns:
+        the rotation vector, 3 values, rad (:math:`\|\omega\| \le \pi`).
     """
     return quat_to_rotvec(quat_from_matrix(R))
 
 
 def quat_to_rotvec(quat: Any) -> Any:
-    r"""Rotation vector of a unit quaternion ``[w, x, y, z]`` (shortest, :math:`|\theta| \le \pi`)."""
+    r"""Rotation vector of a unit quaternion ``[w, x, y, z]`` (shortest, :math:`|\theta| \le \pi`).
+
+    Args:
+        quat: a unit quaternion ``[w, x, y, z]``.
+
+    Returns:
+        the rotation vector, 3 values, rad.
+    """
     w = quat[0]
     v = quat[1:4]
     if is_symbolic(quat):
@@ -144,7 +213,14 @@ def quat_to_rotvec(quat: Any) -> Any:
 
 
 def rotvec_to_quat(omega: Any) -> Any:
-    r"""Unit quaternion of a rotation vector: :math:`[\cos\frac\theta2; \sin\frac\theta2\,\hat\omega]`."""
+    r"""Unit quaternion of a rotation vector: :math:`[\cos\frac\theta2; \sin\frac\theta2\,\hat\omega]`.
+
+    Args:
+        omega: the rotation vector, 3 values, rad.
+
+    Returns:
+        the unit quaternion ``[w, x, y, z]``.
+    """
     if is_symbolic(omega):
         t2 = ca.dot(omega, omega)
         t = ca.sqrt(t2 + _SMALL * _SMALL)
@@ -164,13 +240,26 @@ def so3_right_jacobian_inverse(omega: Any) -> Any:
               \ (\to \tfrac1{12} + \tfrac{\theta^2}{720} \text{ near } 0),
 
     finite for :math:`0 \le \theta \le \pi`.
+
+    Args:
+        omega: the rotation vector, 3 values, rad.
+
+    Returns:
+        the 3×3 matrix, of the same kind as ``omega``.
     """
     return _jacobian_inverse(omega, 0.5)
 
 
 def so3_left_jacobian_inverse(omega: Any) -> Any:
     r"""Inverse left Jacobian: for a world rate, :math:`\dot R = [\mu]_\times R`,
-    :math:`\dot\omega = J_l^{-1}(\omega)\mu`; :math:`J_l^{-1}(\omega) = J_r^{-1}(-\omega)`."""
+    :math:`\dot\omega = J_l^{-1}(\omega)\mu`; :math:`J_l^{-1}(\omega) = J_r^{-1}(-\omega)`.
+
+    Args:
+        omega: the rotation vector, 3 values, rad.
+
+    Returns:
+        the 3×3 matrix, of the same kind as ``omega``.
+    """
     return _jacobian_inverse(omega, -0.5)
 
 
@@ -197,6 +286,12 @@ def quat_from_matrix(R: Any) -> Any:
 
     Shepperd's method divides by the largest of ``4w², 4x², 4y², 4z²``, so it is
     accurate for every rotation, including half turns.
+
+    Args:
+        R: a 3×3 rotation matrix.
+
+    Returns:
+        the unit quaternion ``[w, x, y, z]``, 4 values.
     """
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     candidates = [
@@ -234,7 +329,14 @@ def quat_from_matrix(R: Any) -> Any:
 
 
 def matrix_from_quat(quat: Any) -> Any:
-    """Rotation matrix of a quaternion ``[w, x, y, z]`` (normalised first)."""
+    """Rotation matrix of a quaternion ``[w, x, y, z]`` (normalised first).
+
+    Args:
+        quat: a quaternion ``[w, x, y, z]`` (any non-zero norm).
+
+    Returns:
+        the 3×3 rotation matrix.
+    """
     symbolic = is_symbolic(quat)
     norm = ca.norm_2(quat) if symbolic else np.linalg.norm(quat)
     w, x, y, z = (quat[i] / norm for i in range(4))
@@ -255,6 +357,12 @@ def quat_multiply(a: Any, b: Any) -> Any:
               \begin{bmatrix}\psi_2\\ \hat n_2\end{bmatrix} =
               \begin{bmatrix}\psi_1\psi_2 - \hat n_1\cdot\hat n_2\\
               \psi_1\hat n_2 + \psi_2\hat n_1 + \hat n_1\times\hat n_2\end{bmatrix}
+
+    Args:
+        a, b: quaternions ``[w, x, y, z]``.
+
+    Returns:
+        the product :math:`a * b`, 4 values.
     """
     symbolic = is_symbolic(a, b)
     w1, w2 = a[0], b[0]
@@ -266,7 +374,14 @@ def quat_multiply(a: Any, b: Any) -> Any:
 
 
 def quat_inverse(quat: Any) -> Any:
-    r"""Inverse of a unit quaternion: :math:`[\psi; -\hat n]`."""
+    r"""Inverse of a unit quaternion: :math:`[\psi; -\hat n]`.
+
+    Args:
+        quat: a unit quaternion ``[w, x, y, z]``.
+
+    Returns:
+        its inverse, 4 values.
+    """
     if is_symbolic(quat):
         return ca.vertcat(quat[0], -quat[1:4])
     return np.concatenate(([quat[0]], -np.asarray(quat[1:4], dtype=float)))
@@ -276,6 +391,13 @@ def quat_difference(quat: Any, quat0: Any) -> Any:
     r"""The rotation taking ``quat0`` to ``quat``: :math:`\Delta q = q * q_0^{-1}` (notes §4.4.1).
 
     It satisfies :math:`\Delta q * q_0 = q`; as a matrix it is :math:`R\,R_0^T`.
+
+    Args:
+        quat: the unit quaternion :math:`q`, ``[w, x, y, z]``.
+        quat0: the unit quaternion :math:`q_0`.
+
+    Returns:
+        :math:`\Delta q`, 4 values.
     """
     return quat_multiply(quat, quat_inverse(quat0))
 
@@ -301,6 +423,16 @@ def euler_to_matrix(angles: Any, sequence: str = "ZYX") -> Any:
     the notes' 3-2-1 set. Lower case is a fixed-angle set (extrinsic, about the
     world axes): ``"xyz"`` gives :math:`R_z(\gamma)R_y(\beta)R_x(\alpha)`, URDF's rpy.
     Only Tait–Bryan sequences (three distinct axes) are accepted.
+
+    Args:
+        angles: three angles, rad, in the order of ``sequence``.
+        sequence: three distinct axes, upper case (intrinsic) or lower case (extrinsic).
+
+    Returns:
+        the 3×3 rotation matrix.
+
+    Raises:
+        InvalidInputError: a sequence that is not a Tait–Bryan set.
     """
     axes, intrinsic = _parse_sequence(sequence)
     factors = [_AXES[axis](angles[i]) for i, axis in enumerate(axes)]
@@ -318,6 +450,16 @@ def matrix_to_euler(R: Any, sequence: str = "ZYX") -> Any:
     :math:`c = \mathrm{atan2}(-s R_{ij}, R_{ii})`. At :math:`|b| = \pi/2` (gimbal lock)
     the split between a and c is arbitrary; the numpy path then sets c = 0 and
     :math:`a = \mathrm{atan2}(s R_{kj}, R_{jj})`.
+
+    Args:
+        R: a 3×3 rotation matrix.
+        sequence: as for :func:`euler_to_matrix`.
+
+    Returns:
+        the three angles, rad.
+
+    Raises:
+        InvalidInputError: a sequence that is not a Tait–Bryan set.
     """
     axes, intrinsic = _parse_sequence(sequence)
     if not intrinsic:
@@ -339,17 +481,39 @@ def matrix_to_euler(R: Any, sequence: str = "ZYX") -> Any:
 
 
 def rpy_to_matrix(rpy: Any) -> Any:
-    """URDF's roll-pitch-yaw: fixed angles about x, y, z, :math:`R_z(y)R_y(p)R_x(r)`."""
+    """URDF's roll-pitch-yaw: fixed angles about x, y, z, :math:`R_z(y)R_y(p)R_x(r)`.
+
+    Args:
+        rpy: roll, pitch, yaw, rad.
+
+    Returns:
+        the 3×3 rotation matrix.
+    """
     return euler_to_matrix(rpy, "xyz")
 
 
 def matrix_to_rpy(R: Any) -> Any:
-    """Inverse of :func:`rpy_to_matrix`."""
+    """Inverse of :func:`rpy_to_matrix`.
+
+    Args:
+        R: a 3×3 rotation matrix.
+
+    Returns:
+        roll, pitch, yaw, rad.
+    """
     return matrix_to_euler(R, "xyz")
 
 
 def transform(R: Any = None, p: Any = None) -> Any:
-    """Homogeneous transform from a rotation (default identity) and a translation (default zero)."""
+    """Homogeneous transform from a rotation (default identity) and a translation (default zero).
+
+    Args:
+        R: a 3×3 rotation matrix (default identity).
+        p: a translation, 3 values, m (default zero).
+
+    Returns:
+        the 4×4 homogeneous transform.
+    """
     symbolic = is_symbolic(R, p)
     if symbolic:
         R = ca.DM.eye(3) if R is None else R
@@ -364,13 +528,28 @@ def transform(R: Any = None, p: Any = None) -> Any:
 
 
 def translation(p: Any) -> Any:
-    """Pure translation transform."""
+    """Pure translation transform.
+
+    Args:
+        p: the translation, 3 values, m.
+
+    Returns:
+        the 4×4 homogeneous transform.
+    """
     return transform(None, p)
 
 
 def random_transform(rng: np.random.Generator, spread: float = 1.0) -> np.ndarray:
     """A random rigid transform: a rotation uniform over SO(3) (a normalised Gaussian
-    quaternion) and a translation with Gaussian coordinates of deviation ``spread`` (m)."""
+    quaternion) and a translation with Gaussian coordinates of deviation ``spread`` (m).
+
+    Args:
+        rng: the random generator.
+        spread: the translation's standard deviation per coordinate, m.
+
+    Returns:
+        numpy.ndarray: the 4×4 transform.
+    """
     quat = rng.normal(size=4)
     T = np.eye(4)
     T[:3, :3] = matrix_from_quat(quat / np.linalg.norm(quat))
@@ -379,7 +558,14 @@ def random_transform(rng: np.random.Generator, spread: float = 1.0) -> np.ndarra
 
 
 def transform_inverse(T: Any) -> Any:
-    r""":math:`T^{-1} = \begin{bmatrix}R^T & -R^T p\\0 & 1\end{bmatrix}`."""
+    r""":math:`T^{-1} = \begin{bmatrix}R^T & -R^T p\\0 & 1\end{bmatrix}`.
+
+    Args:
+        T: a 4×4 rigid transform.
+
+    Returns:
+        its 4×4 inverse.
+    """
     R, p = T[:3, :3], T[:3, 3]
     return transform(R.T, -(R.T @ p))
 
@@ -393,6 +579,17 @@ def orientation_error(R: Any, R_target: Any, kind: OrientationError = "rotation_
     ``"rotation_vector"``: :math:`\log(R_d R^T)`. ``"quaternion"``: twice the vector
     part :math:`\hat n` of :math:`\Delta q = q_d * q^{-1}` (notes §4.4.1), sign chosen so
     that :math:`\psi \ge 0`; doubled so that for small errors both kinds agree.
+
+    Args:
+        R: the current 3×3 rotation.
+        R_target: the target 3×3 rotation :math:`R_d`.
+        kind: ``"rotation_vector"`` or ``"quaternion"``.
+
+    Returns:
+        the error, 3 values, rad (for small errors).
+
+    Raises:
+        InvalidInputError: an unknown ``kind``.
     """
     if kind == "rotation_vector":
         return so3_log(R_target @ R.T)
@@ -408,7 +605,19 @@ def pose_error(T: Any, T_target: Any, kind: OrientationError = "rotation_vector"
     r"""Six-vector pose error ``[p_d - p; orientation_error(R, R_d)]`` (world frame).
 
     Symbolic poses give an expression; numeric ones are evaluated by one compiled call
-    (the same expression, built once per kind)."""
+    (the same expression, built once per kind).
+
+    Args:
+        T: the current 4×4 pose.
+        T_target: the target 4×4 pose.
+        kind: the orientation error, as for :func:`orientation_error`.
+
+    Returns:
+        the error, 6 values, m (position) then rad (orientation).
+
+    Raises:
+        InvalidInputError: an unknown ``kind``.
+    """
     if is_symbolic(T, T_target):
         return ca.vertcat(T_target[:3, 3] - T[:3, 3], orientation_error(T[:3, :3], T_target[:3, :3], kind))
     if kind not in ("rotation_vector", "quaternion"):
