@@ -11,11 +11,9 @@ in an MX graph, which the generated C code turns into a real branch: a far pair 
 a dozen operations, not the ~600–2500 of its narrow phase. The narrow phase is one
 small function per kind of pair (shapes and whether b is an obstacle), shared by
 every pair of that kind, so the generated code stays small and compiles in seconds.
-Measured on the Panda pressing on a box (51 pairs, ``benchmarks/collision.py``): on
-average 5.7 pairs pass the bound and 2.0 are within the influence distance; the MX
-graph compiled takes 5.9 µs a call (16.8 µs with the sphere bound alone, no exact
-screen and CasADi's helpers not inlined; see :mod:`qpik.compiled`), and the same
-pieces in :mod:`qpik.collision.dispatch`'s C loop 3.7 µs.
+Where a C compiler is found, the same pieces run inside :mod:`qpik.collision.dispatch`'s
+C loop instead of this graph (``benchmarks/collision.py`` measures both against the
+other libraries).
 
 Second order: the rows are the distance's linearisation, which a fast arm outruns
 (a capsule turning while its witness point slides along it loses distance at
@@ -39,7 +37,7 @@ from __future__ import annotations
 import functools
 import weakref
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import casadi as ca
@@ -286,6 +284,66 @@ class Narrow:
     pair: ca.Function
 
 
+@dataclass(frozen=True)
+class _NearInputs:
+    """The MX inputs of one kind's near function, in its order: each side's dimensions,
+    pose, frame Jacobian (6×n) and origin and pose where the last command leads, then
+    b's twist (an obstacle's), the three parameters (min distance, influence, gain), dt
+    and the last command."""
+
+    size_a: ca.MX
+    T_a: ca.MX
+    J_a: ca.MX
+    o_a: ca.MX
+    ahead_a: ca.MX
+    size_b: ca.MX
+    T_b: ca.MX
+    J_b: ca.MX
+    o_b: ca.MX
+    ahead_b: ca.MX
+    twist: ca.MX
+    params: ca.MX
+    dt: ca.MX
+    qd_prev: ca.MX
+
+    @staticmethod
+    def symbols(n: int, size_a: int, size_b: int) -> _NearInputs:
+        shapes = {
+            "size_a": (size_a, 1),
+            "T_a": (4, 4),
+            "J_a": (6, n),
+            "o_a": (3, 1),
+            "ahead_a": (4, 4),
+            "size_b": (size_b, 1),
+            "T_b": (4, 4),
+            "J_b": (6, n),
+            "o_b": (3, 1),
+            "ahead_b": (4, 4),
+            "twist": (6, 1),
+            "params": (3, 1),
+            "dt": (1, 1),
+            "qd_prev": (n, 1),
+        }
+        return _NearInputs(**{name: ca.MX.sym(name, *shape) for name, shape in shapes.items()})
+
+    @property
+    def all(self) -> list[ca.MX]:
+        return [getattr(self, f.name) for f in fields(self)]
+
+
+@dataclass
+class _PieceRows:
+    """Each piece's row (unit), lower bound, hard floor, linearised distance a step ahead,
+    the row's scale and witness points (6: p_a, p_b), in :func:`_piece_contacts` order."""
+
+    rows: list[ca.MX] = field(default_factory=list)
+    lows: list[ca.MX] = field(default_factory=list)
+    floors: list[ca.MX] = field(default_factory=list)
+    linear: list[ca.MX] = field(default_factory=list)
+    scale: list[ca.MX] = field(default_factory=list)
+    points: list[ca.MX] = field(default_factory=list)
+
+
 def _narrow(
     a: Shape,
     b: Shape,
@@ -296,90 +354,100 @@ def _narrow(
     cache: dict[Any, Narrow],
 ) -> Narrow:
     """The switch between the far function of one kind of pair (zero rows, no bound) and
-    the near one (the rows and lower bounds of every piece): one per kind (shape types,
-    whether b is an obstacle), dimensions as inputs. The near one evaluates the pieces
-    where the last command leads (the second-order correction) only when a piece is
-    within :data:`CONTACT_BAND` of the minimum distance; farther, the gap closes by a
-    share of itself per step and a second-order error cannot cross it."""
+    the near one (:func:`_near`): one per kind (shape types, whether b is an obstacle),
+    dimensions as inputs, kept in ``cache``."""
     key = (type(a), dimensions(a).size, type(b), dimensions(b).size, obstacle)
-    if key in cache:
-        return cache[key]
-    compiled_c = not closed_form(a, b)
-    a, size_a = _symbolic(a, "size_a")
-    b, size_b = _symbolic(b, "size_b")
-    T_a, J_a, o_a = ca.SX.sym("T_a", 4, 4), ca.SX.sym("J_a", 6, n), ca.SX.sym("o_a", 3)
-    T_b, J_b, o_b = ca.SX.sym("T_b", 4, 4), ca.SX.sym("J_b", 6, n), ca.SX.sym("o_b", 3)
-    ahead_a, ahead_b = ca.SX.sym("ahead_a", 4, 4), ca.SX.sym("ahead_b", 4, 4)
-    twist, params, dt = ca.SX.sym("twist", 6), ca.SX.sym("params", 3), ca.SX.sym("dt")
-    qd = ca.SX.sym("qd_prev", n)
-    words = [type(a).__name__, type(b).__name__]
-    words += [str(size_a.numel()), str(size_b.numel())] if compiled_c else []  # hulls differ in size
-    kind = "_".join(words + (["obstacle"] if obstacle else [])).lower()
-    count = len(piece_names(a, b))
-    row_of = _piece_row(kind, n, obstacle, law, accelerations)
-    # the near case: an MX function of the pieces (each contact function shared by the
-    # pieces of its kind, and by the same pieces where the last command leads), their
-    # rows and the second-order tightening
-    mx = [ca.MX.sym(f"a{k}", x.sparsity()) for k, x in enumerate((size_a, T_a, J_a, o_a, ahead_a))]
-    mx += [ca.MX.sym(f"b{k}", x.sparsity()) for k, x in enumerate((size_b, T_b, J_b, o_b, ahead_b))]
-    m_twist, m_params, m_dt, m_qd = (
-        ca.MX.sym(f"p{k}", x.sparsity()) for k, x in enumerate((twist, params, dt, qd))
-    )
-    m_sa, m_Ta, m_Ja, m_oa, m_aa, m_sb, m_Tb, m_Jb, m_ob, m_ab = mx
-    found = _piece_contacts(a, m_sa, m_Ta, b, m_sb, m_Tb)
-    rows, lows, floors, linear, scale, points = [], [], [], [], [], []
-    for distance, point_a, point_b, normal in found:
-        row, low, floor, lin, sc = row_of(
-            distance, point_a, point_b, normal, m_Ja, m_oa, m_Jb, m_ob, m_Tb, m_twist, m_params, m_dt, m_qd
-        )
-        rows.append(row)
-        lows.append(low)
-        floors.append(floor)
-        linear.append(lin)
-        scale.append(sc)
-        points.append(ca.vertcat(point_a, point_b))
-    dist = ca.vertcat(*(c[0] for c in found))
-    # a piece whose witness points are an earlier piece's (the closest points at a
-    # capsule's end) repeats its row: switched off, as a repeated row is degenerate for
-    # every backend
-    unrepeated = _unrepeated(kind, count)
-    low = unrepeated(ca.horzcat(*points), ca.vertcat(*lows))
-    floor = unrepeated(ca.horzcat(*points), ca.vertcat(*floors))
-    C = ca.vertcat(*rows).T
-    lin, sc = ca.vertcat(*linear), ca.vertcat(*scale)
-    contact = ca.mmin(dist) < m_params[0] + CONTACT_BAND
-    ahead_inputs = [
-        ca.MX.sym(f"h{k}", x.sparsity()) for k, x in enumerate((size_a, ahead_a, size_b, ahead_b))
-    ]
-    reached = ca.vertcat(
-        *(c[0] for c in _piece_contacts(a, ahead_inputs[0], ahead_inputs[1], b, *ahead_inputs[2:]))
-    )
-    ahead = ca.Function.conditional(
-        f"ahead_{kind}",
-        [ca.Function(f"no_ahead_{kind}", ahead_inputs, [ca.inf * ca.DM.ones(count)])],
-        ca.Function(f"reached_{kind}", ahead_inputs, [reached]),
-    )
-    curvature = ca.fmin(ahead(contact, m_sa, m_aa, m_sb, m_ab) - lin, 0.0)
-    inputs = [*mx, m_twist, m_params, m_dt, m_qd]
-    # the second-order correction is part of the demand, not of the hard floor
-    near = ca.Function(f"near_{kind}", inputs, [C, low - curvature / sc, contact, floor])
-    off = -ca.inf * ca.DM.ones(count)
-    far = ca.Function(f"far_{kind}", inputs, [ca.DM.zeros(n, count), off, ca.DM(0.0), off])
-    # the exact distance (no witness points, rows or pieces) decides between the two,
-    # except where it costs what the near function costs: a box's bound is already the box
-    # itself, and the exact distance to a box costs half the near function (measured on
-    # the Panda pressing on a box: 1.5 capsule–box pairs pass the bound per step, 1.0 are
-    # within the influence distance); a compiled convex pair's exact distance is the GJK
-    # call that the near function makes again
-    if isinstance(a, Box) or isinstance(b, Box) or compiled_c:
-        cache[key] = Narrow(None, near, ca.Function.conditional(f"pair_{kind}", [far], near))
-        return cache[key]
-    measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
-    within = measure(m_sa, m_Ta, m_sb, m_Tb) < m_params[1]
-    exact = ca.Function.conditional(f"exact_{kind}", [far], near)
-    screened = ca.Function(f"screened_{kind}", inputs, exact.call([within, *inputs]))
-    cache[key] = Narrow(measure, near, ca.Function.conditional(f"pair_{kind}", [far], screened))
+    if key not in cache:
+        compiled_c = not closed_form(a, b)
+        a, size_a = _symbolic(a, "size_a")
+        b, size_b = _symbolic(b, "size_b")
+        words = [type(a).__name__, type(b).__name__]
+        words += [str(size_a.numel()), str(size_b.numel())] if compiled_c else []  # hulls differ in size
+        kind = "_".join(words + (["obstacle"] if obstacle else [])).lower()
+        inputs = _NearInputs.symbols(n, size_a.numel(), size_b.numel())
+        near = _near(kind, a, b, inputs, _piece_row(kind, n, obstacle, law, accelerations))
+        count = len(piece_names(a, b))
+        off = -ca.inf * ca.DM.ones(count)
+        far = ca.Function(f"far_{kind}", inputs.all, [ca.DM.zeros(n, count), off, ca.DM(0.0), off])
+        # the exact distance (no witness points, rows or pieces) decides between the two,
+        # except where it costs what the near function costs: a box's bound is already the
+        # box itself, and the exact distance to a box costs half the near function (measured
+        # on the Panda pressing on a box: 1.5 capsule–box pairs pass the bound per step, 1.0
+        # are within the influence distance); a compiled convex pair's exact distance is the
+        # GJK call that the near function makes again
+        if isinstance(a, Box) or isinstance(b, Box) or compiled_c:
+            cache[key] = Narrow(None, near, ca.Function.conditional(f"pair_{kind}", [far], near))
+        else:
+            cache[key] = _screened(kind, a, size_a, b, size_b, inputs, far, near)
     return cache[key]
+
+
+def _screened(
+    kind: str,
+    a: Shape,
+    size_a: ca.SX,
+    b: Shape,
+    size_b: ca.SX,
+    inputs: _NearInputs,
+    far: ca.Function,
+    near: ca.Function,
+) -> Narrow:
+    """The kind's :class:`Narrow` whose switch first measures the exact distance (``gap``)
+    and evaluates ``near`` only within the influence distance."""
+    T_a, T_b = ca.SX.sym("T_a", 4, 4), ca.SX.sym("T_b", 4, 4)
+    measure = ca.Function(f"gap_{kind}", [size_a, T_a, size_b, T_b], [contact_of(a, T_a, b, T_b).distance])
+    within = measure(inputs.size_a, inputs.T_a, inputs.size_b, inputs.T_b) < inputs.params[1]
+    exact = ca.Function.conditional(f"exact_{kind}", [far], near)
+    screened = ca.Function(f"screened_{kind}", inputs.all, exact.call([within, *inputs.all]))
+    return Narrow(measure, near, ca.Function.conditional(f"pair_{kind}", [far], screened))
+
+
+def _near(kind: str, a: Shape, b: Shape, inputs: _NearInputs, row_of: ca.Function) -> ca.Function:
+    """The near function of one kind of pair: the rows, lower bounds, contact flag and hard
+    floors of every piece, an MX function of the pieces (each contact function shared by
+    the pieces of its kind, and by the same pieces where the last command leads). A piece
+    whose witness points are an earlier piece's (the closest points at a capsule's end)
+    repeats its row and is switched off, as a repeated row is degenerate for every
+    backend. The pieces are evaluated where the last command leads (the second-order
+    correction) only when one is within :data:`CONTACT_BAND` of the minimum distance;
+    farther, the gap closes by a share of itself per step and a second-order error
+    cannot cross it."""
+    found = _piece_contacts(a, inputs.size_a, inputs.T_a, b, inputs.size_b, inputs.T_b)
+    pieces = _PieceRows()
+    for distance, point_a, point_b, normal in found:
+        sides = (inputs.J_a, inputs.o_a, inputs.J_b, inputs.o_b, inputs.T_b, inputs.twist)
+        row, low, floor, linear, scale = row_of(
+            distance, point_a, point_b, normal, *sides, inputs.params, inputs.dt, inputs.qd_prev
+        )
+        pieces.rows.append(row)
+        pieces.lows.append(low)
+        pieces.floors.append(floor)
+        pieces.linear.append(linear)
+        pieces.scale.append(scale)
+        pieces.points.append(ca.vertcat(point_a, point_b))
+    unrepeated = _unrepeated(kind, len(found))
+    low = unrepeated(ca.horzcat(*pieces.points), ca.vertcat(*pieces.lows))
+    floor = unrepeated(ca.horzcat(*pieces.points), ca.vertcat(*pieces.floors))
+    contact = ca.mmin(ca.vertcat(*(c[0] for c in found))) < inputs.params[0] + CONTACT_BAND
+    ahead = _reached(kind, a, b, inputs, len(found))
+    reached = ahead(contact, inputs.size_a, inputs.ahead_a, inputs.size_b, inputs.ahead_b)
+    curvature = ca.fmin(reached - ca.vertcat(*pieces.linear), 0.0)
+    # the second-order correction is part of the demand, not of the hard floor
+    lower = low - curvature / ca.vertcat(*pieces.scale)
+    return ca.Function(f"near_{kind}", inputs.all, [ca.vertcat(*pieces.rows).T, lower, contact, floor])
+
+
+def _reached(kind: str, a: Shape, b: Shape, inputs: _NearInputs, count: int) -> ca.Function:
+    """(contact, size_a, ahead_a, size_b, ahead_b) → each piece's distance at the poses where
+    the last command leads when ``contact``, else infinity (not evaluated)."""
+    like = (inputs.size_a, inputs.ahead_a, inputs.size_b, inputs.ahead_b)
+    ahead = [ca.MX.sym(f"h{k}", x.sparsity()) for k, x in enumerate(like)]
+    reached = ca.vertcat(*(c[0] for c in _piece_contacts(a, ahead[0], ahead[1], b, ahead[2], ahead[3])))
+    return ca.Function.conditional(
+        f"ahead_{kind}",
+        [ca.Function(f"no_ahead_{kind}", ahead, [ca.inf * ca.DM.ones(count)])],
+        ca.Function(f"reached_{kind}", ahead, [reached]),
+    )
 
 
 @dataclass(frozen=True)
