@@ -42,9 +42,17 @@ _NEWTON_STEP, _NEWTON_ITERATIONS = 1e-10, 20
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A run of :func:`follow`: times ``t`` (K+1, from 0), joint values ``q`` (K+1, n), the
-    commanded rates ``qd`` (K, n), and the position (m) and orientation (rad) error of
-    the frame against the path at every time (K+1)."""
+    """A run of :func:`follow` of K steps.
+
+    Attributes:
+        t (numpy.ndarray): the times, shape ``(K+1,)``, s, from 0.
+        q (numpy.ndarray): the joint values, shape ``(K+1, n)``, rad or m.
+        qd (numpy.ndarray): the commanded rates, shape ``(K, n)``, rad/s or m/s.
+        position_error (numpy.ndarray): the frame's position error against the path,
+            shape ``(K+1,)``, m.
+        orientation_error (numpy.ndarray): its orientation error, shape ``(K+1,)``, rad.
+        method (str): the law that ran.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -57,7 +65,19 @@ class Trajectory:
 def circle(start: Any, radius: float, period: float) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
     """A path for :func:`follow`: from the pose ``start`` (4×4), a horizontal circle of
     ``radius`` (m) run once every ``period`` (s), counter-clockwise seen from above, the
-    orientation held; ``t -> (pose, twist)``."""
+    orientation held; ``t -> (pose, twist)``.
+
+    Args:
+        start: the 4×4 pose at t = 0 (m).
+        radius: > 0, m.
+        period: > 0, s.
+
+    Returns:
+        a function of t (s) giving the 4×4 pose and its twist ``[v; ω]`` (m/s, rad/s).
+
+    Raises:
+        InvalidInputError: ``start`` is not a rigid transform, or radius or period not positive.
+    """
     T0 = rigid_transform(start, "start")
     r, w = positive(radius, "radius"), 2.0 * np.pi / positive(period, "period")
 
@@ -127,9 +147,28 @@ def follow(
     steps: int | None = None,
     frame: str | None = None,
 ) -> Trajectory:
-    """Follow ``path`` with the law ``method`` (module docstring) for ``steps`` steps of ``dt``
+    r"""Follow ``path`` with the law ``method`` (module docstring) for ``steps`` steps of ``dt``
     seconds (an array of poses sets them), from ``q0`` (default the robot's neutral
-    configuration)."""
+    configuration).
+
+    Args:
+        robot: the robot.
+        path: ``t -> pose`` or ``t -> (pose, twist)`` (4×4 in m; twist ``[v; ω]`` in m/s and
+            rad/s, world frame), or poses of shape ``(K+1, 4, 4)``, one per step from t = 0.
+        dt: the step, s.
+        method: ``"euler"``, ``"iterated"``, ``"error_correction"`` or ``"qp"``.
+        gain: :math:`\gamma`, 1/s, for ``"error_correction"`` and ``"qp"`` (default 1/dt).
+        q0: the start, shape ``(n,)`` (rad or m).
+        steps: the number of steps (required for a path given as a function).
+        frame: the frame that follows the path (default the tip).
+
+    Returns:
+        Trajectory: times, joints, rates and errors.
+
+    Raises:
+        InvalidInputError: an unknown method, a bad path, ``dt`` or ``gain``, or a function
+            path without ``steps``.
+    """
     if method not in METHODS:
         raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
     dt = positive(dt, "dt")
