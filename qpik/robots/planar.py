@@ -17,6 +17,16 @@ def planar_2link(l1: float = 1.0, l2: float = 1.0, v_max: float = math.pi) -> Ro
     determinant of the x–y Jacobian is :math:`l_1 l_2 \sin\theta_2`, singular at
     :math:`\theta_2 = 0, \pi`. Joint ranges ±π; ``v_max`` (rad/s) is a modelling choice.
     ``geometry``: a capsule of radius ``0.05 · l_i`` around each link.
+
+    Args:
+        l1, l2: the link lengths, > 0, m.
+        v_max: the joints' velocity limit, rad/s.
+
+    Returns:
+        Robot: two revolute joints, frames ``base``, ``link1``, ``link2``, ``tool``.
+
+    Raises:
+        InvalidInputError: a length that is not positive.
     """
     rows = [
         DHRow(a=positive(length, name), alpha=0.0, d=0.0, v_max=v_max)
@@ -32,6 +42,17 @@ def planar_chain(n: int, link_length: float | None = None, v_max: float = math.p
 
     ``link_length`` defaults to ``1/n`` so that the reach is 1 m whatever ``n``.
     ``geometry``: a capsule of radius ``0.05 · link_length`` around each link.
+
+    Args:
+        n: the number of links, an integer ≥ 1.
+        link_length: each link's length, > 0, m (default 1/n).
+        v_max: the joints' velocity limit, rad/s.
+
+    Returns:
+        Robot: n revolute joints about z.
+
+    Raises:
+        InvalidInputError: ``n`` is not an integer ≥ 1, or a length that is not positive.
     """
     integer(n, "n", 1)
     length = 1.0 / n if link_length is None else positive(link_length, "link_length")
