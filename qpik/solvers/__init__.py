@@ -32,7 +32,16 @@ BACKENDS = tuple(_BUILTIN)
 
 def register_backend(name: str, factory: Callable[[], QPSolver]) -> None:
     """Make ``solver=name`` create a workspace with ``factory()`` (a :class:`QPSolver`
-    subclass, say): a custom backend, or a wrapper that injects faults in tests."""
+    subclass, say): a custom backend, or a wrapper that injects faults in tests.
+
+    Args:
+        name: the backend's name, neither a built-in one nor ``"qpsolvers:..."``.
+        factory: a callable of no arguments that returns a fresh :class:`QPSolver`.
+
+    Raises:
+        InvalidInputError: a name that is empty, built in or ``"qpsolvers:..."``, or a
+            factory that is not callable.
+    """
     if not isinstance(name, str) or not name or name in _BUILTIN or name.startswith("qpsolvers:"):
         raise InvalidInputError(f"cannot register a backend named {name!r}")
     if not callable(factory):
@@ -42,14 +51,32 @@ def register_backend(name: str, factory: Callable[[], QPSolver]) -> None:
 
 def unregister_backend(name: str) -> None:
     """Undo :func:`register_backend`: ``solver=name`` is unknown again (controllers already
-    built keep their workspaces)."""
+    built keep their workspaces).
+
+    Args:
+        name: a name given to :func:`register_backend`.
+
+    Raises:
+        InvalidInputError: no backend of that name was registered.
+    """
     if name not in _REGISTERED:
         raise InvalidInputError(f"no backend {name!r} was registered")
     del _REGISTERED[name]
 
 
 def make_solver(name: str) -> QPSolver:
-    """A fresh backend workspace for ``name``, refereed by DAQP (see the module docstring)."""
+    """A fresh backend workspace for ``name``, refereed by DAQP (see the module docstring).
+
+    Args:
+        name: ``"daqp"``, ``"proxsuite"``, ``"osqp"``, ``"qpoases"``, ``"qpsolvers:<name>"``
+            or a registered name.
+
+    Returns:
+        QPSolver: the workspace.
+
+    Raises:
+        InvalidInputError: an unknown name.
+    """
     solver = _workspace(name)
     solver.referee = partial(_workspace, _REFEREE)  # (whose own failures have no referee)
     return solver

@@ -34,8 +34,22 @@ from qpik.exceptions import InfeasibleError, QpikError, SolverError
 
 @dataclass(slots=True)
 class QP:
-    """The data of one QP (numpy arrays, usually views of a compiled problem's outputs,
-    written in place; make a new QP when a size changes)."""
+    """The data of one QP over n variables with r inequality rows and e equality rows
+    (numpy arrays, usually views of a compiled problem's outputs, written in place; make a
+    new QP when a size changes). ±inf marks a missing bound.
+
+    Args:
+        H: shape ``(n, n)``, symmetric positive definite.
+        g: shape ``(n,)``.
+        lb, ub: bounds on x, shape ``(n,)`` each.
+        C: inequality rows, shape ``(r, n)``.
+        l, u: their lower and upper values, shape ``(r,)`` each.
+        A: equality rows, shape ``(e, n)``.
+        b: their values, shape ``(e,)``.
+
+    Attributes:
+        sizes (tuple[int, int, int]): ``(n, r, e)``.
+    """
 
     H: np.ndarray  # n×n, symmetric positive definite
     g: np.ndarray  # n
@@ -52,12 +66,25 @@ class QP:
         self.sizes = (self.g.size, self.l.size, self.b.size)
 
     def with_equalities(self, A: np.ndarray, b: np.ndarray) -> QP:
-        """The same QP with other equality rows."""
+        """The same QP with other equality rows.
+
+        Args:
+            A: shape ``(e, n)``.
+            b: shape ``(e,)``.
+
+        Returns:
+            QP: a new QP sharing the other arrays.
+        """
         return replace(self, A=A, b=b)
 
 
 class BackendError(Exception):
-    """Raised inside a backend's :meth:`QPSolver._solve` with the backend's own status."""
+    """Raised inside a backend's ``QPSolver._solve`` with the backend's own status.
+
+    Args:
+        status: the backend's words.
+        infeasible: the backend itself found the constraints infeasible.
+    """
 
     def __init__(self, status: str, infeasible: bool = False) -> None:
         super().__init__(status)
@@ -66,10 +93,16 @@ class BackendError(Exception):
 
 
 class QPSolver(ABC):
-    """One backend workspace. After :meth:`solve`: ``status``, ``iterations``, ``solve_time`` (s).
+    """One backend workspace.
 
-    ``referee`` (None: none) makes the backend that judges this one's failures, a fresh
-    workspace each time; :func:`qpik.solvers.make_solver` sets it."""
+    Attributes:
+        name (str): the backend's name.
+        status (str): the last solve's status.
+        iterations (int): the last solve's iteration count.
+        solve_time (float): the last solve's time as the backend measures it, s.
+        referee: a callable that makes the backend judging this one's failures (a fresh
+            workspace each time), or None; :func:`qpik.solvers.make_solver` sets it.
+    """
 
     name: str = "abstract"
 
@@ -84,7 +117,18 @@ class QPSolver(ABC):
         """The minimiser; raises :class:`~qpik.InfeasibleError` or :class:`~qpik.SolverError`
         (never a backend's own exception), after which the workspace starts afresh. The
         caller checks that the result has n finite values inside the bounds (the controller
-        does it in one compiled call) and calls :meth:`reset` when it has not."""
+        does it in one compiled call) and calls :meth:`reset` when it has not.
+
+        Args:
+            qp: the problem.
+
+        Returns:
+            numpy.ndarray: the minimiser x, shape ``(n,)``.
+
+        Raises:
+            InfeasibleError: the constraints admit no x (as the backend or the referee says).
+            SolverError: any other failure of the backend.
+        """
         fresh = qp.sizes != self._sizes
         if fresh:
             self.reset()
@@ -120,7 +164,14 @@ class QPSolver(ABC):
         .. math:: \min_x \tfrac12 \|x\|^2 \quad\text{s.t. qp's bounds, rows and equalities,}
 
         so the verdict is as exact as the backend's infeasibility detection (an active-set
-        method's dual finds the contradiction)."""
+        method's dual finds the contradiction).
+
+        Args:
+            qp: the problem whose constraints are judged (its H and g are not used).
+
+        Returns:
+            bool | None: the verdict.
+        """
         n = qp.g.size
         probe = QP(np.eye(n), np.zeros(n), qp.lb, qp.ub, qp.C, qp.l, qp.u, qp.A, qp.b)
         try:
