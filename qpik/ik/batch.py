@@ -49,8 +49,15 @@ _KEPT = 8  # objects a worker keeps unpickled (robots, options), the latest ones
 
 @dataclass(frozen=True)
 class BatchResult:
-    """One row per target: ``q`` (M, n), ``success``, ``position_error``,
-    ``orientation_error``, ``iterations`` (M each)."""
+    """One row per target of a batch of M.
+
+    Attributes:
+        q (numpy.ndarray): shape ``(M, n)``, rad or m.
+        success (numpy.ndarray): shape ``(M,)``, bool.
+        position_error (numpy.ndarray): shape ``(M,)``, m.
+        orientation_error (numpy.ndarray): shape ``(M,)``, rad.
+        iterations (numpy.ndarray): shape ``(M,)``.
+    """
 
     q: np.ndarray
     success: np.ndarray
@@ -128,7 +135,27 @@ def solve_ik_batch(
     options are :func:`qpik.solve_ik`'s (``constraints`` with every method that takes
     them). ``chunk_size`` defaults to M split in four chunks per worker (at most 500
     targets each); a progress bar (tqdm) shows for large batches unless
-    ``progress=False``. Raises :class:`~qpik.BatchError` when workers are lost twice."""
+    ``progress=False``.
+
+    Args:
+        robot: the robot (pickled to the workers).
+        targets: the target poses, shape ``(M, 4, 4)`` (m).
+        frame, q0, method, position_only, tol, timeout, restarts, constraints: as for
+            :func:`qpik.solve_ik` (``timeout`` in s, per target).
+        seed: the seed of the random restarts (each target's solve is reproducible).
+        executor: a :class:`concurrent.futures.Executor` (local processes, Dask, Ray), or
+            None for a local process pool.
+        chunk_size: targets per task sent to a worker.
+        progress: show a progress bar for large batches.
+
+    Returns:
+        BatchResult: one row per target.
+
+    Raises:
+        InvalidInputError: targets not of shape ``(M, 4, 4)`` or not finite, or an option
+            :func:`qpik.solve_ik` refuses.
+        BatchError: workers were lost twice.
+    """
     poses = finite_array(targets, "targets")
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise InvalidInputError(f"targets must be M poses of 4×4, got shape {poses.shape}")

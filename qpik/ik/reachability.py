@@ -25,8 +25,15 @@ from qpik.robot import Robot
 
 @dataclass(frozen=True)
 class ReachabilityMap:
-    """Voxel centres ``x``, ``y``, ``z`` (1-D each) and, over the grid (len x, len y, len z),
-    the ``fraction`` of targets reached and the mean ``manipulability`` there."""
+    """A reachability map over a grid of voxels.
+
+    Attributes:
+        x, y, z (numpy.ndarray): the voxel centres along each axis, 1-D each, m.
+        fraction (numpy.ndarray): shape ``(len(x), len(y), len(z))``, the share of the
+            targets reached in each voxel, in [0, 1].
+        manipulability (numpy.ndarray): the same shape, the mean Yoshikawa index of the
+            solutions there (NaN where none was reached).
+    """
 
     x: np.ndarray
     y: np.ndarray
@@ -46,7 +53,24 @@ def reachability(
 ) -> ReachabilityMap:
     """The reachability map of ``frame`` (default the tip) over ``bounds`` ((x_min, x_max),
     (y_min, y_max), (z_min, z_max)) in m, voxels of ``resolution`` m; ``orientations``:
-    3×3 rotations to reach at every point (default none: positions only)."""
+    3×3 rotations to reach at every point (default none: positions only).
+
+    Args:
+        robot: the robot.
+        bounds: ``((x_min, x_max), (y_min, y_max), (z_min, z_max))``, shape ``(3, 2)``, m.
+        resolution: the voxels' edge, > 0, m.
+        orientations: 3×3 rotations, or None for positions only.
+        executor: as for :func:`qpik.solve_ik_batch`.
+        frame: the frame to place (default the tip).
+        progress: show a progress bar for large batches.
+
+    Returns:
+        ReachabilityMap: the map.
+
+    Raises:
+        InvalidInputError: bounds not of shape ``(3, 2)`` with min ≤ max, or a resolution
+            that is not positive.
+    """
     box = finite_array(bounds, "bounds")
     if box.shape != (3, 2) or np.any(box[:, 0] > box[:, 1]):
         raise InvalidInputError(

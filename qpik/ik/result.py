@@ -8,11 +8,20 @@ import numpy as np
 
 
 class IKResult(NamedTuple):
-    """The outcome of :func:`qpik.solve_ik`: ``q`` (within the joint limits; the best found
-    when ``success`` is False), ``iterations`` over all attempts, ``restarts`` (attempts
-    after the first), the final ``position_error`` (m) and ``orientation_error`` (rad, 0
-    with ``position_only``), the wall ``time`` (s) and the ``method``. Immutable (a named
-    tuple: a tenth of a frozen dataclass's construction time, which counted here)."""
+    """The outcome of :func:`qpik.solve_ik`. Immutable (a named tuple: a tenth of a frozen
+    dataclass's construction time, which counted here).
+
+    Attributes:
+        q (numpy.ndarray): shape ``(n,)``, rad or m, within the joint limits; the best found
+            when ``success`` is False.
+        success (bool): both errors within the tolerance.
+        iterations (int): over all attempts.
+        restarts (int): the attempts after the first.
+        position_error (float): the final position error, m.
+        orientation_error (float): the final orientation error, rad (0 with ``position_only``).
+        time (float): the wall time of the solve, s.
+        method (str): the method that ran.
+    """
 
     q: np.ndarray
     success: bool

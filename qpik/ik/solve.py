@@ -56,6 +56,29 @@ def solve_ik(
     ``method``: ``"dls"`` (:mod:`qpik.ik.dls`, the default), ``"newton"``
     (:mod:`qpik.ik.newton`), ``"qp"`` (:mod:`qpik.ik.qp`, the only one that takes
     ``constraints``) or ``"direct"`` (:mod:`qpik.ik.direct`).
+
+    Args:
+        robot: the robot.
+        target: the 4×4 target pose in the world frame (m); with ``position_only`` its
+            rotation is ignored.
+        frame: the frame to place (default the tip).
+        q0: the first start, shape ``(n,)`` (rad or m).
+        method: ``"dls"``, ``"newton"``, ``"qp"`` or ``"direct"``.
+        position_only: reach the position alone.
+        tol: > 0, the success tolerance, m for position and rad for orientation.
+        max_iterations: the iteration budget of one attempt (default the method's).
+        timeout: the wall-time budget of all attempts, s, or None for none.
+        restarts: True, False, or the largest number of restarts.
+        seed: the seed of the random restarts.
+        constraints: more constraints, for ``method="qp"`` only.
+
+    Returns:
+        IKResult: the configuration and how the solve went.
+
+    Raises:
+        InvalidInputError: not a robot, an unknown method, constraints with a method other
+            than ``"qp"``, a bad target or start (wrong shape, NaN or inf), or a bad option.
+        FrameNotFoundError: ``frame`` is not one of the robot's frames.
     """
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
