@@ -67,9 +67,10 @@ class Report(Counts):
     backend: str
     hierarchy: str
     accel: bool
-    position: float = 0.0  # worst excess over the limits (rad or m)
-    velocity: float = 0.0  # rad/s
-    acceleration: float = 0.0  # rad/s²
+    # worst excess over the limits, negative while inside (how close the soak came to them)
+    position: float = -np.inf  # rad or m
+    velocity: float = -np.inf  # rad/s
+    acceleration: float = -np.inf  # rad/s²
 
 
 def make_robot(name: str) -> qpik.Robot:

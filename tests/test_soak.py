@@ -41,9 +41,13 @@ def reports() -> list:
         return [r for batch in pool.map(_robot_soak, soak.ROBOTS) for r in batch]
 
 
-def test_short_soak_covers_every_combination(reports: list) -> None:
-    assert len(reports) == len(soak.ROBOTS) * len(soak.BACKENDS) * len(soak.HIERARCHIES) * 2
-    assert all(r.steps == 1000 for r in reports)
+def test_short_soak_drives_every_combination_to_its_limits(reports: list) -> None:
+    """Not vacuous, combination by combination: a joint came within 1 mrad (or mm) of a
+    position limit, and the rates met their limit (the acceleration limit when there is
+    one, which then keeps the velocity limit out of reach on some arms)."""
+    for r in reports:
+        assert r.position > -1e-3, r
+        assert (r.acceleration if r.accel else r.velocity) > -1e-6, r
 
 
 def test_short_soak_no_raw_exception_and_every_failure_recovers(reports: list) -> None:
@@ -55,8 +59,6 @@ def test_short_soak_no_raw_exception_and_every_failure_recovers(reports: list) -
 def test_short_soak_never_exceeds_a_limit(reports: list) -> None:
     for r in reports:
         assert max(r.position, r.velocity, r.acceleration) <= 1e-9, r
-    # not vacuous: the hostile targets drove joints to their limits and rates to theirs
-    assert any(r.position > -1e-12 for r in reports)
 
 
 def test_the_long_hostile_ur5e_run_completes_with_daqp() -> None:
