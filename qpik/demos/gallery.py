@@ -9,16 +9,44 @@ them. ``--quick`` runs a smaller case (the test suite runs every script that way
 from __future__ import annotations
 
 import argparse
+import tempfile
 from pathlib import Path
 from typing import Any
 
 
+def default_plot(name: str) -> Path:
+    """Where a script saves its figure unless told: ``NAME.png`` in a ``qpik-examples``
+    folder of the system's temporary directory (never the folder it runs in, which is
+    often a checkout of qpik)."""
+    return Path(tempfile.gettempdir()) / "qpik-examples" / f"{name}.png"
+
+
+def command_line(doc: str | None, name: str) -> argparse.ArgumentParser:
+    """A script's command line: its docstring as ``--help``, ``--plot PATH`` (default
+    :func:`default_plot`; '' for none) and ``--quick``; a script may add its own options
+    before :func:`parse`."""
+    options = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    options.add_argument(
+        "--plot",
+        default=str(default_plot(name)),
+        help="where to save the figure ('' for none; default %(default)s)",
+    )
+    options.add_argument("--quick", action="store_true", help="a smaller run (for the tests)")
+    return options
+
+
+def parse(options: argparse.ArgumentParser) -> argparse.Namespace:
+    """The parsed command line (``--help`` prints and exits before anything runs); the
+    default figure's folder is made when it is used."""
+    args = options.parse_args()
+    if args.plot and args.plot == options.get_default("plot"):
+        Path(args.plot).parent.mkdir(exist_ok=True)
+    return args
+
+
 def arguments(doc: str | None, name: str) -> argparse.Namespace:
-    """``--plot PATH`` (default ``NAME.png`` here; '' for none) and ``--quick``."""
-    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--plot", default=f"{name}.png", help="where to save the figure ('' for none)")
-    parser.add_argument("--quick", action="store_true", help="a smaller run (for the tests)")
-    return parser.parse_args()
+    """``--plot`` and ``--quick``, parsed (:func:`command_line`, :func:`parse`)."""
+    return parse(command_line(doc, name))
 
 
 def figure(rows: int = 1, cols: int = 2, width: float = 10.0, height: float = 4.0) -> tuple[Any, Any]:
