@@ -95,8 +95,13 @@ _BOUND_TOL = 1e-6  # rad/s: largest backend overshoot of the first input's box t
 
 @dataclass(frozen=True)
 class Plan:
-    """A predicted motion: ``q`` (N+1, n) from the current state, ``qd`` (N, n), ``t`` (N+1)
-    the times of the states (s, from the MPC's clock)."""
+    """A predicted motion over N stages.
+
+    Attributes:
+        q (numpy.ndarray): the states, shape ``(N+1, n)``, rad or m, from the current one.
+        qd (numpy.ndarray): the inputs, shape ``(N, n)``, rad/s or m/s.
+        t (numpy.ndarray): the times of the states, shape ``(N+1,)``, s, on the MPC's clock.
+    """
 
     q: np.ndarray
     qd: np.ndarray
@@ -112,7 +117,20 @@ class MPCInfo:
     Gauss–Newton model's for rti/sqp), whether demands were cut to their floors
     (``softened``), predictions or rows ``relaxed``, the step ran out of its time budget
     (``fallback``), and the norm of each error task's error at the current state
-    (``errors``, a copy)."""
+    (``errors``, a copy).
+
+    Attributes:
+        status (str): the backend's status, and what the step had to give up.
+        iterations (int): QP iterations summed over the step's QPs (or ipopt's).
+        qps (int): the QPs solved.
+        structured (int): how many of them by the structure-exploiting path.
+        solve_time (float): the step's wall time, s.
+        cost (float): the plan's cost.
+        relaxed (bool): predictions or rows were relaxed.
+        softened (bool): demands were cut to their floors.
+        fallback (bool): the step ran out of its time budget.
+        errors (numpy.ndarray | None): one norm per error task (m or rad, as its rows).
+    """
 
     status: str = "not run"
     iterations: int = 0
@@ -248,7 +266,18 @@ class MPC:
         stages 1..N of the coming step (poses for a pose task, joint vectors for a
         posture task), or a callable of time, asked at every step for the times of
         stages 1..N. It stays in force until replaced or :meth:`clear_reference`; without
-        one, the task's own target holds over the whole horizon."""
+        one, the task's own target holds over the whole horizon.
+
+        Args:
+            task: one of this MPC's tasks, with a target.
+            targets: N targets (4×4 poses in m for a pose task, shape ``(N, 4, 4)``; joint
+                vectors of shape ``(N, n)`` for a posture task), or a function of the time
+                (s) that gives one target.
+
+        Raises:
+            InvalidInputError: not one of this MPC's tasks, a task without a target, or not N
+                valid targets.
+        """
         index = next((i for i, o in enumerate(self.stage.owners) if o is task), None)
         if index is None or not any(t is task for t in self.tasks):
             raise InvalidInputError(f"{task!r} is not one of this MPC's tasks")
@@ -260,7 +289,11 @@ class MPC:
         self._references[id(task)] = (task, index, _slice_of(task, name), values)
 
     def clear_reference(self, task: Task) -> None:
-        """Back to the task's own target over the whole horizon."""
+        """Back to the task's own target over the whole horizon.
+
+        Args:
+            task: one of this MPC's tasks.
+        """
         self._references.pop(id(task), None)
 
     def _fill_parameters(self) -> None:
@@ -278,7 +311,20 @@ class MPC:
         """The first input :math:`\\dot q_0` (rad/s or m/s) for the state ``q``.
 
         One step at a time: a call from another thread while a step runs raises
-        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
+        :class:`~qpik.ConcurrentUseError` at once and changes nothing.
+
+        Args:
+            q: the current joint positions, shape ``(n,)`` (rad or m).
+
+        Returns:
+            numpy.ndarray: :math:`\\dot q_0`, shape ``(n,)``.
+
+        Raises:
+            InvalidInputError: ``q`` has the wrong shape or is not finite.
+            InfeasibleError: the constraints admit no input.
+            SolverError: the backend failed.
+            ConcurrentUseError: another thread's step on this MPC is running.
+        """
         idle = self._idle  # one token: taking it is atomic, so two steps never overlap
         try:
             idle.pop()
