@@ -113,7 +113,7 @@ def _unreachable_example():  # type: ignore[no-untyped-def]
 def test_an_unreachable_target_brings_the_arm_to_rest(name: str) -> None:
     """3.35 m away: by default the arm gets as close as it can and stops (‖q̇‖ < 1e-3
     within 3 s of getting no closer, no sign flip in the last second); the undamped QP
-    (pink's problem) chatters at the velocity limits instead."""
+    chatters at the velocity limits instead."""
     example = _unreachable_example()
     robot = qpik.robots.BUILTIN[name]()
     rates, distances = example.run_qpik(robot)
@@ -127,14 +127,6 @@ def test_an_unreachable_target_brings_the_arm_to_rest(name: str) -> None:
     assert distances[-1] <= distances.min() + 5e-3
     undamped, _ = example.run_qpik(robot, lm_damping=0.0)
     assert example.sign_flips(undamped[-100:]) > 100
-
-
-def test_pink_chatters_or_fails_on_the_same_target() -> None:
-    pytest.importorskip("pink")
-    example = _unreachable_example()
-    for name in ("panda", "ur5e"):
-        rates, _ = example.run_pink(qpik.robots.BUILTIN[name]())
-        assert example.sign_flips(rates[-100:]) > 20, name  # (on the Panda pink stops after 0.25 s)
 
 
 class _Constant(tasks.Task):
