@@ -21,8 +21,7 @@ problem.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable, Mapping
-from types import MappingProxyType
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 import casadi as ca
@@ -70,8 +69,8 @@ class Parametrized:
                 f"{type(self).__name__}: call super().__init__(...) before self.parameter({name!r}, ...)"
             )
         if name in self._slices:
-            reserved = name in ("weight", "gain", "lm")
-            base = "; the Task base class declares weight, gain and lm" if reserved else ""
+            reserved = name in ("weight", "gain", "lm_damping")
+            base = "; the Task base class declares weight, gain and lm_damping" if reserved else ""
             raise InvalidInputError(
                 f"{type(self).__name__} already has a parameter {name!r} (declared: "
                 f"{', '.join(self._slices)}{base}): choose another name"
@@ -97,16 +96,15 @@ class Parametrized:
 
     @property
     def parameters(self) -> Mapping[str, np.ndarray]:
-        """Name → live 1-D view of each declared parameter (read-only mapping)."""
-        return MappingProxyType(self._views)
+        """Name → live 1-D view of each declared parameter (read-only mapping; a name it
+        does not hold is a KeyError saying the names it does)."""
+        return _ParameterViews(self)
 
     def _view(self, name: str) -> np.ndarray:
         try:
             return self._views[name]
         except KeyError:
-            raise InvalidInputError(
-                f"{type(self).__name__} has no parameter {name!r}; it has {', '.join(self._views) or 'none'}"
-            ) from None
+            raise InvalidInputError(_unknown(type(self).__name__, name, self._views)) from None
 
     def parameter_symbols(self, prefix: str = "p") -> tuple[ca.SX, ParameterSymbols]:
         """A fresh SX symbol of the flat array and its named slices, for building."""
@@ -182,35 +180,70 @@ class _Fresh:
         self.kind = kind
 
 
-class ScalarParameter:
-    """A public attribute stored as a one-value parameter, checked on every write.
+RENAMED = {"lm": "lm_damping", "influence": "influence_distance"}
+"""Parameter names of earlier qpik versions → their names now (their attributes' names):
+asking for an old one says what it is called."""
 
-    ``lm_damping = ScalarParameter("lm")`` on a :class:`Parametrized` class reads and
-    writes ``self.parameters["lm"]``; the owner declares the parameter in ``__init__``.
+
+def _unknown(owner: str, name: str, known: Iterable[str]) -> str:
+    """What to say when ``owner`` is asked for a parameter ``name`` it does not have."""
+    known = list(known)
+    if RENAMED.get(name) in known:
+        return f"{owner} has no parameter {name!r}: it is called {RENAMED[name]!r}, as its attribute"
+    return f"{owner} has no parameter {name!r}; it has {', '.join(known) or 'none'}"
+
+
+class _ParameterViews(Mapping[str, np.ndarray]):
+    """:attr:`Parametrized.parameters`: the owner's live views by name, read-only."""
+
+    __slots__ = ("_owner",)
+
+    def __init__(self, owner: Parametrized) -> None:
+        self._owner = owner
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        views = self._owner._views
+        try:
+            return views[name]
+        except KeyError:
+            raise KeyError(_unknown(type(self._owner).__name__, name, views)) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._owner._views)
+
+    def __len__(self) -> int:
+        return len(self._owner._views)
+
+
+class ScalarParameter:
+    """A public attribute stored as the one-value parameter of the same name, checked on
+    every write.
+
+    ``lm_damping = ScalarParameter()`` on a :class:`Parametrized` class reads and writes
+    ``self.parameters["lm_damping"]``; the owner declares the parameter in ``__init__``.
     """
 
-    def __init__(self, key: str, check: Callable[[Any, str], float] = non_negative) -> None:
-        self.key = key
+    def __init__(self, check: Callable[[Any, str], float] = non_negative) -> None:
         self.check = check
-        self.attribute = key
+        self.name = ""  # the attribute's, given by __set_name__
 
     def __set_name__(self, owner: type, name: str) -> None:
-        self.attribute = name
+        self.name = name
 
     def __get__(self, obj: Parametrized | None, owner: type) -> Any:
         if obj is None:
             return self
-        return float(obj._view(self.key)[0])
+        return float(obj._view(self.name)[0])
 
     def __set__(self, obj: Parametrized, value: Any) -> None:
-        obj._view(self.key)[0] = self.check(value, self.attribute)
+        obj._view(self.name)[0] = self.check(value, self.name)
 
 
 class GainParameter(ScalarParameter):
     """A gain in 1/s where ``None`` means 1/dt (stored as -1)."""
 
-    def __init__(self, key: str = "gain") -> None:
-        super().__init__(key, lambda value, name: -1.0 if value is None else non_negative(value, name))
+    def __init__(self) -> None:
+        super().__init__(lambda value, name: -1.0 if value is None else non_negative(value, name))
 
     def __get__(self, obj: Parametrized | None, owner: type) -> Any:
         value = super().__get__(obj, owner)
@@ -231,6 +264,8 @@ class ParameterSymbols(dict[str, ca.SX]):
         self.owner = owner
 
     def __missing__(self, name: str) -> ca.SX:
+        if RENAMED.get(name) in self:
+            raise InvalidInputError(_unknown(repr(self.owner), name, self))
         raise InvalidInputError(
             f"{self.owner!r} has no parameter {name!r} (it has {sorted(self) or 'none'}); "
             f"declare it in __init__ with self.parameter({name!r}, value)"

@@ -10,7 +10,7 @@ import qpik
 
 def test_parameters_are_declared_read_and_written_by_name() -> None:
     task = qpik.tasks.PostureTask(np.zeros(3), weight=2.0)
-    assert set(task.parameters) == {"weight", "gain", "lm", "target"}
+    assert set(task.parameters) == {"weight", "gain", "lm_damping", "target"}
     task.set_parameter("target", [1.0, 2.0, 3.0])
     np.testing.assert_array_equal(task.target, [1.0, 2.0, 3.0])
     with pytest.raises(qpik.InvalidInputError, match="target needs 3 values, got 2"):
@@ -21,6 +21,19 @@ def test_parameters_are_declared_read_and_written_by_name() -> None:
         task.set_parameter("goal", 1.0)
     with pytest.raises(qpik.InvalidInputError, match="already has a parameter 'target'"):
         task.parameter("target", 0.0)
+
+
+def test_a_parameter_is_named_as_its_attribute_and_an_old_name_says_the_new() -> None:
+    task = qpik.tasks.FrameTask(lm_damping=1e-3)
+    avoid = qpik.constraints.CollisionAvoidance(influence_distance=0.2)
+    assert task.parameters["lm_damping"][0] == task.lm_damping == 1e-3
+    assert avoid.parameters["influence_distance"][0] == avoid.influence_distance == 0.2
+    for owner, old, new in ((task, "lm", "lm_damping"), (avoid, "influence", "influence_distance")):
+        assert old not in owner.parameters
+        with pytest.raises(KeyError, match=f"it is called '{new}'"):
+            owner.parameters[old]
+        with pytest.raises(qpik.InvalidInputError, match=f"it is called '{new}'"):
+            owner.set_parameter(old, 0.1)
 
 
 def test_the_layout_is_fixed_once_a_problem_uses_it() -> None:

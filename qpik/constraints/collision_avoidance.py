@@ -101,9 +101,9 @@ class CollisionAvoidance(Constraint):
 
     fixed_after_build = ("obstacles", "self_collision", "exclude", "include", "relaxable", "max_pairs")
 
-    min_distance = ScalarParameter("min_distance")
-    influence_distance = ScalarParameter("influence")
-    gain = ScalarParameter("gain")
+    min_distance = ScalarParameter()
+    influence_distance = ScalarParameter()
+    gain = ScalarParameter()
 
     def __init__(
         self,
@@ -143,7 +143,7 @@ class CollisionAvoidance(Constraint):
             raise InvalidInputError(f"max_pairs must be a positive integer or None, got {max_pairs!r}")
         self.max_pairs = max_pairs
         self.parameter("min_distance", low)
-        self.parameter("influence", high)
+        self.parameter("influence_distance", high)
         self.parameter("gain", non_negative(gain, "gain"))
 
     def parts(self) -> tuple[Parametrized, ...]:
@@ -196,7 +196,7 @@ class CollisionAvoidance(Constraint):
         stage = None
         labels = []
         if closed:
-            slots = [self._slices[name].start for name in ("min_distance", "influence", "gain")]
+            slots = [self._slices[name].start for name in ("min_distance", "influence_distance", "gain")]
             plan = rows_function(
                 f"collide_{ctx.robot.name}",
                 ctx.robot,

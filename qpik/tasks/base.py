@@ -28,7 +28,7 @@ A new task is ten lines::
 
 Parameters (targets, extra weights) are declared in ``__init__``, after
 ``super().__init__(...)``, with ``self.parameter(name, value)`` and read while building
-as ``ctx.params[name]``; the base class's own are ``weight``, ``gain`` and ``lm``
+as ``ctx.params[name]``; the base class's own are ``weight``, ``gain`` and ``lm_damping``
 (declaring one of them again, or any before ``super().__init__``, raises
 :class:`~qpik.InvalidInputError`);
 :meth:`Task.evaluate` gives the numeric A, b, weight and error at any q, to debug a task.
@@ -129,14 +129,14 @@ class Task(Parametrized, ABC):
     """
 
     gain = GainParameter()
-    lm_damping = ScalarParameter("lm")
+    lm_damping = ScalarParameter()
 
     def __init__(
         self, weight: Any = 1.0, gain: float | None = None, lm_damping: float = 0.0, priority: int = 0
     ) -> None:
         self._init_task(weight, priority)
         self.parameter("gain", Task.gain.check(gain, "gain"))
-        self.parameter("lm", Task.lm_damping.check(lm_damping, "lm_damping"))
+        self.parameter("lm_damping", Task.lm_damping.check(lm_damping, "lm_damping"))
 
     def _init_task(self, weight: Any, priority: int) -> None:
         Parametrized.__init__(self)
@@ -250,7 +250,7 @@ class Task(Parametrized, ABC):
             )
         b = self.feedforward(ctx, e) + gain_symbol(ctx.params["gain"], ctx.dt) * e
         W = self.weights(ctx, m)
-        return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm"] * ca.dot(W * e, e), e)
+        return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm_damping"] * ca.dot(W * e, e), e)
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
         """For a preview (:meth:`qpik.MPC.set_reference`): the name of the parameter that holds

@@ -49,7 +49,7 @@ class ManipulabilityTask(RateTask):
 
     fixed_after_build = ("frame",)
 
-    gain = ScalarParameter("gain", positive)  # type: ignore[assignment]
+    gain = ScalarParameter(positive)  # type: ignore[assignment]
 
     def __init__(
         self, frame: str | None = None, weight: float = 1e-2, gain: float = 1.0, priority: int = 0
