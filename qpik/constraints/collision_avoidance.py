@@ -10,7 +10,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from qpik._checks import non_negative
+from qpik._checks import integer, non_negative
 from qpik.collision.convex import compiles
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
@@ -137,10 +137,8 @@ class CollisionAvoidance(Constraint):
         self.exclude: tuple[tuple[str, str], ...] = tuple((a, b) for a, b in exclude)
         self.include: tuple[tuple[str, str], ...] = tuple((a, b) for a, b in include)
         self.relaxable = on_infeasible == "relax"
-        if max_pairs is not None and (
-            not isinstance(max_pairs, int) or isinstance(max_pairs, bool) or max_pairs < 1
-        ):
-            raise InvalidInputError(f"max_pairs must be a positive integer or None, got {max_pairs!r}")
+        if max_pairs is not None:
+            integer(max_pairs, "max_pairs (None: no limit)", 1)
         self.max_pairs = max_pairs
         self.parameter("min_distance", low)
         self.parameter("influence_distance", high)
