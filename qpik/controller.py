@@ -58,7 +58,22 @@ _BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that 
 class StepInfo:
     """What happened in one step. ``controller.last`` gives a new one each time it is read,
     holding its own copies (``errors`` included), so a log of them keeps every step's
-    values."""
+    values.
+
+    Attributes:
+        status (str): the backend's status (of the last level solved).
+        iterations (int): the backends' iterations, summed over the levels.
+        solve_time (float): the backends' solve time, s, summed over the levels.
+        levels (int): the priority levels solved.
+        relaxed (bool): bounds or rows were relaxed to admit a solution.
+        softened (bool): rows' demands above their hard floors were cut to what the joints
+            admit.
+        errors (numpy.ndarray): each error task's ‖e‖ at the start of the step (m or rad,
+            as its rows), in the order of ``tasks``.
+        parts (numpy.ndarray): ‖e‖ of each named part (see :attr:`error_parts`).
+        part_names (tuple): ``(task, part name)`` of each entry of ``parts``.
+        tasks (tuple[Task, ...]): the error tasks, in the order of ``errors``.
+    """
 
     status: str = "not run"
     iterations: int = 0
@@ -87,7 +102,28 @@ class StepInfo:
 
 
 class Controller:
-    """Joint-rate controller: tasks and constraints → one QP (or a cascade) per step."""
+    """Joint-rate controller: tasks and constraints → one QP (or a cascade) per step.
+
+    The problem is built once, here (:mod:`qpik.problem`); :meth:`step` evaluates it and
+    solves it. With tasks at one priority it is one weighted QP; with several, a strict
+    hierarchy: each level is solved in what the higher levels leave free.
+
+    Args:
+        robot: the robot.
+        tasks: the tasks (at least one).
+        constraints: the constraints, acting at every priority level.
+        solver: the QP backend, ``"daqp"``, ``"proxsuite"``, ``"osqp"``, ``"qpoases"``,
+            ``"qpsolvers:<name>"`` or a registered one (:mod:`qpik.solvers`).
+        on_infeasible: ``"raise"`` (:class:`~qpik.InfeasibleError` when no q̇ satisfies
+            every constraint) or ``"relax"`` (skip the bounds that empty a joint's interval,
+            position limits first; widen the rows of relaxable constraints to admit q̇ = 0).
+        regularization: ε > 0, the weight of ε‖q̇‖² added to every level's QP.
+
+    Raises:
+        InvalidInputError: a bad ``on_infeasible`` or ``regularization``, no task, or a task or
+            constraint that does not build on this robot.
+        FrameNotFoundError: a task or constraint names a frame the robot lacks.
+    """
 
     def __init__(
         self,
@@ -114,26 +150,50 @@ class Controller:
 
     @property
     def tasks(self) -> tuple[Task, ...]:
+        """The tasks, in the order given."""
         return tuple(self._tasks)
 
     @property
     def constraints(self) -> tuple[Constraint, ...]:
+        """The constraints, in the order given."""
         return tuple(self._constraints)
 
     def add_task(self, task: Task) -> None:
-        """Add a task (rebuilds the problem)."""
+        """Add a task (rebuilds the problem; on failure the controller keeps its old one).
+
+        Args:
+            task: the task.
+        """
         self._compose([*self._tasks, task], self._constraints)
 
     def remove_task(self, task: Task) -> None:
-        """Remove a task (rebuilds the problem); other controllers using it are unaffected."""
+        """Remove a task (rebuilds the problem); other controllers using it are unaffected.
+
+        Args:
+            task: one of this controller's tasks.
+
+        Raises:
+            InvalidInputError: it is not one of them.
+        """
         self._compose(_without(self._tasks, task), self._constraints)
 
     def add_constraint(self, constraint: Constraint) -> None:
-        """Add a constraint (rebuilds the problem)."""
+        """Add a constraint (rebuilds the problem; on failure the controller keeps its old one).
+
+        Args:
+            constraint: the constraint.
+        """
         self._compose(self._tasks, [*self._constraints, constraint])
 
     def remove_constraint(self, constraint: Constraint) -> None:
-        """Remove a constraint (rebuilds the problem)."""
+        """Remove a constraint (rebuilds the problem).
+
+        Args:
+            constraint: one of this controller's constraints.
+
+        Raises:
+            InvalidInputError: it is not one of them.
+        """
         self._compose(self._tasks, _without(self._constraints, constraint))
 
     def _compose(self, tasks: list[Task], constraints: list[Constraint]) -> None:
@@ -148,6 +208,7 @@ class Controller:
 
     @property
     def solver(self) -> str:
+        """The backend's name; writing another swaps the backend (the problem is kept)."""
         return self._solver_name
 
     @solver.setter
@@ -199,7 +260,22 @@ class Controller:
         """Joint rates q̇ (rad/s or m/s) for the state ``q`` and a step of ``dt`` seconds.
 
         One step at a time: a call from another thread while a step runs raises
-        :class:`~qpik.ConcurrentUseError` at once and changes nothing."""
+        :class:`~qpik.ConcurrentUseError` at once and changes nothing.
+
+        Args:
+            q: the current joint positions, shape ``(n,)`` (rad or m).
+            dt: the step, s (> 0).
+
+        Returns:
+            numpy.ndarray: q̇, shape ``(n,)``, finite and within the joint bounds.
+
+        Raises:
+            InvalidInputError: ``q`` has the wrong shape or is not finite, ``dt`` is not
+                positive, or a task needs a target that was never set.
+            InfeasibleError: no q̇ satisfies the constraints (naming the rows that conflict).
+            SolverError: the backend failed.
+            ConcurrentUseError: another thread's step on this controller is running.
+        """
         idle = self._idle  # one token: taking it is atomic, so two steps never overlap
         try:
             idle.pop()
