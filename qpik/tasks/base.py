@@ -43,7 +43,7 @@ from __future__ import annotations
 import weakref
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -52,9 +52,7 @@ from qpik._checks import finite_array, integer, joint_vector, positive
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import GainParameter, Parametrized, ScalarParameter, gain_symbol
-
-if TYPE_CHECKING:
-    from qpik.robot import Robot
+from qpik.robot import Robot
 
 
 @dataclass(frozen=True)
