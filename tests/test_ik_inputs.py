@@ -4,11 +4,13 @@ build, solves from several threads at once."""
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import numpy as np
 import pytest
 
 import qpik
+from qpik.ik.dls import DampedLeastSquares
 from qpik.ik.solve import METHODS
 
 
@@ -106,3 +108,27 @@ def test_solves_from_four_threads_equal_the_serial_ones(arm: qpik.Robot, method:
             np.testing.assert_allclose(found[i].q, result.q, atol=1e-6)
         else:
             np.testing.assert_array_equal(found[i].q, result.q)
+
+
+def test_a_registered_method_solves_and_unregistered_is_unknown_again(arm: qpik.Robot) -> None:
+    calls: list[int] = []
+
+    def counted(target: Any, tol: float, constraints: Any) -> Any:
+        calls.append(1)
+        return DampedLeastSquares(target, tol, constraints)
+
+    T = arm.fk(arm.q_neutral + 0.2)
+    qpik.ik.register_method("counted", qpik.ik.IKMethod(counted, iterations=25))
+    try:
+        result = qpik.solve_ik(arm, T, method="counted", timeout=None, restarts=3, seed=0)
+        reference = qpik.solve_ik(arm, T, method="dls", timeout=None, restarts=3, seed=0)
+        assert calls == [1] and result.success and result.method == "counted"
+        np.testing.assert_array_equal(result.q, reference.q)
+        with pytest.raises(qpik.InvalidInputError, match="only method='qp' takes constraints"):
+            qpik.solve_ik(arm, T, method="counted", constraints=[qpik.constraints.JointVelocityLimits()])
+        with pytest.raises(qpik.InvalidInputError, match="cannot register"):
+            qpik.ik.register_method("dls", qpik.ik.IKMethod(counted, iterations=1))
+    finally:
+        qpik.ik.unregister_method("counted")
+    with pytest.raises(qpik.InvalidInputError, match="method must be one of"):
+        qpik.solve_ik(arm, T, method="counted")

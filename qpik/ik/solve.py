@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -22,10 +23,55 @@ from qpik.ik.result import IKResult
 from qpik.ik.target import Target
 from qpik.robot import Robot
 
-METHODS = ("dls", "newton", "qp", "direct")
-ITERATED = ("dls", "newton")  # their compiled iteration checks the target itself
-ITERATIONS = {"dls": 25, "newton": 30, "qp": 30, "direct": 500}  # per attempt, by default
 MAX_RESTARTS = 100  # without a time limit, unless restarts= says how many
+
+
+class Solver(Protocol):
+    """One IK solve's workspace: attempts from given starts, then released."""
+
+    def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt: ...
+
+    def release(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class IKMethod:
+    """An entry of the IK registry: ``make(target, tol, constraints)`` builds the
+    :class:`Solver` of one solve; ``iterations`` is an attempt's default iteration budget;
+    ``checks_target``: its first compiled call refuses a target with a NaN or an inf
+    itself (otherwise :func:`solve_ik` checks it first); ``takes_constraints``: it
+    enforces constraints beyond the joint limits."""
+
+    make: Callable[[Target, float, Sequence[Constraint]], Solver]
+    iterations: int
+    checks_target: bool = False
+    takes_constraints: bool = False
+
+
+_REGISTRY: dict[str, IKMethod] = {
+    "dls": IKMethod(DampedLeastSquares, iterations=25, checks_target=True),
+    "newton": IKMethod(IteratedJacobian, iterations=30, checks_target=True),
+    "qp": IKMethod(ConstrainedQP, iterations=30, takes_constraints=True),
+    "direct": IKMethod(DirectSearch, iterations=500),
+}
+METHODS = tuple(_REGISTRY)
+"""The IK methods qpik ships (:func:`register_method` adds others)."""
+
+
+def register_method(name: str, method: IKMethod) -> None:
+    """Make ``solve_ik(..., method=name)`` (and the batch's) solve with ``method``."""
+    if not isinstance(name, str) or not name or name in METHODS:
+        raise InvalidInputError(f"cannot register an IK method named {name!r}")
+    if not isinstance(method, IKMethod):
+        raise InvalidInputError(f"method must be an IKMethod, got {method!r}")
+    _REGISTRY[name] = method
+
+
+def unregister_method(name: str) -> None:
+    """Undo :func:`register_method`: ``method=name`` is unknown again."""
+    if name in METHODS or name not in _REGISTRY:
+        raise InvalidInputError(f"no IK method {name!r} was registered")
+    del _REGISTRY[name]
 
 
 def solve_ik(
@@ -55,7 +101,8 @@ def solve_ik(
     the limits; an unreachable pose gives ``success=False`` with the best q found.
     ``method``: ``"dls"`` (:mod:`qpik.ik.dls`, the default), ``"newton"``
     (:mod:`qpik.ik.newton`), ``"qp"`` (:mod:`qpik.ik.qp`, the only one that takes
-    ``constraints``) or ``"direct"`` (:mod:`qpik.ik.direct`).
+    ``constraints``), ``"direct"`` (:mod:`qpik.ik.direct`) or one added with
+    :func:`register_method`. (Twelve parameters: the public API's, as DESIGN gives it.)
 
     Args:
         robot: the robot.
@@ -63,7 +110,7 @@ def solve_ik(
             rotation is ignored.
         frame: the frame to place (default the tip).
         q0: the first start, shape ``(n,)`` (rad or m).
-        method: ``"dls"``, ``"newton"``, ``"qp"`` or ``"direct"``.
+        method: ``"dls"``, ``"newton"``, ``"qp"``, ``"direct"`` or a registered name.
         position_only: reach the position alone.
         tol: > 0, the success tolerance, m for position and rad for orientation.
         max_iterations: the iteration budget of one attempt (default the method's).
@@ -82,19 +129,16 @@ def solve_ik(
     """
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a qpik Robot, got {robot!r}")
-    if method not in METHODS:
-        raise InvalidInputError(f"method must be one of {METHODS}, got {method!r}")
-    if constraints and method != "qp":
-        raise InvalidInputError(f"only method='qp' takes constraints; {method!r} enforces the joint limits")
+    entry = _method(method, constraints)
     tol = positive(tol, "tol")
     limit = _restarts(restarts, timeout)
     budget_time = math.inf if timeout is None else positive(timeout, "timeout")
-    budget = ITERATIONS[method] if max_iterations is None else int(positive(max_iterations, "max_iterations"))
+    budget = entry.iterations if max_iterations is None else int(positive(max_iterations, "max_iterations"))
     # every method refuses a NaN or an inf anywhere in the target or q0 before it iterates
-    # (an InvalidInputError): here, or in the first compiled call of dls and newton
-    goal = Target(robot, target, frame, position_only, checked=method not in ITERATED)
+    # (an InvalidInputError): here, or in its own first compiled call
+    goal = Target(robot, target, frame, position_only, checked=not entry.checks_target)
     q = robot.q_neutral if q0 is None else vector_fast(q0, (robot.n,), "q0")  # each attempt clips it
-    solver = _SOLVERS[method](goal, tol, constraints or ())
+    solver = entry.make(goal, tol, constraints or ())
     try:
         # the clock starts once the method is built (compiled, or loaded, and warmed up):
         # a first solve's compilation counts neither against the timeout nor in the time
@@ -115,22 +159,19 @@ def solve_ik(
     )
 
 
-class _Method(Protocol):
-    def attempt(self, q: np.ndarray, deadline: float, max_iterations: int) -> Attempt: ...
-
-    def release(self) -> None: ...
-
-
-_SOLVERS: dict[str, Callable[[Target, float, Sequence[Constraint]], _Method]] = {
-    "dls": DampedLeastSquares,
-    "newton": IteratedJacobian,
-    "qp": ConstrainedQP,
-    "direct": DirectSearch,
-}
+def _method(name: str, constraints: Sequence[Constraint] | None) -> IKMethod:
+    """The registry's entry ``name``, checked to take the ``constraints`` given."""
+    entry = _REGISTRY.get(name) if isinstance(name, str) else None
+    if entry is None:
+        raise InvalidInputError(f"method must be one of {tuple(_REGISTRY)}, got {name!r}")
+    if constraints and not entry.takes_constraints:
+        takers = " or ".join(repr(key) for key, found in _REGISTRY.items() if found.takes_constraints)
+        raise InvalidInputError(f"only method={takers} takes constraints; {name!r} enforces the joint limits")
+    return entry
 
 
 def _attempts(
-    solver: _Method,
+    solver: Solver,
     goal: Target,
     q: np.ndarray,
     deadline: float,
