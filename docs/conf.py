@@ -71,10 +71,9 @@ autodoc_default_options = {"members": True, "show-inheritance": True}
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"
 autodoc_typehints_description_target = "documented_params"
-autodoc_class_signature = "separated"
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
-napoleon_use_rtype = False
+napoleon_use_rtype = True  # a Returns type as "Return type", which autodoc then does not repeat
 napoleon_attr_annotations = True
 napoleon_use_ivar = True  # a class's attributes as one field list, not one entry each
 

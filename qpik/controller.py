@@ -88,8 +88,8 @@ class StepInfo:
 
     @property
     def error_parts(self) -> dict[Task, dict[str, float]]:
-        """The norm of each named part of the tasks' errors (:meth:`Task.error_parts`): a pose
-        task's ``{"position": m, "orientation": rad}``, over its rows of nonzero weight."""
+        """The norm of each named part of the tasks' errors (:meth:`Task.error_parts`), such as a
+        pose task's ``{"position": m, "orientation": rad}``, over its rows of nonzero weight."""
         found: dict[Task, dict[str, float]] = {}
         for (task, name), value in zip(self.part_names, self.parts, strict=False):
             found.setdefault(task, {})[name] = float(value)

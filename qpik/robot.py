@@ -363,13 +363,13 @@ class Robot:
 
     @property
     def geometry(self) -> tuple[LinkGeometry, ...]:
-        """The collision model: shapes attached to frames (see :meth:`attach`). Controllers
+        """The collision model, shapes attached to frames (see :meth:`attach`). Controllers
         read it when they are built."""
         return tuple(self._geometry)
 
     @property
     def missing_geometry(self) -> Mapping[str, tuple[str, ...]]:
-        """The links whose URDF shapes could not be loaded (read-only): link name → the mesh
+        """The links whose URDF shapes could not be loaded (read-only), link name → the mesh
         files, as the URDF names them. Empty when the model is complete."""
         return types.MappingProxyType(dict(self._missing))
 
@@ -453,7 +453,7 @@ class Robot:
 
     @property
     def symbolic(self) -> SymbolicChain:
-        """The symbolic (CasADi SX) kinematics: ``pose(frame)``, ``jacobian(frame, offset)``."""
+        """The symbolic (CasADi SX) kinematics, ``pose(frame)`` and ``jacobian(frame, offset)``."""
         if self._symbolic is None:
             with self._building:  # one chain, whichever thread asks first
                 if self._symbolic is None:

@@ -159,7 +159,7 @@ class Task(Parametrized, ABC):
 
     @property
     def weight(self) -> Any:
-        """The weight: a float, or an array with one value per error row."""
+        """The weight, a float or an array with one value per error row (live)."""
         w = self._view("weight")
         return float(w[0]) if w.size == 1 else w.copy()
 

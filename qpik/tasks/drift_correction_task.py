@@ -39,7 +39,7 @@ class DriftCorrectionTask(Task):
 
     @property  # type: ignore[override]
     def gain(self) -> None:
-        """Fixed at 1/dt (``None``): the term is the error after the step."""
+        """Always ``None`` (1/dt), so that the term is the error after the step."""
         return None
 
     @property
