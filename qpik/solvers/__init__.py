@@ -86,7 +86,7 @@ def _workspace(name: str) -> QPSolver:
     if not isinstance(name, str):
         raise InvalidInputError(f"solver must be a name, got {name!r}")
     if name.startswith("qpsolvers:"):
-        from qpik.solvers.qpsolvers_solver import QpsolversSolver
+        from qpik.solvers.qpsolvers_solver import QpsolversSolver  # (loads qpsolvers: when asked for)
 
         return QpsolversSolver(name.partition(":")[2])
     if name in _REGISTERED:
