@@ -1,6 +1,6 @@
 """qpik's layers, read from its source: no import cycles, the library imports nothing from
-the application code above it (the demos and the command line), and the abstract QP backend
-knows no concrete backend.
+the application code above it (the demos, and above them the command line), and the
+abstract QP backend knows no concrete backend.
 
 The graph is read with :mod:`ast` from every file of the package, so an import inside a
 function or under ``TYPE_CHECKING`` counts as much as one at the top: hiding a cycle in a
@@ -18,7 +18,7 @@ import qpik
 from qpik.solvers import BACKENDS
 
 PACKAGE = Path(qpik.__file__).parent
-APPLICATION = ("qpik.demos", "qpik.cli")  # the layer above the library
+LAYERS = ("qpik.demos", "qpik.cli")  # above the library, each above the one before
 ABSTRACT_BACKEND = "qpik.solvers.base"
 
 Graph = Mapping[str, frozenset[str]]
@@ -92,8 +92,10 @@ def _reachable(graph: Graph, start: str) -> set[str]:
     return seen
 
 
-def _in_application(module: str) -> bool:
-    return any(module == layer or module.startswith(layer + ".") for layer in APPLICATION)
+def _layer(module: str) -> int:
+    """0 for the library, then 1, 2, ... for the packages of LAYERS."""
+    above = [k for k, layer in enumerate(LAYERS, 1) if module == layer or module.startswith(layer + ".")]
+    return above[0] if above else 0
 
 
 _HIDDEN = """
@@ -131,15 +133,16 @@ def test_no_import_cycles() -> None:
     assert cycle is None, "import cycle: " + " -> ".join(cycle or ())
 
 
-def test_the_library_imports_nothing_from_the_application() -> None:
+def test_no_layer_imports_one_above_it() -> None:
+    """The library imports nothing from the demos or the CLI, the demos nothing from the CLI."""
     upward = [
         f"{module} imports {name}"
         for module in sorted(GRAPH)
-        if not _in_application(module)
         for name in sorted(GRAPH[module])
-        if _in_application(name)
+        if _layer(name) > _layer(module)
     ]
-    assert not upward, "; ".join(upward) + " (the demos and the CLI sit above the library)"
+    assert not upward, "; ".join(upward) + " (the library < qpik.demos < qpik.cli)"
+    assert {_layer(module) for module in GRAPH} == {0, 1, 2}  # each layer has modules
 
 
 def test_the_abstract_backend_knows_no_concrete_backend() -> None:
