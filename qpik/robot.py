@@ -94,13 +94,16 @@ class Robot:
         n (int): the number of joints.
         joint_names (tuple[str, ...]): the joints' names, base to tip.
         frame_names (tuple[str, ...]): every named frame of the chain.
-        q_min, q_max (numpy.ndarray): position limits, shape ``(n,)``, rad (revolute) or
-            m (prismatic); read-only (:meth:`with_limits` changes them).
+        q_min (numpy.ndarray): lower position limits, shape ``(n,)``, rad (revolute) or
+            m (prismatic); read-only, like every limit (:meth:`with_limits` changes them).
+        q_max (numpy.ndarray): upper position limits, shape ``(n,)``, rad or m.
         v_max (numpy.ndarray): velocity limits, shape ``(n,)``, rad/s or m/s.
         a_max (numpy.ndarray): acceleration limits, shape ``(n,)``, rad/s² or m/s².
         q_neutral (numpy.ndarray): the neutral configuration, shape ``(n,)``.
         tip (str): the default frame.
-        name, dh, convention: as given (``dh`` and ``convention`` for a DH robot only).
+        name (str): as given.
+        dh (tuple | None): the DH rows of a DH robot.
+        convention (str | None): the DH convention of a DH robot.
     """
 
     def __init__(

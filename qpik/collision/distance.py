@@ -46,7 +46,8 @@ class Contact:
 
     Attributes:
         distance (casadi.SX): the signed distance, m (negative: penetration depth).
-        point_a, point_b (casadi.SX): the witness points on a and b, 3×1, m.
+        point_a (casadi.SX): the witness point on a, 3×1, m.
+        point_b (casadi.SX): the witness point on b, 3×1, m.
         normal (casadi.SX): the unit normal from a to b, 3×1.
     """
 
@@ -297,7 +298,8 @@ class Distance:
 
     Attributes:
         distance (float): the signed distance, m (negative: penetration depth).
-        point_a, point_b (numpy.ndarray): the witness points on a and b, shape ``(3,)``, m.
+        point_a (numpy.ndarray): the witness point on a, shape ``(3,)``, m.
+        point_b (numpy.ndarray): the witness point on b, shape ``(3,)``, m.
         normal (numpy.ndarray): the unit normal from a to b, shape ``(3,)``.
     """
 

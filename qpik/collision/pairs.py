@@ -80,9 +80,11 @@ class PairDistance(Distance):
 
     Attributes:
         distance (float): the signed distance, m.
-        point_a, point_b (numpy.ndarray): the witness points, shape ``(3,)``, world frame, m.
+        point_a (numpy.ndarray): the witness point on a, shape ``(3,)``, world frame, m.
+        point_b (numpy.ndarray): the witness point on b, shape ``(3,)``, world frame, m.
         normal (numpy.ndarray): the unit normal from a to b, shape ``(3,)``.
-        a, b (str): the two shapes' names.
+        a (str): the first shape's name.
+        b (str): the second shape's name.
     """
 
     a: str = ""

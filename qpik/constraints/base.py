@@ -75,9 +75,11 @@ class ConstraintRows:
     :math:`l \le C\dot q \le u` (rad/s or m/s for the bounds; each row in its own unit).
 
     Attributes:
-        lb, ub: bounds on the joint rates, n×1 each (±inf where a joint is not bounded), or None.
+        lb: lower bounds on the joint rates, n×1 (-inf where a joint is not bounded), or None.
+        ub: upper bounds on the joint rates, n×1 (inf where a joint is not bounded), or None.
         C: the rows, r×n, or None.
-        l, u: the rows' lower and upper values, r×1 each (or a number), or None.
+        l: the rows' lower values, r×1 (or a number), or None.
+        u: the rows' upper values, r×1 (or a number), or None.
         labels: an optional name per row, for error messages.
         stage (StagedRows | None): rows from a compiled function of their own (then ``C``,
             ``l``, ``u`` stay None).

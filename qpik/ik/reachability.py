@@ -28,7 +28,9 @@ class ReachabilityMap:
     """A reachability map over a grid of voxels.
 
     Attributes:
-        x, y, z (numpy.ndarray): the voxel centres along each axis, 1-D each, m.
+        x (numpy.ndarray): the voxel centres along x, 1-D, m.
+        y (numpy.ndarray): the voxel centres along y, 1-D, m.
+        z (numpy.ndarray): the voxel centres along z, 1-D, m.
         fraction (numpy.ndarray): shape ``(len(x), len(y), len(z))``, the share of the
             targets reached in each voxel, in [0, 1].
         manipulability (numpy.ndarray): the same shape, the mean Yoshikawa index of the
