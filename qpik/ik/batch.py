@@ -66,8 +66,8 @@ class BatchResult:
     iterations: np.ndarray
 
 
-# in a worker: what was unpickled so far, by the digest of its bytes (in the process that
-# runs the batch: its own robot and options, which forked workers find already built)
+# in a worker: what was unpickled so far (or handed over at its start), by the digest of
+# its bytes
 _SHARED: dict[bytes, Any] = {}
 # a test hook: called in the worker with the first target index of each chunk (a hook that
 # kills its own worker stands for a lost machine)
@@ -86,20 +86,47 @@ def _shared(blob: bytes) -> Any:
     return found
 
 
-def _chunk(
-    model: bytes,
-    settings: bytes,
-    targets: np.ndarray,
-    first: int,
-    seed: int | None,
-    hook: Callable[[int], None] | None = None,
+def _hand_over(ready: dict[bytes, Any]) -> None:
+    """A worker's start in a pool of the batch's own: the robot and options by the digests
+    of their bytes (forked, the batch's own objects, compiled already, not copies)."""
+    _SHARED.update(ready)
+
+
+class _Work:
+    """What every chunk of one batch solves with: the robot and the options, pickled as
+    they travel to a worker, and in the process that made them the objects themselves (a
+    pool of threads solves with them, unpickling nothing)."""
+
+    def __init__(self, robot: Robot, options: dict[str, Any]) -> None:
+        self.blobs = (pickle.dumps(robot), pickle.dumps(options))
+        self._objects: tuple[Robot, dict[str, Any]] | None = (robot, options)
+
+    def ready(self) -> dict[bytes, Any]:
+        """The objects by the digests of their bytes, for :func:`_hand_over`."""
+        assert self._objects is not None
+        return {hashlib.sha256(b).digest(): o for b, o in zip(self.blobs, self._objects, strict=True)}
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"blobs": self.blobs}  # a worker gets the bytes alone
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.blobs, self._objects = state["blobs"], None
+
+    def __call__(
+        self, targets: np.ndarray, first: int, seed: int | None, hook: Callable[[int], None] | None = None
+    ) -> np.ndarray:
+        """Rows [q..., success, position error, orientation error, iterations] for targets
+        ``first``, ``first + 1``, …"""
+        if hook is not None:
+            hook(first)
+        robot, options = self._objects or (_shared(self.blobs[0]), _shared(self.blobs[1]))
+        return _solved_rows(robot, options, targets, first, seed)
+
+
+def _solved_rows(
+    robot: Robot, options: dict[str, Any], targets: np.ndarray, first: int, seed: int | None
 ) -> np.ndarray:
-    """Rows [q..., success, position error, orientation error, iterations] for targets
-    ``first``, ``first + 1``, … of the robot pickled as ``model``, with the options pickled
-    as ``settings``."""
-    if hook is not None:
-        hook(first)
-    robot, options = _shared(model), _shared(settings)
+    """:meth:`_Work.__call__`'s rows, target ``first + i`` solved with the seed ``seed + first + i``."""
     n = robot.n
     rows = np.empty((len(targets), n + 4))
     for i, T in enumerate(targets):
@@ -173,17 +200,9 @@ def solve_ik_batch(
     solve_ik(robot, poses[0], **options) if M else None  # bad options fail here, not in a worker
     workers = os.cpu_count() or 1
     size = integer(chunk_size or max(1, min(500, -(-M // (4 * workers)))), "chunk_size", 1)
-    blobs = (pickle.dumps(robot), pickle.dumps(options))
-    keys = [hashlib.sha256(blob).digest() for blob in blobs]
-    # a pool's workers fork from this process after this line, so they find this robot
-    # (already compiled) and these options, instead of unpickling and building them
-    _SHARED.update(zip(keys, (robot, options), strict=True))
     starts = list(range(0, M, size))
-    try:
-        solved = _solve_chunks(executor, starts, blobs, poses, size, seed, progress and M >= PROGRESS_FROM)
-    finally:
-        for key in keys:
-            _SHARED.pop(key, None)
+    work = _Work(robot, options)
+    solved = _solve_chunks(executor, starts, work, poses, size, seed, progress and M >= PROGRESS_FROM)
     n = robot.n
     data = np.full((M, n + 4), np.nan)
     data[:, n], data[:, n + 3] = 0.0, 0.0
@@ -207,25 +226,30 @@ def solve_ik_batch(
 def _solve_chunks(
     executor: Executor | None,
     starts: list[int],
-    blobs: tuple[bytes, bytes],
+    work: _Work,
     poses: np.ndarray,
     size: int,
     seed: int | None,
     bar: bool,
 ) -> dict[int, np.ndarray]:
     """The rows of each chunk solved, by its first index: every chunk on ``executor`` (a
-    process pool of our own when None), then the chunks whose worker was lost once more,
-    on a fresh pool (or the same executor while it takes work)."""
+    process pool of our own when None, its workers handed the batch's robot and options as
+    they start), then the chunks whose worker was lost once more, on a fresh pool (or the
+    same executor while it takes work)."""
     solved: dict[int, np.ndarray] = {}
     meter = _meter(len(poses)) if bar else None
     pending = starts
     try:
         for again in (False, True):
             own = executor is None or (again and _broken(executor))
-            pool: Executor = ProcessPoolExecutor(os.cpu_count() or 1) if own else executor  # type: ignore[assignment]
+            pool: Executor = (
+                ProcessPoolExecutor(os.cpu_count() or 1, initializer=_hand_over, initargs=(work.ready(),))
+                if own
+                else executor  # type: ignore[assignment]
+            )
             chunks = {first: poses[first : first + size] for first in pending}
             try:
-                pending = _round(pool, chunks, blobs, seed, solved, meter)
+                pending = _round(pool, chunks, work, seed, solved, meter)
             finally:
                 if own:
                     pool.shutdown(wait=True, cancel_futures=True)
@@ -240,14 +264,14 @@ def _solve_chunks(
 def _round(
     pool: Executor,
     chunks: dict[int, np.ndarray],
-    blobs: tuple[bytes, bytes],
+    work: _Work,
     seed: int | None,
     solved: dict[int, np.ndarray],
     meter: Any,
 ) -> list[int]:
     """Submit every chunk to ``pool`` and write the rows of those solved into ``solved`` (in
     order, for the progress bar); the first indices of the chunks whose worker was lost."""
-    futures = {first: _submit(pool, blobs, targets, first, seed) for first, targets in chunks.items()}
+    futures = {first: _submit(pool, work, targets, first, seed) for first, targets in chunks.items()}
     lost = []
     for first, future in futures.items():
         rows = _result(future)
@@ -261,11 +285,11 @@ def _round(
 
 
 def _submit(
-    pool: Executor, blobs: tuple[bytes, bytes], targets: np.ndarray, first: int, seed: int | None
+    pool: Executor, work: _Work, targets: np.ndarray, first: int, seed: int | None
 ) -> Future[np.ndarray] | BaseException:
     """The chunk's future, or what the executor raised instead (a broken pool)."""
     try:
-        return pool.submit(_chunk, blobs[0], blobs[1], targets, first, seed, _chunk_hook)
+        return pool.submit(work, targets, first, seed, _chunk_hook)
     except (BrokenExecutor, RuntimeError) as exc:  # broken, or shut down
         return exc
 
