@@ -129,10 +129,10 @@ def rigid_transform(value: Any, name: str, tol: float = RIGID_TOL) -> np.ndarray
     only a failing matrix is examined in numpy, to say what is wrong with it.
     """
     T = vector_fast(value, (4, 4), name)
-    check = _transform_checker()
-    check.inputs[0][...] = T.reshape(-1)
-    check.trigger()
-    if check.outputs["error"].item() <= tol * tol and math.isfinite(check.outputs["sum"].item()):
+    checker = _transform_checker()
+    checker.inputs[0][...] = T.reshape(-1)
+    checker.trigger()
+    if checker.outputs["error"].item() <= tol * tol and math.isfinite(checker.outputs["sum"].item()):
         return T
     finite_array(T, name)
     if not np.allclose(T[3], (0.0, 0.0, 0.0, 1.0), atol=tol):
@@ -148,10 +148,10 @@ def rigid_transforms(values: Any, name: str, count: int, tol: float = RIGID_TOL)
     T = np.asarray(values, dtype=float)
     if T.shape != (count, 4, 4):
         raise InvalidInputError(f"{name} must be {count} poses of 4×4, got shape {np.shape(values)}")
-    check = _transforms_checker(count)
-    check.inputs[0][...] = T.reshape(count, 16)
-    check.trigger()
-    error, total = check.outputs["error"].reshape(-1), check.outputs["sum"].reshape(-1)
+    checker = _transforms_checker(count)
+    checker.inputs[0][...] = T.reshape(count, 16)
+    checker.trigger()
+    error, total = checker.outputs["error"].reshape(-1), checker.outputs["sum"].reshape(-1)
     bad = np.flatnonzero(~((error <= tol * tol) & np.isfinite(total)))
     if bad.size:
         rigid_transform(T[bad[0]], f"{name}[{bad[0]}]", tol)

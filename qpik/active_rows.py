@@ -13,9 +13,9 @@ closest pairs) are kept; the other rows are always packed.
 
 The packing is one small C function (compiled and cached like the problems, per row
 count, and loaded as a CasADi function, so that a step calls it the way it calls the
-compiled problem: ~0.45 µs for 231 rows here, where the same in numpy calls takes
-~13 µs, and ~0.7 µs less than through ctypes when other code runs between steps);
-without a compiler, or with a limit, numpy does it.
+compiled problem: a small fraction of what the same in numpy calls costs, and less
+than through ctypes when other code runs between steps); without a compiler, or with a
+limit, numpy does it.
 """
 
 from __future__ import annotations

@@ -143,7 +143,7 @@ class Controller:
         self._constraints = list(constraints)
         self._solver_name = solver
         self._shape = (robot.n,)
-        self._idle = [True]  # the step's token (see step)
+        self._idle = [True]  # the step's token: taken by a step, so that two never overlap
         self._rebuild()
 
     # -- composition --------------------------------------------------------------------------

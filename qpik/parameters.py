@@ -224,7 +224,7 @@ class ScalarParameter:
     """
 
     def __init__(self, check: Callable[[Any, str], float] = non_negative) -> None:
-        self.check = check
+        self.validated = check  # the value to store, or InvalidInputError naming the attribute
         self.name = ""  # the attribute's, given by __set_name__
 
     def __set_name__(self, owner: type, name: str) -> None:
@@ -236,7 +236,7 @@ class ScalarParameter:
         return float(obj._view(self.name)[0])
 
     def __set__(self, obj: Parametrized, value: Any) -> None:
-        obj._view(self.name)[0] = self.check(value, self.name)
+        obj._view(self.name)[0] = self.validated(value, self.name)
 
 
 class GainParameter(ScalarParameter):

@@ -190,7 +190,7 @@ class Problem:
         self.numeric = _numeric_blocks(built)
         self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
         # each stage's count of pairs in contact, and the numpy rows' flag: while one is
-        # nonzero, those rows read qd_prev (see restage)
+        # nonzero, those rows read qd_prev, so a new command has them evaluated again
         self.contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
         self.contacts += [self.numeric_contact] if self.numeric else []
         self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]

@@ -203,7 +203,12 @@ def solve_ik_batch(
     starts = list(range(0, M, size))
     work = _Work(robot, options)
     solved = _solve_chunks(executor, starts, work, poses, size, seed, progress and M >= PROGRESS_FROM)
-    n = robot.n
+    return _collected(solved, starts, size, M, robot.n)
+
+
+def _collected(solved: dict[int, np.ndarray], starts: list[int], size: int, M: int, n: int) -> BatchResult:
+    """The rows of the chunks solved (by their first index) as one result, or a
+    :class:`~qpik.BatchError` carrying it when chunks are missing."""
     data = np.full((M, n + 4), np.nan)
     data[:, n], data[:, n + 3] = 0.0, 0.0
     for first, rows in solved.items():

@@ -21,7 +21,8 @@ from qpik.ik.iteration import Attempt
 from qpik.ik.target import Target
 from qpik.robot import Robot
 
-# per robot, frame and mode: the first function built, and the free ones (see qpik.ik.iteration)
+# per robot, frame and mode: the first function built, and the free ones (a solve takes
+# one and gives it back, so that solves in several threads never share buffers)
 _CACHE: weakref.WeakKeyDictionary[
     Robot, dict[tuple[str, bool], tuple[CompiledFunction, list[CompiledFunction]]]
 ] = weakref.WeakKeyDictionary()

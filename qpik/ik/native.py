@@ -1,8 +1,8 @@
 """An IK attempt's whole loop in C: the compiled iteration called from a C loop, so one
 attempt is one call from Python.
 
-An iteration costs about 2 µs of arithmetic; called from Python through CasADi's
-buffers it costs 3 µs plus ~2.5 µs of loop (the tests and the copy of the next q), so
+Called from Python through CasADi's buffers, an iteration costs more in the call and
+the loop around it (the tests and the copy of the next q) than in its arithmetic, so
 a 10-iteration solve spent more than half its time outside the arithmetic. Here the
 loop of :meth:`qpik.ik.iteration.IterativeMethod.attempt` is written once more in C,
 beside CasADi's generated code for the iteration, with the same tests in the same

@@ -182,7 +182,7 @@ def _attempts(
     """Attempts from ``q``, then from random seeds, until one converges, ``limit`` restarts
     were made or the clock passes ``deadline``: the best attempt, the iterations of all and
     the restarts."""
-    rng: np.random.Generator | None = None  # made on the first restart (it costs ~30 µs)
+    rng: np.random.Generator | None = None  # made on the first restart (costly next to a solve)
     best: Attempt | None = None
     iterations, attempts = 0, 0
     while True:

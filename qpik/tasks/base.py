@@ -133,8 +133,8 @@ class Task(Parametrized, ABC):
         self, weight: Any = 1.0, gain: float | None = None, lm_damping: float = 0.0, priority: int = 0
     ) -> None:
         self._init_task(weight, priority)
-        self.parameter("gain", Task.gain.check(gain, "gain"))
-        self.parameter("lm_damping", Task.lm_damping.check(lm_damping, "lm_damping"))
+        self.parameter("gain", Task.gain.validated(gain, "gain"))
+        self.parameter("lm_damping", Task.lm_damping.validated(lm_damping, "lm_damping"))
 
     def _init_task(self, weight: Any, priority: int) -> None:
         Parametrized.__init__(self)
