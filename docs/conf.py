@@ -78,8 +78,19 @@ napoleon_attr_annotations = True
 napoleon_use_ivar = True  # a class's attributes as one field list, not one entry each
 
 myst_heading_anchors = 3
-# a guide page is one of the README's "## " sections, so its title is an H2
-suppress_warnings = ["myst.header"]
+# a guide page is one of the README's "## " sections, so its title is an H2; and the README
+# may link to files of the repository (examples/, benchmarks/) that the HTML does not hold
+suppress_warnings = ["myst.header", "myst.xref_missing"]
 
 html_theme = "furo"
 html_title = f"qpik {release}"
+
+
+def _skip_tuple_fields(app, what, name, obj, skip, options):
+    """A named tuple's fields are in its Attributes list, not one "Alias for field" entry each."""
+    doc = getattr(obj, "__doc__", None) or ""
+    return True if doc.startswith("Alias for field number") else skip
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_tuple_fields)
