@@ -21,7 +21,16 @@ class InvalidInputError(QpikError, ValueError):
 
 
 class FrameNotFoundError(QpikError, KeyError):
-    """A frame name that the robot does not have; the message lists the known ones."""
+    """A frame name that the robot does not have; the message lists the known ones.
+
+    Args:
+        frame: the name asked for.
+        known: the robot's frame names.
+
+    Attributes:
+        frame: the name asked for.
+        known (tuple[str, ...]): the robot's frame names.
+    """
 
     def __init__(self, frame: object, known: Iterable[str]) -> None:
         self.frame = frame
@@ -33,7 +42,15 @@ class FrameNotFoundError(QpikError, KeyError):
 
 
 class InfeasibleError(QpikError):
-    """The constraints admit no joint velocity; ``conflicts`` names the rows that clash."""
+    """The constraints admit no joint velocity; ``conflicts`` names the rows that clash.
+
+    Args:
+        message: what failed.
+        conflicts: the constraints, joints or rows involved.
+
+    Attributes:
+        conflicts (tuple[str, ...]): the constraints, joints or rows involved.
+    """
 
     def __init__(self, message: str, conflicts: Iterable[str] = ()) -> None:
         self.conflicts = tuple(conflicts)
@@ -59,8 +76,18 @@ class CacheWarning(UserWarning):
 class BatchError(QpikError):
     """An IK batch lost workers twice (a chunk's worker died, and again on a fresh pool):
     ``unsolved`` holds the indices of the targets left unsolved, ``results`` the whole
-    :class:`~qpik.ik.batch.BatchResult` with the solved rows filled in (the others NaN and
-    not successful)."""
+    :class:`~qpik.ik.BatchResult` with the solved rows filled in (the others NaN and
+    not successful).
+
+    Args:
+        message: what was lost.
+        unsolved: the indices of the targets left unsolved.
+        results: the batch's :class:`~qpik.ik.BatchResult`.
+
+    Attributes:
+        unsolved: the indices of the targets left unsolved, shape ``(k,)``.
+        results (BatchResult): the solved rows filled in.
+    """
 
     def __init__(self, message: str, unsolved: Any, results: Any) -> None:
         super().__init__(message)
