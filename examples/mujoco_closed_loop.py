@@ -13,7 +13,6 @@ comes back as error that the frame task corrects. Needs the ``sim`` extra (MuJoC
 
 from __future__ import annotations
 
-import argparse
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -50,15 +49,9 @@ def simulated_arm(robot: qpik.Robot, actuators: str) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--actuators", choices=("velocity", "position"), default="velocity")
-    parser.add_argument(
-        "--plot", default="mujoco_closed_loop.png", help="where to save the figure ('' for none)"
-    )
-    parser.add_argument("--quick", action="store_true", help="one second instead of one lap and a half")
-    args = parser.parse_args()
+    options = gallery.command_line(__doc__, "mujoco_closed_loop")  # --quick: one second, not 1.5 laps
+    options.add_argument("--actuators", choices=("velocity", "position"), default="velocity")
+    args = gallery.parse(options)
     try:
         import mujoco
     except ImportError:

@@ -67,5 +67,6 @@ axes[0, 1].semilogy(t, np.maximum(hand_error[:, 0], 1e-16), label="hand position
 axes[0, 1].semilogy(t, np.maximum(hand_error[:, 1], 1e-16), label="hand orientation error (rad)")
 axes[0, 1].semilogy(t, np.linalg.norm(elbow - elbow[0], axis=1), label="elbow displacement (m)")
 axes[0, 1].set_xlabel("time (s)")
+axes[0, 1].set_ylabel("distance (m) or angle (rad)")
 axes[0, 1].legend(fontsize=8)
 gallery.save(fig, "§3.0.1: self-motion of a 7-DOF arm (the elbow swings, the hand stays)", args.plot)

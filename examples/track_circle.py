@@ -1,9 +1,12 @@
 """A UR5e draws a horizontal circle while a priority-1 posture task shapes its elbow and wrist."""
 
+import argparse
+
 import numpy as np
 
 import qpik
 
+argparse.ArgumentParser(description=__doc__).parse_args()  # --help says what this does, and stops
 robot = qpik.robots.ur5e()
 dt, steps, radius, w = 0.01, 800, 0.1, 2 * np.pi / 4.0  # 10 ms steps, a lap every 4 s
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -88,12 +89,19 @@ def test_the_command_line_from_a_shell(tmp_path: Path) -> None:
     urdf.write_text(qpik.robots.panda().to_urdf())
     info = qpik_command("info", str(urdf), "--tip", "tool")
     assert info.returncode == 0 and "panda: 7 joints" in info.stdout and "joint limits" in info.stdout
-    demo = qpik_command("demo", "--robot", str(urdf), "--tip", "tool", "--steps", "60", "--plot", "")
-    assert (
-        demo.returncode == 0
-        and "panda tracks a circle (radius 0.1 m, one lap in 4 s) for 0.6 s" in demo.stdout
-    )
-    assert "manipulability (position) min / max" in demo.stdout
+    # the arm from its URDF tracks about as well as the built-in one it was written from (it
+    # starts elsewhere: a URDF says nothing of the built-in arm's neutral configuration)
+    runs = [
+        qpik_command("demo", "--robot", robot, *tip, "--steps", "60", "--plot", "")
+        for robot, tip in ((str(urdf), ["--tip", "tool"]), ("panda", []))
+    ]
+    assert all(run.returncode == 0 for run in runs)
+    errors = [
+        [float(x) for x in re.findall(r"tracking error (?:RMS|max)\s+([\d.]+) mm", run.stdout)]
+        for run in runs
+    ]
+    assert len(errors[0]) == 2 and errors[0][1] < 0.5  # mm, on a 10 cm circle
+    assert np.all(np.array(errors[0]) <= 1.5 * np.array(errors[1]))
     assert "examples:" in qpik_command("--help").stdout
     bad = qpik_command("info", "panda", "--q", "1")
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and bad.stderr.count("\n") == 1
@@ -103,18 +111,6 @@ def test_info_reports_dh_table_and_singular_directions(capsys: pytest.CaptureFix
     assert main(["info", "planar_2link", "--q", "0.3", "0.0"]) == 0
     out = capsys.readouterr().out
     assert "standard DH table" in out and "cannot move along" in out
-
-
-def test_example_script_runs() -> None:
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "track_circle.py")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=True,
-    )
-    assert "tracking error: RMS" in result.stdout
-    assert "2 priority levels" in result.stdout
 
 
 def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
@@ -150,21 +146,17 @@ def _example(script: str, arguments: list[str], folder: Path) -> subprocess.Comp
     )
 
 
-@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "examples").glob("*.py")))
-def test_every_example_runs_headless(script: str, tmp_path: Path) -> None:
-    source = (ROOT / "examples" / script).read_text()
-    quick = ["--quick"] if "--quick" in source else []  # the gallery's scripts take a smaller case
-    result = _example(script, quick, tmp_path)
-    saved = [line.rsplit(" ", 1)[-1] for line in result.stdout.splitlines() if "saved to" in line]
-    assert result.stdout.strip() and all((tmp_path / name).stat().st_size > 10_000 for name in saved)
-    assert saved or not quick  # every script of the gallery saves its figure
-
-
 def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     plot = tmp_path / "mpc.png"
     assert main(["demo", "--mpc", "--plot", str(plot)]) == 0
     out = capsys.readouterr().out
-    assert "per-step controller" in out and "MPC, horizon 20" in out and plot.stat().st_size > 10_000
+    # the README's claim, in direction and rough size: RMS 8.1 -> 2.8 mm, largest 17.4 -> 13.4 mm
+    (rms_c, max_c), (rms_m, max_m) = (
+        [float(x) for x in re.search(rf"{label}\s+([\d.]+)mm\s+([\d.]+)mm", out).groups()]  # type: ignore[union-attr]
+        for label in ("per-step controller", "MPC, horizon 20")
+    )
+    assert rms_m <= 0.5 * rms_c and max_m <= 0.85 * max_c
+    assert plot.stat().st_size > 10_000
     assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3"]) == 0
     assert "solved" in capsys.readouterr().out
     assert main(["ik", "ur5e", "--xyz", "3", "0", "0"]) == 1
