@@ -37,6 +37,20 @@ class DHRow:
 
     ``theta`` and ``d`` are offsets added to the joint variable of a revolute and a
     prismatic joint respectively. Limits bound the joint variable ``q`` itself.
+    :meth:`qpik.Robot.from_dh` also takes a row as a mapping with these names, or as a
+    tuple ``(a, alpha, d, theta[, joint[, q_min, q_max[, v_max[, a_max]]]])``.
+
+    Attributes:
+        a (float): the link length, m.
+        alpha (float): the link twist, rad.
+        d (float): the link offset, m (added to q for a prismatic joint).
+        theta (float): the joint angle offset, rad (added to q for a revolute joint).
+        joint (str): ``"revolute"`` or ``"prismatic"``.
+        q_min (float): the lower limit of q, rad or m.
+        q_max (float): the upper limit of q, rad or m.
+        v_max (float): the velocity limit, rad/s or m/s (inf for none).
+        a_max (float): the acceleration limit, rad/s² or m/s² (inf for none).
+        name (str | None): the joint's name (default ``joint1``, ``joint2``, … in order).
     """
 
     a: float
