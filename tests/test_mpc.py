@@ -141,6 +141,8 @@ def test_reference_targets_per_stage() -> None:
     poses = [_offset(robot, robot.q_neutral, (0.01 * k, 0.0, 0.0)) for k in range(1, 6)]
     mpc.set_reference(track, poses)
     mpc.step(robot.q_neutral)
+    # private on purpose: what each stage was given is the MPC's inner state, which no public
+    # attribute shows (mpc.plan shows what it did with it, checked below)
     written = mpc.stage.params[mpc.stage.owners.index(track)]
     np.testing.assert_allclose(written[1:, track._slices["target"]], np.array(poses).reshape(5, 16))
     assert mpc.plan.qd[0].any()  # the preview moved the arm although the target is here
@@ -214,26 +216,32 @@ def test_structured_path_equals_the_dense_qp() -> None:
     robot = qpik.robots.ur5e()
     start = robot.fk(robot.q_neutral)
 
-    def path(t: float) -> np.ndarray:  # a circle, previewed; at t = 0.6 s it jumps
+    def path(t: float) -> np.ndarray:  # a circle, previewed; between two steps (0.605 s) it jumps
         T = start.copy()
-        T[:3, 3] += 0.1 * np.array([0.0, np.sin(2 * t), np.cos(2 * t) - 1.0]) + (t > 0.6) * 0.1
+        T[:3, 3] += 0.1 * np.array([0.0, np.sin(2 * t), np.cos(2 * t) - 1.0]) + (t > 0.605) * 0.1
         return T
 
-    runs = {}
+    horizon, runs = 15, {}
     for structured in (True, False):
         track, tasks = _tasks(robot)
         track.set_target(path(0.0))
         limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=5.0)]
-        mpc = qpik.MPC(robot, tasks, limits, horizon=15, dt=DT, structured=structured, time_budget=None)
+        mpc = qpik.MPC(robot, tasks, limits, horizon=horizon, dt=DT, structured=structured, time_budget=None)
         mpc.set_reference(track, path)
-        q, commands, fast = robot.q_neutral.copy(), [], 0
+        q, commands, fast = robot.q_neutral.copy(), [], []
         for _ in range(120):
             qd = mpc.step(q)
-            fast += mpc.last.structured
+            fast.append(mpc.last.structured)
             commands.append(np.r_[qd, mpc.plan.qd.reshape(-1)])
             q = robot.integrate(q, qd, DT)
         runs[structured] = (np.array(commands), fast)
-    (a, structured), (b, _) = runs[True], runs[False]
+    (a, structured), (b, dense) = runs[True], runs[False]
     np.testing.assert_allclose(a[:, : robot.n], b[:, : robot.n], atol=1e-7)  # the commands
     np.testing.assert_allclose(a, b, atol=5e-5)  # the plans, to both backends' tolerance
-    assert 30 < structured < 120  # many steps took the Riccati path, the jump the dense QP
+    # not vacuous, and when each path runs follows from the path: the smooth circle, at rates
+    # far from their limits, takes the Riccati path from the first step after the start
+    # from rest until the jump enters the preview; the jump (17 cm at once, rates that must
+    # reach their limits) takes the dense QP; structured=False never takes the Riccati path
+    sees_jump = next(k for k in range(120) if (k + horizon) * DT > 0.605)
+    assert all(structured[1:sees_jump]) and not any(structured[sees_jump : sees_jump + 10])
+    assert not any(dense)
