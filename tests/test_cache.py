@@ -33,6 +33,8 @@ from tests.conftest import requires_compiler
 
 pytestmark = requires_compiler
 
+# the mode of the evaluator that answered (compiled or CasADi's VM) has no public view:
+# the probe reads it privately, as that is what a damaged cache must not change
 _PROBE = """
 import json, sys, warnings
 import qpik

@@ -81,7 +81,7 @@ def test_robot_without_jit_gives_the_same_numbers() -> None:
     q = robot.q_neutral + 0.2
     np.testing.assert_allclose(vm.fk(q), robot.fk(q), atol=1e-14)
     np.testing.assert_allclose(vm.jacobian(q), robot.jacobian(q), atol=1e-14)
-    assert vm._evaluators["tool"].run.mode == "vm"
+    assert vm._evaluators["tool"].run.mode == "vm"  # private: no public view says which code ran
 
 
 @requires_compiler

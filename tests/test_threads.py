@@ -115,10 +115,14 @@ def test_threads_that_ask_for_new_frames_at_once_share_one_compiled_function(
 
     _in_threads(work)
     assert all(np.array_equal(T, expected[frame]) for (_, frame), T in results.items())
+    # private on purpose: how many functions were compiled is what this test is about, and
+    # no public attribute counts them
     assert set(robot._prototypes) == set(frames)  # one compiled evaluator per frame
 
 
 def test_another_thread_gets_buffers_of_its_own_on_the_same_compiled_code() -> None:
+    # private on purpose: which buffers and which compiled code each thread's evaluator
+    # holds is the thread model's inside, which no public attribute shows
     robot = qpik.robots.planar_2link()
     owner_T = robot.fk([0.3, 0.4])
     seen = []
