@@ -19,7 +19,7 @@ Second order: the rows are the distance's linearisation, which a fast arm outrun
 (a capsule turning while its witness point slides along it loses distance at
 second order in the step). Each near piece is therefore also evaluated where the
 last step's rates would take the arm, :math:`q + \Delta t\,\dot q_{prev}`, against a
-moving obstacle where its twist takes it (:func:`_moving`); the part
+moving obstacle where its twist takes it (:func:`obstacle_ahead`); the part
 of that change the linearisation misses, when it closes the gap, tightens the
 piece's bound by as much (consecutive commands are close, and the term is
 quadratic in them).
@@ -53,6 +53,7 @@ from qpik.collision.mesh import Mesh
 from qpik.collision.obstacle import Obstacle
 from qpik.collision.pairs import Pair, pose
 from qpik.collision.shapes import Box, Capsule, Cylinder, HalfSpace, Shape, Sphere
+from qpik.compiled import dense_function
 from qpik.spatial import skew, so3_exp
 
 CONTACT_BAND = 0.005  # m above the minimum distance within which the second order is corrected
@@ -334,14 +335,52 @@ class _NearInputs:
 @dataclass
 class _PieceRows:
     """Each piece's row (unit), lower bound, hard floor, linearised distance a step ahead,
-    the row's scale and witness points (6: p_a, p_b), in :func:`_piece_contacts` order."""
+    the row's scale and witness points (6: p_a, p_b), in :func:`_piece_contacts` order:
+    :func:`_piece_row` of each piece's contact, CasADi expressions (SX or MX)."""
 
-    rows: list[ca.MX] = field(default_factory=list)
-    lows: list[ca.MX] = field(default_factory=list)
-    floors: list[ca.MX] = field(default_factory=list)
-    linear: list[ca.MX] = field(default_factory=list)
-    scale: list[ca.MX] = field(default_factory=list)
-    points: list[ca.MX] = field(default_factory=list)
+    rows: list[Any] = field(default_factory=list)
+    lows: list[Any] = field(default_factory=list)
+    floors: list[Any] = field(default_factory=list)
+    linear: list[Any] = field(default_factory=list)
+    scale: list[Any] = field(default_factory=list)
+    points: list[Any] = field(default_factory=list)
+
+    @staticmethod
+    def of(contacts: Sequence[Sequence[Any]], row_of: ca.Function, rest: Sequence[Any]) -> _PieceRows:
+        """The rows of the pieces whose (distance, point_a, point_b, normal) are ``contacts``;
+        ``rest`` the other inputs of ``row_of`` (J_a, o_a, J_b, o_b, T_b, twist, params, dt,
+        qd_prev)."""
+        pieces = _PieceRows()
+        for distance, point_a, point_b, normal in contacts:
+            row, low, floor, linear, scale = row_of(distance, point_a, point_b, normal, *rest)
+            pieces.rows.append(row)
+            pieces.lows.append(low)
+            pieces.floors.append(floor)
+            pieces.linear.append(linear)
+            pieces.scale.append(scale)
+            pieces.points.append(ca.vertcat(point_a, point_b))
+        return pieces
+
+    def bounds(self, kind: str, reached: Any) -> tuple[Any, Any]:
+        r"""The pieces' lower bounds and hard floors, a piece whose witness points repeat an
+        earlier piece's switched off (:func:`_unrepeated`), the bounds corrected at second
+        order from ``reached``, each piece's distance where the last command leads
+        (:math:`+\infty`: not measured): where the linearised distance a step ahead
+        overestimates it, the bound tightens by the difference per step."""
+        unrepeated = _unrepeated(kind, len(self.rows))
+        points = ca.horzcat(*self.points)
+        low = unrepeated(points, ca.vertcat(*self.lows))
+        floor = unrepeated(points, ca.vertcat(*self.floors))
+        curvature = ca.fmin(reached - ca.vertcat(*self.linear), 0.0)
+        # the second-order correction is part of the demand, not of the hard floor
+        return low - curvature / ca.vertcat(*self.scale), floor
+
+
+def in_contact_band(closest: Any, least: Any) -> Any:
+    """Whether a pair whose closest piece is ``closest`` away is within :data:`CONTACT_BAND`
+    of its minimum distance ``least``: then its pieces are also measured where the last
+    command leads (numbers or CasADi expressions)."""
+    return closest < least + CONTACT_BAND
 
 
 def _narrow(
@@ -413,28 +452,14 @@ def _near(kind: str, a: Shape, b: Shape, inputs: _NearInputs, row_of: ca.Functio
     farther, the gap closes by a share of itself per step and a second-order error
     cannot cross it."""
     found = _piece_contacts(a, inputs.size_a, inputs.T_a, b, inputs.size_b, inputs.T_b)
-    pieces = _PieceRows()
-    for distance, point_a, point_b, normal in found:
-        sides = (inputs.J_a, inputs.o_a, inputs.J_b, inputs.o_b, inputs.T_b, inputs.twist)
-        row, low, floor, linear, scale = row_of(
-            distance, point_a, point_b, normal, *sides, inputs.params, inputs.dt, inputs.qd_prev
-        )
-        pieces.rows.append(row)
-        pieces.lows.append(low)
-        pieces.floors.append(floor)
-        pieces.linear.append(linear)
-        pieces.scale.append(scale)
-        pieces.points.append(ca.vertcat(point_a, point_b))
-    unrepeated = _unrepeated(kind, len(found))
-    low = unrepeated(ca.horzcat(*pieces.points), ca.vertcat(*pieces.lows))
-    floor = unrepeated(ca.horzcat(*pieces.points), ca.vertcat(*pieces.floors))
-    contact = ca.mmin(ca.vertcat(*(c[0] for c in found))) < inputs.params[0] + CONTACT_BAND
+    rest = (inputs.J_a, inputs.o_a, inputs.J_b, inputs.o_b, inputs.T_b, inputs.twist)
+    pieces = _PieceRows.of(found, row_of, (*rest, inputs.params, inputs.dt, inputs.qd_prev))
+    contact = in_contact_band(ca.mmin(ca.vertcat(*(c[0] for c in found))), inputs.params[0])
     ahead = _reached(kind, a, b, inputs, len(found))
-    reached = ahead(contact, inputs.size_a, inputs.ahead_a, inputs.size_b, inputs.ahead_b)
-    curvature = ca.fmin(reached - ca.vertcat(*pieces.linear), 0.0)
-    # the second-order correction is part of the demand, not of the hard floor
-    lower = low - curvature / ca.vertcat(*pieces.scale)
-    return ca.Function(f"near_{kind}", inputs.all, [ca.vertcat(*pieces.rows).T, lower, contact, floor])
+    low, floor = pieces.bounds(
+        kind, ahead(contact, inputs.size_a, inputs.ahead_a, inputs.size_b, inputs.ahead_b)
+    )
+    return ca.Function(f"near_{kind}", inputs.all, [ca.vertcat(*pieces.rows).T, low, contact, floor])
 
 
 def _reached(kind: str, a: Shape, b: Shape, inputs: _NearInputs, count: int) -> ca.Function:
@@ -448,6 +473,33 @@ def _reached(kind: str, a: Shape, b: Shape, inputs: _NearInputs, count: int) -> 
         [ca.Function(f"no_ahead_{kind}", ahead, [ca.inf * ca.DM.ones(count)])],
         ca.Function(f"reached_{kind}", ahead, [reached]),
     )
+
+
+@functools.cache
+def rows_from_contacts(
+    n: int, count: int, obstacle: bool, law: RateLaw, accelerations: tuple[float, ...]
+) -> ca.Function:
+    r"""The rows of one pair of ``count`` pieces whose contacts are measured outside CasADi
+    (python-fcl's witness points, :mod:`qpik.collision.fcl_rows`), by the compiled rows'
+    own definition: each piece's :func:`_piece_row`, the repeated-piece test and the
+    second-order correction (:meth:`_PieceRows.bounds`). A :func:`~qpik.compiled.dense_function`
+    of ``d`` (count), ``points_a``, ``points_b``, ``normals`` (count × 3, row-major),
+    ``J_a``, ``J_b`` (6 × n, row-major), ``o_a``, ``o_b`` (3), ``T_b`` (4 × 4, row-major),
+    ``twist`` (6), ``params`` (3: min distance, influence, gain), ``dt``, ``qd_prev`` (n) and
+    ``reached`` (count; :math:`+\infty` where not measured) to ``C`` (count × n) and ``l``
+    (count)."""
+    sizes = {"d": count, "points_a": 3 * count, "points_b": 3 * count, "normals": 3 * count}
+    sizes |= {"J_a": 6 * n, "o_a": 3, "J_b": 6 * n, "o_b": 3, "T_b": 16, "twist": 6}
+    sizes |= {"params": 3, "dt": 1, "qd_prev": n, "reached": count}
+    x = {name: ca.SX.sym(name, size) for name, size in sizes.items()}
+    points_a, points_b, normals = (ca.reshape(x[k], 3, count) for k in ("points_a", "points_b", "normals"))
+    contacts = [(x["d"][k], points_a[:, k], points_b[:, k], normals[:, k]) for k in range(count)]
+    J_a, J_b = ca.reshape(x["J_a"], n, 6).T, ca.reshape(x["J_b"], n, 6).T  # from row-major
+    rest = (J_a, x["o_a"], J_b, x["o_b"], ca.reshape(x["T_b"], 4, 4).T, x["twist"], x["params"], x["dt"])
+    kind = f"measured_{count}" + ("_obstacle" if obstacle else "")
+    pieces = _PieceRows.of(contacts, _piece_row(kind, n, obstacle, law, accelerations), (*rest, x["qd_prev"]))
+    low, _ = pieces.bounds(kind, x["reached"])
+    return dense_function(f"qpik_{kind}_rows", list(x.values()), {"C": ca.vertcat(*pieces.rows), "l": low})
 
 
 @dataclass(frozen=True)
@@ -571,11 +623,11 @@ def rows_function(
         parameter_count,
         room_function(name, robot, shapes, accelerations),
         len(limits) == n and all(np.isfinite(limits)),
-        _moving(name, obstacles),
+        obstacle_ahead(name, obstacles),
     )
 
 
-def _moving(name: str, obstacles: Sequence[Obstacle]) -> ca.Function:
+def obstacle_ahead(name: str, obstacles: Sequence[Obstacle]) -> ca.Function:
     r"""``(obstacle array, dt)`` → the obstacle's pose a step ahead, moved by its twist
     :math:`[v; \omega]`: :math:`R' = \exp(\Delta t\,[\omega]_\times) R`, :math:`p' = p + \Delta t\,v`
     (what the second-order correction measures a moving obstacle's pairs against)."""

@@ -4,22 +4,19 @@ from __future__ import annotations
 
 import functools
 import weakref
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 
 from qpik._checks import integer, non_negative
-from qpik.collision.convex import compiles
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
-from qpik.collision.geometry import LinkGeometry
-from qpik.collision.mesh import mesh_distance
+from qpik.collision.fcl_rows import FclRows
 from qpik.collision.obstacle import Obstacle
-from qpik.collision.pairs import Pair, PairDistances, closed_form, collision_pairs, placed
-from qpik.collision.screening import CONTACT_BAND, NO_LIMIT, bounding_radius, point_row_of, rows_function
-from qpik.collision.shapes import Capsule, Sphere
+from qpik.collision.pairs import Pair, PairDistances, collision_pairs, measured
+from qpik.collision.screening import NO_LIMIT, rows_function
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows, StagedRows
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
@@ -187,12 +184,12 @@ class CollisionAvoidance(Constraint):
     def build(self, ctx: BuildContext) -> ConstraintRows:
         pairs = self.pairs(ctx.robot)
         # compiled: closed forms, and convex shapes through compiled GJK where C compiles
-        closed = [p for p in pairs if closed_form(p) or compiles(p.a.shape, p.b.shape)]
-        numeric = [p for p in pairs if not (closed_form(p) or compiles(p.a.shape, p.b.shape))]
+        closed = [p for p in pairs if measured(p)]
+        numeric = [p for p in pairs if not measured(p)]
         if not pairs:
             return ConstraintRows()
         stage = None
-        labels = []
+        accelerations = ctx.limits.get("a_max", ())
         if closed:
             slots = [self._slices[name].start for name in ("min_distance", "influence_distance", "gain")]
             plan = rows_function(
@@ -203,125 +200,34 @@ class CollisionAvoidance(Constraint):
                 slots,
                 self.parameter_count,
                 _rate,
-                ctx.limits.get("a_max", ()),
+                accelerations,
             )
             owners = (self, *self.obstacles)
             native = functools.partial(native_rows, plan)
             stage = StagedRows(plan.function, owners, native, split=(plan.prelude, plan.rest))
-            labels = [
-                f"{pair.name}{f' ({piece})' if piece else ''}"
-                for pair in closed
-                for piece in piece_names(pair.a.shape, pair.b.shape)
-            ]
-        rows = self._numeric_rows(ctx.robot, numeric) if numeric else None
-        labels += [
+        rows = self._numeric_rows(ctx.robot, numeric, accelerations) if numeric else None
+        labels = [  # the staged rows, then the numeric ones
             f"{pair.name}{f' ({piece})' if piece else ''}"
-            for pair in numeric
+            for pair in (*closed, *numeric)
             for piece in piece_names(pair.a.shape, pair.b.shape)
         ]
         return ConstraintRows(stage=stage, numeric=rows, labels=labels, limit=self.max_pairs)
 
-    def _numeric_rows(self, robot: Any, pairs: list[Pair]) -> NumericRows:
-        """Rows for the pairs without a closed form (meshes, cylinders, two boxes), from
-        python-fcl's witness points and the compiled Jacobians, written at every step:
-        one per piece (the closest points, and each capsule end against the other shape,
-        as :func:`~qpik.collision.distance.pieces`), the same damper law as the compiled
-        rows, and the same second-order correction within
-        :data:`~qpik.collision.screening.CONTACT_BAND` of contact."""
-        d, params, dt = ca.SX.sym("d"), ca.SX.sym("params", 3), ca.SX.sym("dt")
-        # the demand of the same law (numpy rows have no separate floor; no braking term)
-        law = {
-            side: ca.Function("law", [d, params, dt], [_rate(d, params, dt, ca.SX(NO_LIMIT), side)[1]])
-            for side in (False, True)
-        }
-        split = [_numeric_pieces(p) for p in pairs]
-        offsets = np.cumsum([0] + [len(x) for x in split])
-        normals = np.tile([0.0, 0.0, 1.0], (int(offsets[-1]), 1))  # kept through contact (d = 0)
+    def _numeric_rows(self, robot: Any, pairs: list[Pair], accelerations: Sequence[float]) -> NumericRows:
+        """Rows for the pairs nothing compiled measures (:mod:`qpik.collision.fcl_rows`:
+        python-fcl's witness points, the compiled rows' definition), written at every step."""
 
-        def point_row(item: LinkGeometry, q: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
-            J = robot.jacobian(q, item.frame)
-            origin = robot.fk(q, item.frame)[:3, 3]
-            return np.asarray(point_row_of(normal, point, J, origin)).ravel()  # type: ignore[arg-type]
+        def values() -> np.ndarray:
+            return np.array([self.min_distance, self.influence_distance, self.gain])
 
-        def fill(
-            q: np.ndarray, step: float, qd: np.ndarray, C: np.ndarray, l: np.ndarray, u: np.ndarray
-        ) -> bool:
-            C[...], l[...], u[...] = 0.0, -np.inf, np.inf
-            values = np.array([self.min_distance, self.influence_distance, self.gain])
-            touching = False
-            ahead_q = q + step * qd
-            for pair, parts, start in zip(pairs, split, offsets, strict=False):
-                T_a, T_b = placed(robot, pair.a, q), placed(robot, pair.b, q)
-                gap = np.linalg.norm(T_b[:3, 3] - T_a[:3, 3])
-                if gap - bounding_radius(pair.a.shape) - bounding_radius(pair.b.shape) >= values[1]:
-                    continue
-                seen: list[tuple[np.ndarray, np.ndarray]] = []
-                for k, part in enumerate(parts, start=int(start)):
-                    distance, p_a, p_b = _measure(pair, part, T_a, T_b)
-                    repeated = any(np.abs(p_a - a).sum() + np.abs(p_b - b).sum() < 1e-4 for a, b in seen)
-                    seen.append((p_a, p_b))
-                    if distance >= values[1] or repeated:
-                        continue
-                    if np.linalg.norm(p_b - p_a) > 1e-6:
-                        normals[k] = (p_b - p_a) / np.linalg.norm(p_b - p_a)
-                    n = normals[k]
-                    row = -point_row(pair.a, q, p_a, n)
-                    if isinstance(pair.b, Obstacle):
-                        twist = pair.b.twist
-                        approach = float(n @ (twist[:3] + np.cross(twist[3:], p_b - T_b[:3, 3])))
-                    else:
-                        row, approach = row + point_row(pair.b, q, p_b, n), 0.0
-                    size = float(np.linalg.norm(row))
-                    if size <= 1e-9:
-                        continue
-                    least = float(law[isinstance(pair.b, Obstacle)](distance, values, step)) - approach
-                    if distance < values[0] + CONTACT_BAND:  # second order, as the compiled rows
-                        touching = True
-                        reached = _measure(
-                            pair, part, placed(robot, pair.a, ahead_q), placed(robot, pair.b, ahead_q)
-                        )[0]
-                        least -= min(reached - distance - step * float(row @ qd), 0.0) / step
-                    C[k], l[k] = row / size, least / size
-            return touching
-
-        return NumericRows(int(offsets[-1]), fill)
+        rows = FclRows(robot, pairs, values, _rate, accelerations)
+        return NumericRows(rows.count, rows.fill)
 
     def __repr__(self) -> str:
         return (
             f"CollisionAvoidance(obstacles={[o.name for o in self.obstacles]}, "
             f"self_collision={self.self_collision}, min_distance={self.min_distance:g})"
         )
-
-
-Piece = tuple[str, float]  # ("", 0) the closest points; ("a" or "b", ±1) a capsule end
-
-
-def _numeric_pieces(pair: Pair) -> list[Piece]:
-    """The pieces of a pair for python-fcl, in :func:`~qpik.collision.distance.piece_names`
-    order."""
-    pieces: list[Piece] = [("", 0.0)]
-    for side, shape in (("a", pair.a.shape), ("b", pair.b.shape)):
-        if isinstance(shape, Capsule):
-            pieces += [(side, -1.0), (side, 1.0)]
-    return pieces
-
-
-def _measure(
-    pair: Pair, piece: Piece, T_a: np.ndarray, T_b: np.ndarray
-) -> tuple[float, np.ndarray, np.ndarray]:
-    """python-fcl's distance and witness points of one piece at poses T_a, T_b."""
-    side, sign = piece
-    a, b = pair.a.shape, pair.b.shape
-    if side:
-        rod = a if side == "a" else b
-        assert isinstance(rod, Capsule)
-        T = (T_a if side == "a" else T_b).copy()
-        T[:3, 3] += sign * 0.5 * rod.length * T[:3, 2]
-        if side == "a":
-            a, T_a = Sphere(rod.radius), T
-        else:
-            b, T_b = Sphere(rod.radius), T
-    return mesh_distance(a, T_a, b, T_b)
 
 
 def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: bool) -> tuple[ca.SX, ca.SX]:
