@@ -70,9 +70,9 @@ def test_settings_that_are_parameters_reach_the_next_step() -> None:
             name: value for klass in reversed(type(item).__mro__) for name, value in vars(klass).items()
         }
         for name, descriptor in descriptors.items():
-            if not isinstance(descriptor, ScalarParameter) or descriptor.key not in item.parameters:
+            if not isinstance(descriptor, ScalarParameter) or name not in item.parameters:
                 continue
-            view = item.parameters[descriptor.key]
+            view = item.parameters[name]  # a ScalarParameter's parameter is named as its attribute
             setattr(item, name, 0.5)
             assert view[0] == 0.5 and np.shares_memory(view, item.bind())
             checked += 1
