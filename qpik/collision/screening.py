@@ -567,43 +567,15 @@ def rows_function(
     distance) uses the lower of the two. With ``accelerations``, every pair's influence
     distance grows by the room the arm needs to brake, from the last command
     (:attr:`RowsPlan.room`, :func:`~qpik.collision.braking.room_function`)."""
-    chain, n = robot.symbolic, robot.n
+    n = robot.n
     robot_shapes = {id(p.a): p.a for p in pairs} | {
         id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
     }
     shapes: list[LinkGeometry] = list(robot_shapes.values())
-    obstacle_params = [ca.SX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
-    poses = {id(s): pose(chain, s) for s in shapes}
-    poses |= {id(o): pose(chain, o, p[:16]) for o, p in zip(obstacles, obstacle_params, strict=True)}
     frames = sorted({s.frame for s in shapes}, key=robot.frame_names.index)
-    screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
-    step, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", n)
-    kinematics = ca.Function(
-        f"{name}_kinematics",
-        [chain.q, *obstacle_params],
-        [  # dense, so that the calls below pass pointers instead of projecting
-            ca.densify(x)
-            for x in (
-                *(chain.pose(f) for f in frames),
-                *chain.joint_axes(),
-                ca.vertcat(*screens) if screens else ca.SX(0, 1),  # (only what they read is kept)
-            )
-        ],
-    )
-    axes, origins, point = ca.SX.sym("axes", 3, n), ca.SX.sym("origins", 3, n), ca.SX.sym("p", 3)
-    jacobians = [
-        ca.Function(
-            f"{name}_jacobian{i}", [axes, origins, point], [chain.jacobian_from(f, axes, origins, point)]
-        )
-        for i, f in enumerate(frames)
-    ]
-    T_frame = ca.SX.sym("T_frame", 4, 4)
-    placing = [
-        ca.Function(f"{name}_place{i}", [T_frame], [T_frame @ ca.DM(s.offset)]) for i, s in enumerate(shapes)
-    ]
-    framed = ca.Function("framed", [chain.q], [chain.pose(f) for f in frames])
-    ahead = framed.call([chain.q + step * qd_prev])
-    leading = ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
+    kinematics = _kinematics(name, robot.symbolic, shapes, frames, pairs, obstacles)
+    jacobians, placing = _jacobians(name, robot.symbolic, frames), _placings(name, shapes)
+    leading = _frames_ahead(name, robot.symbolic, frames)
     cache: dict[Any, Narrow] = {}
     limits = tuple(float(a) for a in accelerations)
     narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, limits, cache) for p in pairs]
@@ -625,6 +597,62 @@ def rows_function(
         len(limits) == n and all(np.isfinite(limits)),
         obstacle_ahead(name, obstacles),
     )
+
+
+def _kinematics(
+    name: str,
+    chain: Any,
+    shapes: Sequence[LinkGeometry],
+    frames: Sequence[str],
+    pairs: Sequence[Pair],
+    obstacles: Sequence[Obstacle],
+) -> ca.Function:
+    """(q, *obstacle arrays) → each frame's pose, the joints' world axes and points on them,
+    and each pair's lower bound (:attr:`RowsPlan.kinematics`)."""
+    obstacle_params = [ca.SX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
+    poses = {id(s): pose(chain, s) for s in shapes}
+    poses |= {id(o): pose(chain, o, p[:16]) for o, p in zip(obstacles, obstacle_params, strict=True)}
+    screens = [_lower_bound(p.a.shape, poses[id(p.a)], p.b.shape, poses[id(p.b)]) for p in pairs]
+    return ca.Function(
+        f"{name}_kinematics",
+        [chain.q, *obstacle_params],
+        [  # dense, so that the calls below pass pointers instead of projecting
+            ca.densify(x)
+            for x in (
+                *(chain.pose(f) for f in frames),
+                *chain.joint_axes(),
+                ca.vertcat(*screens) if screens else ca.SX(0, 1),  # (only what they read is kept)
+            )
+        ],
+    )
+
+
+def _jacobians(name: str, chain: Any, frames: Sequence[str]) -> list[ca.Function]:
+    """For each frame, (axes, points, p) → the Jacobian (6×n) of the point p moving with it."""
+    n = chain.q.numel()
+    axes, origins, point = ca.SX.sym("axes", 3, n), ca.SX.sym("origins", 3, n), ca.SX.sym("p", 3)
+    return [
+        ca.Function(
+            f"{name}_jacobian{i}", [axes, origins, point], [chain.jacobian_from(f, axes, origins, point)]
+        )
+        for i, f in enumerate(frames)
+    ]
+
+
+def _placings(name: str, shapes: Sequence[LinkGeometry]) -> list[ca.Function]:
+    """For each shape, its frame's pose → the shape's pose."""
+    T_frame = ca.SX.sym("T_frame", 4, 4)
+    return [
+        ca.Function(f"{name}_place{i}", [T_frame], [T_frame @ ca.DM(s.offset)]) for i, s in enumerate(shapes)
+    ]
+
+
+def _frames_ahead(name: str, chain: Any, frames: Sequence[str]) -> ca.Function:
+    """(q, dt, qd_prev) → each frame's pose where the last command leads."""
+    step, qd_prev = ca.SX.sym("dt"), ca.SX.sym("qd_prev", chain.q.numel())
+    framed = ca.Function("framed", [chain.q], [chain.pose(f) for f in frames])
+    ahead = framed.call([chain.q + step * qd_prev])
+    return ca.Function(f"{name}_ahead", [chain.q, step, qd_prev], [ca.densify(x) for x in ahead])
 
 
 def obstacle_ahead(name: str, obstacles: Sequence[Obstacle]) -> ca.Function:
@@ -659,28 +687,57 @@ def _composed(prelude: ca.Function, rest: ca.Function) -> ca.Function:
     return ca.Function(rest.name(), inputs, rest.call([*inputs, kin]), [x.name() for x in inputs], names)
 
 
+@dataclass(frozen=True)
+class _Placed:
+    """The MX graph's kinematics: each robot shape's pose now and where the last command
+    leads (by the shape's id), each frame's origin and Jacobian, each pair's lower bound."""
+
+    pose: dict[int, ca.MX]
+    ahead: dict[int, ca.MX]
+    origin: dict[str, ca.MX]
+    jacobian: dict[str, ca.MX]
+    screen: ca.MX
+
+    @staticmethod
+    def of(plan: RowsPlan, kin: ca.MX, q: ca.MX, dt: ca.MX, qd: ca.MX) -> _Placed:
+        """From the prelude's vector ``kin`` (and ``q``, ``dt``, ``qd_prev`` for the poses ahead)."""
+        kinematics, frames = plan.kinematics, plan.frames
+        sizes = [kinematics.nnz_out(i) for i in range(kinematics.n_out())]
+        pieces = ca.vertsplit(kin, [0, *np.cumsum(sizes).tolist()])
+        out = [ca.reshape(x, *kinematics.size_out(i)) for i, x in enumerate(pieces)]
+        count = len(frames)
+        frame_pose = dict(zip(frames, out[:count], strict=True))
+        frame_ahead = dict(zip(frames, plan.ahead.call([q, dt, qd]), strict=True))
+        axes, points = out[count], out[count + 1]
+        origin = {f: frame_pose[f][:3, 3] for f in frames}
+        return _Placed(
+            {id(s): plan.placing[i](frame_pose[s.frame]) for i, s in enumerate(plan.shapes)},
+            {id(s): plan.placing[i](frame_ahead[s.frame]) for i, s in enumerate(plan.shapes)},
+            origin,
+            {f: plan.jacobians[i](axes, points, origin[f]) for i, f in enumerate(frames)},
+            out[-1],
+        )
+
+    def side(self, shape: LinkGeometry) -> list[ca.MX]:
+        """A robot shape's pose, its frame's Jacobian and origin, and its pose ahead."""
+        return [
+            self.pose[id(shape)],
+            self.jacobian[shape.frame],
+            self.origin[shape.frame],
+            self.ahead[id(shape)],
+        ]
+
+
 def _mx_rest(plan: RowsPlan) -> ca.Function:
     """The rows as one MX function of ``(q, dt, qd_prev, params, *obstacles, kinematics)``
     (the prelude's vector): each pair's switch."""
-    n, shapes, frames, obstacles = plan.n, plan.shapes, plan.frames, plan.obstacles
+    n, obstacles = plan.n, plan.obstacles
     q, dt, qd = ca.MX.sym("q", n), ca.MX.sym("dt"), ca.MX.sym("qd_prev", n)
     own = ca.MX.sym("params", plan.parameter_count)
     others = [ca.MX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
     kinematics = plan.kinematics
-    sizes = [kinematics.nnz_out(i) for i in range(kinematics.n_out())]
-    kin = ca.MX.sym("kinematics", sum(sizes))
-    pieces = ca.vertsplit(kin, [0, *np.cumsum(sizes).tolist()])
-    out = [ca.reshape(x, *kinematics.size_out(i)) for i, x in enumerate(pieces)]
-    ahead = plan.ahead.call([q, dt, qd])
-    count = len(frames)
-    frame_pose = dict(zip(frames, out[:count], strict=True))
-    frame_ahead = dict(zip(frames, ahead, strict=True))
-    pose_of = {id(s): plan.placing[i](frame_pose[s.frame]) for i, s in enumerate(shapes)}
-    ahead_of = {id(s): plan.placing[i](frame_ahead[s.frame]) for i, s in enumerate(shapes)}
-    axes, points = out[count], out[count + 1]
-    origin_of = {f: frame_pose[f][:3, 3] for f in frames}
-    jacobian_of = {f: plan.jacobians[i](axes, points, origin_of[f]) for i, f in enumerate(frames)}
-    screen = out[-1]
+    kin = ca.MX.sym("kinematics", sum(kinematics.nnz_out(i) for i in range(kinematics.n_out())))
+    placed = _Placed.of(plan, kin, q, dt, qd)
     params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
     room = plan.room(qd, dt)  # braking room beyond the influence distance
@@ -688,32 +745,17 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(plan.pairs):
         influence = params[1] + room
-        near = screen[k] < influence
+        near = placed.screen[k] < influence
         least = params[0] if p.floor is None else ca.fmin(params[0], p.floor)
         own_params = ca.vertcat(least, influence, params[2])
-        a = p.a
-        a_side = [
-            ca.DM(dimensions(a.shape)),
-            pose_of[id(a)],
-            jacobian_of[a.frame],
-            origin_of[a.frame],
-            ahead_of[id(a)],
-        ]
+        a_side = [ca.DM(dimensions(p.a.shape)), *placed.side(p.a)]
         b_size = ca.DM(dimensions(p.b.shape))
         if isinstance(p.b, Obstacle):
             data = others[which[id(p.b)]]
             placed_b = ca.reshape(data[:16], 4, 4).T  # the obstacle pose is stored row-major
             b_side = [b_size, placed_b, zeros6n, zeros3, plan.moving(data, dt), data[16:22]]
         else:
-            b = p.b
-            b_side = [
-                b_size,
-                pose_of[id(b)],
-                jacobian_of[b.frame],
-                origin_of[b.frame],
-                ahead_of[id(b)],
-                zeros6,
-            ]
+            b_side = [b_size, *placed.side(p.b), zeros6]
         C, l, touching, floor = plan.narrow[k].pair(near, *a_side, *b_side, own_params, dt, qd)  # type: ignore[call-overload]
         rows.append(C)
         lows.append(l)
