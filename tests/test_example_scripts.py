@@ -61,7 +61,10 @@ def _avoid_obstacle(out: str) -> None:
     )
     assert box >= 10.0 - 0.1 and itself >= 10.0 - 0.1
     ends = _numbers(r"([\d.]+) mm", out.split("end of each target:")[1].splitlines()[0])
-    assert ends[0] < 1.0 and ends[2] < 1.0
+    nearest = _numbers(r"([\d.]+) mm", out.split("IK solution puts the hand:")[1].splitlines()[0])
+    assert ends[0] < 1.0 and ends[2] < 1.0 and len(nearest) == len(ends)
+    for k, end in enumerate(ends, start=1):  # a target not reached is said to be in reach or not
+        assert end < 1.0 or f"target {k} is {'within' if nearest[k - 1] < 1.0 else 'out of'} reach" in out
 
 
 def _mpc_preview(out: str) -> None:

@@ -119,7 +119,10 @@ def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
     plot = tmp_path / "obstacle.png"
     assert main(["demo", "--scene", "obstacle", "--steps", "400", "--plot", str(plot)]) == 0
     out = capsys.readouterr().out
-    assert "minimum distance held at every step" in out and "watched pairs" in out
+    box, itself = (
+        float(re.search(rf"closest to {what}:\s+([\d.]+) mm", out).group(1)) for what in ("the box", "itself")
+    )  # type: ignore[union-attr]
+    assert box >= 10.0 - 0.1 and itself >= 10.0 - 0.1  # mm: the constraint's 1 cm
     assert plot.stat().st_size > 10_000
 
 
@@ -131,6 +134,9 @@ def test_obstacle_example_reaches_the_free_targets() -> None:
     ends = run.error.reshape(4, -1)[:, -1]
     assert ends[0] < 1e-3 and ends[2] < 1e-3  # the free targets are reached
     assert run.to_box.min() < run.min_distance + 1e-3  # and the box was pressed against
+    # every target can be reached keeping the distance (a collision-free IK solution exists),
+    # so a target the controller ends far from is one it could not find its way to
+    assert np.all(run.reachable <= 1e-3)
 
 
 def _example(script: str, arguments: list[str], folder: Path) -> subprocess.CompletedProcess[str]:

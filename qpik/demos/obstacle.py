@@ -6,7 +6,12 @@ lightly) follows targets placed behind and beside a box; a
 :class:`~qpik.constraints.CollisionAvoidance` keeps every capsule of the arm at least
 ``min_distance`` from the box and from the arm's other links; joint position and
 velocity limits hold. The run records the distance to the box, the closest
-self-distance, the tracking error and the time of every step.
+self-distance, the tracking error and the time of every step, and for each target
+whether the hand can be there at all without coming closer than ``min_distance``: the
+position error of the best solution of :func:`qpik.solve_ik` under the same collision
+constraint (``method="qp"``, a fixed budget of restarts). A target that is within reach
+but not reached is one the controller, which only descends step by step, cannot go
+around the box to.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from qpik import spatial
 from qpik.collision import Box, Obstacle, PairDistances
 from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
 from qpik.controller import Controller
+from qpik.ik import solve_ik
 from qpik.robot import Robot
 from qpik.robots import panda
 from qpik.tasks import FrameTask, PostureTask
@@ -41,6 +47,7 @@ class ObstacleRun:
     error: np.ndarray  # m, hand position error
     step_time: np.ndarray  # s, wall time of Controller.step
     pairs: int  # watched pairs
+    reachable: np.ndarray  # m, per target: how close a collision-free IK solution puts the hand
 
 
 def run_obstacle(steps_per_target: int = 300, dt: float = 0.01, min_distance: float = 0.01) -> ObstacleRun:
@@ -66,6 +73,7 @@ def run_obstacle(steps_per_target: int = 300, dt: float = 0.01, min_distance: fl
             error = float(np.linalg.norm(robot.fk(q)[:3, 3] - np.array(target)))
             rows.append((float(on_box.values(q).min()), float(on_self.values(q).min()), error, elapsed))
     data = np.array(rows)
+    reachable = [_nearest_collision_free(robot, box, target, min_distance) for target in TARGETS]
     return ObstacleRun(
         robot,
         min_distance,
@@ -75,12 +83,27 @@ def run_obstacle(steps_per_target: int = 300, dt: float = 0.01, min_distance: fl
         data[:, 2],
         data[:, 3],
         len(avoid.pairs(robot)),
+        np.array(reachable),
     )
+
+
+def _nearest_collision_free(
+    robot: Robot, box: Obstacle, target: tuple[float, ...], min_distance: float
+) -> float:
+    """How far from ``target`` (m) the best IK solution that keeps ``min_distance`` from the
+    box and between the arm's links puts the hand (0 when the target is within reach)."""
+    avoid = CollisionAvoidance([box], self_collision=True, min_distance=min_distance)
+    pose = spatial.translation(np.array(target))
+    result = solve_ik(
+        robot, pose, method="qp", constraints=[avoid], position_only=True, timeout=None, restarts=20, seed=0
+    )
+    return 0.0 if result.success else float(result.position_error)
 
 
 def report(run: ObstacleRun) -> str:
     """A plain-text summary of a run."""
     micro = 1e6 * run.step_time
+    ends = run.error.reshape(len(TARGETS), -1)[:, -1]
     held = run.to_box.min() >= run.min_distance - 1e-4 and run.to_self.min() >= run.min_distance - 1e-4
     lines = [
         f"{run.robot.name} reaching behind a box: {run.t.size} steps, {run.pairs} watched pairs",
@@ -88,8 +111,32 @@ def report(run: ObstacleRun) -> str:
         f"(min_distance {run.min_distance * 1e3:.0f} mm)",
         f"  closest to itself:   {run.to_self.min() * 1e3:.2f} mm",
         f"  minimum distance {'held' if held else 'NOT held'} at every step",
-        "  hand error at the end of each target: "
-        + ", ".join(f"{e * 1e3:.1f} mm" for e in run.error.reshape(len(TARGETS), -1)[:, -1]),
+        "  hand error at the end of each target: " + ", ".join(f"{e * 1e3:.1f} mm" for e in ends),
+        "  nearest a collision-free IK solution puts the hand: "
+        + ", ".join(f"{e * 1e3:.1f} mm" for e in run.reachable),
+        *_verdicts(run, ends),
         f"  step time: median {np.median(micro):.1f} µs, p99 {np.percentile(micro, 99):.1f} µs",
     ]
     return "\n".join(lines)
+
+
+def _verdicts(run: ObstacleRun, ends: np.ndarray) -> list[str]:
+    """A line for each target the hand did not reach (1 mm): out of reach, or not reached."""
+    clearance = f"{run.min_distance * 1e3:.0f} mm"
+    per_target = run.to_box.reshape(len(TARGETS), -1)[:, -1]
+    lines = []
+    for k, (end, nearest, to_box) in enumerate(zip(ends, run.reachable, per_target, strict=True), start=1):
+        if end <= 1e-3:
+            continue
+        if nearest > 1e-3:
+            lines.append(
+                f"  target {k} is out of reach keeping {clearance}: the hand can come {nearest * 1e3:.1f} mm "
+                f"close; the controller ended {end * 1e3:.1f} mm away"
+            )
+        else:
+            where = "against the box, " if to_box <= run.min_distance + 1e-3 else ""
+            lines.append(
+                f"  target {k} is within reach keeping {clearance}, but not reached: the controller, "
+                f"which only descends step by step, ended {where}{end * 1e3:.1f} mm short"
+            )
+    return lines
