@@ -84,7 +84,7 @@ class Level:
 
 
 @dataclass(frozen=True)
-class _Bounds:
+class Bounds:
     """The constraints' bounds, combined, and the constraints that gave them."""
 
     lb: Expr
@@ -163,10 +163,10 @@ class Problem:
         built = inputs.rows(self.constraints)
         self.owners = inputs.owners
         self.priorities = sorted({t.priority for t in self.tasks})
-        bounds = _combine_bounds(built, robot.n)
+        bounds = combined_bounds(built, robot.n)
         self.bound_owners = bounds.owners  # constraints with bounds, in column order
         self.row_owners = [c for c, rows in built if rows.count]
-        general = _general_rows(built, robot.n)
+        general = general_rows(built, robot.n)
         self.rows = general[0].shape[0]
         self.row_labels, self.relaxable = _row_labels(built)
         self.error_tasks = [t for t in self.tasks if objectives[id(t)].error is not None]
@@ -210,7 +210,7 @@ class Problem:
         self,
         inputs: SymbolicInputs,
         objectives: dict[int, TaskObjective],
-        bounds: _Bounds,
+        bounds: Bounds,
         general: tuple[Expr, Expr, Expr],
         built: Built,
         regularization: float,
@@ -308,7 +308,7 @@ class Problem:
     def _outputs(
         self,
         objectives: dict[int, TaskObjective],
-        bounds: _Bounds,
+        bounds: Bounds,
         general: tuple[Expr, Expr, Expr],
         regularization: float,
         parameters: Sequence[ca.SX],
@@ -477,40 +477,57 @@ def _checked(constraint: Constraint, rows: Any, n: int) -> ConstraintRows:
     return rows
 
 
-def _combine_bounds(built: Built, n: int) -> _Bounds:
-    unbounded = np.inf * ca.DM.ones(n)
+def column(value: Any, size: int, missing: float) -> ca.SX:
+    """A bound, or a side of a constraint's rows, as an SX column of ``size``: a scalar
+    repeated, None as ``missing``."""
+    if value is None:
+        return ca.SX(missing * ca.DM.ones(size))
+    x = value if isinstance(value, ca.SX) else ca.SX(value)
+    if x.numel() == 1 and size != 1:
+        return ca.repmat(x, size, 1)
+    return ca.reshape(x, size, 1)
+
+
+def combined_bounds(built: Built, n: int) -> Bounds:
+    """The constraints' bounds intersected (an interval emptied by rounding alone becomes
+    a point), each constraint's own, and which constraints gave them."""
     lbs: list[Expr] = []
     ubs: list[Expr] = []
     owners = []
     for constraint, rows in built:
         if rows.lb is not None or rows.ub is not None:
-            lbs.append(-unbounded if rows.lb is None else rows.lb)
-            ubs.append(unbounded if rows.ub is None else rows.ub)
+            lbs.append(column(rows.lb, n, -np.inf))
+            ubs.append(column(rows.ub, n, np.inf))
             owners.append(constraint)
     if not lbs:
-        lbs, ubs = [-unbounded], [unbounded]
+        lbs, ubs = [column(None, n, -np.inf)], [column(None, n, np.inf)]
     lb, ub = _reduce(ca.fmax, lbs), _reduce(ca.fmin, ubs)
     ub = ca.fmax(ub, ca.fmin(lb, ub + _ROUNDING))  # a gap of rounding size is a point
-    return _Bounds(lb, ub, ca.horzcat(*lbs), ca.horzcat(*ubs), owners)
+    return Bounds(lb, ub, ca.horzcat(*lbs), ca.horzcat(*ubs), owners)
 
 
-def _general_rows(built: Built, n: int) -> tuple[Expr, Expr, Expr]:
+def general_rows(built: Built, n: int, placeholders: bool = True) -> tuple[Expr, Expr, Expr]:
+    r"""The constraints' rows :math:`l \le C\dot q \le u` stacked (a scalar side repeated
+    over its rows), with a switched-off row for each row a stage or numpy writes later
+    (``placeholders``), or without those: the symbolic rows alone."""
     Cs: list[Expr] = []
-    ls: list[Expr | float] = []
-    us: list[Expr | float] = []
+    ls: list[Expr] = []
+    us: list[Expr] = []
     for constraint, rows in built:
         if rows.placeholders:  # written over by the stage or in numpy
-            Cs.append(ca.DM.zeros(rows.count, n))
-            ls.append(-ca.inf * ca.DM.ones(rows.count))
-            us.append(ca.inf * ca.DM.ones(rows.count))
+            if placeholders:
+                Cs.append(ca.DM.zeros(rows.count, n))
+                ls.append(-ca.inf * ca.DM.ones(rows.count))
+                us.append(ca.inf * ca.DM.ones(rows.count))
             continue
         if rows.C is None:
             continue
         if rows.l is None or rows.u is None:
             raise InvalidInputError(f"{constraint!r} gave rows C without both l and u")
+        count = int(rows.C.shape[0])
         Cs.append(rows.C)
-        ls.append(rows.l)
-        us.append(rows.u)
+        ls.append(column(rows.l, count, -np.inf))
+        us.append(column(rows.u, count, np.inf))
     if not Cs:
         return ca.SX(0, n), ca.SX(0, 1), ca.SX(0, 1)
     return ca.vertcat(*Cs), ca.vertcat(*ls), ca.vertcat(*us)

@@ -202,3 +202,22 @@ def test_numeric_rows_from_a_custom_constraint() -> None:
         assert robot.fk(q)[2, 3] >= 0.3 - 1e-4, solver
         calls += floor.calls
     assert calls == 1200
+
+
+def test_a_scalar_side_holds_on_every_row_it_bounds() -> None:
+    """``l`` and ``u`` given as one number bound each of the rows of C, in the controller
+    as in the MPC (the controller once read the number as one row's)."""
+
+    class FirstTwoJoints(qc.Constraint):
+        def build(self, ctx):
+            return qc.ConstraintRows(C=np.eye(ctx.robot.n)[:2], l=-0.1, u=0.1)
+
+    robot = qpik.robots.ur5e()
+    task = qpik.tasks.FrameTask()
+    T = robot.fk(robot.q_neutral)
+    T[:3, 3] += [0.3, -0.2, 0.1]
+    task.set_target(T)
+    controller = qpik.Controller(robot, [task], [FirstTwoJoints()])
+    mpc = qpik.MPC(robot, [task], [FirstTwoJoints()], horizon=3, dt=DT)
+    for qd in (controller.step(robot.q_neutral, DT), mpc.step(robot.q_neutral)):
+        assert np.max(np.abs(qd[:2])) == pytest.approx(0.1, abs=1e-6)  # reached, and held

@@ -38,7 +38,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -47,10 +46,8 @@ from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
-from qpik.problem import SymbolicInputs, advancers
+from qpik.problem import SymbolicInputs, advancers, column, combined_bounds, general_rows
 from qpik.robot import Robot
-
-_ROUNDING = 1e-10  # rad/s: a box emptied by less than this is rounding (as the per-step problem)
 
 
 @dataclass
@@ -139,19 +136,9 @@ class StageTerms:
     def _bounds_function(
         self, built: list[tuple[Constraint, ConstraintRows]], arguments: list, n: int
     ) -> None:
-        lbs, ubs = [], []
-        for _, rows in built:
-            if rows.lb is None and rows.ub is None:
-                continue
-            lbs.append(_vector(rows.lb, n, -np.inf))
-            ubs.append(_vector(rows.ub, n, np.inf))
-        if not lbs:
-            lbs, ubs = [_vector(None, n, -np.inf)], [_vector(None, n, np.inf)]
-        lb, ub = lbs[0], ubs[0]
-        for low, high in zip(lbs[1:], ubs[1:], strict=True):
-            lb, ub = ca.fmax(lb, low), ca.fmin(ub, high)
-        ub = ca.fmax(ub, ca.fmin(lb, ub + _ROUNDING))
-        outputs = {"lb": lb, "ub": ub, "each_lb": ca.horzcat(*lbs), "each_ub": ca.horzcat(*ubs)}
+        bounds = combined_bounds(built, n)  # as the per-step problem intersects them
+        lb, ub = bounds.lb, bounds.ub
+        outputs = {"lb": lb, "ub": ub, "each_lb": bounds.each_lb, "each_ub": bounds.each_ub}
         self._box = CompiledFunction(
             dense_function(f"mpc_box_{n}", arguments, outputs),
             inputs=[None, None, None, *(o.bind() for o in self.owners)],
@@ -198,21 +185,12 @@ class StageTerms:
     def _rows_function(
         self, built: list[tuple[Constraint, ConstraintRows]], arguments: list, N: int, robot: Robot
     ) -> None:
-        Cs, ls, us = [], [], []
-        for c, rows in built:
-            if rows.C is None or rows.placeholders:
-                continue
-            if rows.l is None or rows.u is None:
-                raise InvalidInputError(f"{c!r} gave rows C without both l and u")
-            count = int(rows.C.shape[0])
-            Cs.append(rows.C)
-            ls.append(_vector(rows.l, count, -np.inf))
-            us.append(_vector(rows.u, count, np.inf))
-        self.symbolic_rows = sum(int(C.shape[0]) for C in Cs)
-        if not Cs:
+        C, l, u = general_rows(built, self.n, placeholders=False)  # the symbolic rows alone
+        self.symbolic_rows = int(C.shape[0])
+        if not self.symbolic_rows:
             self._symbolic = None
             return
-        outputs = {"C": ca.vertcat(*Cs), "l": ca.vertcat(*ls), "u": ca.vertcat(*us)}
+        outputs = {"C": C, "l": l, "u": u}
         function = dense_function(f"mpc_rows_{self.n}_{self.symbolic_rows}", arguments, outputs)
         self._symbolic = CompiledFunction(function, jit=robot.jit, repeat=N)
         self._symbolic.inputs[1][...] = self.dt
@@ -335,16 +313,6 @@ def _staged(built: list[tuple[Constraint, ConstraintRows]], N: int, dt: float, r
     return [_Staged(rows, N, dt, robot) for _, rows in built if rows.stage is not None]
 
 
-def _vector(value: Any, size: int, missing: float) -> ca.SX:
-    """A bound as an SX column of ``size`` (a scalar repeated, None as ``missing``)."""
-    if value is None:
-        return ca.SX(missing * ca.DM.ones(size))
-    x = value if isinstance(value, ca.SX) else ca.SX(value)
-    if x.numel() == 1 and size != 1:
-        return ca.repmat(x, size, 1)
-    return ca.reshape(x, size, 1)
-
-
 def _split(e: ca.SX, conjunction: int) -> list[ca.SX]:
     """The operands of an expression's nested outer ``conjunction`` (fmax or fmin)."""
     if e.is_op(conjunction):
@@ -372,7 +340,7 @@ def _recognise(
         for lower, bound in ((True, rows.lb), (False, rows.ub)):
             if bound is None:
                 continue
-            vector = _vector(bound, n, -inf if lower else inf)
+            vector = column(bound, n, -inf if lower else inf)
             for j in range(n):
                 for piece in _split(vector[j], ca.OP_FMAX if lower else ca.OP_FMIN):
                     kind, number = _classify(piece, j, lower, q, previous, variables, step, dt)
