@@ -121,105 +121,145 @@ static void chol_solve(int n, int m, const double* L, const double* d, double* X
   }
 }
 
+/* The scratch space of one Newton step (carved from the caller's work array): the
+   feedback K (N x nu x nz) and offsets kappa (N x nu) of every stage, the value function
+   P, s, and one stage's P A, P B, H = R + B^T P B, G = B^T P A, h = B^T s + r, Cholesky
+   factor and right-hand sides. */
+typedef struct {
+  double *K, *kap, *P, *s, *PA, *PB, *H, *G, *h, *L, *Pn, *sn, *diag, *col;
+  int idx[64]; /* the free inputs of the stage */
+  int f;       /* how many */
+} Riccati;
+
+static Riccati riccati_workspace(const Problem* p, double* work) {
+  int N = p->N, nz = p->nz, nu = p->nu;
+  Riccati c;
+  c.K = work; c.kap = c.K + (long)N * nu * nz;
+  c.P = c.kap + (long)N * nu; c.s = c.P + nz * nz; c.PA = c.s + nz; c.PB = c.PA + nz * nz;
+  c.H = c.PB + nz * nu; c.G = c.H + nu * nu; c.h = c.G + nu * nz; c.L = c.h + nu;
+  c.Pn = c.L + nu * nu; c.sn = c.Pn + nz * nz;
+  c.diag = c.sn + nz; c.col = c.diag + nu; /* col: nu x (nz + 1) */
+  c.f = 0;
+  return c;
+}
+
+/* stage k's P A, P B, H, G and h from the value function P, s of stage k + 1 */
+static void stage_terms(const Problem* p, int k, Riccati* c) {
+  int nz = p->nz, nu = p->nu;
+  const double *R = p->R + (long)k * nu * nu, *r = p->r + (long)k * nu;
+  for (int i = 0; i < nz; ++i) { /* PA = P A, PB = P B */
+    const double* Pi = c->P + i * nz;
+    for (int j = 0; j < nz; ++j) {
+      double v = 0.0;
+      for (int e = p->Ac[j]; e < p->Ac[j + 1]; ++e) v += Pi[p->Ar[e]] * p->Av[e];
+      c->PA[i * nz + j] = v;
+    }
+    for (int j = 0; j < nu; ++j) {
+      double v = 0.0;
+      for (int e = p->Bc[j]; e < p->Bc[j + 1]; ++e) v += Pi[p->Br[e]] * p->Bv[e];
+      c->PB[i * nu + j] = v;
+    }
+  }
+  for (int i = 0; i < nu; ++i) { /* H = R + B^T P B, G = B^T P A, h = B^T s + r */
+    for (int j = 0; j < nu; ++j) {
+      double v = R[i * nu + j];
+      for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * c->PB[p->Br[e] * nu + j];
+      c->H[i * nu + j] = v;
+    }
+    for (int j = 0; j < nz; ++j) {
+      double v = 0.0;
+      for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * c->PA[p->Br[e] * nz + j];
+      c->G[i * nz + j] = v;
+    }
+    double v = r[i];
+    for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * c->s[p->Br[e]];
+    c->h[i] = v;
+  }
+}
+
+/* stage k's feedback w = K z + kappa: on the free inputs, the minimiser of the stage's
+   quadratic (a Cholesky solve with H_FF); on the held ones K = 0, kappa = w. 1 when H_FF
+   is not positive definite. */
+static int stage_feedback(const Problem* p, int k, const int* free_, const double* wk, Riccati* c) {
+  int nz = p->nz, nu = p->nu;
+  double *Kt = c->K + (long)k * nu * nz, *kt = c->kap + (long)k * nu;
+  int f = 0;
+  for (int i = 0; i < nu; ++i) if (free_[k * nu + i]) c->idx[f++] = i;
+  c->f = f;
+  for (int i = 0; i < nu; ++i) {
+    for (int j = 0; j < nz; ++j) Kt[i * nz + j] = 0.0;
+    kt[i] = free_[k * nu + i] ? 0.0 : wk[i];
+  }
+  if (f == 0) return 0;
+  for (int a = 0; a < f; ++a)
+    for (int b = 0; b < f; ++b) c->L[a * f + b] = c->H[c->idx[a] * nu + c->idx[b]];
+  if (cholesky(f, c->L)) return 1;
+  for (int a = 0; a < f; ++a) c->diag[a] = 1.0 / c->L[a * f + a];
+  int m = nz + 1; /* right-hand sides: the columns of -G_F, then the constant */
+  for (int a = 0; a < f; ++a) {
+    int i = c->idx[a];
+    double* X = c->col + a * m;
+    for (int j = 0; j < nz; ++j) X[j] = -c->G[i * nz + j];
+    double v = c->h[i];
+    for (int b = 0; b < nu; ++b) if (!free_[k * nu + b]) v += c->H[i * nu + b] * wk[b];
+    X[nz] = -v;
+  }
+  chol_solve(f, m, c->L, c->diag, c->col);
+  for (int a = 0; a < f; ++a) {
+    memcpy(Kt + c->idx[a] * nz, c->col + a * m, sizeof(double) * nz);
+    kt[c->idx[a]] = c->col[a * m + nz];
+  }
+  return 0;
+}
+
+/* the value function of stage k (k >= 1) from stage k's terms and feedback:
+   P = Q + A^T P A + G^T K (symmetrised), s = q + A^T s + G^T kappa */
+static void value_function(const Problem* p, int k, Riccati* c) {
+  int nz = p->nz, nu = p->nu, f = c->f;
+  const double *Kt = c->K + (long)k * nu * nz, *kt = c->kap + (long)k * nu;
+  const double *Q = p->Q + (long)(k - 1) * nz * nz, *q = p->q + (long)(k - 1) * nz;
+  for (int i = 0; i < nz; ++i) {
+    double* Pi = c->Pn + i * nz;
+    memcpy(Pi, Q + i * nz, sizeof(double) * nz);
+    for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) {
+      double a = p->Av[e];
+      const double* row = c->PA + p->Ar[e] * nz;
+      for (int j = 0; j < nz; ++j) Pi[j] += a * row[j];
+    }
+    for (int a = 0; a < f; ++a) {
+      double g = c->G[c->idx[a] * nz + i];
+      const double* row = Kt + c->idx[a] * nz;
+      for (int j = 0; j < nz; ++j) Pi[j] += g * row[j];
+    }
+    double v = q[i];
+    for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * c->s[p->Ar[e]];
+    for (int m = 0; m < nu; ++m) v += c->G[m * nz + i] * kt[m];
+    c->sn[i] = v;
+  }
+  for (int i = 0; i < nz; ++i)
+    for (int j = 0; j < nz; ++j) c->P[i * nz + j] = 0.5 * (c->Pn[i * nz + j] + c->Pn[j * nz + i]);
+  memcpy(c->s, c->sn, sizeof(double) * nz);
+}
+
 /* minimiser over the free inputs (free[k*nu+i]), the others held at w; result in wn.
    With w = K z + kappa (K zero and kappa = w on the held inputs), the free rows of
    H K + G and H kappa + h vanish, so the value function is
-   P = Q + A^T P A + G^T K,  s = q + A^T s + G^T kappa. */
+   P = Q + A^T P A + G^T K,  s = q + A^T s + G^T kappa: backward for the feedback of
+   every stage, then forward for the rollout. */
 static int newton(const Problem* p, const int* free_, const double* w, double* wn, double* zbuf,
                   double* work) {
   int N = p->N, nz = p->nz, nu = p->nu;
-  double *K = work, *kap = K + (long)N * nu * nz;
-  double *P = kap + (long)N * nu, *s = P + nz * nz, *PA = s + nz, *PB = PA + nz * nz;
-  double *H = PB + nz * nu, *G = H + nu * nu, *h = G + nu * nz, *L = h + nu;
-  double *Pn = L + nu * nu, *sn = Pn + nz * nz;
-  double *diag = sn + nz, *col = diag + nu; /* col: nu x (nz + 1) */
-  int idx[64];
-  memcpy(P, p->Q + (long)(N - 1) * nz * nz, sizeof(double) * nz * nz);
-  memcpy(s, p->q + (long)(N - 1) * nz, sizeof(double) * nz);
+  Riccati c = riccati_workspace(p, work);
+  memcpy(c.P, p->Q + (long)(N - 1) * nz * nz, sizeof(double) * nz * nz);
+  memcpy(c.s, p->q + (long)(N - 1) * nz, sizeof(double) * nz);
   for (int k = N - 1; k >= 0; --k) {
-    const double *R = p->R + (long)k * nu * nu, *r = p->r + (long)k * nu, *wk = w + k * nu;
-    for (int i = 0; i < nz; ++i) { /* PA = P A, PB = P B */
-      const double* Pi = P + i * nz;
-      for (int j = 0; j < nz; ++j) {
-        double v = 0.0;
-        for (int e = p->Ac[j]; e < p->Ac[j + 1]; ++e) v += Pi[p->Ar[e]] * p->Av[e];
-        PA[i * nz + j] = v;
-      }
-      for (int j = 0; j < nu; ++j) {
-        double v = 0.0;
-        for (int e = p->Bc[j]; e < p->Bc[j + 1]; ++e) v += Pi[p->Br[e]] * p->Bv[e];
-        PB[i * nu + j] = v;
-      }
-    }
-    for (int i = 0; i < nu; ++i) { /* H = R + B^T P B, G = B^T P A, h = B^T s + r */
-      for (int j = 0; j < nu; ++j) {
-        double v = R[i * nu + j];
-        for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * PB[p->Br[e] * nu + j];
-        H[i * nu + j] = v;
-      }
-      for (int j = 0; j < nz; ++j) {
-        double v = 0.0;
-        for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * PA[p->Br[e] * nz + j];
-        G[i * nz + j] = v;
-      }
-      double v = r[i];
-      for (int e = p->Bc[i]; e < p->Bc[i + 1]; ++e) v += p->Bv[e] * s[p->Br[e]];
-      h[i] = v;
-    }
-    double *Kt = K + (long)k * nu * nz, *kt = kap + (long)k * nu;
-    int f = 0;
-    for (int i = 0; i < nu; ++i) if (free_[k * nu + i]) idx[f++] = i;
-    for (int i = 0; i < nu; ++i) {
-      for (int j = 0; j < nz; ++j) Kt[i * nz + j] = 0.0;
-      kt[i] = free_[k * nu + i] ? 0.0 : wk[i];
-    }
-    if (f > 0) {
-      for (int a = 0; a < f; ++a)
-        for (int b = 0; b < f; ++b) L[a * f + b] = H[idx[a] * nu + idx[b]];
-      if (cholesky(f, L)) return 1;
-      for (int a = 0; a < f; ++a) diag[a] = 1.0 / L[a * f + a];
-      int m = nz + 1; /* right-hand sides: the columns of -G_F, then the constant */
-      for (int a = 0; a < f; ++a) {
-        int i = idx[a];
-        double* X = col + a * m;
-        for (int j = 0; j < nz; ++j) X[j] = -G[i * nz + j];
-        double v = h[i];
-        for (int b = 0; b < nu; ++b) if (!free_[k * nu + b]) v += H[i * nu + b] * wk[b];
-        X[nz] = -v;
-      }
-      chol_solve(f, m, L, diag, col);
-      for (int a = 0; a < f; ++a) {
-        memcpy(Kt + idx[a] * nz, col + a * m, sizeof(double) * nz);
-        kt[idx[a]] = col[a * m + nz];
-      }
-    }
-    if (k == 0) break;
-    const double *Q = p->Q + (long)(k - 1) * nz * nz, *q = p->q + (long)(k - 1) * nz;
-    for (int i = 0; i < nz; ++i) {
-      double* Pi = Pn + i * nz;
-      memcpy(Pi, Q + i * nz, sizeof(double) * nz);
-      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) {
-        double a = p->Av[e];
-        const double* row = PA + p->Ar[e] * nz;
-        for (int j = 0; j < nz; ++j) Pi[j] += a * row[j];
-      }
-      for (int a = 0; a < f; ++a) {
-        double g = G[idx[a] * nz + i];
-        const double* row = Kt + idx[a] * nz;
-        for (int j = 0; j < nz; ++j) Pi[j] += g * row[j];
-      }
-      double v = q[i];
-      for (int e = p->Ac[i]; e < p->Ac[i + 1]; ++e) v += p->Av[e] * s[p->Ar[e]];
-      for (int m = 0; m < nu; ++m) v += G[m * nz + i] * kt[m];
-      sn[i] = v;
-    }
-    for (int i = 0; i < nz; ++i)
-      for (int j = 0; j < nz; ++j) P[i * nz + j] = 0.5 * (Pn[i * nz + j] + Pn[j * nz + i]);
-    memcpy(s, sn, sizeof(double) * nz);
+    stage_terms(p, k, &c);
+    if (stage_feedback(p, k, free_, w + k * nu, &c)) return 1;
+    if (k > 0) value_function(p, k, &c);
   }
   memcpy(zbuf, p->z0, sizeof(double) * nz); /* forward */
   for (int k = 0; k < N; ++k) {
-    const double *Kt = K + (long)k * nu * nz, *kt = kap + (long)k * nu, *zk = zbuf + k * nz;
+    const double *Kt = c.K + (long)k * nu * nz, *kt = c.kap + (long)k * nu, *zk = zbuf + k * nz;
     double* wk = wn + k * nu;
     for (int i = 0; i < nu; ++i) {
       double v = kt[i];
@@ -232,6 +272,49 @@ static int newton(const Problem* p, const int* free_, const double* w, double* w
 }
 
 static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* the largest entry of the projected gradient |w - clip(w - g)|, and in `scale` the
+   largest |g| (at least 1) that the stopping test compares it with */
+static double projected_gradient(long nw, const double* w, const double* g, const double* lo,
+                                 const double* hi, double* scale) {
+  double pg = 0.0;
+  *scale = 1.0;
+  for (long i = 0; i < nw; ++i) {
+    double d = fabs(w[i] - clip(w[i] - g[i], lo[i], hi[i]));
+    if (d > pg) pg = d;
+    if (fabs(g[i]) > *scale) *scale = fabs(g[i]);
+  }
+  return pg;
+}
+
+/* the free inputs: not within eps of a bound that the gradient pushes them against, and
+   not fixed by equal bounds */
+static void working_set(long nw, const double* w, const double* g, const double* lo, const double* hi,
+                        double eps, int* free_) {
+  for (long i = 0; i < nw; ++i) {
+    int held = (w[i] <= lo[i] + eps && g[i] > 0.0) || (w[i] >= hi[i] - eps && g[i] < 0.0) || lo[i] >= hi[i];
+    free_[i] = !held;
+  }
+}
+
+/* Armijo's projected line search from w (cost J, gradient g) towards the Newton point wn:
+   the accepted point in wt (its rollout in zt), or 0 when none in 40 halvings */
+static int line_search(const Problem* p, const double* w, const double* wn, const double* g, double J,
+                       double* wt, double* zt) {
+  long nw = (long)p->N * p->nu;
+  double alpha = 1.0;
+  for (int ls = 0; ls < 40; ++ls) {
+    double slope = 0.0;
+    for (long i = 0; i < nw; ++i) {
+      wt[i] = clip(w[i] + alpha * (wn[i] - w[i]), p->lo[i], p->hi[i]);
+      slope += g[i] * (wt[i] - w[i]);
+    }
+    double Jt = rollout(p, wt, zt);
+    if (Jt <= J + 1e-4 * slope || (slope >= 0.0 && Jt <= J)) return 1;
+    alpha *= 0.5;
+  }
+  return 0;
+}
 
 long qpik_box_lq(int N, int nz, int nu, const double* A, const double* B, const double* Q, const double* q,
                  const double* R, const double* r, const double* z0, const double* lo, const double* hi,
@@ -260,34 +343,13 @@ long qpik_box_lq(int N, int nz, int nu, const double* A, const double* B, const 
   long result = held > crowded * nw ? -4 : -1;
   if (result == -4) max_iter = 0;
   for (int it = 0; it < max_iter; ++it) {
-    double J = rollout(&p, w, z);
+    double J = rollout(&p, w, z), scale;
     gradient(&p, w, z, g, lam, next);
-    double pg = 0.0, scale = 1.0;
-    for (long i = 0; i < nw; ++i) {
-      double d = fabs(w[i] - clip(w[i] - g[i], lo[i], hi[i]));
-      if (d > pg) pg = d;
-      if (fabs(g[i]) > scale) scale = fabs(g[i]);
-    }
+    double pg = projected_gradient(nw, w, g, lo, hi, &scale);
     if (pg <= tol * scale) { result = it; break; }
-    double eps = pg < 1e-6 ? pg : 1e-6;
-    for (long i = 0; i < nw; ++i) {
-      int held = (w[i] <= lo[i] + eps && g[i] > 0.0) || (w[i] >= hi[i] - eps && g[i] < 0.0) || lo[i] >= hi[i];
-      free_[i] = !held;
-    }
+    working_set(nw, w, g, lo, hi, pg < 1e-6 ? pg : 1e-6, free_);
     if (newton(&p, free_, w, wn, zt, work)) break;
-    double alpha = 1.0;
-    int accepted = 0;
-    for (int ls = 0; ls < 40; ++ls) {
-      double slope = 0.0;
-      for (long i = 0; i < nw; ++i) {
-        wt[i] = clip(w[i] + alpha * (wn[i] - w[i]), lo[i], hi[i]);
-        slope += g[i] * (wt[i] - w[i]);
-      }
-      double Jt = rollout(&p, wt, zt);
-      if (Jt <= J + 1e-4 * slope || (slope >= 0.0 && Jt <= J)) { accepted = 1; break; }
-      alpha *= 0.5;
-    }
-    if (!accepted) break;
+    if (!line_search(&p, w, wn, g, J, wt, zt)) break;
     memcpy(w, wt, sizeof(double) * nw);
   }
   *cost = rollout(&p, w, z);
