@@ -11,11 +11,11 @@ of the ``limited`` rows (a constraint's with ``ConstraintRows.limit``) are packe
 when more are active, those with the highest lower bounds (for collision rows: the
 closest pairs) are kept; the other rows are always packed.
 
-The packing is one small C function (compiled and cached like the problems, per row
-count, and loaded as a CasADi function, so that a step calls it the way it calls the
-compiled problem: a small fraction of what the same in numpy calls costs, and less
-than through ctypes when other code runs between steps); without a compiler, or with a
-limit, numpy does it.
+The packing is one small C function (``native/active_rows.c``, compiled and cached like
+the problems, per row count, and loaded as a CasADi function, so that a step calls it
+the way it calls the compiled problem: a small fraction of what the same in numpy calls
+costs, and less than through ctypes when other code runs between steps); without a
+compiler, or with a limit, numpy does it.
 """
 
 from __future__ import annotations
@@ -26,49 +26,9 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from qpik.compiled import C_TYPES, CompiledFunction, c_interface, shared_library
+from qpik.compiled import C_TYPES, CompiledFunction, c_interface, native_source, shared_library
 
 SPARSE = 32  # problems with more general rows than this pack them
-
-_SOURCE = r"""
-#include <math.h>
-/* inputs C (ROWS x N, row-major), l, u, capacity; outputs Cp (MOST x N), lp, up, index,
-   count. Copy the rows of (C, l, u) with a finite bound into (Cp, lp, up), in order, at
-   most `capacity` of them, and their indices into `index`; switch the rest of the first
-   `capacity` rows off; `count`: how many rows are active (more than `capacity`: grow,
-   repeat). */
-CASADI_SYMBOL_EXPORT int @NAME@(const casadi_real** arg, casadi_real** res, casadi_int* iw,
-                              casadi_real* w, int mem) {
-  const casadi_real *C = arg[0], *l = arg[1], *u = arg[2];
-  const long capacity = (long)arg[3][0];
-  casadi_real *Cp = res[0], *lp = res[1], *up = res[2], *index = res[3];
-  long m = 0, i, j;
-  (void)iw; (void)w; (void)mem;
-  for (i = 0; i < ROWS; ++i) {
-    if (l[i] > -INFINITY || u[i] < INFINITY) {
-      if (m < capacity) {
-        for (j = 0; j < N; ++j) Cp[m * N + j] = C[i * N + j];
-        lp[m] = l[i];
-        up[m] = u[i];
-        index[m] = (casadi_real)i;
-      }
-      ++m;
-    }
-  }
-  for (i = m; i < capacity; ++i) {
-    for (j = 0; j < N; ++j) Cp[i * N + j] = 0.0;
-    lp[i] = -INFINITY;
-    up[i] = INFINITY;
-  }
-  res[4][0] = (casadi_real)m;
-  return 0;
-}
-CASADI_SYMBOL_EXPORT int @NAME@_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
-                                   casadi_int* sz_w) {
-  *sz_arg = 4; *sz_res = 5; *sz_iw = 0; *sz_w = 0;
-  return 0;
-}
-"""
 
 
 @functools.cache
@@ -81,8 +41,10 @@ def _packer(rows: int, n: int, most: int) -> ca.Function | None:
         [("C", rows * n, 1), ("l", rows, 1), ("u", rows, 1), ("capacity", 1, 1)],
         [("Cp", most * n, 1), ("lp", most, 1), ("up", most, 1), ("index", most, 1), ("count", 1, 1)],
     )
-    defines = f"#define ROWS {rows}\n#define N {n}\n"
-    library = shared_library(name, C_TYPES + defines + _SOURCE.replace("@NAME@", name) + interface)
+    defines = (
+        f"#define ROWS {rows}\n#define N {n}\n#define QPIK_PACK {name}\n#define QPIK_PACK_WORK {name}_work\n"
+    )
+    library = shared_library(name, C_TYPES + defines + native_source("qpik", "active_rows.c") + interface)
     if library is None:
         return None
     try:
