@@ -87,34 +87,14 @@ def _library_source() -> str:
 
 
 def _wrapper(name: str, kind_a: int, size_a: int, kind_b: int, size_b: int) -> str:
-    """C for the CasADi function ``name`` over ``qpik_convex_contact`` of two kinds."""
-    body = f"""
-CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw,
-                                casadi_real* w, int mem) {{
-  double d, p_a[3], p_b[3], n[3];
-  int k;
-  (void)iw; (void)w; (void)mem;
-  qpik_convex_contact({kind_a}, arg[0], arg[1], {kind_b}, arg[2], arg[3], &d, p_a, p_b, n);
-  if (res[0]) res[0][0] = d;
-  for (k = 0; k < 3; ++k) {{
-    if (res[1]) res[1][k] = p_a[k];
-    if (res[2]) res[2][k] = p_b[k];
-    if (res[3]) res[3][k] = n[k];
-  }}
-  return 0;
-}}
-CASADI_SYMBOL_EXPORT int {name}_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
-                                     casadi_int* sz_w) {{
-  *sz_arg = 4; *sz_res = 4; *sz_iw = 0; *sz_w = 0;
-  return 0;
-}}
-"""
+    """C for the CasADi function ``name`` over ``qpik_convex_contact`` of two kinds
+    (``QPIK_CONVEX_FUNCTION`` of ``convex.c``, and its interface)."""
     interface = c_interface(
         name,
         [("size_a", size_a, 1), ("T_a", 4, 4), ("size_b", size_b, 1), ("T_b", 4, 4)],
         [("distance", 1, 1), ("point_a", 3, 1), ("point_b", 3, 1), ("normal", 3, 1)],
     )
-    return body + interface
+    return f"QPIK_CONVEX_FUNCTION({name}, {kind_a}, {kind_b})\n" + interface
 
 
 def c_source(a: Shape, b: Shape) -> tuple[str, str]:

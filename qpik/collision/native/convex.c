@@ -562,3 +562,36 @@ static void qpik_convex_contact(int kind_a, const double* data_a, const double* 
   *d -= A.radius + B.radius;
   for (k = 0; k < 3; ++k) { p_a[k] += A.radius * n[k]; p_b[k] -= B.radius * n[k]; }
 }
+
+/* CasADi's C interface to qpik_convex_contact for shapes of two kinds: a function NAME of
+   (size_a, T_a, size_b, T_b) to (distance, point_a, point_b, normal), and its work sizes.
+   qpik.collision.convex writes one QPIK_CONVEX_FUNCTION line for each pair of kinds (the
+   rest of the interface comes from qpik.compiled.c_interface). */
+static int qpik_convex_casadi(int kind_a, int kind_b, const casadi_real** arg, casadi_real** res) {
+  double d, p_a[3], p_b[3], n[3];
+  int k;
+  qpik_convex_contact(kind_a, arg[0], arg[1], kind_b, arg[2], arg[3], &d, p_a, p_b, n);
+  if (res[0]) res[0][0] = d;
+  for (k = 0; k < 3; ++k) {
+    if (res[1]) res[1][k] = p_a[k];
+    if (res[2]) res[2][k] = p_b[k];
+    if (res[3]) res[3][k] = n[k];
+  }
+  return 0;
+}
+
+static int qpik_convex_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w) {
+  *sz_arg = 4; *sz_res = 4; *sz_iw = 0; *sz_w = 0;
+  return 0;
+}
+
+#define QPIK_CONVEX_FUNCTION(NAME, KIND_A, KIND_B)                                             \
+  CASADI_SYMBOL_EXPORT int NAME(const casadi_real** arg, casadi_real** res, casadi_int* iw,    \
+                                casadi_real* w, int mem) {                                     \
+    (void)iw; (void)w; (void)mem;                                                              \
+    return qpik_convex_casadi(KIND_A, KIND_B, arg, res);                                       \
+  }                                                                                            \
+  CASADI_SYMBOL_EXPORT int NAME##_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, \
+                                       casadi_int* sz_w) {                                     \
+    return qpik_convex_work(sz_arg, sz_res, sz_iw, sz_w);                                      \
+  }
