@@ -252,7 +252,10 @@ class Controller:
             parts=self.problem.error_parts,
             part_names=tuple(self.problem.error_part_names),
         )
-        self._projection = _BoundsProjection(self.problem)
+        self._projection = projection = _BoundsProjection(self.problem)
+        self._overshoot, self._inside = projection.overshoot, projection.inside  # of each level solved
+        self._contacts = bool(self.problem.contacts)  # rows that may read another command
+        self._levels, self._level_count = self.problem.levels, len(self.problem.levels)
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -298,7 +301,9 @@ class Controller:
         if relaxed:
             self._relax_bounds()
         try:
-            qd = self._solve_with_settled_rows()
+            qd = self._solve_levels()
+            if self._contacts and self._projection.rows_read_another_command():
+                qd = self._settle_rows(qd)
             softened = False
         except InfeasibleError as infeasible:  # a backend's verdict, with the suspects named
             self._info.softened = False  # what `last` says if relaxing the rows fails too
@@ -336,15 +341,12 @@ class Controller:
             joint_vector(q, self.robot.n)
             self._name_non_finite_parameter()
 
-    def _solve_with_settled_rows(self) -> np.ndarray:
-        """The levels solved; then, while rows that correct their linearisation at second
-        order read a last command other than the answer (a pair in contact), solved again
-        with those rows evaluated at the answer (:meth:`_solve_again`), at most
-        ``_SECOND_ORDER_PASSES`` times. An infeasible pass puts the last command back
-        before it raises."""
-        qd = self._solve_levels()
-        if not self._projection.rows_read_another_command():
-            return qd
+    def _settle_rows(self, qd: np.ndarray) -> np.ndarray:
+        """After a solve whose answer ``qd`` differs from the last command that rows with a
+        pair in contact read to correct their linearisation at second order: solve again
+        with those rows evaluated at the answer (:meth:`_solve_again`) while it still
+        differs, at most ``_SECOND_ORDER_PASSES`` times. An infeasible pass puts the last
+        command back before it raises."""
         problem = self.problem
         last_command = problem.qd_prev.copy()
         try:
@@ -360,10 +362,10 @@ class Controller:
     def _solve_levels(self) -> np.ndarray:
         """The top level's QP, then each lower one with the levels above frozen at their
         answer (module docstring), the figures of every solve summed into ``last``."""
-        levels, last = self.problem.levels, self._info
+        levels, last = self._levels, self._info
         top = levels[0]
         qd = self._solve_level(top)
-        last.levels = len(levels)
+        last.levels = self._level_count
         if last.levels == 1:  # `last` reads the backend's status
             return qd
         assert top.solver is not None
@@ -399,7 +401,7 @@ class Controller:
         assert solver is not None
         qd = solver.solve(level.qp)
         try:
-            overshoot = self._projection.overshoot(qd)
+            overshoot = self._overshoot(qd)
         except (TypeError, ValueError):
             solver.reset()
             raise SolverError(
@@ -411,7 +413,7 @@ class Controller:
                 self._name_non_finite()
                 raise SolverError(f"{solver.name} returned a non-finite q̇: {qd}")
             raise SolverError(f"{solver.name} returned q̇ outside its bounds by {np.sqrt(overshoot):.3g}")
-        return self._projection.inside.copy()
+        return self._inside.copy()
 
     def _name_non_finite_parameter(self) -> None:
         """Raise :class:`~qpik.InvalidInputError` naming the parameter that holds a NaN or an
@@ -607,7 +609,7 @@ class _BoundsProjection:
         """Whether, for the answer last projected, staged or numeric rows with a pair in
         contact read a last command that differs from it by more than ``_SAME_COMMAND``
         per step: their second-order correction then extrapolated the wrong motion."""
-        return bool(self._restage[0] > 0.0)
+        return self._restage[0] > 0.0  # type: ignore[no-any-return]
 
 
 def _projector(problem: Problem) -> CompiledFunction:
