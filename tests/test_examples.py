@@ -17,6 +17,14 @@ from qpik.demos.circle import run_circle
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _a_figure(path: Path) -> bool:
+    """``path`` is an image with something drawn on it (not a blank or broken file)."""
+    import matplotlib.image
+
+    pixels = matplotlib.image.imread(path)
+    return bool(pixels.ndim == 3 and min(pixels.shape[:2]) >= 200 and np.ptp(pixels[..., :3]) > 0.5)
+
+
 def test_demo_prints_the_table_and_saves_the_plot(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     plot = tmp_path / "demo.png"
     assert main(["demo", "--steps", "150", "--plot", str(plot)]) == 0
@@ -29,7 +37,7 @@ def test_demo_prints_the_table_and_saves_the_plot(tmp_path: Path, capsys: pytest
         "step time median / p99",
     ):
         assert line in out
-    assert plot.stat().st_size > 10_000
+    assert _a_figure(plot)
 
 
 @pytest.mark.parametrize("solver", ["osqp", "qpsolvers:quadprog"])
@@ -123,7 +131,7 @@ def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
         float(re.search(rf"closest to {what}:\s+([\d.]+) mm", out).group(1)) for what in ("the box", "itself")
     )  # type: ignore[union-attr]
     assert box >= 10.0 - 0.1 and itself >= 10.0 - 0.1  # mm: the constraint's 1 cm
-    assert plot.stat().st_size > 10_000
+    assert _a_figure(plot)
 
 
 def test_obstacle_example_reaches_the_free_targets() -> None:
@@ -162,7 +170,7 @@ def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.Ca
         for label in ("per-step controller", "MPC, horizon 20")
     )
     assert rms_m <= 0.5 * rms_c and max_m <= 0.85 * max_c
-    assert plot.stat().st_size > 10_000
+    assert _a_figure(plot)
     assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3"]) == 0
     assert "solved" in capsys.readouterr().out
     assert main(["ik", "ur5e", "--xyz", "3", "0", "0"]) == 1
