@@ -44,7 +44,6 @@ import numpy as np
 
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
-from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
 from qpik.problem import SymbolicInputs, advancers, column, combined_bounds, general_rows
 from qpik.robot import Robot
@@ -83,9 +82,6 @@ class StageTerms:
     and the first stage's numeric rows in ``numeric_C``, ``numeric_l``, ``numeric_u``."""
 
     def __init__(self, robot: Robot, constraints: Sequence[Constraint], dt: float, N: int) -> None:
-        for c in constraints:
-            if not isinstance(c, Constraint):
-                raise InvalidInputError(f"constraints must be qpik constraints, got {c!r}")
         self.n, self.N, self.dt, self.constraints = robot.n, N, dt, list(constraints)
         n = robot.n
         symbolic = SymbolicInputs(robot, self.constraints, self.constraints, prefix="c")
