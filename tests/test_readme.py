@@ -98,10 +98,14 @@ def _mpc(ns: Namespace) -> None:
 
 
 def _ik(ns: Namespace) -> None:
-    arm, goal, result = ns["arm"], ns["goal"], ns["result"]
-    assert isinstance(arm, qpik.Robot) and result.success  # type: ignore[attr-defined]
-    error = spatial.pose_error(arm.fk(result.q), goal)  # type: ignore[attr-defined]
-    assert np.linalg.norm(error[:3]) <= 1e-5 and np.linalg.norm(error[3:]) <= 1e-5
+    """The pose is solved from the neutral start in one attempt (without the block's 5 ms
+    clock, so that a loaded machine cannot decide it), within the limits."""
+    arm, goal = ns["arm"], ns["goal"]
+    assert isinstance(arm, qpik.Robot)
+    result = qpik.solve_ik(arm, goal, timeout=None, restarts=False)
+    error = spatial.pose_error(arm.fk(result.q), goal)
+    assert result.success and np.linalg.norm(error[:3]) <= 1e-5 and np.linalg.norm(error[3:]) <= 1e-5
+    assert np.all(result.q >= arm.q_min) and np.all(result.q <= arm.q_max)
 
 
 def _threads(ns: Namespace) -> None:
