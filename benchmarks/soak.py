@@ -367,7 +367,7 @@ def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: in
             report.times.append(time.perf_counter() - begin)
             report.plan = np.maximum(report.plan, plan_excess(robot, mpc, q, previous))
             report.relaxed += mpc.last.relaxed
-            report.fallback += mpc.last.fallback
+            report.fallback += bool(mpc.last.fallback)
             q_next = robot.integrate(q, qd, MPC_DT)
             executed = np.array(
                 [

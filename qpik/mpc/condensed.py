@@ -87,7 +87,7 @@ class CondensedQP:
         self._fixed = len(rows)
         rows += [np.zeros(size)] * extra_rows  # written by others, after these
         C = np.array(rows) if rows else np.zeros((0, size))
-        self._positioned, self._stopping = positioned, stopping
+        self._positioned, self._stopping, self._braked = positioned, stopping, braked
         self.qp = QP(
             H=np.zeros((size, size)),
             g=np.zeros(size),
@@ -134,6 +134,28 @@ class CondensedQP:
         stop = slice(self._changes, self._fixed)
         qp.l[stop] = np.minimum(lim.lo[s] - q0[s], 0.0)
         qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
+
+    def times(self, T: np.ndarray, out: np.ndarray) -> None:
+        """``out`` = C T for the QP's rows C and a matrix T (N·n, k), from the rows'
+        structure: the positions' rows are running sums over the stages of T's rows, the
+        rate changes' differences, the stopping rows sums; of the rows left to others only
+        the nonzero ones are multiplied."""
+        N, n, dt, lim = self.N, self.n, self.dt, self.limits
+        width = T.shape[1]
+        R = T.reshape(N, n, width)
+        p, s, braked = self._positioned, self._stopping, self._braked
+        if p.size and N > 1:  # the state after k inputs, k = 2..N: Σ_{i<k} dt·T_i
+            positions = out[: self._positions].reshape(N - 1, p.size, width)
+            np.multiply(np.cumsum(R[:, p], axis=0)[1:], dt, out=positions)
+        change = out[self._positions : self._changes].reshape(N - 1, braked.size, width)
+        np.subtract(R[1:, braked], R[:-1, braked], out=change)
+        stop = out[self._changes : self._fixed]
+        np.multiply(R[:, s].sum(axis=0), dt, out=stop)
+        stop += (lim.v[s] / lim.a[s])[:, None] * R[N - 1, s]
+        extra = self.qp.C[self._fixed :]
+        used = np.flatnonzero(np.any(extra, axis=1))
+        out[self._fixed :] = 0.0
+        out[self._fixed + used] = extra[used] @ T
 
     def relax(self) -> None:
         """Drop the predicted rate-change rows and the stopping rows (the first input's box,

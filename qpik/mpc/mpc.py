@@ -53,13 +53,16 @@ satisfies them; then the first stage's rows of a constraint that may be relaxed
 accelerations against the last command and braking room (it brakes as hard as the box
 allows, no harder).
 
-Time: with ``time_budget`` (s, default Δt/2), sqp starts no QP past the budget and returns
-its last iterate (repaired: feasible), and ``last.status`` and ``last.fallback`` say so.
-Every step solves at least one QP, whose first stage holds the constraints' rows as the
-per-step controller does: the shifted plan, which keeps every bound, need not keep a
-collision row at the current state, so it is never executed unchecked. A backend's solve
-is not interrupted (qpOASES through CasADi does not honour its CPU-time limit), so one
-dense QP can overrun the budget; ``benchmarks/mpc.py`` measures the step times.
+Time: ``time_budget`` (s, default Δt/2) bounds a step (:mod:`qpik.mpc.budget`). A dense
+QP gets the iterations and the seconds left (DAQP stops there and keeps its working set
+for the next step; a backend that cannot be stopped runs to its end); sqp starts no QP
+past the budget. A QP stopped early has no solution: the step executes the last sqp
+iterate or the per-step controller's command (:mod:`qpik.mpc.fallback`), which keeps
+every limit, and ``last.fallback`` and ``last.status`` say so. What cannot be interrupted
+(a QP's setup) may overrun the budget, by :data:`~qpik.mpc.budget.TIME_MARGIN` at most
+when the estimates hold; ``benchmarks/mpc.py`` measures the step times. For DAQP the dense
+QP is handed over as a least-distance problem (:mod:`qpik.mpc.least_distance`), which
+cuts the setup.
 """
 
 from __future__ import annotations
@@ -76,8 +79,11 @@ import numpy as np
 from qpik._checks import integer, joint_vector, positive, vector_fast
 from qpik.constraints.base import Constraint
 from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
+from qpik.mpc.budget import TimeBudget
 from qpik.mpc.condensed import CondensedQP
+from qpik.mpc.fallback import FALLBACKS, PerStepQP
 from qpik.mpc.horizon_rows import HorizonRows
+from qpik.mpc.least_distance import LeastDistanceQP
 from qpik.mpc.lq import HorizonLQ
 from qpik.mpc.nlp import HorizonNLP
 from qpik.mpc.stage import StageModel
@@ -85,11 +91,14 @@ from qpik.mpc.terms import StageTerms
 from qpik.problem import check_items
 from qpik.robot import Robot
 from qpik.solvers import make_solver
-from qpik.solvers.base import QPSolver
+from qpik.solvers.base import LimitReachedError, QPSolver
 from qpik.tasks.base import Task
 
 Method = Literal["rti", "sqp", "nlp"]
 METHODS = ("rti", "sqp", "nlp")
+_LEAST_DISTANCE = (
+    "daqp",
+)  # backends handed the dense QP as a least-distance problem (qpik.mpc.least_distance)
 _BOUND_TOL = 1e-6  # rad/s: largest backend overshoot of the first input's box that is projected back
 
 
@@ -115,9 +124,9 @@ class MPCInfo:
     many of them by the structure-exploiting path (``structured``, :mod:`qpik.mpc.lq`),
     the step's wall ``solve_time`` (s), the plan's ``cost`` (the horizon's objective, the
     Gauss–Newton model's for rti/sqp), whether demands were cut to their floors
-    (``softened``), predictions or rows ``relaxed``, the step ran out of its time budget
-    (``fallback``), and the norm of each error task's error at the current state
-    (``errors``, a copy).
+    (``softened``), predictions or rows ``relaxed``, what the step executed when a QP did
+    not finish within its time budget (``fallback``), and the norm of each error task's
+    error at the current state (``errors``, a copy).
 
     Attributes:
         status (str): the backend's status, and what the step had to give up.
@@ -128,7 +137,10 @@ class MPCInfo:
         cost (float): the plan's cost.
         relaxed (bool): predictions or rows were relaxed.
         softened (bool): demands were cut to their floors.
-        fallback (bool): the step ran out of its time budget.
+        fallback (str): "" when the step's QPs finished; else what it executed
+            (:data:`FALLBACKS`: the last sqp iterate, the shifted plan, the per-step command).
+        iteration_limit (int): the last dense QP's iteration limit from the time budget
+            (0: none).
         errors (numpy.ndarray | None): one norm per error task (m or rad, as its rows).
     """
 
@@ -140,7 +152,8 @@ class MPCInfo:
     cost: float = math.nan
     relaxed: bool = False
     softened: bool = False
-    fallback: bool = False
+    fallback: str = ""
+    iteration_limit: int = 0
     errors: np.ndarray | None = None
 
 
@@ -170,8 +183,12 @@ class MPC:
         rows_per_stage: the most binding rows (beyond the joint structure) kept per
             predicted stage; the first stage keeps all of its own.
         structured: allow the O(N) box-LQ path.
-        time_budget: s per step after which sqp starts no further QP, default dt/2;
-            None for no limit.
+        time_budget: s per step, default dt/2; None for no limit. A dense QP that would
+            not finish within it is stopped, and the step falls back (module docstring).
+        qp_iteration_limit: the most iterations of one dense QP, whatever the time
+            (None: what the time budget allows).
+        warm_start: each dense QP starts from the last one's working set; False starts
+            every one from an empty set (to measure what the warm start saves).
     """
 
     def __init__(
@@ -190,6 +207,8 @@ class MPC:
         rows_per_stage: int = 6,
         structured: bool = True,
         time_budget: float | Literal["default"] | None = "default",
+        qp_iteration_limit: int | None = None,
+        warm_start: bool = True,
     ) -> None:
         self._check(robot, horizon, method, rows_per_stage)
         self.tasks, self.constraints = list(tasks), list(constraints)
@@ -206,6 +225,11 @@ class MPC:
             if time_budget == "default"
             else (None if time_budget is None else positive(time_budget, "time_budget"))
         )
+        self.qp_iteration_limit = (
+            None if qp_iteration_limit is None else integer(qp_iteration_limit, "qp_iteration_limit", 1)
+        )
+        self.warm_start = bool(warm_start)
+        self.budget = TimeBudget()
         self.terms = StageTerms(robot, self.constraints, self.dt, horizon)
         structure = self.terms.structure
         self.stage = StageModel(
@@ -226,6 +250,10 @@ class MPC:
             self.rows.capacity,
         )
         self.solver: QPSolver = make_solver(solver)
+        self._least_distance = (
+            LeastDistanceQP.of(self.condensed) if self.solver.name in _LEAST_DISTANCE else None
+        )
+        self.per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
         self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
         self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
@@ -347,10 +375,11 @@ class MPC:
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
         start = time.perf_counter()
-        self._deadline = math.inf if self.time_budget is None else start + self.time_budget
+        self.budget.start(self.time_budget, self.qp_iteration_limit)
         last = self.last
         last.status, last.iterations, last.qps, last.structured = "not run", 0, 0, 0
-        last.relaxed = last.softened = last.fallback = False
+        last.relaxed = last.softened = False
+        last.fallback, last.iteration_limit = "", 0
         self.terms.prepare(q)
         self._fill_parameters()
         first = self._first_box(q)
@@ -413,12 +442,19 @@ class MPC:
         inputs, last = guess, self.last
         rounds = 1 if self.method == "rti" else self.max_iterations
         for done in range(rounds):
-            if done and time.perf_counter() >= self._deadline:  # sqp: the iterate so far
-                last.fallback = True
+            if done and self.budget.spent:  # sqp: the iterate so far
+                last.fallback = FALLBACKS[0]
                 last.status = f"{last.status}; stopped at the time budget after {done} QPs"
                 break
             states = self._linearise(q, inputs)
-            new = self._solve_once(q, first, states, inputs)
+            try:
+                new = self._solve_once(q, first, states, inputs)
+            except _OutOfTimeError as stopped:
+                if done:
+                    last.fallback = FALLBACKS[0]
+                    last.status = f"{stopped}; {FALLBACKS[0]} executed at the time budget"
+                    return inputs
+                return self._fall_back(q, first, states, guess, str(stopped))
             change = float(np.max(np.abs(new - inputs)))
             inputs = new
             if change < self.tolerance:
@@ -464,19 +500,27 @@ class MPC:
     def _solve_dense(self, q: np.ndarray) -> np.ndarray:
         """The condensed QP, softened and relaxed in turn while infeasible (module
         docstring)."""
-        qp, last, rows = self.condensed.qp, self.last, self.rows
+        qp, rows = self.condensed.qp, self.rows
         steps: list[tuple[str, Callable[[], bool]]] = [
             ("", lambda: True),
             ("demands cut to their floors", lambda: rows.soften(qp.l)),
             ("predictions dropped", self._drop_predictions),
             ("first-stage rows relaxed", lambda: rows.relax_first(qp.C, qp.l, qp.u, qp.lb, qp.ub)),
         ]
+        return self._relaxing(self._solve_qp, steps)
+
+    def _relaxing(
+        self, solve: Callable[[], np.ndarray], steps: list[tuple[str, Callable[[], bool]]]
+    ) -> np.ndarray:
+        """``solve()`` after each of ``steps`` (name, apply: whether it changed anything)
+        in turn while infeasible, saying which it took."""
+        qp, last, rows = self.condensed.qp, self.last, self.rows
         failure: InfeasibleError | None = None
         for name, apply in steps:
             if not apply():
                 continue
             try:
-                U = self._solve_qp()
+                U = solve()
             except InfeasibleError as exc:
                 failure = exc
                 continue
@@ -498,8 +542,29 @@ class MPC:
         return True
 
     def _solve_qp(self) -> np.ndarray:
-        solver, last, qp = self.solver, self.last, self.condensed.qp
-        U = solver.solve(qp)
+        """The dense QP within what is left of the time budget (:mod:`qpik.mpc.budget`);
+        raises :class:`_OutOfTimeError` when it does not finish there."""
+        solver, last, qp, budget = self.solver, self.last, self.condensed.qp, self.budget
+        limits = budget.limits()
+        if limits is None:
+            raise _OutOfTimeError("no time left in the budget for the dense QP")
+        last.iteration_limit = limits[0] or 0
+        solver.limit(*limits)
+        if not self.warm_start:
+            solver.reset()
+        begin = time.perf_counter()
+        form = self._least_distance
+        try:
+            if form is None:
+                U = solver.solve(qp)
+            else:
+                form.write()
+                U = form.inputs(solver.solve(form.qp))
+        except LimitReachedError as stopped:
+            last.iterations += solver.iterations
+            budget.record(time.perf_counter() - begin, solver.solve_time, solver.iterations)
+            raise _OutOfTimeError(f"{stopped.status} after {solver.iterations} iterations") from None
+        budget.record(time.perf_counter() - begin, solver.solve_time, solver.iterations)
         last.status = solver.status
         last.iterations += solver.iterations
         last.qps += 1
@@ -507,6 +572,28 @@ class MPC:
             solver.reset()
             raise SolverError(f"{solver.name} returned no finite plan")
         return U
+
+    def _fall_back(
+        self, q: np.ndarray, first: Box, states: np.ndarray, guess: np.ndarray, why: str
+    ) -> np.ndarray:
+        """The plan of :mod:`qpik.mpc.fallback` when the QP did not finish in time: the
+        per-step command ahead of the shifted plan ``guess``, repaired."""
+        qp, rows, last, n = self.condensed.qp, self.rows, self.last, q.size
+        block = slice(self.condensed.extra.start, self.condensed.extra.start + rows.first)
+        per_step = self.per_step
+        per_step.write(q, first, states, self.stage, float(self.condensed.beta[0]), self.dt)
+        steps: list[tuple[str, Callable[[], bool]]] = [
+            ("", lambda: True),
+            ("demands cut to their floors", lambda: rows.soften(qp.l)),
+            ("first-stage rows relaxed", lambda: rows.relax_first(qp.C, qp.l, qp.u, qp.lb, qp.ub)),
+        ]
+        last.status = f"{why}; {FALLBACKS[1]} executed at the time budget"
+        command = self._relaxing(lambda: per_step.solve(qp.C[block, :n], qp.l[block], qp.u[block]), steps)
+        inputs = guess.copy()
+        inputs[0] = command
+        last.fallback = FALLBACKS[1]
+        last.cost = self.condensed.model_cost(q, states, inputs, self.stage)
+        return self.terms.repair(q, self._previous, inputs)[0]
 
     def _solve_nlp(self, q: np.ndarray, first: Box, guess: np.ndarray) -> np.ndarray:
         assert self._nlp is not None
@@ -557,6 +644,10 @@ class MPC:
             "references": list(self._references.values()),
         }
         return _restored, (type(self), arguments, state)
+
+
+class _OutOfTimeError(Exception):
+    """A dense QP that did not finish within the step's time budget (its words)."""
 
 
 def _restored(kind: type[MPC], arguments: dict[str, Any], state: dict[str, Any]) -> MPC:

@@ -92,6 +92,20 @@ class BackendError(Exception):
         self.infeasible = infeasible
 
 
+class LimitReachedError(Exception):
+    """Raised by :meth:`QPSolver.solve` when a limit set by :meth:`QPSolver.limit` stopped
+    the backend before its optimum: there is no solution, and the workspace is kept (a
+    warm-started backend goes on from where it stopped).
+
+    Args:
+        status: the backend's words.
+    """
+
+    def __init__(self, status: str) -> None:
+        super().__init__(status)
+        self.status = status
+
+
 class QPSolver(ABC):
     """One backend workspace.
 
@@ -128,12 +142,18 @@ class QPSolver(ABC):
         Raises:
             InfeasibleError: the constraints admit no x (as the backend or the referee says).
             SolverError: any other failure of the backend.
+            LimitReachedError: a limit of :meth:`limit` stopped the backend first.
         """
         fresh = qp.sizes != self._sizes
         if fresh:
             self.reset()
         try:
             x = self._solve(qp, fresh)
+        except LimitReachedError as stopped:
+            self.status = stopped.status
+            if fresh:
+                self._sizes = qp.sizes
+            raise
         except BackendError as failure:
             self.status = failure.status
             self.reset()
@@ -156,6 +176,20 @@ class QPSolver(ABC):
         if fresh:
             self._sizes = qp.sizes
         return x
+
+    def limit(self, iterations: int | None = None, seconds: float | None = None) -> bool:
+        """Stop later solves after ``iterations`` or ``seconds`` of the backend's own work
+        (None: no limit), raising :class:`LimitReachedError`; whether this backend can. The
+        base cannot.
+
+        Args:
+            iterations: the most iterations of one solve.
+            seconds: the most seconds of one solve, as the backend measures it.
+
+        Returns:
+            bool: whether later solves obey the limits.
+        """
+        return False
 
     def admits_solution(self, qp: QP) -> bool | None:
         r"""True when some x satisfies qp's bounds, rows and equalities, False when none does,

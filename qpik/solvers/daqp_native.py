@@ -55,6 +55,34 @@ class _Problem(ctypes.Structure):
     ]
 
 
+class _Settings(ctypes.Structure):
+    """DAQP's ``DAQPSettings`` (``include/types.h``), read and written only once
+    :func:`_settings_of` has checked the defaults at their places."""
+
+    _fields_ = [
+        *((name, ctypes.c_double) for name in ("primal_tol", "dual_tol", "zero_tol", "pivot_tol")),
+        ("progress_tol", ctypes.c_double),
+        ("cycle_tol", ctypes.c_int),
+        ("iter_limit", ctypes.c_int),
+        *((name, ctypes.c_double) for name in ("fval_bound", "eps_prox", "eta_prox", "rho_soft")),
+        *((name, ctypes.c_double) for name in ("rel_subopt", "abs_subopt", "sing_tol", "refactor_tol")),
+        ("time_limit", ctypes.c_double),
+    ]
+
+
+def _settings_of(work: ctypes.Array[ctypes.c_char]) -> _Settings | None:
+    """The settings DAQP allocated into a zeroed workspace (its one nonzero word, the pointer
+    ``allocate_daqp_settings`` wrote), or None when that word or the defaults it points to
+    are not where :class:`_Settings` expects them."""
+    words = np.array((ctypes.c_uint64 * (ctypes.sizeof(work) // 8)).from_buffer(work))
+    written = np.flatnonzero(words)
+    if written.size != 1:
+        return None
+    settings = _Settings.from_address(int(words[written[0]]))
+    defaults = (settings.primal_tol, settings.cycle_tol, settings.iter_limit, settings.fval_bound)
+    return settings if defaults == (1e-6, 10, 10000, 1e30) else None
+
+
 class _Result(ctypes.Structure):
     _fields_ = [
         ("x", ctypes.c_void_p),
@@ -144,6 +172,7 @@ class NativeDaqp:
         self._result = _Result(x=self.x.ctypes.data, lam=self._lam.ctypes.data)
         self._work = ctypes.create_string_buffer(_WORKSPACE_BYTES)  # zeroed, as DAQP expects
         library.settings(self._work)
+        self._settings = _settings_of(self._work)  # before setup writes the rest of the workspace
         self._free = library.free
         self._call = _Call(
             update=library.update,
@@ -194,6 +223,15 @@ class NativeDaqp:
         rows = self._rows if self._rows is not None else (C if r else A)
         problem.A = rows.ctypes.data if r + e else None
         self.qp, self._arrays = qp, tuple(arrays)  # kept alive while DAQP reads them
+
+    def limit(self, iterations: int, seconds: float) -> bool:
+        """Stop later solves after ``iterations`` (DAQP's exit flag -4) or ``seconds`` of
+        DAQP's own solve (checked every 32 iterations, exit flag -7; 0 for none); whether
+        this DAQP's settings could be reached. The working set reached carries over."""
+        if self._settings is None:
+            return False
+        self._settings.iter_limit, self._settings.time_limit = iterations, seconds
+        return True
 
     @property
     def iterations(self) -> int:

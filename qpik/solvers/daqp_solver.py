@@ -8,7 +8,7 @@ import daqp
 import numpy as np
 
 from qpik.solvers import daqp_native
-from qpik.solvers.base import QP, BackendError, QPSolver
+from qpik.solvers.base import QP, BackendError, LimitReachedError, QPSolver
 
 _INFINITE = 1e30  # DAQP's own infinity: bounds beyond it are ignored
 _STATUS = {
@@ -20,7 +20,9 @@ _STATUS = {
     -4: "iteration limit",
     -5: "nonconvex",
     -6: "overdetermined initial active set",
+    -7: "time limit",
 }
+_STOPPED = (-4, -7)  # the exit flags of limit()
 
 
 def _status(exitflag: int) -> str:
@@ -64,6 +66,22 @@ class DaqpSolver(QPSolver):
         self.native = daqp_native.available() if native is None else bool(native)
         self._model: daqp.Model | daqp_native.NativeDaqp | None = None
         self._rows: np.ndarray | None = None
+        self._limits: tuple[int, float] | None = None  # (iterations, seconds) of limit()
+
+    def limit(self, iterations: int | None = None, seconds: float | None = None) -> bool:
+        """DAQP stops after ``iterations`` or after ``seconds`` of its own solve (it looks
+        at its clock every 32 iterations); None for no limit. A stopped solve raises
+        :class:`~qpik.solvers.base.LimitReachedError` and DAQP's working set carries over."""
+        self._limits = (10000 if iterations is None else max(1, int(iterations)), seconds or 0.0)
+        return self._apply_limits()
+
+    def _apply_limits(self) -> bool:
+        model, (iterations, seconds) = self._model, self._limits or (10000, 0.0)
+        if isinstance(model, daqp_native.NativeDaqp):
+            return model.limit(iterations, seconds)
+        if isinstance(model, daqp.Model):
+            model.settings = model.settings | {"iter_limit": iterations, "time_limit": seconds}
+        return True
 
     def reset(self) -> None:
         super().reset()
@@ -78,6 +96,8 @@ class DaqpSolver(QPSolver):
             if model.setup_flag < 0:
                 raise BackendError(f"setup: {_status(model.setup_flag)}", infeasible=model.setup_flag == -1)
             self._model = model
+            if self._limits is not None:
+                self._apply_limits()
         assert isinstance(model, daqp_native.NativeDaqp)
         if qp is not model.qp:
             model.aim(qp)
@@ -115,6 +135,8 @@ class DaqpSolver(QPSolver):
             if exitflag < 0:
                 raise BackendError(f"setup: {_status(exitflag)}", infeasible=exitflag == -1)
             self._model = model
+            if self._limits is not None:
+                self._apply_limits()
         else:
             assert isinstance(self._model, daqp.Model)
             exitflag = self._model.update(
@@ -132,6 +154,8 @@ class DaqpSolver(QPSolver):
 
     def _result(self, x: np.ndarray, exitflag: int) -> np.ndarray:
         self.status = _status(exitflag)
+        if exitflag in _STOPPED and self._limits is not None:
+            raise LimitReachedError(self.status)
         if exitflag < 1:
             raise BackendError(self.status, infeasible=exitflag == -1)
         return x

@@ -1,0 +1,93 @@
+r"""The condensed QP as a least-distance problem, for a dual active-set backend.
+
+With the Cholesky factor :math:`H = L L^T`, :math:`T = L^{-T}` and :math:`y = L^T U`,
+
+.. math::
+   \tfrac12 U^T H U + g^T U = \tfrac12\|y\|^2 + (T^T g)^T y,\qquad
+   lb \le T y \le ub,\quad l \le C T y \le u,
+
+so every bound and row on U is a row on y and the Hessian is the identity. DAQP forms
+this problem itself from any QP before it iterates (the factor, its inverse and the
+product with every row: ~4.7 million multiply-adds for the Panda's horizon of 20 stages,
+140 inputs and 387 rows), in loops that a time budget cannot interrupt. Formed here, it
+costs the factor and its inverse (one C call, :file:`native/least_distance.c`, ~1.4
+million) and the rows' structure does the rest (:meth:`CondensedQP.times
+<qpik.mpc.condensed.CondensedQP.times>`: running sums and differences of T's rows).
+Handed the formed problem, DAQP sees a diagonal Hessian and copies the rows. Its
+iterations, and the working set it carries from solve to solve (row i of this problem is
+always row i of the condensed one), are those of the condensed QP.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+
+import numpy as np
+
+from qpik.compiled import native_source, shared_library
+from qpik.exceptions import SolverError
+from qpik.mpc.condensed import CondensedQP
+from qpik.solvers.base import QP
+
+_FAR = 1e30  # DAQP's infinity: y's own bounds, which do not exist
+
+
+@functools.cache
+def _library() -> ctypes.CDLL | None:
+    library = shared_library("qpik_ldp", native_source("qpik.mpc", "least_distance.c"), ("-O3",))
+    if library is None:
+        return None
+    try:
+        loaded = ctypes.CDLL(str(library))
+    except OSError:
+        return None
+    loaded.qpik_ldp_factor.restype = ctypes.c_int
+    loaded.qpik_ldp_factor.argtypes = (ctypes.c_int,) + (ctypes.c_void_p,) * 3
+    return loaded
+
+
+class LeastDistanceQP:
+    """The least-distance form (module docstring) of a condensed QP, written in place by
+    its owner: :meth:`write` forms it, :meth:`inputs` maps its solution back. None from
+    :meth:`of` without a C compiler (the backend then forms it itself)."""
+
+    def __init__(self, condensed: CondensedQP, library: ctypes.CDLL) -> None:
+        source = condensed.qp
+        n, r, _ = source.sizes
+        self.condensed, self.source = condensed, source
+        self.qp = QP(
+            H=np.eye(n),
+            g=np.zeros(n),
+            lb=np.full(n, -_FAR),
+            ub=np.full(n, _FAR),
+            C=np.zeros((n + r, n)),
+            l=np.zeros(n + r),
+            u=np.zeros(n + r),
+            A=np.zeros((0, n)),
+            b=np.zeros(0),
+        )
+        self._factor = np.zeros((n, n))
+        self.T = self.qp.C[:n]  # L^{-T}, the bounds' rows: U = T y
+        self._call = functools.partial(
+            library.qpik_ldp_factor, n, source.H.ctypes.data, self._factor.ctypes.data, self.T.ctypes.data
+        )
+
+    @classmethod
+    def of(cls, condensed: CondensedQP) -> LeastDistanceQP | None:
+        library = _library()
+        return None if library is None else cls(condensed, library)
+
+    def write(self) -> None:
+        """Form the problem from the source's current values."""
+        source, qp, n = self.source, self.qp, self.source.g.size
+        if self._call() != 0:
+            raise SolverError("the condensed Hessian is not positive definite")
+        self.condensed.times(self.T, qp.C[n:])
+        qp.l[:n], qp.u[:n] = source.lb, source.ub
+        qp.l[n:], qp.u[n:] = source.l, source.u
+        np.matmul(source.g, self.T, out=qp.g)
+
+    def inputs(self, y: np.ndarray) -> np.ndarray:
+        """The source's variables for the solution y."""
+        return self.T @ y
