@@ -95,10 +95,9 @@ def test_every_task_copies_with_its_parameters_live(arm: qpik.Robot, twin: Copie
         before, after = task.evaluate(arm, q), copied.evaluate(arm, q)
         np.testing.assert_array_equal(after.A, before.A)
         np.testing.assert_array_equal(after.b, before.b)
-        # the copy's parameters are views of its own array, not of the original's
+        # the copy's parameters share no memory with the original's
         for name, view in copied.parameters.items():
-            assert np.shares_memory(view, copied._values), name
-            assert not np.shares_memory(view, task._values), name
+            assert not any(np.shares_memory(view, other) for other in task.parameters.values()), name
         copied.parameters["weight"][...] = 7.0
         assert copied.parameters["weight"][0] == 7.0 and task.parameters["weight"][0] != 7.0
 

@@ -195,4 +195,4 @@ def test_daqp_through_its_c_interface_matches_its_python_wrapper() -> None:
             np.testing.assert_array_equal(x_native, x_wrapped)
             assert native.iterations == wrapped.iterations
             assert native.status == wrapped.status == "optimal"
-        assert isinstance(native._model, daqp_native.NativeDaqp)
+        assert isinstance(native._model, daqp_native.NativeDaqp)  # private: which driver ran is the point
