@@ -1,5 +1,7 @@
 """Notes §4.4.3, "constraints that depend on q, not q̇, such as collision constraints":
-the Panda reaches for targets behind a box, never closer to it (or to itself) than 1 cm.
+the Panda reaches for targets behind a box, never closer to it (or to itself) than 1 cm;
+for a target it does not reach, the report says whether a collision-free pose reaches it
+(an IK solve under the same constraint) or not.
 
     python examples/avoid_obstacle.py [--quick] [--plot FILE]
 
