@@ -28,8 +28,8 @@ from collections.abc import Sequence
 
 import casadi as ca
 
+from qpik.assembly import SymbolicInputs
 from qpik.compiled import CompiledFunction, dense_function
-from qpik.problem import SymbolicInputs
 from qpik.robot import Robot
 from qpik.tasks.base import RateTask, Task, TaskObjective
 

@@ -42,10 +42,10 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from qpik.assembly import SymbolicInputs, advancers, column, combined_bounds, general_rows
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
 from qpik.parameters import Parametrized
-from qpik.problem import SymbolicInputs, advancers, column, combined_bounds, general_rows
 from qpik.robot import Robot
 
 
