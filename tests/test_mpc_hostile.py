@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib.util
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -15,6 +16,7 @@ import pytest
 
 import qpik
 from qpik import constraints as qc
+from qpik.mpc.least_distance import LeastDistanceQP
 from tests.referee import coal, least_allowed, pair_distances
 
 DT = 0.01
@@ -36,18 +38,20 @@ def _excess(mpc: qpik.MPC, q: np.ndarray, previous: np.ndarray, v: np.ndarray, a
     return np.array([position, rate, np.max((change - a) / np.maximum(1.0, a))])
 
 
-def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
-    """Reproduction 1: a new target every 100 steps (half a random in-limit pose, half the
-    current pose moved by normal(0, 1.5 m)), every other one previewed to the goal."""
+def _panda_jumping(
+    steps: int, **options: object
+) -> Iterator[tuple[qpik.MPC, np.ndarray, np.ndarray, np.ndarray]]:
+    """Reproduction 1's run, step by step: (mpc, q, previous command, command). A new target
+    every 100 steps (half a random in-limit pose, half the current pose moved by
+    normal(0, 1.5 m)), every other one previewed to the goal; ``options`` go to the MPC."""
     robot = qpik.robots.panda()
     track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
-    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT)
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, **options)  # type: ignore[arg-type]
     rng = np.random.default_rng(11)
     q, previous = robot.q_neutral.copy(), np.zeros(robot.n)
-    worst, dense, steepest = np.full(3, -np.inf), 0, 0.0
-    for k in range(600):
+    for k in range(steps):
         if k % 100 == 0:
             if rng.random() < 0.5:
                 T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
@@ -65,12 +69,68 @@ def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
             else:
                 mpc.clear_reference(track)
         qd = mpc.step(q)
+        yield mpc, q, previous, qd
+        previous, q = qd, robot.integrate(q, qd, DT)
+
+
+def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
+    """Reproduction 1: no limit excess on any stage of any plan."""
+    worst, dense, steepest = np.full(3, -np.inf), 0, 0.0
+    for mpc, q, previous, qd in _panda_jumping(600):
+        robot = mpc.robot
         worst = np.maximum(worst, _excess(mpc, q, previous, robot.v_max, robot.a_max))
         dense += mpc.last.qps - mpc.last.structured
         steepest = max(steepest, float(np.max(np.abs(qd - previous) / DT / robot.a_max)))
-        previous, q = qd, robot.integrate(q, qd, DT)
     assert np.all(worst <= 1e-9), worst
     assert steepest > 1.0 - 1e-9 and dense > 100  # not vacuous: braking at the limit, the dense QP ran
+
+
+def test_a_qp_stopped_by_its_iteration_limit_falls_back_keeping_every_limit() -> None:
+    """The time budget's iteration limit, fixed here (the machine's speed is not tested):
+    no dense QP runs past it, a stopped one gives the per-step command, and the command and
+    every plan keep every limit."""
+    limit = 20
+    worst, fallbacks, capped = np.full(3, -np.inf), 0, 0
+    for mpc, q, previous, _ in _panda_jumping(300, time_budget=None, qp_iteration_limit=limit):
+        last, robot = mpc.last, mpc.robot
+        attempts = last.qps - last.structured + bool(last.fallback)
+        assert last.iterations <= limit * attempts, (last.iterations, attempts)
+        if attempts > last.qps - last.structured:
+            assert last.iteration_limit == limit
+        worst = np.maximum(worst, _excess(mpc, q, previous, robot.v_max, robot.a_max))
+        fallbacks += last.fallback == qpik.mpc.FALLBACKS[1]
+        capped += last.iterations == limit
+        assert not last.fallback or "executed at the time budget" in last.status
+    assert np.all(worst <= 1e-9), worst
+    assert 10 < fallbacks < 300 and capped >= fallbacks  # not vacuous: QPs were stopped, and not all
+
+
+def test_warm_started_qps_take_fewer_iterations_than_cold_ones() -> None:
+    """DAQP's working set carried from step to step against an empty one at every QP, on the
+    same hostile run (counts of iterations, not times)."""
+    counts = {}
+    for warm in (True, False):
+        runs = _panda_jumping(200, time_budget=None, warm_start=warm)
+        counts[warm] = sum(mpc.last.iterations for mpc, *_ in runs)
+    assert counts[True] < 0.6 * counts[False], counts
+
+
+def test_the_least_distance_form_is_the_condensed_qp() -> None:
+    """The problem handed to DAQP (y = Lᵀ U) has the condensed QP's rows and minimiser, on
+    a QP of the hostile run with limits active on many stages."""
+    mpc = [run[0] for run in _panda_jumping(120, time_budget=None)][-1]
+    qp = mpc.condensed.qp
+    form = LeastDistanceQP.of(mpc.condensed)
+    if form is None:
+        pytest.skip("no C compiler")
+    form.write()
+    n = qp.g.size
+    np.testing.assert_allclose(form.T.T @ qp.H @ form.T, np.eye(n), atol=1e-9)
+    np.testing.assert_allclose(form.qp.C[n:], qp.C @ form.T, atol=1e-12)
+    U = qpik.solvers.make_solver("daqp").solve(qp)
+    y = qpik.solvers.make_solver("daqp").solve(form.qp)
+    np.testing.assert_allclose(form.inputs(y), U, atol=1e-8)
+    assert np.sum(np.isclose(U, qp.ub) | np.isclose(U, qp.lb)) > 10  # not vacuous: bounds active
 
 
 def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> None:
@@ -94,10 +154,15 @@ def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> 
 
 
 @pytest.mark.skipif(coal is None, reason="needs coal, the referee")
-@pytest.mark.parametrize("method", ["rti", "sqp"])
-def test_ur5e_under_a_box_keeps_clear_of_it_and_of_itself(method: str) -> None:
+@pytest.mark.parametrize(
+    "method, options",
+    [("rti", {}), ("sqp", {}), ("rti", {"time_budget": None, "qp_iteration_limit": 4})],
+    ids=["rti", "sqp", "rti-falling-back"],
+)
+def test_ur5e_under_a_box_keeps_clear_of_it_and_of_itself(method: str, options: dict) -> None:
     """Reproduction 3: the tool sent under a box, self-collision on; the executed distances
-    hold min_distance - 0.1 mm by coal's judgement."""
+    hold min_distance - 0.1 mm by coal's judgement, also when QPs stopped by their
+    iteration limit leave the steps to the per-step command."""
     robot = qpik.robots.ur5e()
     box = qpik.collision.Obstacle(
         qpik.collision.Box([0.1, 0.3, 0.2]), pose=qpik.spatial.translation(np.array([0.45, 0.0, 0.35]))
@@ -108,17 +173,20 @@ def test_ur5e_under_a_box_keeps_clear_of_it_and_of_itself(method: str) -> None:
     T[:3, 3] = [0.45, 0.0, 0.1]
     track.set_target(T)
     limits = [qc.JointVelocityLimits(1.0), qc.JointAccelerationLimits(4.0), avoid]
-    mpc = qpik.MPC(robot, [track, qpik.tasks.DampingTask(1e-4)], limits, horizon=20, method=method)  # type: ignore[arg-type]
+    tasks = [track, qpik.tasks.DampingTask(1e-4)]
+    mpc = qpik.MPC(robot, tasks, limits, horizon=20, method=method, **options)  # type: ignore[arg-type]
     pairs = avoid.pairs(robot)
     allowed = least_allowed(pairs, avoid.min_distance)
-    q, closest, near = robot.q_neutral.copy(), np.inf, 0
+    q, closest, near, fallbacks = robot.q_neutral.copy(), np.inf, 0, 0
     for _ in range(250):
         q = robot.integrate(q, mpc.step(q), DT)
+        fallbacks += bool(mpc.last.fallback)
         margin = pair_distances(robot, pairs, q) - allowed
         closest = min(closest, float(margin.min()))
         near += float(margin.min()) < 0.02
     assert closest >= -1e-4, closest
     assert near > 10  # not vacuous: the arm pressed on a limit distance
+    assert fallbacks > 10 or "qp_iteration_limit" not in options  # and the fallback ran
 
 
 class TablePlane(qc.Constraint):
