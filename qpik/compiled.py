@@ -39,7 +39,8 @@ from qpik import cache
 Mode = Literal["compiled", "vm"]
 # -fno-semantic-interposition: CasADi's helpers (casadi_fmax, casadi_copy, ...) are global
 # functions, which a shared library must otherwise call through the PLT and may not
-# inline; measured on the collision rows of the Panda: 18 µs at -O2, 10 µs with these
+# inline; on the collision rows that call was a large share of the time
+# (benchmarks/collision.py)
 _FLAGS = ("-O3", "-fno-semantic-interposition", "-fPIC", "-shared")
 
 

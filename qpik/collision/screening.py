@@ -496,7 +496,7 @@ def rows_from_contacts(
     contacts = [(x["d"][k], points_a[:, k], points_b[:, k], normals[:, k]) for k in range(count)]
     J_a, J_b = ca.reshape(x["J_a"], n, 6).T, ca.reshape(x["J_b"], n, 6).T  # from row-major
     rest = (J_a, x["o_a"], J_b, x["o_b"], ca.reshape(x["T_b"], 4, 4).T, x["twist"], x["params"], x["dt"])
-    kind = f"measured_{count}" + ("_obstacle" if obstacle else "")
+    kind = f"contacts_{count}" + ("_obstacle" if obstacle else "")
     pieces = _PieceRows.of(contacts, _piece_row(kind, n, obstacle, law, accelerations), (*rest, x["qd_prev"]))
     low, _ = pieces.bounds(kind, x["reached"])
     return dense_function(f"qpik_{kind}_rows", list(x.values()), {"C": ca.vertcat(*pieces.rows), "l": low})

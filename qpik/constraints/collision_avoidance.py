@@ -65,7 +65,8 @@ class CollisionAvoidance(Constraint):
     linearisation at second order from the last command (:mod:`qpik.collision.screening`).
     Convex meshes, cylinders and two boxes get the same rows from compiled GJK
     (:mod:`qpik.collision.convex`); non-convex meshes (and every such pair where no C
-    compiler is found) from python-fcl's witness points, in numpy.
+    compiler is found) from python-fcl's witness points, through the same row formulas
+    (:mod:`qpik.collision.fcl_rows`).
 
     An obstacle moving into the arm can demand more than the arm can do (its hard floor
     asks the arm to retreat as fast as it comes). With ``on_infeasible="raise"`` the
