@@ -109,7 +109,7 @@ def test_a_parameter_before_the_base_class_or_under_its_names_is_named() -> None
 
     with pytest.raises(qpik.InvalidInputError, match=r"call super\(\)\.__init__\(\.\.\.\) before"):
         Early()
-    for reserved in ("weight", "gain", "lm"):
+    for reserved in ("weight", "gain", "lm_damping"):
 
         class Clash(qpik.tasks.Task):
             def __init__(self, name: str = reserved) -> None:
