@@ -1,7 +1,7 @@
 """Milliseconds per MPC step: qpik's rti, sqp and nlp against the same horizon written
 directly with ``casadi.Opti`` + ipopt and for fatrop.
 
-    python benchmarks/mpc.py [--steps N]
+    python benchmarks/mpc.py [--steps N] [--hostile-steps N] [--hostile-solvers daqp ...] [--no-circle]
 
 Scenario: the UR5e's tool follows a moving circle (radius 0.1 m, 2 rad/s in a vertical
 plane; full pose, position weight 1, orientation weight 0.25, damping 1e-4) with joint
@@ -16,8 +16,10 @@ from the last solution, ipopt with its default tolerance (qpik's nlp asks for 1e
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -25,6 +27,7 @@ import numpy as np
 import qpik
 from qpik import constraints as qc
 from qpik import spatial
+from qpik.mpc.budget import TIME_MARGIN
 
 DT, A_MAX = 0.01, 5.0
 POSITION, ORIENTATION, DAMPING = 1.0, 0.25, 1e-4
@@ -184,19 +187,36 @@ def run(
     return 1e3 * np.median(times[skip:]), 1e3 * np.percentile(times[skip:], 90), 1e3 * max(errors[skip:])
 
 
-def hostile(steps: int = 1000, solver: str = "daqp") -> tuple[float, float, float, float]:
+@dataclass
+class Hostile:
+    """One hostile run: step times (ms), the worst relative excess of an acceleration limit
+    over every stage of every plan and every command, the steps that fell back and that ran
+    past their budget plus qpik.mpc.budget.TIME_MARGIN, the dense QPs' iterations per step
+    and the tool's mean distance to its target (m)."""
+
+    times: np.ndarray
+    excess: float
+    fallbacks: int
+    late: int
+    iterations: float
+    error: float
+
+
+def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hostile:
     """Issue 20's run 1 on the Panda (N = 20, dt = 10 ms, position, velocity and acceleration
     limits): a new target every 100 steps, half the pose of a random in-limit q, half the
     current pose moved by normal(0, 1.5 m) per axis (seed 11), every other one previewed
-    from the current pose to the goal. Step time median, p99, max (ms) and the worst
-    relative excess of an acceleration limit over every stage of every plan."""
+    from the current pose to the goal; ``options`` go to the MPC."""
     robot = qpik.robots.panda()
     track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
-    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, solver=solver)
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, solver=solver, **options)  # type: ignore[arg-type]
+    budget = math.inf if mpc.time_budget is None else mpc.time_budget + TIME_MARGIN
     rng = np.random.default_rng(11)
     q, previous, times, worst = robot.q_neutral.copy(), np.zeros(robot.n), [], -np.inf
+    fallbacks = late = iterations = 0
+    error = 0.0
     for k in range(steps):
         if k % 100 == 0:
             if rng.random() < 0.5:
@@ -216,12 +236,54 @@ def hostile(steps: int = 1000, solver: str = "daqp") -> tuple[float, float, floa
                 mpc.clear_reference(track)
         begin = time.perf_counter()
         qd = mpc.step(q)
-        times.append(time.perf_counter() - begin)
+        took = time.perf_counter() - begin
+        times.append(took)
         change = np.abs(np.diff(np.vstack([previous, mpc.plan.qd]), axis=0)) / DT
         worst = max(worst, float(np.max((change - robot.a_max) / robot.a_max)))
+        fallbacks += bool(mpc.last.fallback)
+        late += took > budget
+        iterations += mpc.last.iterations
         previous, q = qd, robot.integrate(q, qd, DT)
-    t = 1e3 * np.array(times)
-    return float(np.median(t)), float(np.percentile(t, 99)), float(t.max()), worst
+        error += float(np.linalg.norm(robot.fk(q)[:3, 3] - T[:3, 3]))
+    return Hostile(1e3 * np.array(times), worst, fallbacks, late, iterations / steps, error / steps)
+
+
+def circle_table(steps: int) -> None:
+    """The moving circle: every row, its build, median and p90 step time, worst error."""
+    robot = qpik.robots.ur5e()
+    path = poses(robot, steps + 42)
+    rows: list[tuple[str, Callable[[], Callable[[np.ndarray], np.ndarray]]]] = [
+        ("qpik rti, N=20", lambda: qpik_stepper(robot, 20, "rti", path)),
+        ("qpik rti, N=20, dense QP", lambda: qpik_stepper(robot, 20, "rti", path, structured=False)),
+        ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", path)),
+        ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", path)),
+        ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20, path)),
+        ("nlpsol + fatrop, N=20", lambda: fatrop_stepper(robot, 20, path)),
+        ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", path)),
+        ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", path)),
+        ("qpik rti, N=40, dense QP", lambda: qpik_stepper(robot, 40, "rti", path, structured=False)),
+    ]
+    print(f"UR5e, moving circle, dt {DT * 1e3:.0f} ms, {steps} steps per row")
+    print(
+        f"| {'row':26} | {'build (s)':>9} | {'median (ms)':>11} | {'p90 (ms)':>9} | {'max error (mm)':>14} |"
+    )
+    print(f"|{'-' * 28}|{'-' * 11}|{'-' * 13}|{'-' * 11}|{'-' * 16}|")
+    results = {}
+    for name, make in rows:
+        start = time.perf_counter()
+        try:
+            step = make()
+            build = time.perf_counter() - start
+            median, p90, error = run(robot, step, path, steps)
+        except RuntimeError as exc:  # a CasADi plugin that cannot solve this problem
+            print(f"| {name:26} | not run: {str(exc).splitlines()[0][:80]}")
+            continue
+        results[name] = median
+        print(f"| {name:26} | {build:9.2f} | {median:11.3f} | {p90:9.3f} | {error:14.4f} |")
+    rti = results["qpik rti, N=20"]
+    for other in ("Opti + ipopt, N=20", "nlpsol + fatrop, N=20", "qpik rti, N=20, dense QP"):
+        if other in results:
+            print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
 
 
 def main() -> None:
@@ -234,50 +296,31 @@ def main() -> None:
         default=["daqp"],
         help="backends of the hostile row (daqp qpoases proxsuite)",
     )
+    parser.add_argument("--no-circle", action="store_true", help="the hostile rows alone")
     args = parser.parse_args()
-    robot = qpik.robots.ur5e()
-    path = poses(robot, args.steps + 42)
-    rows: list[tuple[str, Callable[[], Callable[[np.ndarray], np.ndarray]]]] = [
-        ("qpik rti, N=20", lambda: qpik_stepper(robot, 20, "rti", path)),
-        ("qpik rti, N=20, dense QP", lambda: qpik_stepper(robot, 20, "rti", path, structured=False)),
-        ("qpik sqp, N=20", lambda: qpik_stepper(robot, 20, "sqp", path)),
-        ("qpik nlp (ipopt), N=20", lambda: qpik_stepper(robot, 20, "nlp", path)),
-        ("Opti + ipopt, N=20", lambda: opti_stepper(robot, 20, path)),
-        ("nlpsol + fatrop, N=20", lambda: fatrop_stepper(robot, 20, path)),
-        ("qpik rti, N=10", lambda: qpik_stepper(robot, 10, "rti", path)),
-        ("qpik rti, N=40", lambda: qpik_stepper(robot, 40, "rti", path)),
-        ("qpik rti, N=40, dense QP", lambda: qpik_stepper(robot, 40, "rti", path, structured=False)),
-    ]
-    print(f"UR5e, moving circle, dt {DT * 1e3:.0f} ms, {args.steps} steps per row")
+    if not args.no_circle:
+        circle_table(args.steps)
+    budget = f"{DT / 2 * 1e3:g} ms"
     print(
-        f"| {'row':26} | {'build (s)':>9} | {'median (ms)':>11} | {'p90 (ms)':>9} | {'max error (mm)':>14} |"
+        f"\nHostile (issue 20, run 1): Panda, N=20, {args.hostile_steps} steps, jumping and previewed "
+        f"targets; late: steps past their budget + {TIME_MARGIN * 1e3:g} ms"
     )
-    print(f"|{'-' * 28}|{'-' * 11}|{'-' * 13}|{'-' * 11}|{'-' * 16}|")
-    results = {}
-    for name, make in rows:
-        start = time.perf_counter()
-        try:
-            step = make()
-            build = time.perf_counter() - start
-            median, p90, error = run(robot, step, path, args.steps)
-        except RuntimeError as exc:  # a CasADi plugin that cannot solve this problem
-            print(f"| {name:26} | not run: {str(exc).splitlines()[0][:80]}")
-            continue
-        results[name] = median
-        print(f"| {name:26} | {build:9.2f} | {median:11.3f} | {p90:9.3f} | {error:14.4f} |")
-    rti = results["qpik rti, N=20"]
-    for other in ("Opti + ipopt, N=20", "nlpsol + fatrop, N=20", "qpik rti, N=20, dense QP"):
-        if other in results:
-            print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
-    print(
-        f"\nHostile (issue 20, run 1): Panda, N=20, {args.hostile_steps} steps, jumping and previewed targets"
-    )
-    columns = f"{'median (ms)':>11} | {'p99 (ms)':>9} | {'max (ms)':>9} | {'a excess (rel.)':>15}"
-    print(f"| {'backend':10} | {columns} |")
-    print(f"|{'-' * 12}|{'-' * 13}|{'-' * 11}|{'-' * 11}|{'-' * 17}|")
-    for solver in args.hostile_solvers:
-        median, p99, most, worst = hostile(args.hostile_steps, solver)
-        print(f"| {solver:10} | {median:11.3f} | {p99:9.3f} | {most:9.3f} | {max(worst, 0.0):15.1e} |")
+    header = ["median ms", "p99 ms", "max ms", "fallbacks", "late", "QP iter/step", "error m", "a excess"]
+    print("| row | " + " | ".join(header) + " |")
+    print("|---|" + "---|" * len(header))
+    variants: list[tuple[str, str, dict[str, object]]] = [("daqp, no budget", "daqp", {"time_budget": None})]
+    variants += [(f"{solver}, budget {budget}", solver, {}) for solver in args.hostile_solvers]
+    variants += [("daqp, budget 1.5 ms", "daqp", {"time_budget": 1.5e-3})]
+    variants += [("daqp, no budget, cold QPs", "daqp", {"time_budget": None, "warm_start": False})]
+    for name, solver, options in variants:
+        r = hostile(args.hostile_steps, solver, **options)
+        t = r.times
+        cells = [np.median(t), np.percentile(t, 99), t.max()]
+        print(
+            f"| {name} | "
+            + " | ".join(f"{x:.3f}" for x in cells)
+            + f" | {r.fallbacks} | {r.late} | {r.iterations:.1f} | {r.error:.4f} | {max(r.excess, 0.0):.1e} |"
+        )
 
 
 if __name__ == "__main__":
