@@ -11,7 +11,7 @@ from qpik.collision import Box, Obstacle, Sphere
 from qpik.collision.fcl_rows import FclRows, measure
 from qpik.collision.pairs import PairDistances, placed
 from qpik.constraints import CollisionAvoidance
-from qpik.constraints.collision_avoidance import _rate
+from qpik.constraints.collision_avoidance import _rate  # the law the compiled rows get: the same for both
 
 
 def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs() -> None:
