@@ -23,6 +23,7 @@ iterations, and the fallback and the repair run after the QP)."""
 _RESERVE = 2e-4  # s kept inside the budget for the work after the QP
 _LEAST = 1e-6  # s: the shortest solve asked of a backend (DAQP reads 0 as no limit)
 _SMOOTHING = 0.2  # weight of the newest measurement in the running estimates
+_RETRY = 10  # of the QPs whose setup would not fit, every this many starts all the same
 
 
 class TimeBudget:
@@ -31,6 +32,7 @@ class TimeBudget:
     def __init__(self) -> None:
         self.deadline = math.inf
         self.iterations: int | None = None
+        self._skipped = 0  # QPs not started because their setup would not fit
         self.setup = 0.0  # s, a dense QP's setup (its wall time less the backend's solve)
         self.per_iteration = math.nan  # s, one iteration (the backend's solve time / iterations)
 
@@ -46,14 +48,19 @@ class TimeBudget:
 
     def limits(self) -> tuple[int | None, float | None] | None:
         """(iterations, seconds of the backend's solve) for the next dense QP, None for no
-        limit of that kind; None when the budget is spent. A QP that starts gets at least
-        one iteration, and its setup, which cannot be interrupted, may overrun the
-        budget: the step's time then says so."""
+        limit of that kind; None when the budget is spent or cannot hold the QP's setup
+        (but every :data:`_RETRY`-th such QP starts, so that the estimates follow the
+        machine). A QP that starts gets at least one iteration, and its setup, which
+        cannot be interrupted, may overrun the budget: the step's time then says so."""
         if self.deadline == math.inf:
             return self.iterations, None
         left = self.deadline - time.perf_counter() - _RESERVE
         if left <= 0.0:
             return None
+        if left <= self.setup:
+            self._skipped += 1
+            if self._skipped % _RETRY:
+                return None
         solving = max(left - self.setup, _LEAST)
         iterations = self.iterations
         if self.per_iteration > 0.0:  # (nan before the first measurement)

@@ -96,9 +96,8 @@ from qpik.tasks.base import Task
 
 Method = Literal["rti", "sqp", "nlp"]
 METHODS = ("rti", "sqp", "nlp")
-_LEAST_DISTANCE = (
-    "daqp",
-)  # backends handed the dense QP as a least-distance problem (qpik.mpc.least_distance)
+# backends handed the dense QP as a least-distance problem (qpik.mpc.least_distance)
+_LEAST_DISTANCE = ("daqp",)
 _BOUND_TOL = 1e-6  # rad/s: largest backend overshoot of the first input's box that is projected back
 
 
@@ -138,7 +137,7 @@ class MPCInfo:
         relaxed (bool): predictions or rows were relaxed.
         softened (bool): demands were cut to their floors.
         fallback (str): "" when the step's QPs finished; else what it executed
-            (:data:`FALLBACKS`: the last sqp iterate, the shifted plan, the per-step command).
+            (one of :data:`~qpik.mpc.FALLBACKS`: the last sqp iterate, the per-step command).
         iteration_limit (int): the last dense QP's iteration limit from the time budget
             (0: none).
         errors (numpy.ndarray | None): one norm per error task (m or rad, as its rows).
@@ -229,7 +228,7 @@ class MPC:
             None if qp_iteration_limit is None else integer(qp_iteration_limit, "qp_iteration_limit", 1)
         )
         self.warm_start = bool(warm_start)
-        self.budget = TimeBudget()
+        self._budget = TimeBudget()
         self.terms = StageTerms(robot, self.constraints, self.dt, horizon)
         structure = self.terms.structure
         self.stage = StageModel(
@@ -253,7 +252,7 @@ class MPC:
         self._least_distance = (
             LeastDistanceQP.of(self.condensed) if self.solver.name in _LEAST_DISTANCE else None
         )
-        self.per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
+        self._per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
         self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
         self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
@@ -375,7 +374,7 @@ class MPC:
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
         start = time.perf_counter()
-        self.budget.start(self.time_budget, self.qp_iteration_limit)
+        self._budget.start(self.time_budget, self.qp_iteration_limit)
         last = self.last
         last.status, last.iterations, last.qps, last.structured = "not run", 0, 0, 0
         last.relaxed = last.softened = False
@@ -442,7 +441,7 @@ class MPC:
         inputs, last = guess, self.last
         rounds = 1 if self.method == "rti" else self.max_iterations
         for done in range(rounds):
-            if done and self.budget.spent:  # sqp: the iterate so far
+            if done and self._budget.spent:  # sqp: the iterate so far
                 last.fallback = FALLBACKS[0]
                 last.status = f"{last.status}; stopped at the time budget after {done} QPs"
                 break
@@ -544,7 +543,7 @@ class MPC:
     def _solve_qp(self) -> np.ndarray:
         """The dense QP within what is left of the time budget (:mod:`qpik.mpc.budget`);
         raises :class:`_OutOfTimeError` when it does not finish there."""
-        solver, last, qp, budget = self.solver, self.last, self.condensed.qp, self.budget
+        solver, last, qp, budget = self.solver, self.last, self.condensed.qp, self._budget
         limits = budget.limits()
         if limits is None:
             raise _OutOfTimeError("no time left in the budget for the dense QP")
@@ -580,7 +579,7 @@ class MPC:
         per-step command ahead of the shifted plan ``guess``, repaired."""
         qp, rows, last, n = self.condensed.qp, self.rows, self.last, q.size
         block = slice(self.condensed.extra.start, self.condensed.extra.start + rows.first)
-        per_step = self.per_step
+        per_step = self._per_step
         per_step.write(q, first, states, self.stage, float(self.condensed.beta[0]), self.dt)
         steps: list[tuple[str, Callable[[], bool]]] = [
             ("", lambda: True),
