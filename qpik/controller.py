@@ -638,10 +638,13 @@ def _projector(problem: Problem) -> CompiledFunction:
 
 def _freeze_levels_above(level: Level, qd: np.ndarray) -> int:
     r"""Write the rows :math:`Z_k \dot q = Z_k \dot q^*` that hold the levels above
-    ``level`` at their answer :math:`\dot q^*` into its QP; the number of directions they
-    leave free (0: they pin every joint, and nothing is left for the level to do)."""
+    ``level`` at their answer :math:`\dot q^*` into its QP, and, while a row is dropped,
+    the penalty's :math:`g_k - P_k \dot q^*` (see :mod:`qpik.problem`); the number of
+    directions the rows leave free (0: they pin every joint, and nothing is left for the
+    level to do)."""
     frozen, independent, mask = level.frozen, level.independent, level.independent_mask
     assert frozen is not None and independent is not None and mask is not None
+    assert level.held is not None and level.compiled_g is not None and level.held_g is not None
     # the mask is an exact integer up to 52 rows; beyond, the rows themselves are compared
     changed = mask.item() != level.held_mask
     if changed or (
@@ -650,14 +653,18 @@ def _freeze_levels_above(level: Level, qd: np.ndarray) -> int:
         level.held_mask = int(mask.item())  # rank changed: new rows, new workspace size
         level.held_rows = np.flatnonzero(independent)
         rows = level.held_rows.size
-        # all rows held: the QP reads the compiled output itself; otherwise a copy of the held ones
-        A = frozen if rows == independent.size else np.empty((rows, frozen.shape[1]))
-        level.qp = level.qp.with_equalities(A, np.empty(rows))
+        every = rows == independent.size
+        # all rows held: the QP reads the compiled outputs themselves; otherwise its own copies
+        A = frozen if every else np.empty((rows, frozen.shape[1]))
+        g = level.compiled_g if every else level.held_g
+        level.qp = replace(level.qp, A=A, b=np.empty(rows), g=g)
     A = level.qp.A
     free = frozen.shape[1] - A.shape[0]
     if free == 0:
         return 0
     if A is not frozen:
         np.take(frozen, level.held_rows, axis=0, out=A)
+        np.matmul(level.held, qd, out=level.held_g)
+        np.subtract(level.compiled_g, level.held_g, out=level.held_g)
     np.matmul(A, qd, out=level.qp.b)
     return free

@@ -17,12 +17,28 @@ reversing ~700 times a second, under a frame task 3 m out of reach), and for eve
 :math:`k \ge 1` the rows that freeze the levels above it: with
 :math:`S_j = W_j^{1/2} A_j`, an orthonormal basis :math:`Z_k` of the row space of the
 stacked :math:`S_j, j < k` (modified Gram–Schmidt, dropping every row whose
-remainder is below ``1e-5`` of its own norm: a direction the rows before it already
-fix, to that precision). :math:`Z_k \dot q = Z_k \dot q^*` holds exactly when
+remainder :math:`r_i` is below ``1e-3`` of its own norm: a direction the rows before it
+fix nearly or wholly). :math:`Z_k \dot q = Z_k \dot q^*` holds exactly when
 :math:`S_j \dot q = S_j \dot q^*` for all j < k, and its kept rows are orthonormal even
 where a task's Jacobian is singular, so a backend never sees a dependent (or badly
 conditioned) set of equalities. ``independent{k}`` marks the kept rows (1 or 0) and
 ``independent_mask{k}`` sums :math:`2^i` over them, so a change of rank is one comparison.
+
+A dropped row is not let go at once: it is held by the penalty
+:math:`\tfrac12(\dot q - \dot q^*)^T P_k (\dot q - \dot q^*)`,
+
+.. math::
+   P_k = \kappa\,\frac{\operatorname{tr} H_k}{n} \sum_{i\ \text{dropped}}
+   \frac{r_i r_i^T}{10^{-6}\,\|S_i\|^2}, \qquad \kappa = 10^4,
+
+as stiff as :math:`\kappa` times the level's own curvature where the row was just
+dropped and fading with :math:`\|r_i\|^2` to nothing for a row that truly depends on
+the others. ``held{k}`` is :math:`P_k`, already added to ``H{k}``; the step subtracts
+:math:`P_k \dot q^*` from ``g{k}``. So the freedom a lower level gets grows continuously
+as a higher task nears a singularity, instead of a whole direction appearing when a
+remainder crosses the threshold: near the stretched-out pose of a target out of reach
+that switch, once per few dozen steps, kicked the Panda's posture at priority 1 into
+0.03 rad/s bursts that never died out.
 
 It also returns the bounds :math:`lb = \max_c lb_c`, :math:`ub = \min_c ub_c` over
 the constraints (an interval emptied by less than 1e-10 by rounding becomes the
@@ -65,7 +81,8 @@ from qpik.robot import Robot
 from qpik.solvers.base import QP, QPSolver
 from qpik.tasks.base import Task, TaskObjective
 
-_DEPENDENT = 1e-10  # squared relative remainder below which a frozen row is taken as dependent
+_DEPENDENT = 1e-6  # squared relative remainder below which a frozen row is dropped (and held)
+_HOLD = 1e4  # a just-dropped row's stiffness over the level's mean curvature (module docstring)
 
 
 @dataclass
@@ -74,10 +91,12 @@ class Level:
     the top level, the frozen rows ``frozen`` (m×n, orthonormal or zero), ``independent``
     (m: 1.0 for each row the rows before it leave independent, else 0.0) and
     ``independent_mask`` (1 value: :math:`\sum_i 2^i` over those rows, an integer held
-    exactly up to 52 rows). ``solver`` is the level's backend workspace, set by the
-    controller; ``held_mask`` (the ``independent_mask`` the QP was last sized for, -1
-    before the first) and ``held_rows`` (their indices) say which frozen rows the QP's
-    ``A`` holds."""
+    exactly up to 52 rows), ``held`` (n×n: the penalty :math:`P_k` on the dropped rows,
+    zero while none is), ``compiled_g`` (the compiled :math:`g_k`) and ``held_g`` (n: the
+    QP's g while a row is dropped, :math:`g_k - P_k \dot q^*`). ``solver`` is the level's
+    backend workspace, set by the controller; ``held_mask`` (the ``independent_mask`` the
+    QP was last sized for, -1 before the first) and ``held_rows`` (their indices) say
+    which frozen rows the QP's ``A`` holds."""
 
     priority: int
     tasks: list[Task]
@@ -85,6 +104,9 @@ class Level:
     frozen: np.ndarray | None = None
     independent: np.ndarray | None = None
     independent_mask: np.ndarray | None = None
+    held: np.ndarray | None = None
+    compiled_g: np.ndarray | None = None
+    held_g: np.ndarray | None = None
     solver: QPSolver | None = None
     held_mask: int = -1
     held_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
@@ -283,11 +305,14 @@ class Problem:
         for k, priority in enumerate(self.priorities):
             level = [objectives[id(t)] for t in self.tasks if t.priority == priority]
             H, g, S, damping = _level_terms(level, q.numel(), regularization)
-            outputs |= {f"H{k}": H + inherited * ca.SX.eye(q.numel()), f"g{k}": g}
+            H += inherited * ca.SX.eye(q.numel())
+            outputs |= {f"H{k}": H, f"g{k}": g}
             inherited += damping
             if k:
-                Z, independent = orthonormal_rows(ca.vertcat(*above))
+                Z, independent, dropped = orthonormal_rows(ca.vertcat(*above))
                 mask = ca.dot(independent, ca.DM([2.0**i for i in range(independent.numel())]))
+                held = _HOLD * ca.trace(H) / q.numel() * dropped
+                outputs |= {f"H{k}": H + held, f"held{k}": held}
                 outputs |= {f"Z{k}": Z, f"independent{k}": independent, f"independent_mask{k}": mask}
             above.append(S)
         return outputs
@@ -336,6 +361,7 @@ class Problem:
             if k:
                 level.frozen, level.independent = out[f"Z{k}"], out[f"independent{k}"][:, 0]
                 level.independent_mask = out[f"independent_mask{k}"][0]
+                level.held, level.compiled_g, level.held_g = out[f"held{k}"], qp.g, np.empty(n)
             levels.append(level)
         return levels
 
@@ -403,22 +429,27 @@ def _level_terms(
     return H + damping * ca.SX.eye(n), g, ca.vertcat(*stacked), damping - regularization
 
 
-def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX]:
-    r"""Rows Z (m×n) spanning the row space of S by modified Gram–Schmidt: each row either a
-    unit vector orthogonal to the kept rows before it, or zero when its remainder is below
-    :math:`10^{-5}` of its own norm; and the mask of the kept rows. Dropping rows that
-    nearly depend on the others bounds the condition number of the kept set by about
-    1e5, which keeps the orthogonality that modified Gram–Schmidt loses near 1e-11."""
-    m = S.shape[0]
+def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    r"""Rows Z (m×n) spanning the row space of S by modified Gram–Schmidt, the mask of the
+    kept rows, and the dropped rows' weights :math:`\sum_i r_i r_i^T / (10^{-6}\|S_i\|^2)`
+    (n×n, see the module docstring). Each row of Z is either a unit vector orthogonal to
+    the kept rows before it or, when its remainder :math:`r_i` is below :math:`10^{-3}`
+    of its own norm, zero. Dropping rows that nearly depend on the others bounds the
+    condition number of the kept set by about 1e3, well inside the orthogonality
+    modified Gram–Schmidt keeps."""
+    m, n = S.shape
     rows: list[ca.SX] = []
     keep = []
+    dropped = ca.SX.zeros(n, n)
     for i in range(m):
         v = S[i, :]
         for u in rows:
             v = v - ca.dot(u, v) * u
         remainder, size = ca.sumsqr(v), ca.sumsqr(S[i, :])
         independent = remainder > _DEPENDENT * size
-        u = ca.if_else(independent, v / ca.sqrt(ca.fmax(remainder, 1e-300)), ca.SX.zeros(1, v.numel()))
+        u = ca.if_else(independent, v / ca.sqrt(ca.fmax(remainder, 1e-300)), ca.SX.zeros(1, n))
         rows.append(u)
         keep.append(ca.if_else(independent, 1.0, 0.0))
-    return ca.vertcat(*rows), ca.vertcat(*keep)
+        weight = ca.if_else(independent, 0.0, 1.0 / ca.fmax(_DEPENDENT * size, 1e-300))
+        dropped += weight * (v.T @ v)
+    return ca.vertcat(*rows), ca.vertcat(*keep), dropped

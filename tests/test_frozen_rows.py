@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 
 import qpik
 from qpik import constraints as qc
@@ -11,10 +12,13 @@ from qpik.problem import orthonormal_rows
 
 
 def _rows(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _rows_and_dropped(S)[:2]
+
+
+def _rows_and_dropped(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     x = ca.SX.sym("S", *S.shape)
-    Z, keep = orthonormal_rows(x)
-    Z_num, keep_num = ca.Function("rows", [x], [Z, keep])(S)
-    return np.array(Z_num), np.array(keep_num).ravel()
+    Z, keep, dropped = ca.Function("rows", [x], list(orthonormal_rows(x)))(S)
+    return np.array(Z), np.array(keep).ravel(), np.array(dropped)
 
 
 def test_rows_of_a_rank_deficient_stack_span_its_row_space_orthonormally() -> None:
@@ -30,9 +34,18 @@ def test_rows_of_a_rank_deficient_stack_span_its_row_space_orthonormally() -> No
     np.testing.assert_allclose(Z[keep == 0], 0.0)
     null = np.linalg.svd(S)[2][3:]  # an independent computation of the null space
     np.testing.assert_allclose(kept @ null.T, 0.0, atol=1e-10)
-    # a nearly dependent row (remainder 1e-7 of its norm) is dropped
-    S[3] += 1e-7 * null[0] * np.linalg.norm(S[3])
-    assert _rows(S)[1][3] == 0.0
+    # a nearly dependent row (remainder 1e-4 of its norm) is dropped, and weighted by its
+    # remainder r (its part outside the kept rows' span, here by SVD) as r rᵀ / (1e-6 |S_i|²)
+    S[3] += 1e-4 * null[0] * np.linalg.norm(S[3])
+    _, keep, dropped = _rows_and_dropped(S)
+    assert keep[3] == 0.0
+    basis = np.linalg.svd(S[[0, 1, 2]])[2][:3]
+    r = S[3] - basis.T @ (basis @ S[3])
+    np.testing.assert_allclose(dropped, np.outer(r, r) / (1e-6 * S[3] @ S[3]), atol=1e-9)
+    assert np.linalg.eigvalsh(dropped)[-1] == pytest.approx(1e-2, rel=1e-6)  # (1e-4)² / 1e-6
+    # one that departs by 1e-2 of its norm is kept
+    S[3] += 1e-2 * null[1] * np.linalg.norm(S[3])
+    assert _rows(S)[1][3] == 1.0
     full, keep_full = _rows(rng.normal(size=(6, 6)))
     assert keep_full.sum() == 6
     np.testing.assert_allclose(full @ full.T, np.eye(6), atol=1e-12)
