@@ -120,7 +120,7 @@ def test_results_are_reproducible_and_bad_input_is_named() -> None:
 
 @pytest.mark.parametrize("method", ["dls", "newton"])
 def test_the_loop_in_c_is_the_loop_in_python(method: str) -> None:
-    """The C loop of an attempt (qpik.ik.native) and the Python loop it replaces give the
+    """The C loop of an attempt (qpik.ik.attempt_loop) and the Python loop it replaces give the
     same q, iterations and errors, bit for bit, from starts inside and outside the limits."""
     from qpik.ik.dls import DampedLeastSquares
     from qpik.ik.newton import IteratedJacobian

@@ -6,7 +6,7 @@ A method gives an SX step (:meth:`IterativeMethod.step`) from ``q`` and a dampin
 adds the errors at ``q``, compiles the whole iteration once per robot, frame and mode,
 binds its buffers, and runs attempts: call, stop when the errors at ``q`` are within
 tolerance (or the step vanished, or time is up), else move to the next ``q``. With a C
-compiler the same loop runs in C (:mod:`qpik.ik.native`): one call per attempt.
+compiler the same loop runs in C (:mod:`qpik.ik.attempt_loop`): one call per attempt.
 
 An iteration's buffers serve one solve at a time: each robot, frame and mode keeps a free
 list of them, a solve takes one (a clone of the first, on the same compiled code, when
@@ -27,7 +27,7 @@ import numpy as np
 from qpik._checks import RIGID_TOL, rigid_transform, rigidity_error
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.exceptions import InvalidInputError
-from qpik.ik.native import Workspace, native_loop
+from qpik.ik.attempt_loop import Workspace, native_loop
 from qpik.ik.target import Target, symbolic_error
 from qpik.robot import Robot
 
@@ -59,7 +59,7 @@ class Attempt:
 
 class _Iteration:
     """One method's compiled iteration for one robot, frame and mode, with its buffers
-    (a :class:`~qpik.ik.native.Workspace`) and, with a C compiler, its loop in C."""
+    (a :class:`~qpik.ik.attempt_loop.Workspace`) and, with a C compiler, its loop in C."""
 
     def __init__(self, function: ca.Function, robot: Robot) -> None:
         workspace = Workspace(robot.n)

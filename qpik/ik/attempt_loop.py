@@ -4,12 +4,13 @@ attempt is one call from Python.
 Called from Python through CasADi's buffers, an iteration costs more in the call and
 the loop around it (the tests and the copy of the next q) than in its arithmetic, so
 a 10-iteration solve spent more than half its time outside the arithmetic. Here the
-loop of :meth:`qpik.ik.iteration.IterativeMethod.attempt` is written once more in C,
-beside CasADi's generated code for the iteration, with the same tests in the same
-order (converged, then out of iterations, stalled or past the deadline), so both give
-the same q bit for bit (tested). The deadline is a ``time.perf_counter`` value: on
-Linux both read ``CLOCK_MONOTONIC``. Without a C compiler :func:`native_loop` returns
-None and the Python loop runs.
+loop of :meth:`qpik.ik.iteration.IterativeMethod.attempt` is written once more in C
+(``native/attempt_loop.c``, package data), compiled beside CasADi's generated code for
+the iteration, with the same tests in the same order (converged, then out of
+iterations, stalled or past the deadline), so both give the same q bit for bit
+(tested). The deadline is a ``time.perf_counter`` value: on Linux both read
+``CLOCK_MONOTONIC``. Without a C compiler :func:`native_loop` returns None and the
+Python loop runs.
 """
 
 from __future__ import annotations
@@ -21,54 +22,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import RIGID_TOL
-from qpik.compiled import compiler, generated_source, shared_library
-
-_DRIVER = r"""
-#include <math.h>
-#include <time.h>
-
-static double qpik_now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-/* Iterate from io[Q..] (clipped to the limits, then overwritten with the attempt's end)
-   until the errors are within tol, or max_iterations steps were taken, or the step fell
-   below stalled, or the clock passed deadline; io holds the layout of Workspace.
-   Returns the number of steps, -1 when the start is not finite, -2 when the target is not
-   a rigid transform (the iteration's own check, on its first call). */
-long qpik_ik_attempt(double* io) {
-  double* q = io + Q;
-  double* settings = io + SETTINGS;
-  double* out = io + OUT;
-  const double tol = settings[0], stalled = settings[1], deadline = settings[3];
-  const long max_iterations = (long)settings[2];
-  casadi_real mu_next, p, R, size, rigid, q_next[NQ];
-  const casadi_real* arg[SZ_ARG + 1];
-  casadi_real* res[SZ_RES + 1];
-  casadi_int iw[SZ_IW + 1];
-  casadi_real w[SZ_W + 1];
-  arg[0] = q; arg[1] = io + TARGET; arg[2] = io + LO; arg[3] = io + HI; arg[4] = io + MU;
-  res[0] = q_next; res[1] = &mu_next; res[2] = &p; res[3] = &R; res[4] = &size; res[5] = &rigid;
-  for (long i = 0; i < NQ; ++i) {
-    if (!isfinite(q[i])) return -1;
-    q[i] = fmin(fmax(q[i], io[LO + i]), io[HI + i]);
-  }
-  io[MU] = 1.0;
-  long k = 0;
-  for (;;) {
-    ITERATION(arg, res, iw, w, 0);
-    if (k == 0 && !(rigid <= RIGID2)) return -2;  /* the target is no rigid transform */
-    out[0] = p; out[1] = R;
-    if (p <= tol && R <= tol) { out[2] = 1.0; return k; }
-    ++k;
-    if (k > max_iterations || size < stalled || qpik_now() > deadline) { out[2] = 0.0; return k - 1; }
-    for (long i = 0; i < NQ; ++i) q[i] = q_next[i];
-    io[MU] = mu_next;
-  }
-}
-"""
+from qpik.compiled import compiler, generated_source, native_source, shared_library
 
 
 class Workspace:
@@ -119,7 +73,8 @@ def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr
         **workspace.offsets,
     }
     defines = "".join(f"#define {key} {value}\n" for key, value in sizes.items())
-    library = shared_library(f"{function.name()}_loop", generated_source(function) + defines + _DRIVER)
+    source = generated_source(function) + defines + native_source("qpik.ik", "attempt_loop.c")
+    library = shared_library(f"{function.name()}_loop", source)
     if library is None:
         return None
     try:
