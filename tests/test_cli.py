@@ -100,6 +100,9 @@ def test_ctrl_c_ends_a_demo_quietly() -> None:
         (["demo", "--package-dir", ".", "--plot", ""], "reads the kinematics only"),
         (["ik", "ur5e", "--xyz", "nan", "0.2", "0.3"], "--xyz: 'nan' is not a finite number"),
         (["ik", "ur5e", "--xyz", "0.4", "0.2", "inf"], "--xyz: 'inf' is not a finite number"),
+        (["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", "--timeout", "0"], "--timeout must be > 0"),
+        (["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", "--timeout", "soon"], "'soon' is not a number"),
+        (["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", "--restarts", "-1"], "--restarts must be >= 0"),
         (["info", "panda", "--q", "0", "0", "0", "0", "0", "0", "nan"], "'nan' is not a finite number"),
         (["view", "ur5e", "--seconds", "nan"], "--seconds: 'nan' is not a finite number"),
         (["demo", "--plot", "demo.unknown"], "cannot save the plot as 'unknown'"),
@@ -167,7 +170,22 @@ def test_info_prints_the_orientation_in_plain_degrees(capsys: pytest.CaptureFixt
     assert "rpy [180.0 0.0 -45.0] deg" in capsys.readouterr().out
 
 
+# no clock in an IK test: a restart budget instead of the default 5 ms (a loaded machine
+# would otherwise decide how many restarts run)
+_NO_CLOCK = ["--timeout", "none", "--restarts", "20"]
+
+
 def test_ik_reports_the_solve_alone(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3"]) == 0
+    assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", *_NO_CLOCK]) == 0
     out = capsys.readouterr().out
     assert out.startswith("ur5e, dls: solved in ") and "restarts" in out
+
+
+@pytest.mark.parametrize("restarts", [0, 3])
+def test_ik_makes_the_restarts_asked_for(restarts: int, capsys: pytest.CaptureFixture[str]) -> None:
+    """Without a clock, an unreachable target (3 m from the UR5e's base) takes every
+    restart ``--restarts`` allows, and no more."""
+    argv = ["ik", "ur5e", "--xyz", "3", "0", "0", "--timeout", "none", "--restarts", str(restarts)]
+    assert main(argv) == 1
+    out = capsys.readouterr().out
+    assert "NOT solved" in out and f" {restarts} restarts" in out

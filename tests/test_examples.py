@@ -171,9 +171,10 @@ def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.Ca
     )
     assert rms_m <= 0.5 * rms_c and max_m <= 0.85 * max_c
     assert _a_figure(plot)
-    assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3"]) == 0
+    no_clock = ["--timeout", "none", "--restarts", "20"]  # a restart budget, not 5 ms of wall time
+    assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", *no_clock]) == 0
     assert "solved" in capsys.readouterr().out
-    assert main(["ik", "ur5e", "--xyz", "3", "0", "0"]) == 1
+    assert main(["ik", "ur5e", "--xyz", "3", "0", "0", *no_clock]) == 1
     assert "NOT solved" in capsys.readouterr().out
 
 

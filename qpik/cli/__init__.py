@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import inspect
 import math
 import os
 import re
@@ -32,10 +33,14 @@ from typing import Any, NoReturn
 import qpik
 from qpik.cli import commands
 from qpik.cli.commands import ROBOTS, UsageError
+from qpik.ik.solve import MAX_RESTARTS
 
 _CLOSED_PIPE = 128 + getattr(signal, "SIGPIPE", 13)  # the status of a command SIGPIPE ends
 _INTERRUPTED = 128 + signal.SIGINT
 
+
+# solve_ik's own default time limit, which `qpik ik` keeps unless --timeout says otherwise
+_SOLVE_IK_TIMEOUT = inspect.signature(qpik.solve_ik).parameters["timeout"].default
 
 _EXAMPLES = """examples:
   qpik robots                                  the built-in arms
@@ -71,15 +76,30 @@ def _positive_seconds(text: str) -> float:
     return value
 
 
-def _count(text: str) -> int:
-    """An argument that is a whole number >= 1."""
+def _seconds_or_none(text: str) -> float | None:
+    """An argument that is a time > 0 in seconds, or ``none`` (no time limit)."""
+    return None if text.lower() == "none" else _positive_seconds(text)
+
+
+def _whole_number(text: str, least: int) -> int:
+    """An argument that is a whole number >= ``least``."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"must be >= {least}, got {value}")
     return value
+
+
+def _count(text: str) -> int:
+    """An argument that is a whole number >= 1."""
+    return _whole_number(text, 1)
+
+
+def _restart_count(text: str) -> int:
+    """An argument that is a whole number >= 0."""
+    return _whole_number(text, 0)
 
 
 def _port(text: str) -> int:
@@ -178,6 +198,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     ik.add_argument("--method", default="dls", choices=qpik.ik.METHODS)
     ik.add_argument("--frame", default=None, help="the frame to place (default the tip)")
+    ik.add_argument(
+        "--timeout",
+        type=_seconds_or_none,
+        default=_SOLVE_IK_TIMEOUT,
+        metavar="SECONDS",
+        help=f"the time for all attempts (s), or none: no clock (default {_SOLVE_IK_TIMEOUT}, solve_ik's)",
+    )
+    ik.add_argument(
+        "--restarts",
+        type=_restart_count,
+        default=None,
+        metavar="N",
+        help="at most N restarts from random configurations (default: until the timeout, or "
+        f"{MAX_RESTARTS} with --timeout none); with --timeout none the result does not "
+        "depend on the machine's speed",
+    )
     return parser
 
 

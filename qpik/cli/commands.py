@@ -168,7 +168,14 @@ def ik(args: argparse.Namespace) -> int:
     target = spatial.transform(rotation, np.array(args.xyz))
     # (the time is the solve's alone: the compiled iteration is built before the clock starts)
     result = qpik.solve_ik(
-        robot, target, frame=args.frame, method=args.method, position_only=args.rpy is None, seed=0
+        robot,
+        target,
+        frame=args.frame,
+        method=args.method,
+        position_only=args.rpy is None,
+        timeout=args.timeout,
+        restarts=True if args.restarts is None else args.restarts,
+        seed=0,
     )
     verdict = "solved" if result.success else "NOT solved (the best configuration found)"
     print(
