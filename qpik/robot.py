@@ -464,8 +464,8 @@ class Robot:
         return self._symbolic
 
     def _evaluate(self, q: Any, frame: str | None) -> FrameEvaluator:
-        # this thread's evaluators: a thread id compared (~30 ns) for the owner, whose
-        # buffers no other thread touches
+        # this thread's evaluators: for the owner, whose buffers no other thread touches,
+        # one comparison of thread ids
         evaluators = self._evaluators if threading.get_ident() == self._owner else self._thread_evaluators()
         evaluator = evaluators.get(frame)  # None is the tip's key too
         if evaluator is None:

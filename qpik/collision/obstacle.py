@@ -99,7 +99,7 @@ class Obstacle(Parametrized):
             if self._seen is not None:
                 span, seen, twist = self._elapsed, self._seen, self._view("twist")
                 twist[:3] = (pose[:3, 3] - seen[:3, 3]) / span
-                turned = not np.array_equal(pose[:3, :3], seen[:3, :3])  # (a log costs ~10 µs)
+                turned = not np.array_equal(pose[:3, :3], seen[:3, :3])  # (a log costs far more)
                 twist[3:] = so3_log(pose[:3, :3] @ seen[:3, :3].T) / span if turned else 0.0
                 self._interval = span
             self._seen, self._moved, self._elapsed = pose, False, 0.0
