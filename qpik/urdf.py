@@ -208,6 +208,21 @@ def parse_urdf(
     """The chain of a URDF (a file path, XML text or a :class:`UrdfDocument`) from ``base``
     (default: the root link) to ``tip``."""
     root = read(source)
+    links, parent_of, children = _tree(root)
+    base = _base_link(base, links, parent_of)
+    path = _path(base, tip, set(links), parent_of, children)
+    _reject_mimics(root, path)
+    chain, moving = _steps(base, path)
+    if not moving:
+        raise InvalidInputError(
+            f"the chain from {base!r} to {path[-1].child if path else base!r} has no moving joint"
+        )
+    return UrdfChain(root.get("name", "urdf_robot"), moving, chain, path[-1].child)
+
+
+def _tree(root: ET.Element) -> tuple[list[str], dict[str, _UrdfJoint], dict[str, list[_UrdfJoint]]]:
+    """The URDF's links in file order, each child link's joint from its parent and each
+    link's joints to its children, checked to form a tree."""
     links = [link.get("name") or "" for link in root.findall("link")]
     if "" in links or not links:
         raise InvalidInputError("URDF needs <link name=...> elements, each with a name")
@@ -223,14 +238,23 @@ def parse_urdf(
         parent_of[j.child] = j
         children[j.parent].append(j)
     _reject_cycles(parent_of)
-    roots = [name for name in links if name not in parent_of]
+    return links, parent_of, children
+
+
+def _base_link(base: str | None, links: list[str], parent_of: dict[str, _UrdfJoint]) -> str:
+    """``base``, checked to be a link, or the tree's one root link."""
     if base is None:
+        roots = [name for name in links if name not in parent_of]
         if len(roots) != 1:
             raise InvalidInputError(f"URDF has {len(roots)} root links {roots}; pass base=")
-        base = roots[0]
-    elif base not in names:
-        raise InvalidInputError(f"base link {base!r} is not in the URDF; links: {sorted(names)}")
-    path = _path(base, tip, names, parent_of, children)
+        return roots[0]
+    if base not in links:
+        raise InvalidInputError(f"base link {base!r} is not in the URDF; links: {sorted(set(links))}")
+    return base
+
+
+def _reject_mimics(root: ET.Element, path: list[_UrdfJoint]) -> None:
+    """Refuse a moving joint on the chain that mimics another (a serial chain has no coupling)."""
     mimics = {element.get("name") for element in root.findall("joint") if element.find("mimic") is not None}
     for j in path:
         if j.name in mimics and j.kind in _MOVING:
@@ -238,6 +262,11 @@ def parse_urdf(
                 f"URDF joint {j.name!r} on the chain mimics another joint; "
                 "coupled joints are not supported in a serial chain"
             )
+
+
+def _steps(base: str, path: list[_UrdfJoint]) -> tuple[list[Step], list[Joint]]:
+    """The chain's steps along ``path`` (each joint's origin, its motion if it moves, its
+    child's frame) and its moving joints."""
     chain: list[Step] = [Frame(base)]
     moving: list[Joint] = []
     for j in path:
@@ -245,23 +274,10 @@ def parse_urdf(
         if j.kind in _MOVING:
             lower, upper, velocity = j.limits
             chain.append(Move(len(moving)))
-            moving.append(
-                Joint(
-                    j.name,
-                    "prismatic" if j.kind == "prismatic" else "revolute",
-                    j.axis,
-                    0.0,
-                    lower,
-                    upper,
-                    velocity,
-                )
-            )
+            kind = "prismatic" if j.kind == "prismatic" else "revolute"
+            moving.append(Joint(j.name, kind, j.axis, 0.0, lower, upper, velocity))
         chain.append(Frame(j.child))
-    if not moving:
-        raise InvalidInputError(
-            f"the chain from {base!r} to {path[-1].child if path else base!r} has no moving joint"
-        )
-    return UrdfChain(root.get("name", "urdf_robot"), moving, chain, path[-1].child)
+    return chain, moving
 
 
 def _reject_cycles(parent_of: dict[str, _UrdfJoint]) -> None:

@@ -65,12 +65,7 @@ class Viewer:
         except ImportError:
             raise InvalidInputError("the viewer needs viser: pip install -e '.[view]'") from None
         self.robot = robot
-        # what is drawn: ``shapes`` (a URDF's visual meshes, say), else the collision model
-        # (whole: a link without its shapes would look unprotected), else (a URDF without
-        # <collision>) 3 cm capsules between the frames, for the eye only
-        if not shapes:
-            robot.check_geometry()
-        self.drawn = tuple(shapes or robot.geometry or capsules_between_origins(robot, 0.03))
+        self.drawn = _drawn(robot, shapes)
         self.frame = robot.tip if frame is None else frame
         if self.frame not in robot.frame_names:
             raise InvalidInputError(f"frame {self.frame!r} is not one of {robot.frame_names}")
@@ -81,36 +76,46 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()  # another one when that port is taken
         self.url = f"http://{host}:{self.port}"
-        scene = self.server.scene
-        middle = 0.5 * robot.fk(robot.q_neutral, self.frame)[:3, 3]  # between the base and the hand
-
-        @self.server.on_client_connect
-        def _aim(client: Any) -> None:  # each page opens looking at the arm from the front right
-            client.camera.up_direction = (0.0, 0.0, 1.0)
-            client.camera.position = tuple(middle + np.array([1.3, -1.3, 0.6]))
-            client.camera.look_at = tuple(middle)
-
-        scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        self._aim_at(0.5 * robot.fk(robot.q_neutral, self.frame)[:3, 3])  # between the base and the hand
+        self.server.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
         self._rows = list(robot.twist_rows(self.frame))
         self._hand = {g.name for g in self.drawn if g.frame == self.frame}
-        self._links: dict[str, Any] = {}
-        for item in self.drawn:
-            vertices, faces = triangles(item.shape)
-            self._links[item.name] = scene.add_mesh_simple(
-                f"/robot/{item.name}", vertices, faces, color=_ARM, side="double"
-            )
-        for obstacle in obstacles:
-            vertices, faces = triangles(obstacle.shape)
-            handle = scene.add_mesh_simple(
-                f"/obstacles/{obstacle.name}", vertices, faces, color=_OBSTACLE, opacity=0.7, side="double"
-            )
-            _place(handle, obstacle.pose)
-        self.obstacles = tuple(obstacles)
-        self.gizmo = scene.add_transform_controls("/target", scale=0.15)
+        self._links = self._draw_links()
+        self.obstacles = self._draw_obstacles(obstacles)
+        self.gizmo = self.server.scene.add_transform_controls("/target", scale=0.15)
         self._readout = self.server.gui.add_markdown("manipulability: –")
         self.q = robot.q_neutral.copy()
         self.show(self.q)
         self.set_target(robot.fk(self.q, self.frame))
+
+    def _aim_at(self, middle: np.ndarray) -> None:
+        """Each page opens looking at the point ``middle`` from the front right."""
+
+        @self.server.on_client_connect
+        def _aim(client: Any) -> None:
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+            client.camera.position = tuple(middle + np.array([1.3, -1.3, 0.6]))
+            client.camera.look_at = tuple(middle)
+
+    def _draw_links(self) -> dict[str, Any]:
+        """The scene's handle of each drawn shape, by its name."""
+        links: dict[str, Any] = {}
+        for item in self.drawn:
+            vertices, faces = triangles(item.shape)
+            links[item.name] = self.server.scene.add_mesh_simple(
+                f"/robot/{item.name}", vertices, faces, color=_ARM, side="double"
+            )
+        return links
+
+    def _draw_obstacles(self, obstacles: Sequence[Obstacle]) -> tuple[Obstacle, ...]:
+        """The obstacles, drawn at their poses."""
+        for obstacle in obstacles:
+            vertices, faces = triangles(obstacle.shape)
+            handle = self.server.scene.add_mesh_simple(
+                f"/obstacles/{obstacle.name}", vertices, faces, color=_OBSTACLE, opacity=0.7, side="double"
+            )
+            _place(handle, obstacle.pose)
+        return tuple(obstacles)
 
     def show(self, q: Any) -> float:
         """Move the links to ``q``; colour the hand and print the manipulability there, which
@@ -171,6 +176,15 @@ class Viewer:
 
     def close(self) -> None:
         self.server.stop()
+
+
+def _drawn(robot: Robot, shapes: Sequence[LinkGeometry] | None) -> tuple[LinkGeometry, ...]:
+    """What is drawn: ``shapes`` (a URDF's visual meshes, say), else the collision model
+    (whole: a link without its shapes would look unprotected), else (a URDF without
+    <collision>) 3 cm capsules between the frames, for the eye only."""
+    if not shapes:
+        robot.check_geometry()
+    return tuple(shapes or robot.geometry or capsules_between_origins(robot, 0.03))
 
 
 def _place(handle: Any, T: np.ndarray) -> None:
