@@ -25,6 +25,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -274,7 +275,7 @@ def _steps(base: str, path: list[_UrdfJoint]) -> tuple[list[Step], list[Joint]]:
         if j.kind in _MOVING:
             lower, upper, velocity = j.limits
             chain.append(Move(len(moving)))
-            kind = "prismatic" if j.kind == "prismatic" else "revolute"
+            kind: Literal["revolute", "prismatic"] = "prismatic" if j.kind == "prismatic" else "revolute"
             moving.append(Joint(j.name, kind, j.axis, 0.0, lower, upper, velocity))
         chain.append(Frame(j.child))
     return chain, moving
