@@ -41,6 +41,7 @@ _INTERRUPTED = 128 + signal.SIGINT
 
 # solve_ik's own default time limit, which `qpik ik` keeps unless --timeout says otherwise
 _SOLVE_IK_TIMEOUT = inspect.signature(qpik.solve_ik).parameters["timeout"].default
+_ROBOT_HELP = f"a built-in robot ({ROBOTS}) or a URDF file"
 
 _EXAMPLES = """examples:
   qpik robots                                  the built-in arms
@@ -141,6 +142,7 @@ def _urdf_options(command: argparse.ArgumentParser, meshes: bool) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The command line: each command's options from its own function below."""
     parser = _Parser(
         prog="qpik",
         description="qpik: constrained-QP motion control for robot arms",
@@ -149,17 +151,33 @@ def _parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     commands.add_parser("robots", help="list the built-in robots")
-    robot_help = f"a built-in robot ({ROBOTS}) or a URDF file"
-    info = commands.add_parser("info", help="report on a robot: DH table, limits, pose, manipulability")
-    info.add_argument("robot", nargs="?", default="ur5e", help=robot_help + " (default ur5e)")
+    _info_options(
+        commands.add_parser("info", help="report on a robot: DH table, limits, pose, manipulability")
+    )
+    _demo_options(
+        commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
+    )
+    _view_options(
+        commands.add_parser("view", help="a live 3D view in the browser: drag the target, the arm follows")
+    )
+    _ik_options(
+        commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
+    )
+    return parser
+
+
+def _info_options(info: argparse.ArgumentParser) -> None:
+    info.add_argument("robot", nargs="?", default="ur5e", help=_ROBOT_HELP + " (default ur5e)")
     _urdf_options(info, meshes=True)
     info.add_argument("--q", type=_finite, nargs="+", help="joint values (rad or m); default neutral")
-    demo = commands.add_parser("demo", help="an arm tracks a circle under joint limits (or avoids a box)")
+
+
+def _demo_options(demo: argparse.ArgumentParser) -> None:
     demo.add_argument("--scene", choices=("circle", "obstacle"), help="circle (default) or obstacle")
     demo.add_argument(
         "--mpc", action="store_true", help="the UR5e on a square: per-step controller against the MPC"
     )
-    demo.add_argument("--robot", help=robot_help + "; the circle scene only (default ur5e)")
+    demo.add_argument("--robot", help=_ROBOT_HELP + "; the circle scene only (default ur5e)")
     _urdf_options(demo, meshes=False)
     demo.add_argument(
         "--solver",
@@ -170,8 +188,10 @@ def _parser() -> argparse.ArgumentParser:
         "--steps", type=_count, help="control steps (default: 1000 circle, 1200 obstacle, 320 MPC)"
     )
     demo.add_argument("--plot", default="qpik-demo.png", help="where to save the plot ('' for none)")
-    view = commands.add_parser("view", help="a live 3D view in the browser: drag the target, the arm follows")
-    view.add_argument("robot", nargs="?", default="panda", help=robot_help + " (default panda)")
+
+
+def _view_options(view: argparse.ArgumentParser) -> None:
+    view.add_argument("robot", nargs="?", default="panda", help=_ROBOT_HELP + " (default panda)")
     _urdf_options(view, meshes=True)
     view.add_argument(
         "--port",
@@ -183,8 +203,10 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument(
         "--seconds", type=_positive_seconds, default=None, help="stop after this long (default: Ctrl-C)"
     )
-    ik = commands.add_parser("ik", help="joint values that put the tip at a position (and orientation)")
-    ik.add_argument("robot", help=robot_help)
+
+
+def _ik_options(ik: argparse.ArgumentParser) -> None:
+    ik.add_argument("robot", help=_ROBOT_HELP)
     _urdf_options(ik, meshes=False)
     ik.add_argument(
         "--xyz", type=_finite, nargs=3, required=True, metavar=("X", "Y", "Z"), help="position (m)"
@@ -214,7 +236,6 @@ def _parser() -> argparse.ArgumentParser:
         f"{MAX_RESTARTS} with --timeout none); with --timeout none the result does not "
         "depend on the machine's speed",
     )
-    return parser
 
 
 # -- running ----------------------------------------------------------------------------------
