@@ -1,9 +1,11 @@
 """Shared fixtures: every built-in robot, random joint vectors inside the limits, backends
-registered for one test; Hypothesis runs the same examples every time."""
+registered for one test, whether a saved figure is a drawn image; Hypothesis runs the
+same examples every time."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,6 +42,14 @@ def random_q(robot: qpik.Robot, rng: np.random.Generator) -> np.ndarray:
     lo = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
     hi = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
     return rng.uniform(lo, hi)
+
+
+def a_figure(path: Path) -> bool:
+    """``path`` is an image with something drawn on it (not a blank or broken file)."""
+    import matplotlib.image  # the plot extra: only the tests of figures need it
+
+    pixels = matplotlib.image.imread(path)
+    return bool(pixels.ndim == 3 and min(pixels.shape[:2]) >= 200 and np.ptp(pixels[..., :3]) > 0.5)
 
 
 @pytest.fixture

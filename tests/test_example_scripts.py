@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import a_figure
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = sorted(p.name for p in (ROOT / "examples").glob("*.py"))
 
@@ -236,6 +238,14 @@ def test_an_example_writes_where_it_is_told_and_bears_out_its_claim(script: str,
     CLAIMS[script](result.stdout)
     assert _written(tmp_path) == (["out/figure.png"] if "--plot" in options else [])
     if "--plot" in options:
-        import matplotlib.image
+        assert a_figure(figure)
 
-        assert np.ptp(matplotlib.image.imread(figure)[..., :3]) > 0.5  # a figure, not a blank
+
+@pytest.mark.parametrize("actuators", ["velocity", "position"])
+def test_mujoco_in_the_loop_tracks_on_the_measured_state(actuators: str, tmp_path: Path) -> None:
+    """Either kind of actuator: the simulated hand on its circle, and qpik's fk of the
+    simulated q is MuJoCo's own site."""
+    pytest.importorskip("mujoco")
+    out = _run("mujoco_closed_loop.py", ["--quick", "--actuators", actuators], tmp_path).stdout
+    _mujoco(out)
+    assert _numbers(r"MuJoCo's own site: (\S+) m", out)[0] < 1e-9

@@ -13,16 +13,7 @@ import pytest
 import qpik
 from qpik.cli import main
 from qpik.demos.circle import run_circle
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _a_figure(path: Path) -> bool:
-    """``path`` is an image with something drawn on it (not a blank or broken file)."""
-    import matplotlib.image
-
-    pixels = matplotlib.image.imread(path)
-    return bool(pixels.ndim == 3 and min(pixels.shape[:2]) >= 200 and np.ptp(pixels[..., :3]) > 0.5)
+from tests.conftest import a_figure
 
 
 def test_demo_prints_the_table_and_saves_the_plot(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -37,7 +28,7 @@ def test_demo_prints_the_table_and_saves_the_plot(tmp_path: Path, capsys: pytest
         "step time median / p99",
     ):
         assert line in out
-    assert _a_figure(plot)
+    assert a_figure(plot)
 
 
 @pytest.mark.parametrize("solver", ["osqp", "qpsolvers:quadprog"])
@@ -131,7 +122,7 @@ def test_obstacle_scene_holds_the_distance_and_saves_the_plot(
         float(re.search(rf"closest to {what}:\s+([\d.]+) mm", out).group(1)) for what in ("the box", "itself")
     )  # type: ignore[union-attr]
     assert box >= 10.0 - 0.1 and itself >= 10.0 - 0.1  # mm: the constraint's 1 cm
-    assert _a_figure(plot)
+    assert a_figure(plot)
 
 
 def test_obstacle_example_reaches_the_free_targets() -> None:
@@ -147,19 +138,6 @@ def test_obstacle_example_reaches_the_free_targets() -> None:
     assert np.all(run.reachable <= 1e-3)
 
 
-def _example(script: str, arguments: list[str], folder: Path) -> subprocess.CompletedProcess[str]:
-    """``examples/script`` run headless in ``folder``, as a user would from a shell."""
-    return subprocess.run(
-        [sys.executable, str(ROOT / "examples" / script), *arguments],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=True,
-        cwd=folder,
-        env={"MPLBACKEND": "Agg", "PATH": "", "HOME": str(Path.home())},
-    )
-
-
 def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     plot = tmp_path / "mpc.png"
     assert main(["demo", "--mpc", "--plot", str(plot)]) == 0
@@ -170,18 +148,9 @@ def test_mpc_demo_and_ik_from_the_command_line(tmp_path: Path, capsys: pytest.Ca
         for label in ("per-step controller", "MPC, horizon 20")
     )
     assert rms_m <= 0.5 * rms_c and max_m <= 0.85 * max_c
-    assert _a_figure(plot)
+    assert a_figure(plot)
     no_clock = ["--timeout", "none", "--restarts", "20"]  # a restart budget, not 5 ms of wall time
     assert main(["ik", "ur5e", "--xyz", "0.4", "0.2", "0.3", *no_clock]) == 0
     assert "solved" in capsys.readouterr().out
     assert main(["ik", "ur5e", "--xyz", "3", "0", "0", *no_clock]) == 1
     assert "NOT solved" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("actuators", ["velocity", "position"])
-def test_mujoco_in_the_loop_tracks_on_the_measured_state(actuators: str, tmp_path: Path) -> None:
-    pytest.importorskip("mujoco")
-    result = _example("mujoco_closed_loop.py", ["--quick", "--actuators", actuators], tmp_path)
-    rms = float(result.stdout.split("RMS ")[1].split(" mm")[0])
-    gap = float(result.stdout.split("MuJoCo's own site: ")[1].split(" m")[0])
-    assert rms < 1.0 and gap < 1e-9  # mm; and qpik's fk of the simulated q is MuJoCo's site

@@ -11,6 +11,7 @@ import numpy as np
 
 import qpik
 from qpik import spatial
+from tests.conftest import a_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -144,9 +145,7 @@ def test_readme_python_blocks_run_and_do_what_they_say() -> None:
 
 def test_every_figure_the_readme_shows_is_one_make_gallery_writes() -> None:
     """Each image is ``docs/gallery/NAME.png`` for a NAME the Makefile's gallery runs as
-    ``examples/NAME.py``, or ``docs/viewer.png`` (``make view-check``); and it decodes."""
-    import matplotlib.image
-
+    ``examples/NAME.py``, or ``docs/viewer.png`` (``make view-check``); and it is a drawn image."""
     makefile = (ROOT / "Makefile").read_text()
     listed = re.search(r"^GALLERY := (.*?)\n\n", makefile, flags=re.S | re.M)
     assert listed is not None
@@ -158,6 +157,4 @@ def test_every_figure_the_readme_shows_is_one_make_gallery_writes() -> None:
         if image != "docs/viewer.png":
             assert path.parent == Path("docs/gallery") and path.stem in gallery, image
             assert (ROOT / "examples" / f"{path.stem}.py").is_file(), image
-        pixels = matplotlib.image.imread(ROOT / image)
-        assert pixels.ndim == 3 and min(pixels.shape[:2]) >= 200, image
-        assert np.ptp(pixels[..., :3]) > 0.5, image  # not blank
+        assert a_figure(ROOT / image), image
