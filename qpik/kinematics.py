@@ -17,27 +17,27 @@ from qpik.symbolic_chain import SymbolicChain
 class FrameEvaluator:
     """Compiled ``q -> (pose, jacobian, sum(q))`` for one frame, with bound buffers:
     write ``q`` in place, call ``trigger()``, read ``pose`` (4×4), ``jac`` (6×n) and
-    ``check`` (sum of q: not finite iff some q is NaN or inf)."""
+    ``q_sum`` (the sum of q: not finite iff some q is NaN or inf)."""
 
     def __init__(self, chain: SymbolicChain, frame: str, jit: bool) -> None:
         q = chain.q
         function = dense_function(
             f"kin_{frame}",
             [q],
-            {"pose": chain.pose(frame), "jacobian": chain.jacobian(frame), "check": ca.sum1(q)},
+            {"pose": chain.pose(frame), "jacobian": chain.jacobian(frame), "q_sum": ca.sum1(q)},
         )
-        self._use(CompiledFunction(function, jit=jit))
+        self._bind(CompiledFunction(function, jit=jit))
 
     def clone(self) -> FrameEvaluator:
         """An evaluator of the same compiled code with buffers of its own (for another thread)."""
         twin = object.__new__(FrameEvaluator)
-        twin._use(self.run.clone())
+        twin._bind(self.run.clone())
         return twin
 
-    def _use(self, run: CompiledFunction) -> None:
+    def _bind(self, run: CompiledFunction) -> None:
         self.run = run
         self.trigger = run.trigger
         self.q = self.run.inputs[0]
         self.pose = self.run.outputs["pose"]
         self.jac = self.run.outputs["jacobian"]
-        self.check = self.run.outputs["check"]
+        self.q_sum = self.run.outputs["q_sum"]

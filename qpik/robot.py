@@ -473,7 +473,7 @@ class Robot:
         q = vector_fast(q, self._shape, "q")
         evaluator.q[...] = q
         evaluator.trigger()
-        if not math.isfinite(evaluator.check.item()):  # sum(q) is NaN/inf iff some q is (or huge)
+        if not math.isfinite(evaluator.q_sum.item()):  # sum(q) is NaN/inf iff some q is (or huge)
             joint_vector(q, self.n)
         return evaluator
 

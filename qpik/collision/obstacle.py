@@ -48,12 +48,12 @@ class Obstacle(Parametrized):
         self.parameter("pose", np.eye(4))  # row-major 4×4
         self.parameter("twist", np.zeros(6))
         self._seen: np.ndarray | None = None  # the pose of the last move an estimate started from
-        self._moved = False  # set_pose without a twist since the last step
+        self._moved_without_twist = False  # since the last step
         self._elapsed = 0.0  # s of controller steps since the pose _seen
         self._interval = np.inf  # s between the last two moves
         self.advancing = False  # a twist being estimated: advance() has work
         self.set_pose(np.eye(4) if pose is None else pose, twist)
-        self._seen, self._moved, self.advancing = self.pose, False, False
+        self._seen, self._moved_without_twist, self.advancing = self.pose, False, False
 
     @property
     def pose(self) -> np.ndarray:
@@ -82,8 +82,8 @@ class Obstacle(Parametrized):
         if velocity is not None:  # given: no estimate until a move without one
             self._view("twist")[...] = velocity
             self._seen, self._elapsed, self._interval = pose, 0.0, np.inf
-        self._moved = velocity is None
-        self.advancing = self.advancing or self._moved
+        self._moved_without_twist = velocity is None
+        self.advancing = self.advancing or self._moved_without_twist
 
     def advance(self, dt: float) -> None:
         """One controller step of ``dt`` s has begun: after a :meth:`set_pose` without a
@@ -94,7 +94,7 @@ class Obstacle(Parametrized):
             dt: the step, s.
         """
         self._elapsed += dt
-        if self._moved:
+        if self._moved_without_twist:
             pose = self.pose
             if self._seen is not None:
                 span, seen, twist = self._elapsed, self._seen, self._view("twist")
@@ -102,7 +102,7 @@ class Obstacle(Parametrized):
                 turned = not np.array_equal(pose[:3, :3], seen[:3, :3])  # (a log costs far more)
                 twist[3:] = so3_log(pose[:3, :3] @ seen[:3, :3].T) / span if turned else 0.0
                 self._interval = span
-            self._seen, self._moved, self._elapsed = pose, False, 0.0
+            self._seen, self._moved_without_twist, self._elapsed = pose, False, 0.0
         elif self._elapsed > 2.0 * self._interval:
             self._view("twist")[...] = 0.0
             self._interval, self.advancing = np.inf, False

@@ -360,14 +360,14 @@ def distances(
     geometry = (tuple(map(id, robot.geometry)), robot.disabled_collisions)
     key = (tuple(map(id, obstacles)), bool(self_collision), geometry)
     with _DISTANCES_LOCK:
-        kept = _DISTANCES.setdefault(robot, {})
-        monitor = kept.get(key)
+        monitors = _DISTANCES.setdefault(robot, {})
+        monitor = monitors.get(key)
     if monitor is None:
         monitor = PairDistances(robot, obstacles, self_collision)  # (it holds the obstacles)
         with _DISTANCES_LOCK:
-            if len(kept) >= 8:  # a few sets of obstacles at a time
-                kept.pop(next(iter(kept)))
-            kept[key] = monitor
+            if len(monitors) >= 8:  # a few sets of obstacles at a time
+                monitors.pop(next(iter(monitors)))
+            monitors[key] = monitor
     return monitor(q)
 
 

@@ -61,7 +61,7 @@ class DirectSearch:
         """The solve is over: its buffers serve the next one."""
         self._free.append(self.call)
 
-    def _fun(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+    def _cost_and_gradient(self, q: np.ndarray) -> tuple[float, np.ndarray]:
         self._q[...] = q
         self.call.trigger()
         return float(self._f.item()), self._g.copy()
@@ -76,7 +76,7 @@ class DirectSearch:
                 raise StopIteration
 
         result = minimize(
-            self._fun,
+            self._cost_and_gradient,
             self.target.start(q),
             jac=True,
             method="L-BFGS-B",

@@ -64,7 +64,7 @@ class _Iteration:
     def __init__(self, function: ca.Function, robot: Robot) -> None:
         workspace = Workspace(robot.n)
         call = CompiledFunction(function, jit=robot.jit, inputs=workspace.inputs)
-        self._use(
+        self._bind(
             workspace, call, native_loop(function, workspace) if call.mode == "compiled" else None, robot
         )
 
@@ -73,10 +73,10 @@ class _Iteration:
         buffers of its own."""
         twin = object.__new__(_Iteration)
         workspace = Workspace(robot.n)
-        twin._use(workspace, self.call.clone(workspace.inputs), self.native, robot)
+        twin._bind(workspace, self.call.clone(workspace.inputs), self.native, robot)
         return twin
 
-    def _use(self, workspace: Workspace, call: CompiledFunction, native: Any, robot: Robot) -> None:
+    def _bind(self, workspace: Workspace, call: CompiledFunction, native: Any, robot: Robot) -> None:
         self.workspace, self.call, self.native = workspace, call, native
         self.q, self.T, lo, hi, self.mu = call.inputs
         lo[...], hi[...] = robot.q_min, robot.q_max  # read-only on the robot: written once
