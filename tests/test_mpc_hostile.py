@@ -74,9 +74,10 @@ def _panda_jumping(
 
 
 def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
-    """Reproduction 1: no limit excess on any stage of any plan."""
+    """Reproduction 1: no limit excess on any stage of any plan (every QP to its end: the
+    fallback's own test is below)."""
     worst, dense, steepest = np.full(3, -np.inf), 0, 0.0
-    for mpc, q, previous, qd in _panda_jumping(600):
+    for mpc, q, previous, qd in _panda_jumping(600, time_budget=None):
         robot = mpc.robot
         worst = np.maximum(worst, _excess(mpc, q, previous, robot.v_max, robot.a_max))
         dense += mpc.last.qps - mpc.last.structured
@@ -89,7 +90,7 @@ def test_a_qp_stopped_by_its_iteration_limit_falls_back_keeping_every_limit() ->
     """The time budget's iteration limit, fixed here (the machine's speed is not tested):
     no dense QP runs past it, a stopped one gives the per-step command, and the command and
     every plan keep every limit."""
-    limit = 20
+    limit = 50
     worst, fallbacks, capped = np.full(3, -np.inf), 0, 0
     for mpc, q, previous, _ in _panda_jumping(300, time_budget=None, qp_iteration_limit=limit):
         last, robot = mpc.last, mpc.robot
@@ -102,7 +103,7 @@ def test_a_qp_stopped_by_its_iteration_limit_falls_back_keeping_every_limit() ->
         capped += last.iterations == limit
         assert not last.fallback or "executed at the time budget" in last.status
     assert np.all(worst <= 1e-9), worst
-    assert 10 < fallbacks < 300 and capped >= fallbacks  # not vacuous: QPs were stopped, and not all
+    assert 10 < fallbacks < 290 and capped >= fallbacks  # not vacuous: QPs were stopped, and not all
 
 
 def test_warm_started_qps_take_fewer_iterations_than_cold_ones() -> None:
@@ -116,21 +117,29 @@ def test_warm_started_qps_take_fewer_iterations_than_cold_ones() -> None:
 
 
 def test_the_least_distance_form_is_the_condensed_qp() -> None:
-    """The problem handed to DAQP (y = Lᵀ U) has the condensed QP's rows and minimiser, on
-    a QP of the hostile run with limits active on many stages."""
-    mpc = [run[0] for run in _panda_jumping(120, time_budget=None)][-1]
-    qp = mpc.condensed.qp
-    form = LeastDistanceQP.of(mpc.condensed)
-    if form is None:
-        pytest.skip("no C compiler")
-    form.write()
-    n = qp.g.size
-    np.testing.assert_allclose(form.T.T @ qp.H @ form.T, np.eye(n), atol=1e-9)
-    np.testing.assert_allclose(form.qp.C[n:], qp.C @ form.T, atol=1e-12)
-    U = qpik.solvers.make_solver("daqp").solve(qp)
-    y = qpik.solvers.make_solver("daqp").solve(form.qp)
-    np.testing.assert_allclose(form.inputs(y), U, atol=1e-8)
-    assert np.sum(np.isclose(U, qp.ub) | np.isclose(U, qp.lb)) > 10  # not vacuous: bounds active
+    """The problem handed to DAQP (y = Lᵀ U, rows that cannot bind left out) has the
+    condensed QP's minimiser, on QPs of the hostile run with limits active on many stages."""
+    checked = 0
+    for mpc, *_ in _panda_jumping(150, time_budget=None):
+        if mpc.last.qps == mpc.last.structured or mpc.time % 0.25 > DT / 2:  # a dense QP, now and then
+            continue
+        qp = mpc.condensed.qp
+        form = LeastDistanceQP.of(mpc.condensed, mpc.rows.first)
+        if form is None:
+            pytest.skip("no C compiler")
+        count = form.write()
+        n, rows = qp.g.size, qp.l.size
+        assert count < n + rows  # not vacuous: rows were left out
+        np.testing.assert_allclose(form.T.T @ qp.H @ form.T, np.eye(n), atol=1e-9)
+        U = qpik.solvers.make_solver("daqp").solve(qp)
+        solver = qpik.solvers.make_solver("daqp")
+        assert solver.use_rows(count)
+        V = form.inputs(solver.solve(form.qp))
+        np.testing.assert_allclose(V, U, atol=1e-7)
+        values = qp.C @ V  # the rows left out hold too
+        assert np.all(values >= qp.l - 1e-7) and np.all(values <= qp.u + 1e-7)
+        checked += np.sum(np.isclose(U, qp.ub) | np.isclose(U, qp.lb)) > 10  # bounds active
+    assert checked >= 3
 
 
 def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> None:

@@ -40,6 +40,8 @@ from qpik.mpc.stage import StageModel
 from qpik.mpc.terms import JointStructure
 from qpik.solvers.base import QP
 
+_IMPLIED = 1e-12  # rad: how far inside its bounds a position row's reach must stay to be left out
+
 
 class CondensedQP:
     """The QP of the module docstring for a horizon of ``N`` stages; :meth:`update` writes
@@ -157,11 +159,41 @@ class CondensedQP:
         out[self._fixed :] = 0.0
         out[self._fixed + used] = extra[used] @ T
 
+    def needed_positions(self) -> np.ndarray:
+        r"""Which position rows (a mask) some U within the other constraints could break:
+        the input :math:`u_k` of a joint lies within its bounds and, with rate-change
+        rows, within :math:`[lo_{k-1} - a\Delta t, hi_{k-1} + a\Delta t]` of the last
+        input's reach, so the state after k inputs within :math:`q_0 + \Delta t\sum_{i<k}
+        [lo_i, hi_i]`; a row whose bounds hold all of that is implied."""
+        qp, N, n, dt, p = self.qp, self.N, self.n, self.dt, self._positioned
+        if not p.size or N < 2:
+            return np.zeros(0, dtype=bool)
+        low, high = qp.lb.reshape(N, n)[:, p].copy(), qp.ub.reshape(N, n)[:, p].copy()
+        step = np.full(n, np.inf)  # per joint, the rate change its rows allow (inf: none)
+        if self._braked.size:
+            changes = slice(self._positions, self._changes)
+            bounds = np.maximum(qp.u[changes], -qp.l[changes]).reshape(N - 1, self._braked.size)
+            step[self._braked] = np.max(bounds, axis=0)
+        step = step[p]
+        for k in range(1, N):
+            np.minimum(high[k], high[k - 1] + step, out=high[k])
+            np.maximum(low[k], low[k - 1] - step, out=low[k])
+        reach_high, reach_low = np.cumsum(high, axis=0)[1:] * dt, np.cumsum(low, axis=0)[1:] * dt
+        rows = slice(0, self._positions)
+        lower, upper = qp.l[rows].reshape(N - 1, p.size), qp.u[rows].reshape(N - 1, p.size)
+        implied = (reach_high <= upper - _IMPLIED) & (reach_low >= lower + _IMPLIED)
+        return ~implied.reshape(-1)
+
     def relax(self) -> None:
         """Drop the predicted rate-change rows and the stopping rows (the first input's box,
         positions and rates stay: any first input in its box, then rest, satisfies them)."""
         dropped = slice(self._positions, self._fixed)
         self.qp.l[dropped], self.qp.u[dropped] = -np.inf, np.inf
+
+    @property
+    def position_rows(self) -> slice:
+        """The rows of the predicted positions (stages 2..N, the positioned joints)."""
+        return slice(0, self._positions)
 
     @property
     def extra(self) -> slice:

@@ -52,7 +52,7 @@ class LeastDistanceQP:
     its owner: :meth:`write` forms it, :meth:`inputs` maps its solution back. None from
     :meth:`of` without a C compiler (the backend then forms it itself)."""
 
-    def __init__(self, condensed: CondensedQP, library: ctypes.CDLL) -> None:
+    def __init__(self, condensed: CondensedQP, first: int, library: ctypes.CDLL) -> None:
         source = condensed.qp
         n, r, _ = source.sizes
         self.condensed, self.source = condensed, source
@@ -68,25 +68,47 @@ class LeastDistanceQP:
             b=np.zeros(0),
         )
         self._factor = np.zeros((n, n))
+        self._product = np.zeros((r, n))  # C T, every row
+        positions, extra = condensed.position_rows, condensed.extra
+        # kept on every solve, in this order: rate changes, stopping room, the first stage's rows
+        self._kept = np.arange(positions.stop, extra.start + first)
+        self._positions = np.arange(positions.start, positions.stop)
+        self._predicted = extra.start + first  # the predicted stages' rows: those written
         self.T = self.qp.C[:n]  # L^{-T}, the bounds' rows: U = T y
         self._call = functools.partial(
             library.qpik_ldp_factor, n, source.H.ctypes.data, self._factor.ctypes.data, self.T.ctypes.data
         )
 
     @classmethod
-    def of(cls, condensed: CondensedQP) -> LeastDistanceQP | None:
+    def of(cls, condensed: CondensedQP, first: int) -> LeastDistanceQP | None:
+        """The form of ``condensed``, whose rows left to others begin with ``first`` rows
+        of the first stage; None without a C compiler."""
         library = _library()
-        return None if library is None else cls(condensed, library)
+        return None if library is None else cls(condensed, first, library)
 
-    def write(self) -> None:
-        """Form the problem from the source's current values."""
+    def write(self) -> int:
+        """Form the problem from the source's current values; how many of its rows are in
+        use (the first ones; the others are left at ±inf). Rows that no U within the
+        bounds and the rate-change rows can break are left out
+        (:meth:`CondensedQP.needed_positions <qpik.mpc.condensed.CondensedQP.needed_positions>`),
+        as are the predicted stages' unwritten rows: the rate changes, stopping rows and
+        the first stage's rows keep their places from solve to solve, and with them DAQP's
+        working set."""
         source, qp, n = self.source, self.qp, self.source.g.size
         if self._call() != 0:
             raise SolverError("the condensed Hessian is not positive definite")
-        self.condensed.times(self.T, qp.C[n:])
+        self.condensed.times(self.T, self._product)
+        predicted = source.C[self._predicted :]
+        written = self._predicted + np.flatnonzero(np.any(predicted, axis=1))
+        rows = np.concatenate([self._kept, self._positions[self.condensed.needed_positions()], written])
+        count = n + rows.size
+        np.take(self._product, rows, axis=0, out=qp.C[n:count])
+        np.take(source.l, rows, out=qp.l[n:count])
+        np.take(source.u, rows, out=qp.u[n:count])
+        qp.l[count:], qp.u[count:] = -np.inf, np.inf
         qp.l[:n], qp.u[:n] = source.lb, source.ub
-        qp.l[n:], qp.u[n:] = source.l, source.u
         np.matmul(source.g, self.T, out=qp.g)
+        return count
 
     def inputs(self, y: np.ndarray) -> np.ndarray:
         """The source's variables for the solution y."""

@@ -250,7 +250,9 @@ class MPC:
         )
         self.solver: QPSolver = make_solver(solver)
         self._least_distance = (
-            LeastDistanceQP.of(self.condensed) if self.solver.name in _LEAST_DISTANCE else None
+            LeastDistanceQP.of(self.condensed, self.rows.first)
+            if self.solver.name in _LEAST_DISTANCE
+            else None
         )
         self._per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
@@ -557,7 +559,7 @@ class MPC:
             if form is None:
                 U = solver.solve(qp)
             else:
-                form.write()
+                solver.use_rows(form.write())
                 U = form.inputs(solver.solve(form.qp))
         except LimitReachedError as stopped:
             last.iterations += solver.iterations

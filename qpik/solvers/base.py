@@ -191,6 +191,19 @@ class QPSolver(ABC):
         """
         return False
 
+    def use_rows(self, count: int | None = None) -> bool:
+        """Later solves may read the first ``count`` rows of C alone (None: all); whether
+        this backend does. The caller keeps the other rows at ±inf, so that a backend that
+        reads them all solves the same problem. The base reads them all.
+
+        Args:
+            count: the rows in use.
+
+        Returns:
+            bool: whether later solves read only those.
+        """
+        return count is None
+
     def admits_solution(self, qp: QP) -> bool | None:
         r"""True when some x satisfies qp's bounds, rows and equalities, False when none does,
         None when this backend cannot tell. It solves, in this workspace,

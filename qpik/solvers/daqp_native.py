@@ -233,6 +233,16 @@ class NativeDaqp:
         self._settings.iter_limit, self._settings.time_limit = iterations, seconds
         return True
 
+    def use_rows(self, count: int) -> bool:
+        """Later solves read the first ``count`` rows of C alone (at most the rows it was
+        set up with, and only without equality rows, which would follow them); whether it
+        could. DAQP's working set keeps its indices."""
+        n, r, e = self._call.n, self._lower.size - self._call.n, self._call.e
+        if e or not 0 <= count <= r:
+            return False
+        self._problem.m, self._call.r = n + count, count
+        return True
+
     @property
     def iterations(self) -> int:
         """The last solve's iterations."""

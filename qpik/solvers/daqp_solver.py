@@ -67,6 +67,7 @@ class DaqpSolver(QPSolver):
         self._model: daqp.Model | daqp_native.NativeDaqp | None = None
         self._rows: np.ndarray | None = None
         self._limits: tuple[int, float] | None = None  # (iterations, seconds) of limit()
+        self._rows_in_use: int | None = None  # of use_rows()
 
     def limit(self, iterations: int | None = None, seconds: float | None = None) -> bool:
         """DAQP stops after ``iterations`` or after ``seconds`` of its own solve (it looks
@@ -74,6 +75,15 @@ class DaqpSolver(QPSolver):
         :class:`~qpik.solvers.base.LimitReachedError` and DAQP's working set carries over."""
         self._limits = (10000 if iterations is None else max(1, int(iterations)), seconds or 0.0)
         return self._apply_limits()
+
+    def use_rows(self, count: int | None = None) -> bool:
+        """Later solves read the first ``count`` rows of C alone (None: all); whether they
+        do (natively driven, without equality rows)."""
+        self._rows_in_use = count
+        model = self._model
+        if isinstance(model, daqp_native.NativeDaqp) and model.qp is not None:
+            return model.use_rows(model.qp.sizes[1] if count is None else count)
+        return count is None or self.native
 
     def _apply_limits(self) -> bool:
         model, (iterations, seconds) = self._model, self._limits or (10000, 0.0)
@@ -98,6 +108,8 @@ class DaqpSolver(QPSolver):
             self._model = model
             if self._limits is not None:
                 self._apply_limits()
+            if self._rows_in_use is not None and not model.use_rows(self._rows_in_use):
+                raise BackendError(f"{self._rows_in_use} rows in use of {qp.sizes[1]}")
         assert isinstance(model, daqp_native.NativeDaqp)
         if qp is not model.qp:
             model.aim(qp)
