@@ -450,7 +450,9 @@ def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
 # combination: exceptions by type (raw: not a qpik error), exceptions followed by another
 # failing step, softened and relaxed steps, coal's least margin over each pair's own
 # minimum distance (mm; negative inside it), how much deeper than at the start any pair
-# went (a pair that starts inside may stay) and the mean µs per step.
+# went (a pair that starts inside may stay), the most any pair went deeper in ten steps
+# none of which said it was softened or relaxed ("silent"), the worst excess of a command
+# over the acceleration limits (rad/s², accel runs) and the mean µs per step.
 
 
 @dataclass
@@ -464,6 +466,8 @@ class CollisionReport(Counts):
     relaxed: int = 0
     closest: float = np.inf  # m: the referee's least margin over the pairs' own minimum
     deeper: float = 0.0  # m: the most any pair went deeper than it started (0 for one outside)
+    silent: float = 0.0  # m: the most any pair went deeper in 10 steps that said nothing
+    acceleration: float = -np.inf  # rad/s²: the worst excess of a command over the limits
 
 
 def collision_soak(
@@ -489,6 +493,8 @@ def collision_soak(
     rng = np.random.default_rng(seed)
     q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
     inside = np.minimum(margins(q), 0.0)  # a pair that starts inside may stay, not go deeper
+    depth, said = np.zeros_like(inside), False  # each pair's depth past its start, at the last check
+    a_max, previous = acceleration_limit(robot), np.zeros(robot.n)
     live, failed = [q], False
     for k, T in enumerate(hostile_targets(robot, rng, steps, live)):
         if T is not None:
@@ -501,12 +507,21 @@ def collision_soak(
             margin = margins(q)
             report.closest = min(report.closest, float(margin.min()))
             report.deeper = max(report.deeper, float(np.max(inside - margin)))
+            now = np.maximum(inside - margin, 0.0)
+            if not said:
+                report.silent = max(report.silent, float(np.max(now - depth)))
+            depth, said = now, False
         qd = timed_step(controller, q, report, failed)
         failed = qd is None
         if qd is None:
+            said = True
             continue
         report.softened += controller.last.softened
         report.relaxed += controller.last.relaxed
+        said |= controller.last.softened or controller.last.relaxed
+        if accel:
+            report.acceleration = max(report.acceleration, float(np.max(np.abs(qd - previous) / DT - a_max)))
+        previous = qd
         q = robot.integrate(q, qd, DT)
         live[0] = q
         report.steps += 1
@@ -516,22 +531,25 @@ def collision_soak(
 def _collision_row(r: CollisionReport) -> str:
     exceptions = ", ".join(f"{name} {count}" for name, count in r.exceptions.most_common()) or "—"
     mean = r.seconds / max(r.steps, 1) * 1e6
+    accel = f"{max(r.acceleration, 0.0):.1e}" if r.accel else "—"
     return (
         f"| {r.robot:<12} | {'yes' if r.accel else 'no':<5} | {'drifting' if r.drifting else 'static':<8} | "
         f"{r.steps:>7} | {exceptions:<28} | {r.raw:>3} | {r.unrecovered:>11} | {r.softened:>8} | "
-        f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.deeper * 1e3:>9.3f} | {mean:>7.1f} |"
+        f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.deeper * 1e3:>9.3f} | {r.silent * 1e3:>9.3f} | "
+        f"{accel:>8} | {mean:>7.1f} |"
     )
 
 
 def collision_main(robots: list[str], steps: int, jobs: int) -> None:
     print(f"Collision soak: {steps} steps per combination, dt = {DT * 1e3:g} ms, min_distance 10 mm")
     print("margin: coal's least distance over each pair's own minimum, every 10th step (mm);")
-    print("deeper: how much further in than it started any pair went (mm)\n")
+    print("deeper: how much further in than it started any pair went (mm); silent: the most")
+    print("in 10 steps none of which was softened or relaxed (mm); a excess: rad/s²\n")
     print(
         "| robot        | accel | ball     |   steps | exceptions                   | raw | unrecovered "
-        "| softened | relaxed | margin mm | deeper mm | µs/step |"
+        "| softened | relaxed | margin mm | deeper mm | silent mm | a excess | µs/step |"
     )
-    print("|" + "|".join("-" * w for w in (14, 7, 10, 9, 30, 5, 13, 10, 9, 11, 11, 9)) + "|")
+    print("|" + "|".join("-" * w for w in (14, 7, 10, 9, 30, 5, 13, 10, 9, 11, 11, 11, 10, 9)) + "|")
     combos = [
         (name, accel, drifting) for name in robots for accel in (False, True) for drifting in (False, True)
     ]

@@ -2,26 +2,48 @@ r"""How far beyond the influence distance pairs must be watched for the arm to b
 
 A pair's rows hold its distance only where they exist, within the influence distance.
 With joint acceleration limits, an arm that enters that zone fast cannot slow down at
-once to what the rows allow, and the QP has no answer. The rows let a pair approach at
-most as fast as it can still brake at :math:`\beta/4`, with :math:`\beta = \sum_j |r_j|
-a_j` its braking deceleration (r its row, :math:`\dot d = r^T\dot q`;
-:func:`~qpik.constraints.collision_avoidance._rate`); from its speed
-:math:`s = |r^T\dot q|` that takes the distance
+once to what the rows allow, and the QP has no answer. The rows let a pair close at
+most as fast as it can still brake at :math:`\beta' = \beta/4`, with :math:`\beta =
+\sum_j |r_j| a_j` its braking deceleration (r its row, :math:`\dot d = r^T\dot q + n^T
+v_b`; :func:`~qpik.constraints.collision_avoidance._rate`): from a closing speed c,
+braking at β' in steps of Δt stops within :math:`g` of the minimum distance where
+:math:`\sqrt{2\beta' g} - \beta'\Delta t/2 \ge c`, i.e. from
 
-.. math:: \frac{2 s^2}{\beta} \le 2\tau s, \qquad \tau = \max_j \frac{|\dot q_j|}{a_j}
+.. math:: g \ \ge\ \frac{c^2}{2\beta'} + \frac{c\,\Delta t}{2} + \frac{\beta'\Delta t^2}{8}
 
-(the mediant inequality: :math:`s/\beta \le \max_j |\dot q_j|/a_j`), plus a step of
-travel :math:`s\Delta t`. Any two points of the robot separate or close at most at
-:math:`S = 2\sum_j \ell_j |\dot q_j|`, with :math:`\ell_j` the largest distance of a robot
-shape from joint j's axis (its lever; 1 for a prismatic joint). So every pair is
-watched out to the influence distance plus :math:`S(2\tau + \Delta t)`, computed at
-every step from the last command: nothing extra at rest, the room braking needs when
-fast (:func:`room_function`).
+(the last term, under 0.1 mm for any arm, the influence distance holds). The closing
+speed has two parts, :math:`c = s + w`: the arm's own, :math:`s = -r^T\dot q \le S`, and
+a moving obstacle's approach along the normal, :math:`w = -n^T v_b \le W`. Then
+
+.. math:: \frac{c^2}{2\beta'} = \frac{2 s^2}{\beta} + \frac{4 s w}{\beta} + \frac{2 w^2}{\beta}
+          \ \le\ 2\tau s + 4\tau w + 2 T_v w,
+          \qquad \tau = \max_j \frac{|\dot q_j|}{a_j},\quad T_v = \max_j \frac{v_j}{a_j}
+
+by the mediant inequality twice: :math:`s/\beta \le \sum_j |r_j||\dot q_j| / \sum_j |r_j|
+a_j \le \tau`, and, for a pair the arm can retreat from at all (:math:`w \le \sum_j
+|r_j| v_j`, the fastest it can open within the velocity limits v), :math:`w/\beta \le
+T_v`. :math:`w/\beta'` is the time the arm needs to reach the retreat speed w, at
+most :math:`4T_v`; :math:`w^2/(2\beta')` the distance the pair closes meanwhile. Any two
+points of the robot separate or close at most at :math:`S = 2\sum_j \ell_j |\dot q_j|`,
+with :math:`\ell_j` the largest distance of a robot shape from joint j's axis (its
+lever; 1 for a prismatic joint), and a point of an obstacle moves at most at
+:math:`W = \|v\| + \|\omega\| R` (its twist; R its bounding radius, 0 for a half-space,
+whose rotation is not counted). So a pair of the robot's own shapes is watched out to
+the influence distance plus
+
+.. math:: S\,(2\tau + \Delta t)
+
+and a pair with obstacle k out to that plus :math:`W_k\,(4\tau + 2T_v + \Delta t)`, the
+obstacle's travel over the arm's reaction time, computed at every step from the last
+command and the obstacles' twists (:func:`room_function`): nothing extra at rest beside
+a static obstacle, the room braking needs when fast. Without velocity limits
+:math:`T_v` is taken as 0 (the retreat's own distance is then not watched for).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -31,6 +53,34 @@ from qpik.collision.extent import bounding_radius
 from qpik.collision.geometry import LinkGeometry
 
 SAMPLES = 64  # random configurations (fixed seed, within the joint limits) for the levers
+
+
+@dataclass(frozen=True)
+class JointRates:
+    """The problem's joint limits that the collision rows read (empty: none in the problem):
+    ``accelerations`` a (rad/s² or m/s²) and ``velocities`` v (rad/s or m/s), one per joint."""
+
+    accelerations: tuple[float, ...] = ()
+    velocities: tuple[float, ...] = ()
+
+    @staticmethod
+    def of(limits: Any, n: int) -> JointRates:
+        """From a build context's ``limits`` (``"a_max"``, ``"v_max"``), for ``n`` joints."""
+        a, v = (tuple(float(x) for x in limits.get(key, ())) for key in ("a_max", "v_max"))
+        return JointRates(a if len(a) == n else (), v if len(v) == n else ())
+
+    @property
+    def braking(self) -> bool:
+        """Every joint has a finite acceleration limit: pairs have a braking deceleration."""
+        return bool(self.accelerations) and all(np.isfinite(self.accelerations))
+
+    @property
+    def retreating(self) -> bool:
+        """Every joint has a finite velocity limit: pairs have a fastest retreat."""
+        return bool(self.velocities) and all(np.isfinite(self.velocities))
+
+
+NO_RATES = JointRates()  # no joint limits in the problem
 
 
 def levers(robot: Any, shapes: Sequence[LinkGeometry]) -> np.ndarray:
@@ -55,14 +105,29 @@ def levers(robot: Any, shapes: Sequence[LinkGeometry]) -> np.ndarray:
 
 
 def room_function(
-    name: str, robot: Any, shapes: Sequence[LinkGeometry], a_max: Sequence[float]
+    name: str,
+    robot: Any,
+    shapes: Sequence[LinkGeometry],
+    rates: JointRates,
+    obstacles: Sequence[Any] = (),
 ) -> ca.Function:
-    r"""``(qd_prev, dt)`` → the distance (m) beyond the influence distance to watch (see the
-    module docstring); 0 where a joint has no acceleration limit (none given: 0)."""
+    r"""``(qd_prev, dt, *obstacle arrays)`` → the distance (m) beyond the influence distance
+    to watch (see the module docstring): first for the robot's own pairs, then for the
+    pairs with each obstacle (its array: pose 16, twist 6); all 0 where a joint has no
+    acceleration limit."""
     qd, dt = ca.SX.sym("qd_prev", robot.n), ca.SX.sym("dt")
-    a = np.asarray(a_max, dtype=float)
-    if a.size != robot.n or not np.all(np.isfinite(a)):
-        return ca.Function(f"{name}_room", [qd, dt], [ca.SX(0.0)])
+    data = [ca.SX.sym(f"obstacle{k}", o.parameter_count) for k, o in enumerate(obstacles)]
+    if not rates.braking:
+        return ca.Function(f"{name}_room", [qd, dt, *data], [ca.DM.zeros(len(obstacles) + 1)])
+    a = ca.DM(rates.accelerations)
     speed = 2.0 * ca.dot(ca.DM(levers(robot, shapes)), ca.fabs(qd))
-    stopping = ca.mmax(ca.fabs(qd) / ca.DM(a))
-    return ca.Function(f"{name}_room", [qd, dt], [speed * (2.0 * stopping + dt)])
+    stopping = ca.mmax(ca.fabs(qd) / a)
+    own = speed * (2.0 * stopping + dt)
+    pairs = zip(rates.velocities, rates.accelerations, strict=True)
+    retreat = max(v / a_j for v, a_j in pairs) if rates.retreating else 0.0
+    rooms = [own]
+    for obstacle, x in zip(obstacles, data, strict=True):
+        radius = bounding_radius(obstacle.shape)
+        approach = ca.norm_2(x[16:19]) + (ca.norm_2(x[19:22]) * radius if np.isfinite(radius) else 0.0)
+        rooms.append(own + approach * (4.0 * stopping + 2.0 * retreat + dt))
+    return ca.Function(f"{name}_room", [qd, dt, *data], [ca.vertcat(*rooms)])

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from qpik.collision.braking import NO_RATES, JointRates
 from qpik.collision.extent import bounding_radius
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
@@ -81,8 +82,9 @@ class _Watched:
 class FclRows:
     """The rows of ``pairs`` measured by python-fcl (see the module): :meth:`fill` is a
     :class:`~qpik.constraints.base.NumericRows` fill. ``values()`` gives the constraint's
-    (min distance, influence distance, gain) at the step; ``law`` and ``accelerations``
-    are those of the compiled rows (:func:`~qpik.collision.screening.rows_function`)."""
+    (min distance, influence distance, gain) at the step; ``law`` and ``rates`` (the
+    problem's joint limits) are those of the compiled rows
+    (:func:`~qpik.collision.screening.rows_function`)."""
 
     def __init__(
         self,
@@ -90,10 +92,9 @@ class FclRows:
         pairs: Sequence[Pair],
         values: Callable[[], np.ndarray],
         law: RateLaw,
-        accelerations: Sequence[float] = (),
+        rates: JointRates = NO_RATES,
     ) -> None:
         self.robot, self.values = robot, values
-        limits = tuple(float(a) for a in accelerations)
         shared: dict[tuple[int, bool], CompiledFunction] = {}
         self.watched: list[_Watched] = []
         start = 0
@@ -101,9 +102,7 @@ class FclRows:
             pieces, obstacle = pieces_of(pair), isinstance(pair.b, Obstacle)
             key = (len(pieces), obstacle)
             if key not in shared:
-                shared[key] = CompiledFunction(
-                    rows_from_contacts(robot.n, len(pieces), obstacle, law, limits)
-                )
+                shared[key] = CompiledFunction(rows_from_contacts(robot.n, len(pieces), obstacle, law, rates))
             normals = np.tile([0.0, 0.0, 1.0], (len(pieces), 1))  # kept through contact (d = 0)
             self.watched.append(_Watched(pair, pieces, start, shared[key], normals))
             start += len(pieces)

@@ -44,7 +44,7 @@ import casadi as ca
 import numpy as np
 
 from qpik.collision import convex
-from qpik.collision.braking import room_function
+from qpik.collision.braking import NO_RATES, JointRates, room_function
 from qpik.collision.distance import closed_form, closest_segment_points, piece_names
 from qpik.collision.distance import contact as contact_of
 from qpik.collision.extent import bounding_radius
@@ -213,15 +213,26 @@ def _piece_contacts(
 
 
 @functools.cache
-def _piece_row(
-    kind: str, n: int, obstacle: bool, law: RateLaw, accelerations: tuple[float, ...]
-) -> ca.Function:
+def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw, rates: JointRates) -> ca.Function:
     r"""One piece's unit row, its lower bound (the demand) and its hard floor while on
     (before the repeated-piece test), where the linearisation puts it and the row's
-    scale: shared by the pieces of a kind. ``accelerations`` are the joints' limits
-    (empty: none in the problem); a piece's distance can then change its rate by at most
-    :math:`\sum_j |r_j|\, a_j` per second (r its row before scaling), which ``law`` reads
-    as the braking deceleration."""
+    scale: shared by the pieces of a kind. ``rates`` are the joints' limits in the
+    problem. With acceleration limits a piece's distance can change its rate by at most
+    :math:`\beta = \sum_j |r_j|\, a_j` per second (r its row before scaling), which ``law``
+    reads as the braking deceleration; with velocity limits it opens at most at
+    :math:`\sum_j |r_j|\, v_j`.
+
+    The hard floor never asks for more than a command can give: with acceleration limits
+    at most :math:`r^T\dot q_{prev} + \beta\Delta t/2` (half of what the joints' box
+    admits in a step, so that other rows keep room), with velocity limits at most
+    :math:`\tfrac12\sum_j |r_j| v_j`, each plus the obstacle's own motion. The law's floor
+    stays below both wherever its braking was followed (it changes by at most
+    :math:`\beta\Delta t/4` a step); they bind only where a pair was caught faster than
+    it can brake (a linearisation's error, an obstacle pushing in), and then the demand
+    above the floor is cut to what the joints admit and the step says so
+    (``last.softened``) instead of finding no command and relaxing every row to standing
+    still. An obstacle approaching faster than :math:`\sum_j |r_j| v_j` outruns the arm:
+    no command within the velocity limits keeps that pair from closing."""
     d, p_a, p_b, normal = ca.SX.sym("d"), ca.SX.sym("p_a", 3), ca.SX.sym("p_b", 3), ca.SX.sym("n", 3)
     J_a, o_a, J_b, o_b = (
         ca.SX.sym("J_a", 6, n),
@@ -239,11 +250,14 @@ def _piece_row(
     # unit rows: the bound becomes a speed along the row, which keeps the QP well scaled
     size = ca.fmax(ca.norm_2(row), _IMMOVABLE)
     on = ca.logic_and(d < params[1], ca.norm_2(row) > _IMMOVABLE)
-    limited = bool(accelerations) and all(np.isfinite(accelerations))
-    braking = ca.dot(ca.fabs(row.T), ca.DM(accelerations)) if limited else ca.SX(NO_LIMIT)
+    braking = ca.dot(ca.fabs(row.T), ca.DM(rates.accelerations)) if rates.braking else ca.SX(NO_LIMIT)
     floor_rate, demand = law(d, params, dt, braking, obstacle)
+    if rates.braking:
+        floor_rate = ca.fmin(floor_rate, row @ qd + 0.5 * braking * dt + approach)
+    if rates.retreating:
+        floor_rate = ca.fmin(floor_rate, 0.5 * ca.dot(ca.fabs(row.T), ca.DM(rates.velocities)) + approach)
     low = ca.if_else(on, (demand - approach) / size, -ca.inf)
-    floor = ca.if_else(on, (floor_rate - approach) / size, -ca.inf)
+    floor = ca.if_else(on, (ca.fmin(floor_rate, demand) - approach) / size, -ca.inf)
     linear = d + dt * (row @ qd + approach)  # where the linearisation puts the piece
     inputs = [d, p_a, p_b, normal, J_a, o_a, J_b, o_b, T_b, twist, params, dt, qd]
     return ca.Function(f"row_{kind}", inputs, [row / size, low, floor, linear, dt * size])
@@ -389,7 +403,7 @@ def _narrow(
     obstacle: bool,
     n: int,
     law: RateLaw,
-    accelerations: tuple[float, ...],
+    rates: JointRates,
     cache: dict[Any, Narrow],
 ) -> Narrow:
     """The switch between the far function of one kind of pair (zero rows, no bound) and
@@ -404,7 +418,7 @@ def _narrow(
         words += [str(size_a.numel()), str(size_b.numel())] if compiled_c else []  # hulls differ in size
         kind = "_".join(words + (["obstacle"] if obstacle else [])).lower()
         inputs = _NearInputs.symbols(n, size_a.numel(), size_b.numel())
-        near = _near(kind, a, b, inputs, _piece_row(kind, n, obstacle, law, accelerations))
+        near = _near(kind, a, b, inputs, _piece_row(kind, n, obstacle, law, rates))
         count = len(piece_names(a, b))
         off = -ca.inf * ca.DM.ones(count)
         far = ca.Function(f"far_{kind}", inputs.all, [ca.DM.zeros(n, count), off, ca.DM(0.0), off])
@@ -476,9 +490,7 @@ def _reached(kind: str, a: Shape, b: Shape, inputs: _NearInputs, count: int) -> 
 
 
 @functools.cache
-def rows_from_contacts(
-    n: int, count: int, obstacle: bool, law: RateLaw, accelerations: tuple[float, ...]
-) -> ca.Function:
+def rows_from_contacts(n: int, count: int, obstacle: bool, law: RateLaw, rates: JointRates) -> ca.Function:
     r"""The rows of one pair of ``count`` pieces whose contacts are measured outside CasADi
     (python-fcl's witness points, :mod:`qpik.collision.fcl_rows`), by the compiled rows'
     own definition: each piece's :func:`_piece_row`, the repeated-piece test and the
@@ -497,7 +509,7 @@ def rows_from_contacts(
     J_a, J_b = ca.reshape(x["J_a"], n, 6).T, ca.reshape(x["J_b"], n, 6).T  # from row-major
     rest = (J_a, x["o_a"], J_b, x["o_b"], ca.reshape(x["T_b"], 4, 4).T, x["twist"], x["params"], x["dt"])
     kind = f"contacts_{count}" + ("_obstacle" if obstacle else "")
-    pieces = _PieceRows.of(contacts, _piece_row(kind, n, obstacle, law, accelerations), (*rest, x["qd_prev"]))
+    pieces = _PieceRows.of(contacts, _piece_row(kind, n, obstacle, law, rates), (*rest, x["qd_prev"]))
     low, _ = pieces.bounds(kind, x["reached"])
     return dense_function(f"qpik_{kind}_rows", list(x.values()), {"C": ca.vertcat(*pieces.rows), "l": low})
 
@@ -557,16 +569,17 @@ def rows_function(
     slots: Sequence[int],
     parameter_count: int,
     law: RateLaw,
-    accelerations: Sequence[float] = (),
+    rates: JointRates = NO_RATES,
 ) -> RowsPlan:
     """The screened rows of ``pairs`` (see the module docstring) and what they are made
     of; ``law`` gives a piece's hard floor and demand for the rate of change of distance
     from its distance, the three parameters (min distance, influence, gain), dt and the
-    piece's braking deceleration (from the joints' ``accelerations``, when the problem
-    limits them). A pair with its own ``floor`` (one that never gets out of the minimum
-    distance) uses the lower of the two. With ``accelerations``, every pair's influence
-    distance grows by the room the arm needs to brake, from the last command
-    (:attr:`RowsPlan.room`, :func:`~qpik.collision.braking.room_function`)."""
+    piece's braking deceleration (from the joints' acceleration limits in ``rates``,
+    when the problem has them). A pair with its own ``floor`` (one that never gets out
+    of the minimum distance) uses the lower of the two. With acceleration limits, every
+    pair's influence distance grows by the room the arm needs to brake from the last
+    command, and a moving obstacle's pairs by its travel while the arm reaches its retreat
+    speed (:attr:`RowsPlan.room`, :func:`~qpik.collision.braking.room_function`)."""
     n = robot.n
     robot_shapes = {id(p.a): p.a for p in pairs} | {
         id(p.b): p.b for p in pairs if isinstance(p.b, LinkGeometry)
@@ -577,8 +590,7 @@ def rows_function(
     jacobians, placing = _jacobians(name, robot.symbolic, frames), _placings(name, shapes)
     leading = _frames_ahead(name, robot.symbolic, frames)
     cache: dict[Any, Narrow] = {}
-    limits = tuple(float(a) for a in accelerations)
-    narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, limits, cache) for p in pairs]
+    narrow = [_narrow(p.a.shape, p.b.shape, isinstance(p.b, Obstacle), n, law, rates, cache) for p in pairs]
     return RowsPlan(
         name,
         n,
@@ -593,8 +605,8 @@ def rows_function(
         narrow,
         list(slots),
         parameter_count,
-        room_function(name, robot, shapes, accelerations),
-        len(limits) == n and all(np.isfinite(limits)),
+        room_function(name, robot, shapes, rates, obstacles),
+        rates.braking,
         obstacle_ahead(name, obstacles),
     )
 
@@ -740,11 +752,11 @@ def _mx_rest(plan: RowsPlan) -> ca.Function:
     placed = _Placed.of(plan, kin, q, dt, qd)
     params = ca.vertcat(*(own[s] for s in plan.slots))
     which = {id(o): k for k, o in enumerate(obstacles)}
-    room = plan.room(qd, dt)  # braking room beyond the influence distance
+    room = plan.room(qd, dt, *others)  # braking room beyond the influence distance
     rows, lows, floors, contacts = [], [], [], []
     zeros6n, zeros3, zeros6 = ca.MX.zeros(6, n), ca.MX.zeros(3), ca.MX.zeros(6)
     for k, p in enumerate(plan.pairs):
-        influence = params[1] + room
+        influence = params[1] + room[1 + which[id(p.b)] if isinstance(p.b, Obstacle) else 0]
         near = placed.screen[k] < influence
         least = params[0] if p.floor is None else ca.fmin(params[0], p.floor)
         own_params = ca.vertcat(least, influence, params[2])

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import functools
 import weakref
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 
 from qpik._checks import integer, non_negative
+from qpik.collision.braking import JointRates
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
 from qpik.collision.fcl_rows import FclRows
@@ -190,7 +191,7 @@ class CollisionAvoidance(Constraint):
         if not pairs:
             return ConstraintRows()
         stage = None
-        accelerations = ctx.limits.get("a_max", ())
+        rates = JointRates.of(ctx.limits, ctx.robot.n)
         if closed:
             slots = [self._slices[name].start for name in ("min_distance", "influence_distance", "gain")]
             plan = rows_function(
@@ -201,12 +202,12 @@ class CollisionAvoidance(Constraint):
                 slots,
                 self.parameter_count,
                 _rate,
-                accelerations,
+                rates,
             )
             owners = (self, *self.obstacles)
             native = functools.partial(native_rows, plan)
             stage = StagedRows(plan.function, owners, native, split=(plan.prelude, plan.rest))
-        rows = self._numeric_rows(ctx.robot, numeric, accelerations) if numeric else None
+        rows = self._numeric_rows(ctx.robot, numeric, rates) if numeric else None
         labels = [  # the staged rows, then the numeric ones
             f"{pair.name}{f' ({piece})' if piece else ''}"
             for pair in (*closed, *numeric)
@@ -214,14 +215,14 @@ class CollisionAvoidance(Constraint):
         ]
         return ConstraintRows(stage=stage, numeric=rows, labels=labels, limit=self.max_pairs)
 
-    def _numeric_rows(self, robot: Any, pairs: list[Pair], accelerations: Sequence[float]) -> NumericRows:
+    def _numeric_rows(self, robot: Any, pairs: list[Pair], rates: JointRates) -> NumericRows:
         """Rows for the pairs nothing compiled measures (:mod:`qpik.collision.fcl_rows`:
         python-fcl's witness points, the compiled rows' definition), written at every step."""
 
         def values() -> np.ndarray:
             return np.array([self.min_distance, self.influence_distance, self.gain])
 
-        rows = FclRows(robot, pairs, values, _rate, accelerations)
+        rows = FclRows(robot, pairs, values, _rate, rates)
         return NumericRows(rows.count, rows.fill)
 
     def __repr__(self) -> str:
@@ -247,6 +248,19 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: b
     the rows of several pairs in range share the joints' deceleration, which each β
     counts whole; measured (``benchmarks/soak.py --collision``, 3,000 hostile steps at
     full speed): with β/2 the UR5e went 14 mm into a static box, with β/4 it holds.
+
+    :math:`\dot d = r^T\dot q - w` is the rate relative to the obstacle (w its approach
+    along the normal, from its twist), so against an obstacle closing in at w the floor
+    asks :math:`r^T\dot q \ge w - \sqrt{2\beta' g} + \beta'\Delta t/2`: the arm starts to
+    retreat once :math:`\sqrt{2\beta' g} < w`, from :math:`g \approx w^2/(2\beta')`, and
+    reaches the retreat speed w after :math:`w/\beta'`, as the relative speed brakes to 0
+    at :math:`d_s`; below :math:`d_s` it keeps retreating at w (floor 0). For that the pair
+    must be watched from that gap on, which the braking room does
+    (:mod:`qpik.collision.braking`: the obstacle's travel over the arm's reaction time).
+    Where the joints cannot give the floor in a step (:mod:`qpik.collision.screening`'s
+    piece rows cap it at half what the acceleration and velocity limits admit), the step
+    says so (``last.softened``); an obstacle faster than :math:`\sum_j |r_j| v_j` outruns
+    the arm whatever it does.
 
     Below :math:`d_s` (a start inside, an obstacle that appeared there, a linearisation
     that erred) the floor is 0, no approach, which standing still always meets, and the

@@ -13,6 +13,8 @@
    band     CONTACT_BAND (m above the minimum distance where the second order is read)
    names    QPIK_ROWS and QPIK_ROWS_WORK (this function and its work sizes), QPIK_AHEAD,
             QPIK_MOVING, and QPIK_ROOM where acceleration limits make the room more than 0
+            (qd_prev, dt, each obstacle's array -> NOBSTACLE + 1 rooms: the robot's own
+            pairs', then each obstacle's)
    tables   QPIK_GAPS and QPIK_NEARS (each kind's functions; a 0 gap: the bound is the
             exact screen), QPIK_JACOBIANS (by frame), QPIK_PLACING and QPIK_SHAPE_FRAME (by
             shape), QPIK_WORKS (every called function's _work), QPIK_SIZES (the shapes'
@@ -69,14 +71,18 @@ CASADI_SYMBOL_EXPORT int QPIK_ROWS(const casadi_real** arg, casadi_real** res, c
   casadi_real *jacobian = obstacle_ahead + 16 * NOBSTACLE;
   casadi_real *sub_w = jacobian + 6 * NQ * NFRAME + 1;
   const casadi_real *screen = kin + SCREEN, *frames = kin + FRAMES, *leading;
-  casadi_real params[3], own[3], distance, touching, room, contact = 0.0;
+  casadi_real params[3], own[3], distance, touching, room[NOBSTACLE + 1], contact = 0.0;
   int known[NFRAME], placed[NSHAPE], placed_ahead[NSHAPE], moved[NOBSTACLE + 1];  /* in this call */
   long i, j, k;
   (void)mem;
   params[0] = arg[3][SLOT_MIN]; params[1] = arg[3][SLOT_INFLUENCE]; params[2] = arg[3][SLOT_GAIN];
-  room = 0.0;  /* braking room beyond the influence distance, from qd_prev */
+  /* braking room beyond the influence distance, from qd_prev: the robot's own pairs', then
+     each obstacle's pairs' (which adds the obstacle's travel while the arm reacts) */
+  for (k = 0; k <= NOBSTACLE; ++k) room[k] = 0.0;
 #ifdef QPIK_ROOM
-  sub_arg[0] = arg[2]; sub_arg[1] = arg[1]; sub_res[0] = &room;
+  sub_arg[0] = arg[2]; sub_arg[1] = arg[1];
+  for (k = 0; k < NOBSTACLE; ++k) sub_arg[2 + k] = arg[4 + k];
+  sub_res[0] = room;
   QPIK_ROOM(sub_arg, sub_res, iw, sub_w, 0);
 #endif
   /* the poses where the last command leads are read only within the contact band, which
@@ -103,7 +109,7 @@ CASADI_SYMBOL_EXPORT int QPIK_ROWS(const casadi_real** arg, casadi_real** res, c
     const qpik_pair* p = qpik_pairs + k;
     const casadi_real *T_a, *T_b, *J_b, *o_b, *ahead_a, *ahead_b, *twist;
     own[0] = p->floor < params[0] ? p->floor : params[0];
-    own[1] = params[1] + room; own[2] = params[2];
+    own[1] = params[1] + room[p->b_obstacle + 1]; own[2] = params[2];
     if (!(screen[k] < own[1])) continue;
     T_a = qpik_shape_pose(p->a_shape, frames, pose, placed, sub_arg, sub_res, iw, sub_w);
     if (p->b_shape < 0) {
