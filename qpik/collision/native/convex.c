@@ -150,6 +150,39 @@ static void qpik_keep(qpik_simplex* s, const int* which, const double* lambda, i
   *s = out;
 }
 
+/* The closest point to the origin of a flat triangle (i, j, k) of s, which has no
+   interior to project on: the nearest of its edges' closest points, as weights on the
+   edge's ends (or on one end), as qpik_triangle gives its answers. */
+static double qpik_flat_triangle(const qpik_simplex* s, int i, int j, int k, int* which, double* lambda,
+                                 int* count) {
+  int n, best_which[2], sub[2], n_sub;
+  double best = INFINITY, sub_lambda[2], value, q[3];
+  static const int ends[3][2] = {{0, 1}, {0, 2}, {1, 2}};
+  const int ids[3] = {i, j, k};
+  for (n = 0; n < 3; ++n) {
+    const double *P = s->w[ids[ends[n][0]]], *Q = s->w[ids[ends[n][1]]];
+    double pq[3], t, length;
+    int m;
+    qpik_sub(Q, P, pq);
+    length = qpik_dot(pq, pq);
+    t = length > 0 ? -qpik_dot(P, pq) / length : 0.0;
+    t = t < 0 ? 0 : (t > 1 ? 1 : t);
+    for (m = 0; m < 3; ++m) q[m] = P[m] + t * pq[m];
+    value = qpik_dot(q, q);
+    if (value < best) {
+      best = value;
+      sub[0] = ids[ends[n][0]]; sub[1] = ids[ends[n][1]];
+      sub_lambda[0] = 1 - t; sub_lambda[1] = t;
+    }
+  }
+  n_sub = 0;
+  for (n = 0; n < 2; ++n)
+    if (sub_lambda[n] > 0) { best_which[n_sub] = sub[n]; lambda[n_sub] = sub_lambda[n]; n_sub++; }
+  for (n = 0; n < n_sub; ++n) which[n] = best_which[n];
+  *count = n_sub;
+  return best;
+}
+
 /* The closest point to the origin of triangle (i, j, k) of s, as barycentric weights on
    the smallest sub-simplex that holds it (Ericson, Real-Time Collision Detection, 5.1.5). */
 static double qpik_triangle(const qpik_simplex* s, int i, int j, int k, int* which, double* lambda,
@@ -188,35 +221,8 @@ static double qpik_triangle(const qpik_simplex* s, int i, int j, int k, int* whi
     for (n = 0; n < 3; ++n) p[n] = B[n] + w * (C[n] - B[n]);
     return qpik_dot(p, p);
   }
-  if (!(va + vb + vc > 1e-20 * (qpik_dot(ab, ab) * qpik_dot(ac, ac)))) {
-    /* a flat triangle: the best of its edges */
-    int best_which[2], sub[2], n_sub;
-    double best = INFINITY, sub_lambda[2], value, q[3];
-    static const int ends[3][2] = {{0, 1}, {0, 2}, {1, 2}};
-    const int ids[3] = {i, j, k};
-    for (n = 0; n < 3; ++n) {
-      const double *P = s->w[ids[ends[n][0]]], *Q = s->w[ids[ends[n][1]]];
-      double pq[3], t, length;
-      int m;
-      qpik_sub(Q, P, pq);
-      length = qpik_dot(pq, pq);
-      t = length > 0 ? -qpik_dot(P, pq) / length : 0.0;
-      t = t < 0 ? 0 : (t > 1 ? 1 : t);
-      for (m = 0; m < 3; ++m) q[m] = P[m] + t * pq[m];
-      value = qpik_dot(q, q);
-      if (value < best) {
-        best = value;
-        sub[0] = ids[ends[n][0]]; sub[1] = ids[ends[n][1]];
-        sub_lambda[0] = 1 - t; sub_lambda[1] = t;
-      }
-    }
-    n_sub = 0;
-    for (n = 0; n < 2; ++n)
-      if (sub_lambda[n] > 0) { best_which[n_sub] = sub[n]; lambda[n_sub] = sub_lambda[n]; n_sub++; }
-    for (n = 0; n < n_sub; ++n) which[n] = best_which[n];
-    *count = n_sub;
-    return best;
-  }
+  if (!(va + vb + vc > 1e-20 * (qpik_dot(ab, ab) * qpik_dot(ac, ac))))
+    return qpik_flat_triangle(s, i, j, k, which, lambda, count);
   denom = 1.0 / (va + vb + vc);
   v = vb * denom; w = vc * denom;
   which[0] = i; which[1] = j; which[2] = k;
@@ -344,17 +350,19 @@ static void qpik_epa_witness(const qpik_face* f, const double (*fw)[3], const do
   *inside = count == 3;
 }
 
-/* EPA from a simplex holding the origin: the depth (>= 0), the unit direction n in which B
-   leaves A, and the witness points. Returns 0 when the polytope degenerates. */
-static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, double* n,
-                    double* p_a, double* p_b) {
-  static const double axes[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+/* EPA's polytope inside A - B: its vertices, their points on A and on B, a point inside
+   it, and its faces (a face dies when a later vertex sees it). */
+typedef struct {
   double w[QPIK_EPA_VERTICES][3], a[QPIK_EPA_VERTICES][3], b[QPIK_EPA_VERTICES][3], inside[3];
-  double kept_w[3][3], kept_a[3][3], kept_b[3][3];
-  qpik_face faces[QPIK_EPA_FACES], kept;
-  int edges[QPIK_EPA_EDGES][2];
-  int nv, nf = 0, i, k, iteration, best = -1, inside_face = 0;
-  /* grow the simplex into a tetrahedron of A - B (the origin may lie on its boundary) */
+  qpik_face faces[QPIK_EPA_FACES];
+  int nv, nf;
+} qpik_polytope;
+
+/* Grows the simplex into a tetrahedron of A - B (the origin may lie on its boundary);
+   returns 0 when A - B is too flat for one. */
+static int qpik_tetrahedron(qpik_simplex* s, qpik_core* A, qpik_core* B) {
+  static const double axes[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  int k;
   for (k = 0; k < 6 && s->count < 4; ++k) {
     double e1[3], e2[3], normal[3], gap;
     const int slot = qpik_add(s, A, B, axes[k]);
@@ -372,92 +380,142 @@ static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, 
     }
     if (!(gap > 1e-12)) s->count--;  /* adds no dimension */
   }
-  if (s->count < 4) return 0;
-  nv = 4;
+  return !(s->count < 4);
+}
+
+/* The polytope of the tetrahedron s: its four vertices and faces; 0 when a face degenerates. */
+static int qpik_polytope_of(qpik_polytope* P, const qpik_simplex* s) {
+  static const int start[4][3] = {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}};
+  int i, k;
+  P->nv = 4;
+  P->nf = 0;
   for (i = 0; i < 4; ++i) {
-    memcpy(w[i], s->w[i], sizeof w[i]); memcpy(a[i], s->a[i], sizeof a[i]);
-    memcpy(b[i], s->b[i], sizeof b[i]);
+    memcpy(P->w[i], s->w[i], sizeof P->w[i]); memcpy(P->a[i], s->a[i], sizeof P->a[i]);
+    memcpy(P->b[i], s->b[i], sizeof P->b[i]);
   }
-  for (k = 0; k < 3; ++k) inside[k] = 0.25 * (w[0][k] + w[1][k] + w[2][k] + w[3][k]);
-  {
-    static const int start[4][3] = {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}};
-    for (i = 0; i < 4; ++i)
-      if (!qpik_face_of(faces + nf++, (const double(*)[3])w, start[i][0], start[i][1], start[i][2], inside))
-        return 0;
+  for (k = 0; k < 3; ++k) P->inside[k] = 0.25 * (P->w[0][k] + P->w[1][k] + P->w[2][k] + P->w[3][k]);
+  for (i = 0; i < 4; ++i)
+    if (!qpik_face_of(P->faces + P->nf++, (const double(*)[3])P->w, start[i][0], start[i][1], start[i][2],
+                      P->inside))
+      return 0;
+  return 1;
+}
+
+/* Adds to P the support point of A - B along face f's normal; returns its index. */
+static int qpik_add_vertex(qpik_polytope* P, qpik_core* A, qpik_core* B, const qpik_face* f) {
+  const int fresh = P->nv++;
+  double minus[3];
+  int k;
+  qpik_support(A, f->normal, P->a[fresh]);
+  for (k = 0; k < 3; ++k) minus[k] = -f->normal[k];
+  qpik_support(B, minus, P->b[fresh]);
+  qpik_sub(P->a[fresh], P->b[fresh], P->w[fresh]);
+  return fresh;
+}
+
+/* Removes every face the vertex fresh sees, leaving the horizon's edges in order in edges
+   (*count of them); returns 0 when the horizon has more than QPIK_EPA_EDGES. */
+static int qpik_remove_seen(qpik_polytope* P, int fresh, int (*edges)[2], int* count) {
+  int i, k, ne = 0, room = 1;
+  for (i = 0; i < P->nf; ++i) {
+    qpik_face* f = P->faces + i;
+    double to[3];
+    if (!f->alive) continue;
+    qpik_sub(P->w[fresh], P->w[f->v[0]], to);
+    if (qpik_dot(f->normal, to) > 0) {
+      f->alive = 0;
+      for (k = 0; k < 3; ++k) {
+        const int e0 = f->v[k], e1 = f->v[(k + 1) % 3];
+        int j, shared = -1;
+        for (j = 0; j < ne; ++j)
+          if (edges[j][0] == e1 && edges[j][1] == e0) { shared = j; break; }
+        if (shared >= 0) { edges[shared][0] = edges[ne - 1][0]; edges[shared][1] = edges[ne - 1][1]; ne--; }
+        else if (ne < QPIK_EPA_EDGES) { edges[ne][0] = e0; edges[ne][1] = e1; ne++; }
+        else { room = 0; break; }
+      }
+    }
   }
+  *count = ne;
+  return room;
+}
+
+/* Closes the hole with a face from each horizon edge to fresh, compacting the face list
+   first where it would overflow; returns 0 when there is no room even then. */
+static int qpik_add_faces(qpik_polytope* P, int fresh, int (*edges)[2], int ne) {
+  int i, k;
+  if (P->nf + ne > QPIK_EPA_FACES) {
+    int alive = 0;
+    for (i = 0; i < P->nf; ++i) if (P->faces[i].alive) P->faces[alive++] = P->faces[i];
+    P->nf = alive;
+    if (P->nf + ne > QPIK_EPA_FACES) return 0;
+  }
+  for (k = 0; k < ne; ++k)
+    if (qpik_face_of(P->faces + P->nf, (const double(*)[3])P->w, edges[k][0], edges[k][1], fresh, P->inside))
+      P->nf++;
+  return 1;
+}
+
+/* Face f's vertices: their points in A - B, on A and on B. */
+static void qpik_face_points(const qpik_polytope* P, const qpik_face* f, double (*fw)[3], double (*fa)[3],
+                             double (*fb)[3]) {
+  int k;
+  for (k = 0; k < 3; ++k) {
+    memcpy(fw[k], P->w[f->v[k]], sizeof fw[k]);
+    memcpy(fa[k], P->a[f->v[k]], sizeof fa[k]);
+    memcpy(fb[k], P->b[f->v[k]], sizeof fb[k]);
+  }
+}
+
+/* The witness points of the nearest face, kept. A flat face of A - B is several coplanar
+   triangles, and the origin's projection may lie in another one than the kept one: that
+   one's weights give the witness points. */
+static void qpik_epa_witnesses(const qpik_polytope* P, const qpik_face* kept, double* p_a, double* p_b) {
+  double kept_w[3][3], kept_a[3][3], kept_b[3][3];
+  int i, inside_face = 0;
+  qpik_face_points(P, kept, kept_w, kept_a, kept_b);
+  qpik_epa_witness(kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
+                   (const double(*)[3])kept_b, p_a, p_b, &inside_face);
+  for (i = 0; i < P->nf && !inside_face; ++i) {
+    const qpik_face* f = P->faces + i;
+    double fw[3][3], fa[3][3], fb[3][3];
+    if (!f->alive || qpik_dot(f->normal, kept->normal) < 1 - 1e-9 ||
+        fabs(f->distance - kept->distance) > 1e-9)
+      continue;
+    qpik_face_points(P, f, fw, fa, fb);
+    qpik_epa_witness(f, (const double(*)[3])fw, (const double(*)[3])fa, (const double(*)[3])fb, p_a,
+                     p_b, &inside_face);
+    if (!inside_face)  /* back to the kept face's answer */
+      qpik_epa_witness(kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
+                       (const double(*)[3])kept_b, p_a, p_b, &inside_face);
+  }
+}
+
+/* EPA from a simplex holding the origin: the depth (>= 0), the unit direction n in which B
+   leaves A, and the witness points. Returns 0 when the polytope degenerates. */
+static int qpik_epa(qpik_simplex* s, qpik_core* A, qpik_core* B, double* depth, double* n,
+                    double* p_a, double* p_b) {
+  qpik_polytope P;
+  qpik_face kept;
+  int edges[QPIK_EPA_EDGES][2];
+  int i, k, iteration, best = -1;
+  if (!qpik_tetrahedron(s, A, B) || !qpik_polytope_of(&P, s)) return 0;
   for (iteration = 0; iteration < QPIK_EPA_ITERATIONS; ++iteration) {
-    double nearest = INFINITY, reach, minus[3];
-    int ne = 0, fresh, choice = -1;
-    for (i = 0; i < nf; ++i)
-      if (faces[i].alive && faces[i].distance < nearest) { nearest = faces[i].distance; choice = i; }
+    double nearest = INFINITY;
+    int ne, fresh, choice = -1;
+    for (i = 0; i < P.nf; ++i)
+      if (P.faces[i].alive && P.faces[i].distance < nearest) { nearest = P.faces[i].distance; choice = i; }
     /* the nearest face's distance only grows; a drop means the polytope lost its shape to
        rounding (faces of a curved shape become tiny): keep the last good face */
     if (choice < 0 || (best >= 0 && nearest < kept.distance - 1e-12)) break;
     best = choice;
-    kept = faces[best];
-    for (i = 0; i < 3; ++i) {
-      memcpy(kept_w[i], w[kept.v[i]], sizeof kept_w[i]);
-      memcpy(kept_a[i], a[kept.v[i]], sizeof kept_a[i]);
-      memcpy(kept_b[i], b[kept.v[i]], sizeof kept_b[i]);
-    }
-    if (nv == QPIK_EPA_VERTICES) break;
-    fresh = nv++;
-    qpik_support(A, kept.normal, a[fresh]);
-    for (k = 0; k < 3; ++k) minus[k] = -kept.normal[k];
-    qpik_support(B, minus, b[fresh]);
-    qpik_sub(a[fresh], b[fresh], w[fresh]);
-    reach = qpik_dot(kept.normal, w[fresh]);
-    if (reach - nearest <= 1e-10) break;  /* the face is on the boundary of A - B */
-    /* remove every face the new point sees, keeping the horizon's edges in order */
-    for (i = 0; i < nf; ++i) {
-      double to[3];
-      if (!faces[i].alive) continue;
-      qpik_sub(w[fresh], w[faces[i].v[0]], to);
-      if (qpik_dot(faces[i].normal, to) > 0) {
-        faces[i].alive = 0;
-        for (k = 0; k < 3; ++k) {
-          const int e0 = faces[i].v[k], e1 = faces[i].v[(k + 1) % 3];
-          int j, shared = -1;
-          for (j = 0; j < ne; ++j)
-            if (edges[j][0] == e1 && edges[j][1] == e0) { shared = j; break; }
-          if (shared >= 0) { edges[shared][0] = edges[ne - 1][0]; edges[shared][1] = edges[ne - 1][1]; ne--; }
-          else if (ne < QPIK_EPA_EDGES) { edges[ne][0] = e0; edges[ne][1] = e1; ne++; }
-          else { iteration = QPIK_EPA_ITERATIONS; break; }
-        }
-      }
-    }
-    if (iteration == QPIK_EPA_ITERATIONS) break;
-    if (nf + ne > QPIK_EPA_FACES) {  /* compact the face list */
-      int alive = 0;
-      for (i = 0; i < nf; ++i) if (faces[i].alive) faces[alive++] = faces[i];
-      nf = alive;
-      if (nf + ne > QPIK_EPA_FACES) break;
-    }
-    for (k = 0; k < ne; ++k)
-      if (qpik_face_of(faces + nf, (const double(*)[3])w, edges[k][0], edges[k][1], fresh, inside)) nf++;
+    kept = P.faces[best];
+    if (P.nv == QPIK_EPA_VERTICES) break;
+    fresh = qpik_add_vertex(&P, A, B, &kept);
+    if (qpik_dot(kept.normal, P.w[fresh]) - nearest <= 1e-10) break;  /* the face is on A - B's boundary */
+    if (!qpik_remove_seen(&P, fresh, edges, &ne) || !qpik_add_faces(&P, fresh, edges, ne)) break;
   }
   if (best < 0) return 0;
-  qpik_epa_witness(&kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
-                   (const double(*)[3])kept_b, p_a, p_b, &inside_face);
-  /* A flat face of A - B is several coplanar triangles, and the projection may lie in
-     another one than the kept one: that one's weights give the witness points. */
-  for (i = 0; i < nf && !inside_face; ++i) {
-    const qpik_face* f = faces + i;
-    double fw[3][3], fa[3][3], fb[3][3];
-    if (!f->alive || qpik_dot(f->normal, kept.normal) < 1 - 1e-9 ||
-        fabs(f->distance - kept.distance) > 1e-9)
-      continue;
-    for (k = 0; k < 3; ++k) {
-      memcpy(fw[k], w[f->v[k]], sizeof fw[k]);
-      memcpy(fa[k], a[f->v[k]], sizeof fa[k]);
-      memcpy(fb[k], b[f->v[k]], sizeof fb[k]);
-    }
-    qpik_epa_witness(f, (const double(*)[3])fw, (const double(*)[3])fa, (const double(*)[3])fb, p_a,
-                     p_b, &inside_face);
-    if (!inside_face)  /* back to the kept face's answer */
-      qpik_epa_witness(&kept, (const double(*)[3])kept_w, (const double(*)[3])kept_a,
-                       (const double(*)[3])kept_b, p_a, p_b, &inside_face);
-  }
+  qpik_epa_witnesses(&P, &kept, p_a, p_b);
   *depth = kept.distance > 0 ? kept.distance : 0.0;
   for (k = 0; k < 3; ++k) n[k] = kept.normal[k];
   return 1;
