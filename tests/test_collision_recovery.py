@@ -197,20 +197,19 @@ def test_a_nan_written_into_a_live_view_is_named(name: str, index: int) -> None:
 
 
 SOAK_STEPS = 600
-SOAK_CASES = [(False, "static"), (False, "drifting"), (True, "static")]
+SOAK_CASES = [(False, "static"), (False, "drifting"), (True, "static"), (True, "drifting")]
 
 
 @pytest.mark.parametrize(
     ("name", "accelerations", "motion"),
-    # (under acceleration limits a ball that pushes in can outrun an arm that must first
-    # accelerate away: that combination is measured by benchmarks/soak.py --collision)
     [(*robot, *case) for robot, case in itertools.product([("panda",), ("ur5e",)], SOAK_CASES)],
 )
 def test_a_short_collision_soak(name: str, accelerations: bool, motion: str) -> None:
     """Hostile targets (jumps, out of reach) through a box and a ball: the ball static or
-    drifting slower than the arm can retreat and moved without a twist, and with a static
-    ball under acceleration limits (the arm at full speed): no exception, the referee's
-    distance never below each pair's minimum − 0.1 mm."""
+    drifting slower than the arm can retreat and moved without a twist, with and without
+    acceleration limits (the arm at full speed, which must accelerate away from the
+    drifting ball): no exception, the referee's distance never below each pair's minimum
+    − 0.1 mm."""
     robot = qpik.robots.BUILTIN[name]()
     _, box, ball = _ur5e_scene()
     extra = [JointAccelerationLimits(8.0)] if accelerations else []
