@@ -15,12 +15,14 @@ turn, so that machine noise hits them alike; each cell is the median (p99) of th
 per-step wall times of the solve and the integration (setting the target is not
 timed). Table A: every library on the UR5e, the Panda and a 20-joint planar chain,
 interleaved. Table B: qpik+daqp alone in the loop (warm caches), weighted and with the
-posture at priority 1 (a two-level hierarchy, which pink and mink cannot express).
+posture at priority 1 (a two-level hierarchy, which pink and mink cannot express), each
+as one native call (qpik.native_step) and as the Python step (``QPIK_NATIVE_STEP=0``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Callable
 
@@ -44,14 +46,16 @@ def _circle(T0: np.ndarray, k: int) -> np.ndarray:
     return T
 
 
-def qpik_stepper(robot: qpik.Robot, solver: str, hierarchy: bool = False) -> Stepper:
+def qpik_stepper(robot: qpik.Robot, solver: str, hierarchy: bool = False, native: bool = True) -> Stepper:
     track = qpik.tasks.FrameTask(
         position_weight=POSITION_COST**2, orientation_weight=ORIENTATION_COST**2, lm_damping=0.0
     )
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=POSTURE_COST**2, priority=1 if hierarchy else 0)
+    os.environ["QPIK_NATIVE_STEP"] = "1" if native else "0"  # read when the controller is built
     controller = qpik.Controller(
         robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()], solver=solver
     )
+    del os.environ["QPIK_NATIVE_STEP"]
     q = robot.q_neutral.copy()
     T0 = robot.fk(robot.q_neutral)
 
@@ -186,16 +190,17 @@ def main() -> None:
         ],
         args.steps,
     )
-    print("B. µs per step + integrate, qpik+daqp alone in the loop")
-    print(f"| {'robot':<17} | {'weighted':>17} | {'2 levels':>17} | 2 levels / weighted |")
-    print("|" + "|".join("-" * w for w in (19, 19, 19, 21)) + "|")
+    print("B. µs per step + integrate, qpik+daqp alone in the loop: median (p99)")
+    print(f"| {'robot':<17} | {'step':<6} | {'weighted':>17} | {'2 levels':>17} | 2 levels / weighted |")
+    print("|" + "|".join("-" * w for w in (19, 8, 19, 19, 21)) + "|")
     for name, robot in arms:
-        flat = measure({"w": qpik_stepper(robot, "daqp")}, args.steps)["w"]
-        levels = measure({"h": qpik_stepper(robot, "daqp", hierarchy=True)}, args.steps)["h"]
-        print(
-            f"| {name:<17} | {flat[0]:>7.1f} ({flat[1]:>6.1f}) | {levels[0]:>7.1f} ({levels[1]:>6.1f}) | "
-            f"{levels[0] / flat[0]:>18.2f}× |"
-        )
+        for native in (True, False):
+            flat = measure({"w": qpik_stepper(robot, "daqp", native=native)}, args.steps)["w"]
+            levels = measure({"h": qpik_stepper(robot, "daqp", True, native)}, args.steps)["h"]
+            print(
+                f"| {name:<17} | {'native' if native else 'python':<6} | {flat[0]:>7.1f} ({flat[1]:>6.1f}) | "
+                f"{levels[0]:>7.1f} ({levels[1]:>6.1f}) | {levels[0] / flat[0]:>18.2f}× |"
+            )
 
 
 if __name__ == "__main__":

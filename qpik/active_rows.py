@@ -26,7 +26,7 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from qpik.compiled import C_TYPES, CompiledFunction, c_interface, native_source, shared_library
+from qpik.compiled import C_TYPES, CompiledFunction, c_interface, external, native_source, shared_library
 
 SPARSE = 32  # problems with more general rows than this pack them
 
@@ -48,7 +48,7 @@ def _packer(rows: int, n: int, most: int) -> ca.Function | None:
     if library is None:
         return None
     try:
-        return ca.external(name, str(library))
+        return external(name, library)
     except RuntimeError:
         return None
 
@@ -73,15 +73,15 @@ class ActiveRows:
         self._upper = np.zeros(l.size, dtype=bool)
         self._capacity = np.zeros(1)
         packer = _packer(l.size, n, self._most) if limit is None else None
-        self._packed: CompiledFunction | None = None  # holds the buffers `pack` runs on
+        self.packed: CompiledFunction | None = None  # holds the buffers `pack` runs on
         # the compiled packing (None: numpy packs) and the active row count it reports
         self.pack: Callable[[], None] | None = None
         self.count = np.zeros(1)
         if packer is not None:
             inputs: list[np.ndarray | None] = [C.reshape(-1), l, u, self._capacity]
             outputs = [self._Cp.reshape(-1), self._lp, self._up, self._index, self.count]
-            self._packed = CompiledFunction(packer, inputs=inputs, outputs=outputs, native=lambda: packer)
-            self.pack = self._packed.trigger
+            self.packed = CompiledFunction(packer, inputs=inputs, outputs=outputs, native=lambda: packer)
+            self.pack = self.packed.trigger
         self._used = 0
         self._allocate(min(8, self._most))
 

@@ -206,7 +206,7 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
     if library is None:
         return None
     try:
-        return ca.external(name, str(library))
+        return external(name, library)
     except RuntimeError as exc:
         cache.say_once(
             "external",
@@ -214,6 +214,20 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
             "virtual machine (the same numbers, several times slower)",
         )
         return None
+
+
+def external(name: str, library: Path) -> ca.Function:
+    """The function ``name`` of the compiled ``library``, loaded by CasADi and marked with
+    where it lives (:func:`library_of`); RuntimeError when the library has no such function."""
+    function = ca.external(name, str(library))
+    function.qpik_library = (str(library), name)  # type: ignore[attr-defined]
+    return function
+
+
+def library_of(function: ca.Function | None) -> tuple[str, str] | None:
+    """``(shared library, symbol)`` of a function loaded by :func:`external`, else None: what
+    C that calls it directly (:mod:`qpik.native_step`) needs to find it."""
+    return getattr(function, "qpik_library", None)
 
 
 def _first_line(exc: Exception) -> str:
@@ -284,6 +298,7 @@ class CompiledFunction:
                 )
                 compiled = None
         self.mode: Mode = "compiled" if compiled is not None else "vm"
+        self.compiled: ca.Function | None = compiled  # the compiled form (None: the virtual machine)
         runner = compiled if compiled is not None else function
         lead: tuple[int, ...] = ()
         if repeat is not None:

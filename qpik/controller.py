@@ -43,6 +43,7 @@ from qpik.active_rows import row_range
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
+from qpik.native_step import BOUND_TOL2, DONE, SAME_COMMAND, NativeStep
 from qpik.problem import Level, Problem
 from qpik.robot import Robot
 from qpik.solvers import make_solver
@@ -50,8 +51,6 @@ from qpik.tasks.base import Task
 
 OnInfeasible = Literal["raise", "relax"]
 _SECOND_ORDER_PASSES = 3  # re-solves of a step whose staged rows read a different command
-_SAME_COMMAND = 1e-4  # rad (or m) per step: commands closer than this leave those rows as they are
-_BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 
 
 @dataclass(slots=True)
@@ -218,12 +217,15 @@ class Controller:
         for level, solver in zip(self.problem.levels, solvers, strict=True):
             level.solver = solver
         self._solver_name = name
+        self._native_ready = False  # until a step has set up the new workspaces
 
     @property
     def last(self) -> StepInfo:
         """What happened in the last step, as a copy that later steps leave alone."""
         info = replace(self._info, errors=self._info.errors.copy(), parts=self._info.parts.copy())
-        if info.levels == 1:  # one level: its backend's figures, read here rather than every step
+        if self._native_last and self._native is not None:
+            self._native_figures(info, self._native.report)
+        elif info.levels == 1:  # one level: its backend's figures, read here rather than every step
             solver = self.problem.levels[0].solver
             assert solver is not None
             info.status, info.iterations, info.solve_time = (
@@ -232,6 +234,33 @@ class Controller:
                 solver.solve_time,
             )
         return info
+
+    @property
+    def native(self) -> bool:
+        """Whether steps can run as one native call (:mod:`qpik.native_step`: a C compiler,
+        every piece of the problem compiled, DAQP); the last step did when ``last_native``."""
+        return self._native is not None and self._native.whole
+
+    @property
+    def last_native(self) -> bool:
+        """Whether the last step ran as one native call."""
+        return self._native_last
+
+    def _native_figures(self, info: StepInfo, report: np.ndarray) -> None:
+        """``last`` of a native step (:mod:`qpik.native_step`): every level solved was
+        optimal, nothing was relaxed; ``report`` holds the iterations, the solve time and the
+        first level that had no freedom left (0: none)."""
+        info.relaxed = info.softened = False
+        info.levels = self._level_count
+        info.status = "optimal"
+        if report[2]:
+            info.status += f"; level {int(report[2])} has no freedom left"
+        if info.levels == 1:
+            solver = self.problem.levels[0].solver
+            assert solver is not None
+            info.iterations, info.solve_time = solver.iterations, solver.solve_time
+        else:
+            info.iterations, info.solve_time = int(report[0]), float(report[1])
 
     def reset(self) -> None:
         """Forget the previous command (acceleration limits start from rest again)."""
@@ -256,6 +285,9 @@ class Controller:
         self._overshoot, self._inside = projection.overshoot, projection.inside  # of each level solved
         self._contacts = bool(self.problem.contacts)  # rows that may read another command
         self._levels, self._level_count = self.problem.levels, len(self.problem.levels)
+        # the whole step in one native call, once a Python step has set up DAQP's workspaces
+        self._native = NativeStep.of(self.problem)
+        self._native_ready = self._native_last = False
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -294,9 +326,28 @@ class Controller:
             idle.append(True)
 
     def _step(self, q: Any, dt: float) -> np.ndarray:
-        """Evaluate the problem, solve it (softening or relaxing it when it is infeasible)
-        and remember the command."""
-        self._evaluate(q, dt)
+        """The step in one native call (:mod:`qpik.native_step`) when it is ready and handles
+        this one, else in Python (:meth:`_python_step`), which then readies the native call."""
+        native = self._native
+        if self._native_ready:
+            assert native is not None
+            q = self._write_inputs(q, dt)
+            if native.run() == DONE:
+                self._native_last = True
+                return native.qd.copy()
+            self._native_ready = False
+            self.problem.trigger()  # the same inputs: what Python's step reads
+            self._check_finite(q)
+        else:
+            self._evaluate(q, dt)
+        self._native_last = False
+        qd = self._python_step()
+        self._native_ready = native is not None and native.aim()
+        return qd
+
+    def _python_step(self) -> np.ndarray:
+        """Solve the evaluated problem (softening or relaxing it when it is infeasible) and
+        remember the command."""
         relaxed = self.problem.gap.item() > 0.0  # the bounds leave some joint no rate
         if relaxed:
             self._relax_bounds()
@@ -316,9 +367,16 @@ class Controller:
         return qd
 
     def _evaluate(self, q: Any, dt: float) -> None:
+        """Write the step's inputs and run the compiled problem; a task without a target, or
+        a NaN or an inf in ``q`` or in a parameter, is a named error."""
+        q = self._write_inputs(q, dt)
+        self.problem.trigger()
+        self._check_finite(q)
+
+    def _write_inputs(self, q: Any, dt: float) -> np.ndarray:
         """Write the step's inputs (``q``, ``dt``, the per-step state of tasks and
-        constraints) and run the compiled problem; a task without a target, or a NaN or an
-        inf in ``q`` or in a parameter, is a named error."""
+        constraints) and return ``q`` as an array (not yet checked to be finite); a task
+        without a target is a named error."""
         problem = self.problem
         q = vector_fast(q, self._shape, "q")
         if dt != self._dt:
@@ -336,8 +394,11 @@ class Controller:
             for constraint in problem.constraints_to_update:
                 constraint.update(q)
         problem.q[...] = q
-        problem.trigger()
-        if not math.isfinite(problem.input_sum.item()):
+        return q
+
+    def _check_finite(self, q: np.ndarray) -> None:
+        """Raise the named error when ``q`` or a parameter holds a NaN or an inf."""
+        if not math.isfinite(self.problem.input_sum.item()):
             joint_vector(q, self.robot.n)
             self._name_non_finite_parameter()
 
@@ -361,7 +422,10 @@ class Controller:
 
     def _solve_levels(self) -> np.ndarray:
         """The top level's QP, then each lower one with the levels above frozen at their
-        answer (module docstring), the figures of every solve summed into ``last``."""
+        answer (module docstring), the figures of every solve summed into ``last``. With
+        a compiler, a lower level whose minimiser under its frozen rows alone lies strictly
+        inside its bounds and rows takes it without an active-set solve (see
+        :mod:`qpik.native_step`)."""
         levels, last = self._levels, self._info
         top = levels[0]
         qd = self._solve_level(top)
@@ -374,11 +438,16 @@ class Controller:
             top.solver.iterations,
             top.solver.solve_time,
         )
+        kernel = self._native
         for k in range(1, len(levels)):
             level = levels[k]
-            if _freeze_levels_above(level, qd) == 0:
+            if _freeze_levels_above(level, qd, kernel, k) == 0:
                 last.status = f"{last.status}; level {k} has no freedom left"
                 break
+            inside = None if kernel is None else kernel.minimiser(k)
+            if inside is not None:  # no active-set solve needed
+                qd = inside
+                continue
             try:
                 # projected, so that the rows frozen for the next level hold exactly in the box
                 qd = self._solve_level(level)
@@ -407,7 +476,7 @@ class Controller:
             raise SolverError(
                 f"{solver.name} returned no solution of {self.robot.n} values: {qd!r}"
             ) from None
-        if not overshoot <= _BOUND_TOL2:  # also catches NaN
+        if not overshoot <= BOUND_TOL2:  # also catches NaN
             solver.reset()
             if not np.all(np.isfinite(qd)):
                 self._name_non_finite()
@@ -607,7 +676,7 @@ class _BoundsProjection:
 
     def rows_read_another_command(self) -> bool:
         """Whether, for the answer last projected, staged or numeric rows with a pair in
-        contact read a last command that differs from it by more than ``_SAME_COMMAND``
+        contact read a last command that differs from it by more than ``SAME_COMMAND``
         per step: their second-order correction then extrapolated the wrong motion."""
         return self._restage[0] > 0.0  # type: ignore[no-any-return]
 
@@ -616,7 +685,7 @@ def _projector(problem: Problem) -> CompiledFunction:
     r"""Compiled :math:`\dot q \mapsto` (``inside`` :math:`= \min(\max(\dot q, lb), ub)`,
     ``overshoot`` :math:`= \|\dot q - \text{inside}\|^2`, ``restage``: 1 where the command
     moved from the last one, :math:`\Delta t \max_j |\text{inside}_j - \dot q_{prev,j}|`,
-    by more than ``_SAME_COMMAND`` while a staged or numeric constraint reports a pair in
+    by more than ``SAME_COMMAND`` while a staged or numeric constraint reports a pair in
     contact, whose rows then read the new command, else 0), reading lb, ub, the last
     command, Δt and the contact counts straight from the problem's buffers."""
     n, count = problem.robot.n, len(problem.contacts)
@@ -628,7 +697,7 @@ def _projector(problem: Problem) -> CompiledFunction:
     outputs = {
         "inside": inside,
         "overshoot": ca.sumsqr(qd - inside),
-        "restage": ca.logic_and(change * dt > _SAME_COMMAND, touching),
+        "restage": ca.logic_and(change * dt > SAME_COMMAND, touching),
     }
     function = dense_function(f"qpik_project_{n}_{count}", [qd, lb, ub, last, dt, *contacts], outputs)
     inputs = [None, problem.lb, problem.ub, problem.qd_prev, problem.dt]
@@ -636,12 +705,13 @@ def _projector(problem: Problem) -> CompiledFunction:
     return CompiledFunction(function, jit=problem.robot.jit, inputs=inputs)
 
 
-def _freeze_levels_above(level: Level, qd: np.ndarray) -> int:
+def _freeze_levels_above(level: Level, qd: np.ndarray, kernel: NativeStep | None, k: int) -> int:
     r"""Write the rows :math:`Z_k \dot q = Z_k \dot q^*` that hold the levels above
-    ``level`` at their answer :math:`\dot q^*` into its QP, and, while a row is dropped,
-    the penalty's :math:`g_k - P_k \dot q^*` (see :mod:`qpik.problem`); the number of
-    directions the rows leave free (0: they pin every joint, and nothing is left for the
-    level to do)."""
+    ``level`` (level ``k``) at their answer :math:`\dot q^*` into its QP, and, while a row
+    is dropped, the penalty's :math:`g_k - P_k \dot q^*` (see :mod:`qpik.problem`), with
+    the native step's C (``kernel``) when there is one, so that both steps compute them
+    alike; the number of directions the rows leave free (0: they pin every joint, and
+    nothing is left for the level to do)."""
     frozen, independent, mask = level.frozen, level.independent, level.independent_mask
     assert frozen is not None and independent is not None and mask is not None
     assert level.held is not None and level.compiled_g is not None and level.held_g is not None
@@ -662,6 +732,8 @@ def _freeze_levels_above(level: Level, qd: np.ndarray) -> int:
     free = frozen.shape[1] - A.shape[0]
     if free == 0:
         return 0
+    if kernel is not None:
+        return kernel.freeze(k, qd)
     if A is not frozen:
         np.take(frozen, level.held_rows, axis=0, out=A)
         np.matmul(level.held, qd, out=level.held_g)

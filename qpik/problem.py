@@ -171,6 +171,12 @@ class Problem:
         if self.active is not None and self.active.pack is not None and not self.numeric:
             self._packed_in_loop = self.active
             self._triggers.append(self.active.pack)
+        # the compiled calls of `trigger`, in order, when nothing else runs between them (no
+        # numpy rows): what the one native step calls (qpik.native_step)
+        self.pieces: list[CompiledFunction] | None = None
+        if not self.numeric and (self.active is None or self._packed_in_loop is not None):
+            packed = [] if self._packed_in_loop is None else [self._packed_in_loop.packed]
+            self.pieces = [self.function, *self.stages, *(p for p in packed if p is not None)]
         # `trigger`: everything the QPs read, evaluated at the inputs (the compiled function,
         # the staged and numeric rows, the active rows packed)
         after_call = self.stages or self.numeric or self.active
@@ -440,7 +446,7 @@ def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     m, n = S.shape
     rows: list[ca.SX] = []
     keep = []
-    dropped = ca.SX.zeros(n, n)
+    scaled = []  # each dropped row's remainder over sqrt(1e-6) of its norm, else zero
     for i in range(m):
         v = S[i, :]
         for u in rows:
@@ -450,6 +456,12 @@ def orthonormal_rows(S: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
         u = ca.if_else(independent, v / ca.sqrt(ca.fmax(remainder, 1e-300)), ca.SX.zeros(1, n))
         rows.append(u)
         keep.append(ca.if_else(independent, 1.0, 0.0))
-        weight = ca.if_else(independent, 0.0, 1.0 / ca.fmax(_DEPENDENT * size, 1e-300))
-        dropped += weight * (v.T @ v)
+        scaled.append(
+            ca.if_else(independent, ca.SX.zeros(1, n), v / ca.sqrt(ca.fmax(_DEPENDENT * size, 1e-300)))
+        )
+    R = ca.vertcat(*scaled)
+    dropped = ca.SX.zeros(n, n)  # R^T R, each entry once (half the work of the product)
+    for i in range(n):
+        for j in range(i, n):
+            dropped[i, j] = dropped[j, i] = ca.dot(R[:, i], R[:, j])
     return ca.vertcat(*rows), ca.vertcat(*keep), dropped

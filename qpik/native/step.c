@@ -1,0 +1,283 @@
+/* qpik's whole control step in one call (see qpik/native_step.py): the compiled problem,
+   its staged rows and the active-row packer (each a function of CasADi's C interface),
+   then DAQP for every priority level, each lower one with the rows that freeze the levels
+   above and the soft hold of the rows dropped from them (qpik/problem.py), each answer
+   projected onto the bounds, and the command written. Whatever this call does not handle
+   (an empty box, a non-finite input, more active rows than the QPs hold, a change of rank
+   of the frozen rows, a failed solve, rows in contact that read another command) it
+   reports by a status and leaves to the caller: then nothing of the step's outcome has
+   been written. The layouts of qpik_piece, qpik_level and qpik_step are mirrored by
+   native_step.py; qpik_daqp is daqp_driver.c's, which is compiled before this file. */
+#include <math.h>
+
+enum {
+  QPIK_STEP_DONE = 0,
+  QPIK_STEP_NOT_FINITE = 1, /* q or a parameter is NaN or inf */
+  QPIK_STEP_EMPTY_BOX = 2,  /* the bounds leave some joint no rate */
+  QPIK_STEP_MORE_ROWS = 3,  /* more rows are active than the QPs hold */
+  QPIK_STEP_RANK = 4,       /* a lower level's frozen rows changed rank */
+  QPIK_STEP_SOLVE = 5,      /* a backend's exit flag other than optimal */
+  QPIK_STEP_OUTSIDE = 6,    /* an answer outside its bounds or not finite */
+  QPIK_STEP_CONTACT = 7     /* rows in contact read another command: solve again */
+};
+
+typedef int (*qpik_casadi_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+
+/* one compiled function and its argument, result and work arrays */
+typedef struct {
+  qpik_casadi_fn function;
+  const casadi_real** arg;
+  casadi_real** res;
+  casadi_int* iw;
+  casadi_real* w;
+} qpik_piece;
+
+/* DAQP's DAQPResult (include/types.h), read for the answer and the figures */
+typedef struct {
+  double *x, *lam;
+  double fval, soft_slack;
+  int exitflag, iter, nodes;
+  double solve_time, setup_time;
+} qpik_daqp_result;
+
+/* one priority level: its DAQP call (NULL: none yet for its QP's size), its QP's H, g
+   and rows l <= Cx <= u (r of them), and, below the top level, the frozen rows Z (m x n),
+   which of them are kept (`independent`, its bit mask `mask` against `held_mask`, the
+   one the QP was built for, and the kept rows' indices `kept`), the soft hold `held`
+   (n x n), the compiled g and the QP's own rows A (kept x n), b and g (held_g); A == Z
+   when every row is kept (then the QP reads the compiled g) */
+typedef struct {
+  qpik_daqp* daqp;
+  const double *H, *g, *C, *l, *u;
+  const double *Z, *independent, *mask, *held, *compiled_g;
+  double *A, *b, *held_g;
+  const long* kept;
+  long r, m, rows;
+  double held_mask;
+} qpik_level;
+
+typedef struct {
+  qpik_piece* pieces;
+  qpik_level* levels;
+  const double *lb, *ub, *gap, *input_sum;
+  const double *count, *capacity; /* the packer's, or NULL */
+  const double* const* contacts;  /* each stage's pairs in contact */
+  double *dt, *qd_prev, *qd, *x;  /* qd: the answer being built; x: a level's minimiser */
+  double* report;                 /* iterations, solve time (s), a level with no freedom (0: none) */
+  double* work;                   /* 3 n^2 + 2 n for qpik_inside_minimiser */
+  long n, pieces_count, levels_count, contacts_count;
+  double bound_tol2, same_command;
+} qpik_step;
+
+/* min(max(x, lb), ub) into qd with the same NaN rule as the compiled projection; whether
+   x was finite and within bound_tol2 (squared) of the box */
+static int qpik_project(const qpik_step* s, const double* x) {
+  double overshoot = 0.0;
+  long j;
+  for (j = 0; j < s->n; ++j) {
+    double v = x[j], lo = s->lb[j], hi = s->ub[j];
+    double inside = (v > lo || lo != lo) ? v : lo;
+    inside = (inside < hi || hi != hi) ? inside : hi;
+    s->qd[j] = inside;
+    overshoot += (v - inside) * (v - inside);
+  }
+  return overshoot <= s->bound_tol2;
+}
+
+/* the rows Z_k qd = Z_k qd* (the kept ones) and the hold's g_k - P_k qd* for a lower
+   level; the directions left free (0: nothing left for the level), or -1 when the rank
+   changed */
+static long qpik_freeze(const qpik_step* s, qpik_level* level) {
+  long n = s->n, i, j, r;
+  const double* qd = s->qd;
+  if (*level->mask != level->held_mask) return -1;
+  if (level->m > 52) { /* the mask is exact up to 52 rows; beyond, compare the rows */
+    for (i = 0, r = 0; i < level->m; ++i) {
+      int kept = r < level->rows && level->kept[r] == i;
+      if ((level->independent[i] != 0.0) != kept) return -1;
+      r += kept;
+    }
+  }
+  if (n == level->rows) return 0;
+  if (level->A != level->Z) {
+    for (r = 0; r < level->rows; ++r)
+      for (j = 0; j < n; ++j) level->A[r * n + j] = level->Z[level->kept[r] * n + j];
+    for (i = 0; i < n; ++i) {
+      double held = 0.0;
+      for (j = 0; j < n; ++j) held += level->held[i * n + j] * qd[j];
+      level->held_g[i] = level->compiled_g[i] - held;
+    }
+  }
+  for (r = 0; r < level->rows; ++r) {
+    double b = 0.0;
+    for (j = 0; j < n; ++j) b += level->A[r * n + j] * qd[j];
+    level->b[r] = b;
+  }
+  return n - level->rows;
+}
+
+/* L L^T = H (L lower, row-major, into L, which may be H); whether H is positive definite */
+static int qpik_cholesky(long n, const double* H, double* L) {
+  long i, j, k;
+  for (i = 0; i < n; ++i) {
+    for (j = 0; j <= i; ++j) {
+      double v = H[i * n + j];
+      for (k = 0; k < j; ++k) v -= L[i * n + k] * L[j * n + k];
+      if (i == j) {
+        if (!(v > 0.0)) return 0;
+        L[i * n + i] = sqrt(v);
+      } else {
+        L[i * n + j] = v / L[j * n + j];
+      }
+    }
+  }
+  return 1;
+}
+
+/* x = L^-1 x, then, when `both`, x = L^-T x */
+static void qpik_triangular(long n, const double* L, double* x, int both) {
+  long i, k;
+  for (i = 0; i < n; ++i) {
+    for (k = 0; k < i; ++k) x[i] -= L[i * n + k] * x[k];
+    x[i] /= L[i * n + i];
+  }
+  if (!both) return;
+  for (i = n - 1; i >= 0; --i) {
+    for (k = i + 1; k < n; ++k) x[i] -= L[k * n + i] * x[k];
+    x[i] /= L[i * n + i];
+  }
+}
+
+/* The minimiser x of 1/2 x'Hx + g'x subject to the level's equalities Ax = b alone (by
+   the range space: x = x0 - H^-1 A' lambda, A H^-1 A' lambda = A x0 - b), when it lies
+   strictly inside every bound and row: then it is the QP's minimiser, which an
+   active-set solve would reach only after adding the equalities one by one. Whether it
+   does (0: leave the level to DAQP). */
+static int qpik_inside_minimiser(const qpik_step* s, const qpik_level* level, double* x) {
+  const double *A = level->A, *b = level->b;
+  long n = s->n, e = level->rows, r = level->r, i, j, k;
+  double *L = s->work, *Y = L + n * n, *S = Y + n * n, *t = S + n * n;
+  if (!qpik_cholesky(n, level->H, L)) return 0;
+  for (j = 0; j < n; ++j) x[j] = -level->g[j];
+  qpik_triangular(n, L, x, 1);
+  if (e) {
+    for (i = 0; i < e; ++i) { /* Y's row i: L^-1 a_i */
+      for (j = 0; j < n; ++j) Y[i * n + j] = A[i * n + j];
+      qpik_triangular(n, L, Y + i * n, 0);
+    }
+    for (i = 0; i < e; ++i) {
+      double v = -b[i];
+      for (j = 0; j < n; ++j) v += A[i * n + j] * x[j];
+      t[i] = v;
+      for (k = 0; k <= i; ++k) {
+        double yy = 0.0;
+        for (j = 0; j < n; ++j) yy += Y[i * n + j] * Y[k * n + j];
+        S[i * e + k] = S[k * e + i] = yy;
+      }
+    }
+    if (!qpik_cholesky(e, S, S)) return 0; /* (in place) */
+    qpik_triangular(e, S, t, 1);          /* lambda */
+    for (j = 0; j < n; ++j) { /* A' lambda, then H^-1 of it */
+      double v = 0.0;
+      for (i = 0; i < e; ++i) v += A[i * n + j] * t[i];
+      Y[j] = v;
+    }
+    qpik_triangular(n, L, Y, 1);
+    for (j = 0; j < n; ++j) x[j] -= Y[j];
+  }
+  for (j = 0; j < n; ++j)
+    if (!(x[j] > s->lb[j] && x[j] < s->ub[j])) return 0;
+  for (i = 0; i < r; ++i) {
+    double v = 0.0;
+    for (j = 0; j < n; ++j) v += level->C[i * n + j] * x[j];
+    if (!(v > level->l[i] && v < level->u[i])) return 0;
+  }
+  return 1;
+}
+
+/* rows with a pair in contact read the last command: whether the answer moved from it by
+   more than same_command in the step */
+static int qpik_reads_another_command(const qpik_step* s) {
+  double change = 0.0, touching = 0.0;
+  long j;
+  for (j = 0; j < s->contacts_count; ++j) touching += *s->contacts[j];
+  if (!(touching > 0.0)) return 0;
+  for (j = 0; j < s->n; ++j) {
+    double d = fabs(s->qd[j] - s->qd_prev[j]);
+    change = change > d ? change : d;
+  }
+  return change * s->dt[0] > s->same_command;
+}
+
+/* One level's answer into qd, its DAQP figures added to figures[0..1]: below the top
+   level its minimiser under the frozen rows when that lies inside (there the equalities
+   are what an active-set solve costs; at the top, DAQP keeps the answer bitwise the Python
+   step's), else DAQP's, projected. A status. */
+static int qpik_solve_level(qpik_step* s, long k, double* figures) {
+  qpik_level* level = &s->levels[k];
+  qpik_daqp_result* result;
+  if (k && qpik_inside_minimiser(s, level, s->x)) {
+    qpik_project(s, s->x);
+    return QPIK_STEP_DONE;
+  }
+  if (!level->daqp) return QPIK_STEP_RANK; /* no workspace yet for the level's size */
+  if (qpik_daqp_run(level->daqp, 1) != 1) return QPIK_STEP_SOLVE;
+  result = (qpik_daqp_result*)level->daqp->result;
+  if (!qpik_project(s, result->x)) return QPIK_STEP_OUTSIDE;
+  figures[0] += result->iter;
+  figures[1] += result->solve_time;
+  return QPIK_STEP_DONE;
+}
+
+int qpik_step_run(qpik_step* s) {
+  long k, j;
+  double figures[2] = {0.0, 0.0};
+  for (k = 0; k < s->pieces_count; ++k) {
+    qpik_piece* p = &s->pieces[k];
+    if (p->function(p->arg, p->res, p->iw, p->w, 0)) return QPIK_STEP_NOT_FINITE;
+  }
+  if (!isfinite(*s->input_sum)) return QPIK_STEP_NOT_FINITE;
+  if (*s->gap > 0.0) return QPIK_STEP_EMPTY_BOX;
+  if (s->count && *s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+  s->report[2] = 0.0;
+  for (k = 0; k < s->levels_count; ++k) {
+    int status;
+    if (k) {
+      long free = qpik_freeze(s, &s->levels[k]);
+      if (free < 0) return QPIK_STEP_RANK;
+      if (free == 0) {
+        s->report[2] = (double)k;
+        break;
+      }
+    }
+    status = qpik_solve_level(s, k, figures);
+    if (status != QPIK_STEP_DONE) return status;
+  }
+  if (s->contacts_count && qpik_reads_another_command(s)) return QPIK_STEP_CONTACT;
+  for (j = 0; j < s->n; ++j) s->qd_prev[j] = s->qd[j];
+  s->report[0] = figures[0];
+  s->report[1] = figures[1];
+  return QPIK_STEP_DONE;
+}
+
+/* The lower levels' arithmetic for the Python step (qpik/controller.py), so that both
+   steps compute it alike: level k's frozen rows at the answer in qd (its QP already
+   sized for them), and its minimiser under them into x when that lies inside. */
+CASADI_SYMBOL_EXPORT long qpik_level_freeze(qpik_step* s, long k) { return qpik_freeze(s, &s->levels[k]); }
+CASADI_SYMBOL_EXPORT int qpik_level_minimiser(qpik_step* s, long k) {
+  return qpik_inside_minimiser(s, &s->levels[k], s->x);
+}
+
+/* the step as a function of CasADi's C interface: input the address of a qpik_step (as a
+   double: exact below 2^53), output the status */
+CASADI_SYMBOL_EXPORT int qpik_native_step(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+                                          casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
+  res[0][0] = qpik_step_run((qpik_step*)(uintptr_t)arg[0][0]);
+  return 0;
+}
+CASADI_SYMBOL_EXPORT int qpik_native_step_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
+                                        casadi_int* sz_w) {
+  *sz_arg = 1; *sz_res = 1; *sz_iw = 0; *sz_w = 0;
+  return 0;
+}

@@ -1,0 +1,146 @@
+"""The one-call native step (qpik.native_step) gives what the Python step gives, to 1e-12,
+and the same named errors: two controllers of one set-up, one with the native step and
+one without (QPIK_NATIVE_STEP=0), stepped in lockstep from the same states."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+import qpik
+from qpik import constraints as qc
+from qpik import spatial
+from qpik.demos.circle import circle
+from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from tests.conftest import requires_compiler
+
+pytestmark = requires_compiler
+DT = 0.01
+Build = Callable[[], tuple[qpik.Controller, Callable[[int], None]]]  # controller, set the targets of step k
+
+
+def _twins(build: Build, monkeypatch: pytest.MonkeyPatch) -> tuple[tuple, tuple]:
+    native = build()
+    with monkeypatch.context() as patch:
+        patch.setenv("QPIK_NATIVE_STEP", "0")
+        python = build()
+    assert native[0].native and not python[0].native
+    return native, python
+
+
+def _lockstep(native: tuple, python: tuple, robot: qpik.Robot, q: np.ndarray, steps: int) -> int:
+    """Step both from the native controller's states; the steps the native call took."""
+    (fast, aim_fast), (slow, aim_slow) = native, python
+    taken = 0
+    for k in range(steps):
+        aim_fast(k)
+        aim_slow(k)
+        qd = fast.step(q, DT)
+        taken += fast.last_native
+        np.testing.assert_allclose(qd, slow.step(q, DT), rtol=0.0, atol=1e-12, err_msg=f"step {k}")
+        assert fast.last.status == slow.last.status
+        q = robot.integrate(q, qd, DT)
+    return taken
+
+
+def _circle(robot: qpik.Robot) -> Build:
+    center = robot.fk(robot.q_neutral)[:3, 3] - np.array([0.1, 0.0, 0.0])
+
+    def build() -> tuple[qpik.Controller, Callable[[int], None]]:
+        track = qpik.tasks.PositionTask(gain=20.0)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
+        controller = qpik.Controller(
+            robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+        )
+
+        def aim(k: int) -> None:
+            track.set_target(*circle(center, 0.1, 4.0, k * DT))
+
+        return controller, aim
+
+    return build
+
+
+@pytest.mark.parametrize("name", ["ur5e", "panda"])
+def test_the_circle_demo_steps_natively_as_in_python(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    robot = qpik.robots.BUILTIN[name]()
+    native, python = _twins(_circle(robot), monkeypatch)
+    assert _lockstep(native, python, robot, robot.q_neutral.copy(), 1000) > 990
+
+
+def test_the_obstacle_demo_steps_natively_as_in_python(monkeypatch: pytest.MonkeyPatch) -> None:
+    robot = qpik.robots.panda()
+    down = robot.fk(robot.q_neutral)[:3, :3]
+
+    def build() -> tuple[qpik.Controller, Callable[[int], None]]:
+        box = qpik.collision.Obstacle(
+            qpik.collision.Box(BOX_SIZE), pose=spatial.translation(np.array(BOX_CENTRE))
+        )
+        avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
+        hand = qpik.tasks.FrameTask(orientation_weight=0.1)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
+        controller = qpik.Controller(
+            robot, [hand, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits(), avoid]
+        )
+
+        def aim(k: int) -> None:
+            hand.set_target(spatial.transform(down, np.array(TARGETS[k // 250 % len(TARGETS)])))
+
+        return controller, aim
+
+    native, python = _twins(build, monkeypatch)
+    steps = 250 * len(TARGETS)
+    assert _lockstep(native, python, robot, robot.q_neutral.copy(), steps) > steps // 2
+
+
+def test_three_strict_levels_step_natively_as_in_python(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A frame task, the posture at priority 1 and damping at 2, from random states."""
+    robot = qpik.robots.panda()
+    rng = np.random.default_rng(3)
+    targets = [robot.fk(robot.q_neutral) @ spatial.translation(rng.normal(0, 0.1, 3)) for _ in range(50)]
+
+    def build() -> tuple[qpik.Controller, Callable[[int], None]]:
+        track = qpik.tasks.FrameTask(orientation_weight=0.5)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2, priority=1)
+        damping = qpik.tasks.DampingTask(weight=1e-3, priority=2)
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+        controller = qpik.Controller(robot, [track, posture, damping], limits)
+
+        def aim(k: int) -> None:
+            track.set_target(targets[k // 10])
+
+        return controller, aim
+
+    native, python = _twins(build, monkeypatch)
+    assert native[0].last.levels == 0 and _lockstep(native, python, robot, robot.q_neutral.copy(), 500) > 400
+
+
+def _raised(controller: qpik.Controller, q: np.ndarray) -> str:
+    with pytest.raises(qpik.QpikError) as info:
+        controller.step(q, DT)
+    return f"{type(info.value).__name__}: {info.value}"
+
+
+def test_faults_raise_the_same_named_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Infeasible limits (an arm fast towards its limits, braking at 1 rad/s² too late) and
+    a NaN q: the same error, then both step on alike."""
+    robot = qpik.robots.ur5e()
+
+    def build() -> tuple[qpik.Controller, Callable[[int], None]]:
+        posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0)
+        limits = [qc.JointPositionLimits(), qc.JointAccelerationLimits(1.0, braking=False)]
+        return qpik.Controller(robot, [posture], limits), lambda k: None
+
+    native, python = _twins(build, monkeypatch)
+    _lockstep(native, python, robot, robot.q_neutral.copy(), 20)
+    assert native[0].last_native
+    at_limit = robot.q_max - 1e-4
+    infeasible = _raised(native[0], at_limit)
+    assert infeasible.startswith("InfeasibleError") and infeasible == _raised(python[0], at_limit)
+    nan = robot.q_neutral.copy()
+    nan[2] = np.nan
+    assert _raised(native[0], nan) == _raised(python[0], nan)
+    assert "InvalidInputError" in _raised(python[0], nan)
+    _lockstep(native, python, robot, robot.q_neutral.copy(), 20)
