@@ -72,6 +72,8 @@ def _options(files: dict[str, str]) -> dict[str, dict[str, tuple[list[list[str]]
             "--rpy": ([["0", "0", "0"]], [["0", "nan", "0"], ["1"], ["a", "b", "c"]]),
             "--method": ([["dls"], ["qp"]], [["gauss"], [""]]),
             "--frame": ([["tool"]], [["nowhere"]]),
+            "--timeout": ([["none"], ["0.01"]], [["0"], ["-1"], ["nan"], ["inf"], ["soon"], []]),
+            "--restarts": ([["0"], ["20"]], [["-1"], ["1.5"], ["many"], []]),
         },
         "view": {
             "robot": ([["planar_2link"]], robots_bad),

@@ -65,7 +65,8 @@ def test_a_missing_mesh_is_one_warning_line_and_the_command_goes_on(lone_urdf: P
     assert "base.stl" in line and "wrist3.stl" in line
     assert "links without their meshes (not loaded): base_link, shoulder_link" in info.stdout
 
-    ik = _qpik("ik", str(lone_urdf), "--tip", "tool0", "--xyz", "0.6", "0.2", "0.4")
+    no_clock = ("--timeout", "none", "--restarts", "20")  # a restart budget, not wall time
+    ik = _qpik("ik", str(lone_urdf), "--tip", "tool0", "--xyz", "0.6", "0.2", "0.4", *no_clock)
     assert ik.returncode == 0 and ik.stderr == "" and "solved" in ik.stdout  # kinematics only: no word
 
     pytest.importorskip("viser")
