@@ -5,18 +5,23 @@ measuring the contacts (fcl's GJK here, closed forms there)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import qpik
 from qpik.collision import Box, Obstacle, Sphere
+from qpik.collision.braking import JointRates
 from qpik.collision.fcl_rows import FclRows, measure
 from qpik.collision.pairs import PairDistances, placed
-from qpik.constraints import CollisionAvoidance
+from qpik.constraints import CollisionAvoidance, JointAccelerationLimits, JointVelocityLimits
 from qpik.constraints.collision_avoidance import _rate  # the law the compiled rows get: the same for both
 
 
-def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs() -> None:
+@pytest.mark.parametrize("braking", [False, True])
+def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs(braking: bool) -> None:
     """On the Panda's capsules against a box and a ball, near and in the contact band: the
-    same rows on, the same bounds and rows to fcl's accuracy, the same contact verdict.
+    same rows on, the same bounds and rows to fcl's accuracy, the same contact verdict;
+    ``braking``: under velocity and acceleration limits with the ball moving, so that the
+    braking room, the ball's travel and the floors' caps enter both alike.
     (Not in penetration: python-fcl's distance is unsigned, 0 with no witness points.)"""
     robot = qpik.robots.panda()
     centre = robot.fk(robot.q_neutral)[:3, 3]
@@ -27,10 +32,16 @@ def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs() -> None:
         Sphere(0.06), pose=qpik.spatial.translation(centre + np.array([0.12, 0.0, 0.0])), name="ball"
     )
     avoid = CollisionAvoidance([box, ball], self_collision=False, min_distance=0.02, influence_distance=0.08)
-    controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [avoid])
+    limits: list[qpik.constraints.Constraint] = []
+    rates = JointRates()
+    if braking:
+        limits = [JointVelocityLimits(), JointAccelerationLimits(10.0)]
+        rates = JointRates((10.0,) * robot.n, tuple(robot.v_max))
+        ball.set_pose(ball.pose, twist=np.array([-0.2, 0.05, 0.0, 0.0, 0.0, 0.0]))
+    controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [*limits, avoid])
     problem, stage = controller.problem, controller.problem.stages[0]
     values = np.array([avoid.min_distance, avoid.influence_distance, avoid.gain])
-    fcl = FclRows(robot, avoid.pairs(robot), lambda: values, _rate)
+    fcl = FclRows(robot, avoid.pairs(robot), lambda: values, _rate, rates)
     C, l, u = np.zeros((fcl.count, robot.n)), np.zeros(fcl.count), np.zeros(fcl.count)
     assert fcl.count == stage.outputs["l"].size
     monitor = PairDistances(robot, [box, ball], self_collision=False)
@@ -39,7 +50,8 @@ def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs() -> None:
     compared = in_band = ties = 0
     for _ in range(300):
         q = robot.q_neutral + 0.25 * rng.standard_normal(robot.n)
-        qd = 0.5 * rng.standard_normal(robot.n)
+        # (slower under acceleration limits, whose braking room then still leaves pairs out)
+        qd = (0.1 if braking else 0.5) * rng.standard_normal(robot.n)
         if monitor.values(q).min() <= 0.0 or monitor.values(q + 0.01 * qd).min() <= 0.0:
             continue
         stage.inputs[0][...], stage.inputs[1][...], stage.inputs[2][...] = q, 0.01, qd

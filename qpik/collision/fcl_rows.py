@@ -13,8 +13,9 @@ screen, a normal where the witness points coincide (the last one is kept), and t
 pieces measured again where the last command leads within
 :data:`~qpik.collision.screening.CONTACT_BAND` of contact.
 
-Unlike the compiled rows, the influence distance here does not grow by the braking room
-of :func:`~qpik.collision.braking.room_function`.
+As for the compiled rows, with acceleration limits every pair's influence distance grows
+by the braking room of :func:`~qpik.collision.braking.room_function` (the robot's own
+pairs by the arm's, a moving obstacle's pairs also by its travel while the arm reacts).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from qpik.collision.braking import NO_RATES, JointRates
+from qpik.collision.braking import NO_RATES, JointRates, room_function
 from qpik.collision.extent import bounding_radius
 from qpik.collision.geometry import LinkGeometry
 from qpik.collision.mesh import mesh_distance
@@ -107,8 +108,12 @@ class FclRows:
             self.watched.append(_Watched(pair, pieces, start, shared[key], normals))
             start += len(pieces)
         self.count = start
-        obstacles = [p.b for p in pairs if isinstance(p.b, Obstacle)]
+        obstacles = list({id(p.b): p.b for p in pairs if isinstance(p.b, Obstacle)}.values())
         self._ahead = obstacle_ahead("fcl_rows", obstacles[:1])  # an obstacle's pose a step ahead
+        shapes = list({id(s): s for p in pairs for s in (p.a, p.b) if isinstance(s, LinkGeometry)}.values())
+        self._obstacles = obstacles
+        self._slot = [1 + obstacles.index(p.b) if isinstance(p.b, Obstacle) else 0 for p in pairs]
+        self._room = room_function("fcl_rows", robot, shapes, rates, obstacles) if rates.braking else None
 
     def fill(
         self, q: np.ndarray, dt: float, qd: np.ndarray, C: np.ndarray, l: np.ndarray, u: np.ndarray
@@ -117,25 +122,34 @@ class FclRows:
         ``u``; whether any pair is within the contact band (its rows read ``qd``)."""
         C[...], l[...], u[...] = 0.0, -np.inf, np.inf
         values = self.values()
+        rooms = self._rooms(qd, dt)
         touching = False
-        for item in self.watched:
+        for item, slot in zip(self.watched, self._slot, strict=True):
             pair = item.pair
+            influence = values[1] + rooms[slot]
             T_a, T_b = placed(self.robot, pair.a, q), placed(self.robot, pair.b, q)
             centres = np.linalg.norm(T_b[:3, 3] - T_a[:3, 3])
-            if centres - bounding_radius(pair.a.shape) - bounding_radius(pair.b.shape) >= values[1]:
+            if centres - bounding_radius(pair.a.shape) - bounding_radius(pair.b.shape) >= influence:
                 continue
             contacts = [measure(pair, piece, T_a, T_b) for piece in item.pieces]
             distances = np.array([c[0] for c in contacts])
-            if distances.min() >= values[1]:
+            if distances.min() >= influence:
                 continue
             least = values[0] if pair.floor is None else min(values[0], pair.floor)
             contact = bool(in_contact_band(distances.min(), least))
             reached = self._reached(item, q, dt, qd) if contact else np.full(len(contacts), np.inf)
-            self._evaluate(item, q, T_b, contacts, np.array([least, values[1], values[2]]), dt, qd, reached)
+            self._evaluate(item, q, T_b, contacts, np.array([least, influence, values[2]]), dt, qd, reached)
             rows = slice(item.start, item.start + len(item.pieces))
             C[rows], l[rows] = item.rows.outputs["C"], item.rows.outputs["l"][:, 0]
             touching |= contact
         return touching
+
+    def _rooms(self, qd: np.ndarray, dt: float) -> np.ndarray:
+        """The braking room (m) of the robot's own pairs, then of each obstacle's pairs."""
+        if self._room is None:
+            return np.zeros(len(self._obstacles) + 1)
+        data = [np.concatenate([o.pose.ravel(), o.twist]) for o in self._obstacles]
+        return np.asarray(self._room(qd, dt, *data), dtype=float).ravel()
 
     def _reached(self, item: _Watched, q: np.ndarray, dt: float, qd: np.ndarray) -> np.ndarray:
         """Each piece's distance where the last command leads, against an obstacle where its
