@@ -445,8 +445,9 @@ class Controller:
                 last.status = f"{last.status}; level {k} has no freedom left"
                 break
             inside = None if kernel is None else kernel.minimiser(k)
-            if inside is not None:  # no active-set solve needed
-                qd = inside
+            if inside is not None:  # no active-set solve needed; projected (onto itself) as
+                self._overshoot(inside)  # an answer is, for rows_read_another_command
+                qd = self._inside.copy()
                 continue
             try:
                 # projected, so that the rows frozen for the next level hold exactly in the box

@@ -15,9 +15,10 @@ leaves untouched, and the Python step does it instead: an empty box (relaxing or
 :class:`~qpik.InfeasibleError`), a NaN or inf input (the named
 :class:`~qpik.InvalidInputError`), more active rows than the QPs hold, a change of rank
 of a level's frozen rows, a solve other than optimal (softening, relaxing, the errors),
-an answer outside its bounds, and rows in contact that read another command. The Python
-step leaves the workspaces (sizes, rows) as the next native step reads them, so
-:class:`NativeStep` is aimed again after it (:meth:`NativeStep.aim`).
+and an answer outside its bounds. Rows with a pair in contact that read another command
+than the answer are evaluated again at it and the levels solved again, as the Python
+step does. The Python step leaves the workspaces (sizes, rows) as the next native step
+reads them, so :class:`NativeStep` is aimed again after it (:meth:`NativeStep.aim`).
 
 Below the top level, where the frozen rows are equalities, the level's minimiser under
 them alone is computed first (a Cholesky factor and the range space of the rows); when
@@ -61,7 +62,6 @@ STATUS = {
     4: "a change of rank of the frozen rows",
     5: "a solve other than optimal",
     6: "an answer outside its bounds",
-    7: "rows in contact that read another command",
 }
 _pointer = ctypes.c_void_p
 
@@ -89,8 +89,10 @@ class _Step(ctypes.Structure):
             (name, _pointer)
             for name in ("count", "capacity", "contacts", "dt", "qd_prev", "qd", "x", "report")
         ),
-        ("work", _pointer),
+        *((name, _pointer) for name in ("work", "l", "u", "before_l", "before_u", "last")),
         *((name, ctypes.c_long) for name in ("n", "pieces_count", "levels_count", "contacts_count")),
+        ("rows", ctypes.c_long),
+        ("stages", ctypes.c_long),
         ("bound_tol2", ctypes.c_double),
         ("same_command", ctypes.c_double),
     ]
@@ -184,6 +186,9 @@ class NativeStep:
         active = problem.active
         packed = None if active is None else active.packed
         self._contacts = np.array([c.ctypes.data for c in problem.contacts], dtype=np.uintp)
+        out = problem.function.outputs
+        l, u = (out[key][:, 0] if problem.rows else np.zeros(0) for key in ("l", "u"))
+        self._scratch = np.zeros(2 * l.size + n)  # the rows' bounds before a restage, the last command
         self._struct = _Step(
             pieces=ctypes.addressof(self._piece_structs),
             levels=ctypes.addressof(self._levels),
@@ -200,6 +205,13 @@ class NativeStep:
             x=self._x.ctypes.data,
             report=self.report.ctypes.data,
             work=self._work.ctypes.data,
+            l=l.ctypes.data,
+            u=u.ctypes.data,
+            before_l=self._scratch.ctypes.data,
+            before_u=self._scratch[l.size :].ctypes.data,
+            last=self._scratch[2 * l.size :].ctypes.data,
+            rows=l.size,
+            stages=len(problem.stages),
             n=n,
             pieces_count=len(self._pieces),
             levels_count=len(problem.levels),

@@ -92,7 +92,7 @@ def test_the_obstacle_demo_steps_natively_as_in_python(monkeypatch: pytest.Monke
 
     native, python = _twins(build, monkeypatch)
     steps = 250 * len(TARGETS)
-    assert _lockstep(native, python, robot, robot.q_neutral.copy(), steps) > steps // 2
+    assert _lockstep(native, python, robot, robot.q_neutral.copy(), steps) > 0.95 * steps
 
 
 def test_three_strict_levels_step_natively_as_in_python(monkeypatch: pytest.MonkeyPatch) -> None:

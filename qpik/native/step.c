@@ -4,9 +4,8 @@
    above and the soft hold of the rows dropped from them (qpik/problem.py), each answer
    projected onto the bounds, and the command written. Whatever this call does not handle
    (an empty box, a non-finite input, more active rows than the QPs hold, a change of rank
-   of the frozen rows, a failed solve, rows in contact that read another command) it
-   reports by a status and leaves to the caller: then nothing of the step's outcome has
-   been written. The layouts of qpik_piece, qpik_level and qpik_step are mirrored by
+   of the frozen rows, a failed solve) it reports by a status and leaves to the caller:
+   then nothing of the step's outcome has been written (the command read is as it was). The layouts of qpik_piece, qpik_level and qpik_step are mirrored by
    native_step.py; qpik_daqp is daqp_driver.c's, which is compiled before this file. */
 #include <math.h>
 
@@ -17,8 +16,7 @@ enum {
   QPIK_STEP_MORE_ROWS = 3,  /* more rows are active than the QPs hold */
   QPIK_STEP_RANK = 4,       /* a lower level's frozen rows changed rank */
   QPIK_STEP_SOLVE = 5,      /* a backend's exit flag other than optimal */
-  QPIK_STEP_OUTSIDE = 6,    /* an answer outside its bounds or not finite */
-  QPIK_STEP_CONTACT = 7     /* rows in contact read another command: solve again */
+  QPIK_STEP_OUTSIDE = 6     /* an answer outside its bounds or not finite */
 };
 
 typedef int (*qpik_casadi_fn)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
@@ -57,7 +55,7 @@ typedef struct {
 } qpik_level;
 
 typedef struct {
-  qpik_piece* pieces;
+  qpik_piece* pieces; /* the problem, its stages, then the packer (when `count`) */
   qpik_level* levels;
   const double *lb, *ub, *gap, *input_sum;
   const double *count, *capacity; /* the packer's, or NULL */
@@ -65,7 +63,9 @@ typedef struct {
   double *dt, *qd_prev, *qd, *x;  /* qd: the answer being built; x: a level's minimiser */
   double* report;                 /* iterations, solve time (s), a level with no freedom (0: none) */
   double* work;                   /* 3 n^2 + 2 n for qpik_inside_minimiser */
-  long n, pieces_count, levels_count, contacts_count;
+  double *l, *u;                  /* all the general rows' bounds (rows of them), which stages rewrite */
+  double *before_l, *before_u, *last; /* rows, rows and n values of scratch */
+  long n, pieces_count, levels_count, contacts_count, rows, stages;
   double bound_tol2, same_command;
 } qpik_step;
 
@@ -229,16 +229,9 @@ static int qpik_solve_level(qpik_step* s, long k, double* figures) {
   return QPIK_STEP_DONE;
 }
 
-int qpik_step_run(qpik_step* s) {
-  long k, j;
-  double figures[2] = {0.0, 0.0};
-  for (k = 0; k < s->pieces_count; ++k) {
-    qpik_piece* p = &s->pieces[k];
-    if (p->function(p->arg, p->res, p->iw, p->w, 0)) return QPIK_STEP_NOT_FINITE;
-  }
-  if (!isfinite(*s->input_sum)) return QPIK_STEP_NOT_FINITE;
-  if (*s->gap > 0.0) return QPIK_STEP_EMPTY_BOX;
-  if (s->count && *s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+/* every level in turn (the frozen rows of each lower one at the answer above it) */
+static int qpik_solve_levels(qpik_step* s, double* figures) {
+  long k;
   s->report[2] = 0.0;
   for (k = 0; k < s->levels_count; ++k) {
     int status;
@@ -253,7 +246,67 @@ int qpik_step_run(qpik_step* s) {
     status = qpik_solve_level(s, k, figures);
     if (status != QPIK_STEP_DONE) return status;
   }
-  if (s->contacts_count && qpik_reads_another_command(s)) return QPIK_STEP_CONTACT;
+  return QPIK_STEP_DONE;
+}
+
+/* the stages again, reading the command in qd_prev, each row's bounds the tighter of the
+   old and the new, and the rows packed again */
+static int qpik_restage(qpik_step* s) {
+  long i, k, last = s->count ? s->pieces_count - 1 : s->pieces_count;
+  for (i = 0; i < s->rows; ++i) {
+    s->before_l[i] = s->l[i];
+    s->before_u[i] = s->u[i];
+  }
+  for (k = 1; k <= s->stages; ++k) {
+    qpik_piece* p = &s->pieces[k];
+    if (p->function(p->arg, p->res, p->iw, p->w, 0)) return QPIK_STEP_NOT_FINITE;
+  }
+  for (i = 0; i < s->rows; ++i) {
+    if (!(s->l[i] >= s->before_l[i])) s->l[i] = s->before_l[i];
+    if (!(s->u[i] <= s->before_u[i])) s->u[i] = s->before_u[i];
+  }
+  if (last < s->pieces_count) {
+    qpik_piece* p = &s->pieces[last];
+    p->function(p->arg, p->res, p->iw, p->w, 0);
+    if (*s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+  }
+  return QPIK_STEP_DONE;
+}
+
+/* Rows with a pair in contact read the last command to correct their linearisation at
+   second order: while the answer differs from it, evaluate them at the answer and solve
+   again, at most 3 times (as the Python step's _settle_rows). A status; on failure the
+   last command is put back. */
+static int qpik_settle(qpik_step* s, double* figures) {
+  long pass, j, n = s->n;
+  int status = QPIK_STEP_DONE;
+  for (j = 0; j < n; ++j) s->last[j] = s->qd_prev[j];
+  for (pass = 0; pass < 3; ++pass) {
+    for (j = 0; j < n; ++j) s->qd_prev[j] = s->qd[j];
+    status = qpik_restage(s);
+    if (status == QPIK_STEP_DONE) status = qpik_solve_levels(s, figures);
+    if (status != QPIK_STEP_DONE || !qpik_reads_another_command(s)) break;
+  }
+  if (status != QPIK_STEP_DONE)
+    for (j = 0; j < n; ++j) s->qd_prev[j] = s->last[j];
+  return status;
+}
+
+int qpik_step_run(qpik_step* s) {
+  long k, j;
+  int status;
+  double figures[2] = {0.0, 0.0};
+  for (k = 0; k < s->pieces_count; ++k) {
+    qpik_piece* p = &s->pieces[k];
+    if (p->function(p->arg, p->res, p->iw, p->w, 0)) return QPIK_STEP_NOT_FINITE;
+  }
+  if (!isfinite(*s->input_sum)) return QPIK_STEP_NOT_FINITE;
+  if (*s->gap > 0.0) return QPIK_STEP_EMPTY_BOX;
+  if (s->count && *s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+  status = qpik_solve_levels(s, figures);
+  if (status == QPIK_STEP_DONE && s->contacts_count && qpik_reads_another_command(s))
+    status = qpik_settle(s, figures);
+  if (status != QPIK_STEP_DONE) return status;
   for (j = 0; j < s->n; ++j) s->qd_prev[j] = s->qd[j];
   s->report[0] = figures[0];
   s->report[1] = figures[1];
