@@ -528,6 +528,10 @@ class RowsPlan:
     to each frame's pose where the last command leads (read only within
     :data:`CONTACT_BAND`); ``narrow`` holds each pair's :class:`Narrow`; ``slots`` are the
     positions of min_distance, influence and gain in the constraint's parameter array;
+    ``room`` maps (qd_prev, dt, *obstacle arrays) to the braking room beyond the influence
+    distance, of the robot's own pairs and then of each obstacle's
+    (:func:`~qpik.collision.braking.room_function`; ``braking``: it can be more than 0);
+    ``moving`` maps an obstacle's array and dt to its pose a step ahead;
     ``function`` is the rows function, made of ``prelude`` (the kinematics' outputs as
     one vector) and ``rest`` (the rows from its inputs and that vector), the split of
     :class:`~qpik.constraints.base.StagedRows`."""

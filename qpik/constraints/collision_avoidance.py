@@ -70,7 +70,13 @@ class CollisionAvoidance(Constraint):
     (:mod:`qpik.collision.fcl_rows`).
 
     An obstacle moving into the arm can demand more than the arm can do (its hard floor
-    asks the arm to retreat as fast as it comes). With ``on_infeasible="raise"`` the
+    asks the arm to retreat as fast as it comes). With velocity or acceleration limits in
+    the problem a floor asks at most half of what they admit (the retreat the arm can
+    reach in a step, and at most half its fastest), the rest of the way out being a
+    demand, so such a step is softened and says so (``last.softened``); an obstacle that
+    outruns even that (faster than the pair's fastest retreat :math:`\sum_j |r_j| v_j`, or
+    pushing the arm into its joint limits), or rows that conflict, leave no command: then
+    ``on_infeasible`` decides. With ``on_infeasible="raise"`` the
     controller raises :class:`~qpik.InfeasibleError` naming the pairs whose rows demand
     motion; with ``"relax"`` it widens those rows to admit standing still (the arm stops
     closing in but is not pushed) and solves again, and says so in
