@@ -195,6 +195,7 @@ class Hostile:
     and the tool's mean distance to its target (m)."""
 
     times: np.ndarray
+    cpu: np.ndarray  # ms, the step's own CPU time (its wall time less the machine's other work)
     excess: float
     fallbacks: int
     late: int
@@ -214,7 +215,7 @@ def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hosti
     mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, solver=solver, **options)  # type: ignore[arg-type]
     budget = math.inf if mpc.time_budget is None else mpc.time_budget + TIME_MARGIN
     rng = np.random.default_rng(11)
-    q, previous, times, worst = robot.q_neutral.copy(), np.zeros(robot.n), [], -np.inf
+    q, previous, times, cpu, worst = robot.q_neutral.copy(), np.zeros(robot.n), [], [], -np.inf
     fallbacks = late = iterations = 0
     error = 0.0
     for k in range(steps):
@@ -234,10 +235,11 @@ def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hosti
                 mpc.set_reference(track, poses)
             else:
                 mpc.clear_reference(track)
-        begin = time.perf_counter()
+        begin, begin_cpu = time.perf_counter(), time.thread_time()
         qd = mpc.step(q)
         took = time.perf_counter() - begin
         times.append(took)
+        cpu.append(time.thread_time() - begin_cpu)
         change = np.abs(np.diff(np.vstack([previous, mpc.plan.qd]), axis=0)) / DT
         worst = max(worst, float(np.max((change - robot.a_max) / robot.a_max)))
         fallbacks += bool(mpc.last.fallback)
@@ -245,7 +247,9 @@ def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hosti
         iterations += mpc.last.iterations
         previous, q = qd, robot.integrate(q, qd, DT)
         error += float(np.linalg.norm(robot.fk(q)[:3, 3] - T[:3, 3]))
-    return Hostile(1e3 * np.array(times), worst, fallbacks, late, iterations / steps, error / steps)
+    return Hostile(
+        1e3 * np.array(times), 1e3 * np.array(cpu), worst, fallbacks, late, iterations / steps, error / steps
+    )
 
 
 def circle_table(steps: int) -> None:
@@ -303,9 +307,20 @@ def main() -> None:
     budget = f"{DT / 2 * 1e3:g} ms"
     print(
         f"\nHostile (issue 20, run 1): Panda, N=20, {args.hostile_steps} steps, jumping and previewed "
-        f"targets; late: steps past their budget + {TIME_MARGIN * 1e3:g} ms"
+        f"targets; late: steps past their budget + {TIME_MARGIN * 1e3:g} ms (wall time); CPU: the step's own"
     )
-    header = ["median ms", "p99 ms", "max ms", "fallbacks", "late", "QP iter/step", "error m", "a excess"]
+    header = [
+        "median ms",
+        "p99 ms",
+        "max ms",
+        "CPU p99 ms",
+        "CPU max ms",
+        "fallbacks",
+        "late",
+        "QP iter/step",
+        "error m",
+        "a excess",
+    ]
     print("| row | " + " | ".join(header) + " |")
     print("|---|" + "---|" * len(header))
     variants: list[tuple[str, str, dict[str, object]]] = [("daqp, no budget", "daqp", {"time_budget": None})]
@@ -315,7 +330,7 @@ def main() -> None:
     for name, solver, options in variants:
         r = hostile(args.hostile_steps, solver, **options)
         t = r.times
-        cells = [np.median(t), np.percentile(t, 99), t.max()]
+        cells = [np.median(t), np.percentile(t, 99), t.max(), np.percentile(r.cpu, 99), r.cpu.max()]
         print(
             f"| {name} | "
             + " | ".join(f"{x:.3f}" for x in cells)

@@ -61,7 +61,9 @@ class TimeBudget:
             self._skipped += 1
             if self._skipped % _RETRY:
                 return None
-        solving = max(left - self.setup, _LEAST)
+        # before the first measurement the setup is unknown: half of what is left for it
+        setup = left / 2 if math.isnan(self.per_iteration) else self.setup
+        solving = max(left - setup, _LEAST)
         iterations = self.iterations
         if self.per_iteration > 0.0:  # (nan before the first measurement)
             fits = max(int(solving / self.per_iteration), 1)

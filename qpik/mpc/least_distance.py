@@ -28,7 +28,7 @@ import numpy as np
 from qpik.compiled import native_source, shared_library
 from qpik.exceptions import SolverError
 from qpik.mpc.condensed import CondensedQP
-from qpik.solvers.base import QP
+from qpik.solvers.base import QP, QPSolver
 
 _FAR = 1e30  # DAQP's infinity: y's own bounds, which do not exist
 
@@ -109,6 +109,15 @@ class LeastDistanceQP:
         qp.l[:n], qp.u[:n] = source.lb, source.ub
         np.matmul(source.g, self.T, out=qp.g)
         return count
+
+    def set_up(self, solver: QPSolver) -> None:
+        """Give ``solver`` its workspace for this problem now, on a problem with no rows in
+        use (its Hessian is always the identity), so that the first step's QP is an
+        update, as every later one is."""
+        self.qp.l[...], self.qp.u[...] = -np.inf, np.inf
+        self.qp.g[...] = 0.0
+        solver.use_rows(0)
+        solver.solve(self.qp)
 
     def inputs(self, y: np.ndarray) -> np.ndarray:
         """The source's variables for the solution y."""

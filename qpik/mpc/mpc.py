@@ -281,6 +281,8 @@ class MPC:
         self._previous = np.zeros(n)
         self.time = 0.0
         self.solver.reset()
+        if self._least_distance is not None:  # the backend's workspace now, not in the first step
+            self._least_distance.set_up(self.solver)
 
     @property
     def plan(self) -> Plan:
