@@ -23,7 +23,12 @@ from qpik.collision import (
 )
 from qpik.collision.mesh import mesh_distance
 from qpik.collision.pairs import closed_form, measured, placed, pose
-from qpik.constraints import CollisionAvoidance, JointPositionLimits, JointVelocityLimits
+from qpik.constraints import (
+    CollisionAvoidance,
+    JointAccelerationLimits,
+    JointPositionLimits,
+    JointVelocityLimits,
+)
 from tests.conftest import requires_compiler
 
 ARMS = ["panda", "ur5e", "iiwa14", "puma560", "planar_2link"]
@@ -235,12 +240,14 @@ def test_a_robot_with_a_single_shape_holds_the_distance() -> None:
 
 @requires_compiler
 @pytest.mark.parametrize("name", ["panda", "ur5e", "planar_2link"])
-def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
+@pytest.mark.parametrize("braking", [False, True])
+def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str, braking: bool) -> None:
     """qpik.collision.dispatch's C loop against the MX graph it replaces, run in CasADi's
     virtual machine: the same bounds (and hard floors, never above them) on every row, the
     same rows wherever a bound is finite, the same contact count; with a box, a moving
     sphere and a floor, starts near
-    and far, and commands that reach the contact band."""
+    and far, and commands that reach the contact band; ``braking``: under velocity and
+    acceleration limits (each obstacle's braking room, the floors' caps)."""
     from qpik.collision import HalfSpace
 
     robot = qpik.robots.BUILTIN[name]()
@@ -254,15 +261,21 @@ def test_the_compiled_loop_over_pairs_matches_the_mx_rows(name: str) -> None:
     floor = Obstacle(HalfSpace(), pose=qpik.spatial.translation(np.array([0.0, 0.0, 0.05])), name="floor")
     obstacles = [_box(list(centre + np.array([0.0, 0.1, -0.1])), [0.1, 0.3, 0.1]), ball, floor]
     avoid = CollisionAvoidance(obstacles, min_distance=0.02, influence_distance=0.08)
-    controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [avoid])
+    limits = [JointVelocityLimits(), JointAccelerationLimits(10.0)] if braking else []
+    controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [*limits, avoid])
     problem = controller.problem
     stage = problem.stages[0]
     assert stage.mode == "compiled"
     # the definition: the rows from (q, dt, qd_prev, params, *obstacles), kinematics included
     # (the controller's stage reads them from the problem's function)
+    import dataclasses
+
     from qpik.context import BuildContext
 
-    definition = avoid.build(BuildContext.for_owner(robot, avoid)[0]).stage.function
+    ctx = BuildContext.for_owner(robot, avoid)[0]
+    if braking:
+        ctx = dataclasses.replace(ctx, limits={"a_max": (10.0,) * robot.n, "v_max": tuple(robot.v_max)})
+    definition = avoid.build(ctx).stage.function
     rng = np.random.default_rng(5)
     lo, hi = np.maximum(robot.q_min, -np.pi), np.minimum(robot.q_max, np.pi)
     seen_rows = seen_contact = 0
