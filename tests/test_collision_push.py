@@ -161,10 +161,10 @@ DIRECTIONS = {"along x": [1.0, 0.0, 0.0], "from the side": [0.0, 1.0, 0.0], "fro
 @pytest.mark.parametrize("name", ["ur5e", "panda"])
 @pytest.mark.parametrize("direction", ["from the side", "from above"])
 def test_a_ball_pushing_in_at_0_2_m_s_is_outrun(name: str, direction: str) -> None:
-    """The push that the soak showed (2.2 mm into the UR5e, 7.9 mm into the Panda; 34 mm
-    into the Panda from above before): the ball at 0.2 m/s for 1.5 s, 0.3 m past where
-    it would touch; no pair goes deeper than it started by more than 0.1 mm, the ball's
-    pairs did come to the margin, and every command is within its limits."""
+    """The ball at 0.2 m/s at the tool for 1.5 s, 0.3 m past where it would touch (before
+    this, the Panda from above went 34 mm in); no pair goes deeper than it started by more
+    than 0.1 mm, the ball did press the arm to its margin, and every command is within its
+    limits."""
     push = _push(name)
     run = push.run(DIRECTIONS[direction], 0.2)
     assert run.deeper <= TOLERANCE, f"{run.deeper * 1e3:.3f} mm deeper"
@@ -175,9 +175,10 @@ def test_a_ball_pushing_in_at_0_2_m_s_is_outrun(name: str, direction: str) -> No
 @pytest.mark.parametrize("name", ["ur5e", "panda"])
 def test_the_soak_that_found_it(name: str) -> None:
     """``benchmarks/soak.py --collision``'s combination with acceleration limits and a ball
-    drifting at up to 0.2 m/s (moved by set_pose alone), to past the step where the ball
-    got in before (UR5e 2.2 mm at step 1860, Panda 7.9 mm at step 1790, both on relaxed
-    steps that let the arm coast): no exception, no pair more than 0.5 mm deeper than it
+    drifting at up to 0.2 m/s (moved by set_pose alone), to past the steps where the ball
+    got in before (UR5e 2.2 mm near step 1860, on relaxed steps that a wrist pair caught
+    at full speed began and that let the arm coast; Panda 7.9 mm near step 1790): no
+    exception, no pair more than 0.5 mm deeper than it
     started (the UR5e's wrist pair link3–link6, caught at full speed, goes 0.2 mm, said),
     none deeper at all over ten steps that said nothing, the acceleration limits held."""
     report = soak.collision_soak(name, True, True, 1900)
