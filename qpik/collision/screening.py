@@ -226,9 +226,12 @@ def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw, rates: JointRate
     at most :math:`r^T\dot q_{prev} + \beta\Delta t/2` (half of what the joints' box
     admits in a step, so that other rows keep room), with velocity limits at most
     :math:`\tfrac12\sum_j |r_j| v_j`, each plus the obstacle's own motion. The law's floor
-    stays below both wherever its braking was followed (it changes by at most
-    :math:`\beta\Delta t/4` a step); they bind only where a pair was caught faster than
-    it can brake (a linearisation's error, an obstacle pushing in), and then the demand
+    stays below both wherever its braking was followed (followed, it changes by at most
+    :math:`\beta'\Delta t = \beta\Delta t/4` a step along the braking curve and
+    :math:`\gamma^2 g\,\Delta t < 2\beta'\Delta t` along the damper's); they bind only
+    where a pair was caught faster than it can brake (a linearisation's error, an
+    obstacle that starts or speeds up, one faster than half the fastest retreat), and
+    then the demand
     above the floor is cut to what the joints admit and the step says so
     (``last.softened``) instead of finding no command and relaxing every row to standing
     still. An obstacle approaching faster than :math:`\sum_j |r_j| v_j` outruns the arm:
