@@ -36,7 +36,7 @@ class HorizonRows:
         self._relaxable = np.zeros(self.first, dtype=bool)
         self._relaxable[: terms.row_count] = terms.relaxable
         self._labels = [*terms.labels, *(["a numeric row"] * terms.numeric_C.shape[0])]
-        self._used: list[int] = []
+        self._used = np.zeros(self.capacity, dtype=bool)  # the rows written by the last write
         self._start = 0
 
     def write(
@@ -59,11 +59,10 @@ class HorizonRows:
         self._start = start
         block = slice(start, start + self.capacity)
         C_, l_, u_ = C[block], l[block], u[block]
-        for i in self._used:
-            C_[i] = 0.0
+        C_[self._used] = 0.0
         l_[:], u_[:] = -np.inf, np.inf
         self._floor[:] = np.nan
-        self._used = []
+        self._used[:] = False
         low, high = lb.reshape(N, n), ub.reshape(N, n)
         Cs, ls, us, floors = terms.rows()
         if terms.numeric:
@@ -72,7 +71,7 @@ class HorizonRows:
         if N > 1:
             self._write_rows(Cs, ls, us, floors, low, high, C_, l_, u_)
             self._write_pieces(q0, states, inputs, low, high, C_, l_, u_)
-        return len(self._used)
+        return int(np.count_nonzero(self._used))
 
     def _write_first(
         self,
@@ -93,10 +92,9 @@ class HorizonRows:
         floor = np.concatenate([floors, np.full(terms.numeric_l.size, np.nan)]) if terms.numeric else floors
         least, most = row_range(rows, low, high)
         keep = np.flatnonzero((lower > least + 1e-12) | (upper < most - 1e-12))
-        for i in keep:
-            C[i, : self.n] = rows[i]
-            l[i], u[i], self._floor[i] = lower[i], upper[i], floor[i]
-            self._used.append(int(i))
+        C[keep, : self.n] = rows[keep]
+        l[keep], u[keep], self._floor[keep] = lower[keep], upper[keep], floor[keep]
+        self._used[keep] = True
 
     def _write_rows(
         self,
@@ -115,12 +113,9 @@ class HorizonRows:
         n = self.n
         least, most = row_range(Cs[1:], low[1:, None, :], high[1:, None, :])
         threat = np.maximum(ls[1:] - least, most - us[1:])
-        for k, j in self._chosen(threat):
-            i = self._slot(k)
-            if i is None:
-                continue
-            C[i, k * n : (k + 1) * n] = Cs[k, j]
-            l[i], u[i], self._floor[i] = ls[k, j], us[k, j], floors[k, j]
+        slots, k, j = self._assign(threat)
+        C[slots[:, None], k[:, None] * n + np.arange(n)] = Cs[k, j]
+        l[slots], u[slots], self._floor[slots] = ls[k, j], us[k, j], floors[k, j]
 
     def _write_pieces(
         self,
@@ -138,7 +133,6 @@ class HorizonRows:
             return
         P, Pq, Pp = terms.pieces()
         P, Pq, Pp = P[1:], Pq[1:], Pp[1:]  # stages 1..N-1 (stage 0's are in the first box)
-        k = np.arange(1, N)
         before = inputs[:-1]  # the input before stage k
         offset = states[1:N] - q0
         bound = P - np.einsum("kmn,kn->km", Pq, offset) - np.einsum("kmn,kn->km", Pp, before)
@@ -155,34 +149,38 @@ class HorizonRows:
         own_low, own_high = low[1:, joint], high[1:, joint]
         threat = np.where(lower, bound - (own_low - spread), (own_high + spread) - bound)
         threat = np.where(np.isfinite(bound), threat, -np.inf)
-        for stage, m in self._chosen(threat):
-            i = self._slot(stage)
-            if i is None:
+        slots, stage, m = self._assign(threat)
+        # the piece of stage k: u_k - dt·∂q p·Σ_{i<k} u_i - ∂qd_prev p·u_{k-1} (its slots are zero)
+        rows = np.zeros((slots.size, N, n))
+        before = np.arange(N)[None, :] < stage[:, None]
+        rows -= dt * Pq[stage - 1, m][:, None, :] * before[:, :, None]
+        rows[np.arange(slots.size), stage - 1] -= Pp[stage - 1, m]
+        rows[np.arange(slots.size), stage, joint[m]] += 1.0
+        C[slots] = rows.reshape(slots.size, N * n)
+        value, low_side = bound[stage - 1, m], lower[m]
+        l[slots[low_side]], u[slots[~low_side]] = value[low_side], value[~low_side]
+
+    def _assign(self, threat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(slots, stages k ≥ 1, indices) of the threatened candidates (threat: (N-1,
+        candidates) for stages 1..N-1), the worst of each stage first, into the free rows of
+        its stage's share; the rest are left out."""
+        chosen: list[tuple[np.ndarray, int, np.ndarray]] = []
+        for s, row in enumerate(threat):
+            candidates = np.flatnonzero(row > 1e-12)
+            if not candidates.size:
                 continue
-            kk = int(k[stage - 1])
-            row = C[i].reshape(N, n)
-            row[:kk] -= dt * Pq[stage - 1, m]
-            row[kk - 1] -= Pp[stage - 1, m]
-            row[kk, joint[m]] += 1.0
-            if lower[m]:
-                l[i] = bound[stage - 1, m]
-            else:
-                u[i] = bound[stage - 1, m]
-
-    def _chosen(self, threat: np.ndarray) -> list[tuple[int, int]]:
-        """(stage k ≥ 1, index) of the threatened candidates, the worst first in each stage."""
-        stages, index = np.nonzero(threat > 1e-12)
-        order = np.lexsort((-threat[stages, index], stages))
-        return [(int(stages[o]) + 1, int(index[o])) for o in order]
-
-    def _slot(self, k: int) -> int | None:
-        """A free row of stage k ≥ 1, or None when its share is taken."""
-        base = self.first + (k - 1) * self.per_stage
-        for i in range(base, base + self.per_stage):
-            if i not in self._used:
-                self._used.append(i)
-                return i
-        return None
+            base = self.first + s * self.per_stage
+            free = base + np.flatnonzero(~self._used[base : base + self.per_stage])
+            best = candidates[np.argsort(-row[candidates], kind="stable")][: free.size]
+            self._used[free[: best.size]] = True
+            chosen.append((free[: best.size], s + 1, best))
+        if not chosen:
+            return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        return (
+            np.concatenate([c[0] for c in chosen]),
+            np.concatenate([np.full(c[0].size, c[1]) for c in chosen]),
+            np.concatenate([c[2] for c in chosen]),
+        )
 
     def soften(self, l: np.ndarray) -> bool:
         """Cut every demand above its hard floor to the floor; whether there was one."""
