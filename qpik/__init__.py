@@ -10,6 +10,7 @@ from qpik.controller import Controller, StepInfo
 from qpik.exceptions import (
     BatchError,
     ConcurrentUseError,
+    ExportError,
     FrameNotFoundError,
     InfeasibleError,
     InvalidInputError,
@@ -20,6 +21,7 @@ from qpik.ik import BatchResult, IKResult, ReachabilityMap, reachability, solve_
 from qpik.manipulability import manipulability, nullspace, pinv, singular_directions
 from qpik.mpc import MPC
 from qpik.robot import Robot
+from qpik.standalone import export
 
 __version__ = "0.1.0"
 
@@ -29,6 +31,7 @@ __all__ = [
     "BatchResult",
     "ConcurrentUseError",
     "Controller",
+    "ExportError",
     "FrameNotFoundError",
     "IKResult",
     "InfeasibleError",
@@ -40,6 +43,7 @@ __all__ = [
     "StepInfo",
     "collision",
     "constraints",
+    "export",
     "manipulability",
     "mpc",
     "nullspace",

@@ -44,11 +44,12 @@ def _packer(rows: int, n: int, most: int) -> ca.Function | None:
     defines = (
         f"#define ROWS {rows}\n#define N {n}\n#define QPIK_PACK {name}\n#define QPIK_PACK_WORK {name}_work\n"
     )
-    library = shared_library(name, C_TYPES + defines + native_source("qpik", "active_rows.c") + interface)
+    source = C_TYPES + defines + native_source("qpik", "active_rows.c") + interface
+    library = shared_library(name, source)
     if library is None:
         return None
     try:
-        return external(name, library)
+        return external(name, library, source)
     except RuntimeError:
         return None
 

@@ -202,11 +202,12 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
     library and loaded as the function ``name``; None when that is not possible."""
     if _compiler_for_a_build() is None:
         return None
-    library = shared_library(name, generated_source(*functions) + extra)
+    source = generated_source(*functions) + extra
+    library = shared_library(name, source)
     if library is None:
         return None
     try:
-        return external(name, library)
+        return external(name, library, source)
     except RuntimeError as exc:
         cache.say_once(
             "external",
@@ -216,11 +217,13 @@ def compiled_library(name: str, functions: Sequence[ca.Function], extra: str = "
         return None
 
 
-def external(name: str, library: Path) -> ca.Function:
+def external(name: str, library: Path, source: str) -> ca.Function:
     """The function ``name`` of the compiled ``library``, loaded by CasADi and marked with
-    where it lives (:func:`library_of`); RuntimeError when the library has no such function."""
+    where it lives and the C ``source`` it was compiled from (:func:`library_of`,
+    :func:`source_of`); RuntimeError when the library has no such function."""
     function = ca.external(name, str(library))
     function.qpik_library = (str(library), name)  # type: ignore[attr-defined]
+    function.qpik_source = source  # type: ignore[attr-defined]
     return function
 
 
@@ -228,6 +231,12 @@ def library_of(function: ca.Function | None) -> tuple[str, str] | None:
     """``(shared library, symbol)`` of a function loaded by :func:`external`, else None: what
     C that calls it directly (:mod:`qpik.native_step`) needs to find it."""
     return getattr(function, "qpik_library", None)
+
+
+def source_of(function: ca.Function | None) -> str | None:
+    """The C source of a function loaded by :func:`external` (what an export compiles
+    again, :mod:`qpik.standalone`), else None."""
+    return getattr(function, "qpik_source", None)
 
 
 def _first_line(exc: Exception) -> str:

@@ -67,6 +67,12 @@ class ConcurrentUseError(QpikError, RuntimeError):
     thread its own, or serialise the calls (a ``threading.Lock`` around ``step``)."""
 
 
+class ExportError(QpikError):
+    """A controller that :func:`qpik.export` cannot write as a standalone library (a part
+    that runs only in Python, such as python-fcl rows or a ``qpsolvers:`` backend); the
+    message names it."""
+
+
 class CacheWarning(UserWarning):
     """The disk cache of compiled code could not be used as it is: a damaged artefact was
     rebuilt, an unwritable folder replaced by a private one, or code runs in CasADi's

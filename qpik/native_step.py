@@ -35,6 +35,7 @@ import ctypes
 import functools
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -79,6 +80,7 @@ class _Level(ctypes.Structure):
         ("m", ctypes.c_long),
         ("rows", ctypes.c_long),
         ("held_mask", ctypes.c_double),
+        ("slots", _pointer),
     ]
 
 
@@ -95,6 +97,8 @@ class _Step(ctypes.Structure):
         ("stages", ctypes.c_long),
         ("bound_tol2", ctypes.c_double),
         ("same_command", ctypes.c_double),
+        ("keep_above", ctypes.c_int),
+        ("flag", ctypes.c_int),
     ]
 
 
@@ -114,7 +118,7 @@ def _driver() -> tuple[ca.Function, ctypes.CDLL] | None:
     if library is None:
         return None
     try:
-        function = external("qpik_native_step", library)
+        function = external("qpik_native_step", library, code)
     except RuntimeError:
         return None
     loaded = ctypes.PyDLL(str(library))  # µs calls: they keep the GIL
@@ -131,13 +135,15 @@ def _address(library: str, symbol: str) -> int:
     return value
 
 
-class _PieceArrays:
-    """A compiled function's argument, result and work arrays for a direct C call."""
+class PieceCall:
+    """A compiled function (``compiled``) with its argument and result arrays (the
+    addresses of its buffers) and work arrays, for a direct C call."""
 
     def __init__(self, piece: CompiledFunction) -> None:
         compiled = piece.compiled
         found = library_of(compiled)
         assert compiled is not None and found is not None
+        self.compiled: ca.Function = compiled
         self.arg = np.zeros(max(compiled.sz_arg(), 1), dtype=np.uintp)
         self.res = np.zeros(max(compiled.sz_res(), 1), dtype=np.uintp)
         self.arg[: len(piece.inputs)] = [a.ctypes.data for a in piece.inputs]
@@ -175,7 +181,7 @@ class NativeStep:
         n = problem.robot.n
         pieces = problem.pieces if problem.pieces is not None and _all_compiled(problem.pieces) else None
         self.whole = pieces is not None and os.environ.get("QPIK_NATIVE_STEP", "1") != "0"
-        self._pieces = [_PieceArrays(piece) for piece in pieces or ()]
+        self._pieces = [PieceCall(piece) for piece in pieces or ()]
         self._piece_structs = (_Piece * max(len(self._pieces), 1))(*(p.struct for p in self._pieces))
         self._levels = (_Level * len(problem.levels))()
         self._models: list[daqp_native.NativeDaqp | None] = [None] * len(problem.levels)  # kept alive
@@ -252,6 +258,12 @@ class NativeStep:
             model = None
         self._models[k], self._qps[k] = model, level.qp
         self._levels[k] = _level(level, model)
+
+    @property
+    def layout(self) -> tuple[Any, list[PieceCall], list[Any], np.ndarray]:
+        """What the C step reads: its struct, the pieces' calls, the levels' structs and
+        the addresses of the contact counts (for an export, :mod:`qpik.standalone`)."""
+        return self._struct, self._pieces, list(self._levels), self._contacts
 
     def run(self) -> int:
         """One step (see the class); its status."""

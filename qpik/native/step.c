@@ -49,9 +49,10 @@ typedef struct {
   const double *H, *g, *C, *l, *u;
   const double *Z, *independent, *mask, *held, *compiled_g;
   double *A, *b, *held_g;
-  const long* kept;
+  long* kept;
   long r, m, rows;
   double held_mask;
+  qpik_daqp** slots; /* a DAQP call for each count of kept rows, or NULL (see qpik_freeze) */
 } qpik_level;
 
 typedef struct {
@@ -67,36 +68,57 @@ typedef struct {
   double *before_l, *before_u, *last; /* rows, rows and n values of scratch */
   long n, pieces_count, levels_count, contacts_count, rows, stages;
   double bound_tol2, same_command;
+  int keep_above; /* a lower level's failed solve keeps the answer above it (else a status) */
+  int flag;       /* the last DAQP exit flag */
 } qpik_step;
 
 /* min(max(x, lb), ub) into qd with the same NaN rule as the compiled projection; whether
    x was finite and within bound_tol2 (squared) of the box */
+static double qpik_clamp(const qpik_step* s, const double* x, long j) {
+  double v = x[j], lo = s->lb[j], hi = s->ub[j];
+  double inside = (v > lo || lo != lo) ? v : lo;
+  return (inside < hi || hi != hi) ? inside : hi;
+}
 static int qpik_project(const qpik_step* s, const double* x) {
   double overshoot = 0.0;
   long j;
   for (j = 0; j < s->n; ++j) {
-    double v = x[j], lo = s->lb[j], hi = s->ub[j];
-    double inside = (v > lo || lo != lo) ? v : lo;
-    inside = (inside < hi || hi != hi) ? inside : hi;
-    s->qd[j] = inside;
-    overshoot += (v - inside) * (v - inside);
+    double d = x[j] - qpik_clamp(s, x, j);
+    overshoot += d * d;
   }
-  return overshoot <= s->bound_tol2;
+  if (!(overshoot <= s->bound_tol2)) return 0; /* (qd left as it was) */
+  for (j = 0; j < s->n; ++j) s->qd[j] = qpik_clamp(s, x, j);
+  return 1;
+}
+
+/* whether the kept rows are those the level's QP holds */
+static int qpik_same_rows(const qpik_level* level) {
+  long i, r;
+  if (*level->mask != level->held_mask) return 0;
+  if (level->m > 52) { /* the mask is exact up to 52 rows; beyond, compare the rows */
+    for (i = 0, r = 0; i < level->m; ++i) {
+      int kept = r < level->rows && level->kept[r] == i;
+      if ((level->independent[i] != 0.0) != kept) return 0;
+      r += kept;
+    }
+  }
+  return 1;
 }
 
 /* the rows Z_k qd = Z_k qd* (the kept ones) and the hold's g_k - P_k qd* for a lower
    level; the directions left free (0: nothing left for the level), or -1 when the rank
-   changed */
+   changed and the level has no DAQP call for every count of rows (`slots`: else the QP
+   takes the new rows and the call for their count) */
 static long qpik_freeze(const qpik_step* s, qpik_level* level) {
   long n = s->n, i, j, r;
   const double* qd = s->qd;
-  if (*level->mask != level->held_mask) return -1;
-  if (level->m > 52) { /* the mask is exact up to 52 rows; beyond, compare the rows */
-    for (i = 0, r = 0; i < level->m; ++i) {
-      int kept = r < level->rows && level->kept[r] == i;
-      if ((level->independent[i] != 0.0) != kept) return -1;
-      r += kept;
-    }
+  if (!qpik_same_rows(level)) {
+    if (!level->slots) return -1;
+    for (i = 0, r = 0; i < level->m; ++i)
+      if (level->independent[i] != 0.0) level->kept[r++] = i;
+    level->held_mask = *level->mask;
+    level->rows = r;
+    level->daqp = level->slots[r];
   }
   if (n == level->rows) return 0;
   if (level->A != level->Z) {
@@ -221,7 +243,8 @@ static int qpik_solve_level(qpik_step* s, long k, double* figures) {
     return QPIK_STEP_DONE;
   }
   if (!level->daqp) return QPIK_STEP_RANK; /* no workspace yet for the level's size */
-  if (qpik_daqp_run(level->daqp, 1) != 1) return QPIK_STEP_SOLVE;
+  s->flag = qpik_daqp_run(level->daqp, 1);
+  if (s->flag != 1) return QPIK_STEP_SOLVE;
   result = (qpik_daqp_result*)level->daqp->result;
   if (!qpik_project(s, result->x)) return QPIK_STEP_OUTSIDE;
   figures[0] += result->iter;
@@ -244,7 +267,10 @@ static int qpik_solve_levels(qpik_step* s, double* figures) {
       }
     }
     status = qpik_solve_level(s, k, figures);
-    if (status != QPIK_STEP_DONE) return status;
+    if (status != QPIK_STEP_DONE) {
+      if (k && s->keep_above) break; /* a lower level's QP is feasible by construction */
+      return status;
+    }
   }
   return QPIK_STEP_DONE;
 }
