@@ -40,6 +40,7 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
+from qpik.mpc.budget import TIME_MARGIN
 
 DT = 0.004
 ROBOTS = ("ur5e", "panda", "iiwa14", "puma560", "planar_2link", "planar_chain")
@@ -284,6 +285,7 @@ class MPCReport:
     closest: float = np.inf  # m, the referee's least margin over min_distance (collision runs)
     relaxed: int = 0
     fallback: int = 0
+    late: int = 0  # steps past their time budget + qpik.mpc.budget.TIME_MARGIN
     times: list[float] = field(default_factory=list)
 
 
@@ -365,6 +367,7 @@ def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: in
                 previous = np.zeros(robot.n)
                 continue
             report.times.append(time.perf_counter() - begin)
+            report.late += report.times[-1] > (mpc.time_budget or np.inf) + TIME_MARGIN
             report.plan = np.maximum(report.plan, plan_excess(robot, mpc, q, previous))
             report.relaxed += mpc.last.relaxed
             report.fallback += bool(mpc.last.fallback)
@@ -415,18 +418,20 @@ def _mpc_row(r: MPCReport) -> str:
         f"| {r.robot:<12} | {r.method:<4} | {'yes' if r.collision else 'no':<9} | {r.steps:>6} | "
         f"{exceptions:<24} | {r.raw:>3} | {' '.join(f'{max(x, 0):.0e}' for x in r.plan):<17} | "
         f"{' '.join(f'{max(x, 0):.0e}' for x in r.executed):<17} | {closest} | {r.relaxed:>5} | "
-        f"{r.fallback:>5} | {np.median(t):6.2f} | {np.percentile(t, 99):6.2f} | {t.max():7.2f} |"
+        f"{r.fallback:>5} | {r.late:>4} | {np.median(t):6.2f} | {np.percentile(t, 99):6.2f} | "
+        f"{t.max():7.2f} |"
     )
 
 
 def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
     print(f"MPC soak: {steps} steps per combination, N = {MPC_HORIZON}, dt = {MPC_DT * 1e3:g} ms")
-    print("excess: relative over every plan's stages (q v a) and absolute over executed commands\n")
+    print("excess: relative over every plan's stages (q v a) and absolute over executed commands")
+    print(f"fallb: steps that fell back at the time budget; late: steps past it + {TIME_MARGIN * 1e3:g} ms\n")
     print(
         "| robot        | meth | collision |  steps | exceptions               | raw | plan excess q v a "
-        "| executed q v a    | d-ds  mm | relax | fallb | med ms | p99 ms |  max ms |"
+        "| executed q v a    | d-ds  mm | relax | fallb | late | med ms | p99 ms |  max ms |"
     )
-    print("|" + "|".join("-" * w for w in (14, 6, 11, 8, 26, 5, 19, 19, 10, 7, 7, 8, 8, 9)) + "|")
+    print("|" + "|".join("-" * w for w in (14, 6, 11, 8, 26, 5, 19, 19, 10, 7, 7, 6, 8, 8, 9)) + "|")
     combos = [
         (name, method, collision)
         for name in robots

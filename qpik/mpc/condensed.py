@@ -138,10 +138,10 @@ class CondensedQP:
         qp.u[stop] = np.maximum(lim.hi[s] - q0[s], 0.0)
 
     def times(self, T: np.ndarray, out: np.ndarray) -> None:
-        """``out`` = C T for the QP's rows C and a matrix T (N·n, k), from the rows'
-        structure: the positions' rows are running sums over the stages of T's rows, the
-        rate changes' differences, the stopping rows sums; of the rows left to others only
-        the nonzero ones are multiplied."""
+        """``out`` = C T for the QP's own rows C (the positions, rate changes and stopping
+        rows, not those left to others) and a matrix T (N·n, k), from their structure: the
+        positions' rows are running sums over the stages of T's rows, the rate changes'
+        differences, the stopping rows sums."""
         N, n, dt, lim = self.N, self.n, self.dt, self.limits
         width = T.shape[1]
         R = T.reshape(N, n, width)
@@ -154,10 +154,6 @@ class CondensedQP:
         stop = out[self._changes : self._fixed]
         np.multiply(R[:, s].sum(axis=0), dt, out=stop)
         stop += (lim.v[s] / lim.a[s])[:, None] * R[N - 1, s]
-        extra = self.qp.C[self._fixed :]
-        used = np.flatnonzero(np.any(extra, axis=1))
-        out[self._fixed :] = 0.0
-        out[self._fixed + used] = extra[used] @ T
 
     def needed_positions(self) -> np.ndarray:
         r"""Which position rows (a mask) some U within the other constraints could break:

@@ -11,8 +11,11 @@ this problem itself from any QP before it iterates (the factor, its inverse and 
 product with every row: ~4.7 million multiply-adds for the Panda's horizon of 20 stages,
 140 inputs and 387 rows), in loops that a time budget cannot interrupt. Formed here, it
 costs the factor and its inverse (one C call, :file:`native/least_distance.c`, ~1.4
-million) and the rows' structure does the rest (:meth:`CondensedQP.times
-<qpik.mpc.condensed.CondensedQP.times>`: running sums and differences of T's rows).
+million), the rows' structure does the rest (:meth:`CondensedQP.times
+<qpik.mpc.condensed.CondensedQP.times>`: running sums and differences of T's rows), and
+the other rows (collision pairs, bound pieces: few inputs each) are products in C that
+skip their zeros. No BLAS: on a shared machine a threaded BLAS made the factor of 140
+inputs take a median 3.7 ms and a p90 of 182 ms, against 0.07 ms on one thread.
 Handed the formed problem, DAQP sees a diagonal Hessian and copies the rows. Its
 iterations, and the working set it carries from solve to solve (row i of this problem is
 always row i of the condensed one), are those of the condensed QP.
@@ -44,6 +47,8 @@ def _library() -> ctypes.CDLL | None:
         return None
     loaded.qpik_ldp_factor.restype = ctypes.c_int
     loaded.qpik_ldp_factor.argtypes = (ctypes.c_int,) + (ctypes.c_void_p,) * 3
+    loaded.qpik_ldp_times.restype = None
+    loaded.qpik_ldp_times.argtypes = (ctypes.c_int,) * 2 + (ctypes.c_void_p,) * 3
     return loaded
 
 
@@ -78,6 +83,9 @@ class LeastDistanceQP:
         self._call = functools.partial(
             library.qpik_ldp_factor, n, source.H.ctypes.data, self._factor.ctypes.data, self.T.ctypes.data
         )
+        self._times = library.qpik_ldp_times
+        self._own = condensed.extra.start  # the condensed QP's own rows, before those left to others
+        self._rows, self._products = np.zeros((r - self._own, n)), np.zeros((r - self._own, n))
 
     @classmethod
     def of(cls, condensed: CondensedQP, first: int) -> LeastDistanceQP | None:
@@ -97,9 +105,14 @@ class LeastDistanceQP:
         source, qp, n = self.source, self.qp, self.source.g.size
         if self._call() != 0:
             raise SolverError("the condensed Hessian is not positive definite")
-        self.condensed.times(self.T, self._product)
-        predicted = source.C[self._predicted :]
-        written = self._predicted + np.flatnonzero(np.any(predicted, axis=1))
+        self.condensed.times(self.T, self._product[: self._own])
+        others = self._own + np.flatnonzero(np.any(source.C[self._own :], axis=1))  # those written
+        count = others.size
+        np.take(source.C, others, axis=0, out=self._rows[:count])
+        self._times(count, n, self._rows.ctypes.data, self.T.ctypes.data, self._products.ctypes.data)
+        self._product[self._own :] = 0.0
+        self._product[others] = self._products[:count]
+        written = others[others >= self._predicted]
         rows = np.concatenate([self._kept, self._positions[self.condensed.needed_positions()], written])
         count = n + rows.size
         np.take(self._product, rows, axis=0, out=qp.C[n:count])

@@ -36,3 +36,21 @@ int qpik_ldp_factor(int n, const double* h, double* l, double* t) {
   }
   return 0;
 }
+
+/* out = c t for count rows c (count x n, row-major) and the upper triangular t = l^{-T}
+   (n x n, row-major): each row a sum of t's rows weighted by its nonzero entries (rows of
+   collision pairs and bound pieces touch few inputs). One thread, as above. */
+void qpik_ldp_times(int count, int n, const double* c, const double* t, double* out) {
+  int i, j, k;
+  for (i = 0; i < count; ++i) {
+    const double* ci = c + (long)i * n;
+    double* o = out + (long)i * n;
+    for (j = 0; j < n; ++j) o[j] = 0.0;
+    for (k = 0; k < n; ++k) {
+      const double v = ci[k];
+      const double* tk = t + (long)k * n;
+      if (v == 0.0) continue;
+      for (j = k; j < n; ++j) o[j] += v * tk[j];
+    }
+  }
+}
