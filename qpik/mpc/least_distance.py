@@ -49,6 +49,8 @@ def _library() -> ctypes.CDLL | None:
     loaded.qpik_ldp_factor.argtypes = (ctypes.c_int,) + (ctypes.c_void_p,) * 3
     loaded.qpik_ldp_times.restype = None
     loaded.qpik_ldp_times.argtypes = (ctypes.c_int,) * 2 + (ctypes.c_void_p,) * 3
+    loaded.qpik_ldp_inputs.restype = None
+    loaded.qpik_ldp_inputs.argtypes = (ctypes.c_int,) + (ctypes.c_void_p,) * 3
     return loaded
 
 
@@ -83,7 +85,7 @@ class LeastDistanceQP:
         self._call = functools.partial(
             library.qpik_ldp_factor, n, source.H.ctypes.data, self._factor.ctypes.data, self.T.ctypes.data
         )
-        self._times = library.qpik_ldp_times
+        self._times, self._inputs = library.qpik_ldp_times, library.qpik_ldp_inputs
         self._own = condensed.extra.start  # the condensed QP's own rows, before those left to others
         self._rows, self._products = np.zeros((r - self._own, n)), np.zeros((r - self._own, n))
 
@@ -120,7 +122,7 @@ class LeastDistanceQP:
         np.take(source.u, rows, out=qp.u[n:count])
         qp.l[count:], qp.u[count:] = -np.inf, np.inf
         qp.l[:n], qp.u[:n] = source.lb, source.ub
-        np.matmul(source.g, self.T, out=qp.g)
+        self._times(1, n, source.g.ctypes.data, self.T.ctypes.data, qp.g.ctypes.data)  # gᵀ T
         return count
 
     def set_up(self, solver: QPSolver) -> None:
@@ -134,4 +136,7 @@ class LeastDistanceQP:
 
     def inputs(self, y: np.ndarray) -> np.ndarray:
         """The source's variables for the solution y."""
-        return self.T @ y
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        x = np.empty_like(y)
+        self._inputs(y.size, self.T.ctypes.data, y.ctypes.data, x.ctypes.data)
+        return x

@@ -54,3 +54,14 @@ void qpik_ldp_times(int count, int n, const double* c, const double* t, double* 
     }
   }
 }
+
+/* x = t y for the upper triangular t (n x n, row-major): the inputs of a solution y. */
+void qpik_ldp_inputs(int n, const double* t, const double* y, double* x) {
+  int i, j;
+  for (i = 0; i < n; ++i) {
+    const double* ti = t + (long)i * n;
+    double s = 0.0;
+    for (j = i; j < n; ++j) s += ti[j] * y[j];
+    x[i] = s;
+  }
+}
