@@ -16,9 +16,10 @@ million), the rows' structure does the rest (:meth:`CondensedQP.times
 the other rows (collision pairs, bound pieces: few inputs each) are products in C that
 skip their zeros. No BLAS: on a shared machine a threaded BLAS made the factor of 140
 inputs take a median 3.7 ms and a p90 of 182 ms, against 0.07 ms on one thread.
-Handed the formed problem, DAQP sees a diagonal Hessian and copies the rows. Its
-iterations, and the working set it carries from solve to solve (row i of this problem is
-always row i of the condensed one), are those of the condensed QP.
+Handed the formed problem, DAQP sees a diagonal Hessian and copies the rows, only those
+that can bind (:meth:`LeastDistanceQP.write`; on the Panda's hostile run 302 of 527 on
+average). Its iterations are those of the condensed QP, and so is the working set it
+carries from solve to solve: the rows that are always there keep their places.
 """
 
 from __future__ import annotations
