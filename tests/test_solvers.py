@@ -166,9 +166,10 @@ def test_polish_finds_the_exact_minimiser_or_declines() -> None:
 
 
 def test_daqp_through_its_c_interface_matches_its_python_wrapper() -> None:
-    """qpik.solvers.daqp_native drives the same C solver as daqp.Model: the same answers and
-    iteration counts over a warm-started sequence, with bounds only, rows, and rows plus
-    equalities."""
+    """qpik.solvers.daqp_native drives DAQP's C solver as daqp.Model does (qpik's own build
+    of the same sources, qpik.solvers.daqp_build: its sums may round otherwise than the
+    package's): the same answers to rounding and the same iteration counts over a
+    warm-started sequence, with bounds only, rows, and rows plus equalities."""
     from qpik.solvers import daqp_native
     from qpik.solvers.base import QP
     from qpik.solvers.daqp_solver import DaqpSolver
@@ -192,7 +193,7 @@ def test_daqp_through_its_c_interface_matches_its_python_wrapper() -> None:
             l[...] = np.where(rng.random(rows) < 0.5, -0.3 * rng.random(rows), -np.inf)
             b[...] = 0.1 * rng.standard_normal(equalities)
             x_native, x_wrapped = native.solve(qp), wrapped.solve(qp)
-            np.testing.assert_array_equal(x_native, x_wrapped)
+            np.testing.assert_allclose(x_native, x_wrapped, rtol=0.0, atol=1e-12)
             assert native.iterations == wrapped.iterations
             assert native.status == wrapped.status == "optimal"
         assert isinstance(native._model, daqp_native.NativeDaqp)  # private: which driver ran is the point

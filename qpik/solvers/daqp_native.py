@@ -10,11 +10,12 @@ bounds to DAQP's 1e30, refreshes DAQP's factorisation (``daqp_update_ldp``) and 
 (``daqp_solve``): one call, through a CasADi buffer as the compiled problems are
 called (cheaper than ctypes once other code has run between steps).
 
-DAQP's entry points are taken from the library the ``daqp`` package ships, by address,
-so nothing links against it. The wheel ships no C header, so the ``DAQPProblem`` and
-``DAQPResult`` layouts are written out below (DAQP's ``include/types.h`` and
+DAQP's entry points are taken by address from DAQP compiled from qpik's copy of its
+sources (:mod:`qpik.solvers.daqp_build`, the build an export compiles too), or, without
+a compiler, from the library the ``daqp`` package ships; nothing links against it. The
+``DAQPProblem`` and ``DAQPResult`` layouts are written out below (DAQP's ``include/types.h`` and
 ``include/api.h``), and the workspace is opaque (zeroed, larger than DAQP's, filled by
-DAQP). The library does carry its debug information, from which
+DAQP). The daqp package's library carries its debug information, from which
 ``tests/test_daqp_layout.py`` reads DAQP's own layouts and compares them with these;
 at run time :func:`available` also solves two QPs with known minimisers through them
 once per process. Without a compiler, or when that check fails, qpik drives DAQP
@@ -31,6 +32,7 @@ import numpy as np
 
 from qpik.compiled import C_TYPES, CompiledFunction, c_interface, native_source, shared_library
 from qpik.solvers.base import QP
+from qpik.solvers.daqp_build import shared_daqp
 
 EQUALITY = 5  # DAQP's sense flags ACTIVE | IMMUTABLE
 _WORKSPACE_BYTES = 1 << 14  # more than DAQP's DAQPWorkspace (a few hundred bytes)
@@ -115,7 +117,8 @@ class _Library:
     def __init__(self) -> None:
         import daqp
 
-        daqp_library = ctypes.CDLL(daqp.__file__)
+        built = shared_daqp()  # the build an export compiles too (see qpik.solvers.daqp_build)
+        daqp_library = ctypes.CDLL(str(built) if built is not None else daqp.__file__)
         source = C_TYPES + native_source("qpik.solvers", "daqp_driver.c")
         source += c_interface("qpik_daqp_solve", [("call", 1, 1)], [("flag", 1, 1)])
         driver = shared_library("qpik_daqp_run", source)

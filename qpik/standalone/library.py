@@ -2,9 +2,10 @@
 
 The library runs the controller's native step (:mod:`qpik.native_step`) without Python:
 the same compiled pieces (their C, written again), the same step (``native/step.c``),
-DAQP from its own sources (``qpik/standalone/daqp``, DAQP 0.11.0 unchanged with its MIT
-licence: the version the Python package drives, so that both give the same answers, and
-a library that builds with no network and no DAQP installed). Its workspace is one
+DAQP from qpik's copy of its sources (``qpik/solvers/daqp``, DAQP 0.11.0 unchanged with
+its MIT licence), compiled as qpik compiles it for the native step
+(:mod:`qpik.solvers.daqp_build`), so that both give the same answers, and a library that
+builds with no network and no DAQP installed. Its workspace is one
 struct the caller owns; :mod:`qpik.standalone.memory` lays every buffer of the step in
 it, and its initial data is the controller's as exported (parameters, settings).
 
@@ -22,7 +23,6 @@ from __future__ import annotations
 import re
 import shutil
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ from qpik.controller import Controller
 from qpik.exceptions import ExportError
 from qpik.native_step import BOUND_TOL2, SAME_COMMAND, PieceCall, source
 from qpik.parameters import Parametrized
+from qpik.solvers import daqp_build
 from qpik.standalone.memory import Memory
 
 STATUS = {"OK": 0, "INVALID_INPUT": 1, "INFEASIBLE": 2, "SOLVER_ERROR": 3, "UNKNOWN_PARAMETER": 4}
@@ -113,7 +114,8 @@ def export(controller: Controller, directory: str | Path, name: str | None = Non
     daqp = target / "daqp"
     if daqp.exists():
         shutil.rmtree(daqp)
-    shutil.copytree(str(resources.files("qpik.standalone").joinpath("daqp")), daqp)
+    shutil.copytree(daqp_build.folder(), daqp)
+    (daqp / "daqp.c").write_text(daqp_build.unity_source(""))
     return target
 
 
@@ -258,7 +260,7 @@ class _Plan:
         lines.append(_table("qpik_level_plan", "qpik_level_plans", levels))
         parameters = [f'{{"{p.owner}", "{p.name}", {p.offset}, {p.size}}}' for p in self.parameters]
         lines.append(_table("qpik_parameter_plan", "qpik_parameters", parameters or ['{"", "", 0, 0}']))
-        lines.append(_table("double", "qpik_initial", (float(v).hex() for v in self.data)))
+        lines.append(_table("double", "qpik_initial", map(_c_double, self.data)))
         return "\n".join(lines) + "\n"
 
     def api(self) -> str:
@@ -296,12 +298,13 @@ class _Plan:
 
     def cmake(self) -> str:
         pieces = " ".join(self.piece_sources)
-        return _CMAKE.format(name=self.name, pieces=pieces)
+        return _CMAKE.format(name=self.name, pieces=pieces, daqp_flags=";".join(daqp_build.FLAGS))
 
     def readme(self) -> str:
         rows = "\n".join(f"| `{p.owner}` | `{p.name}` | {p.size} |" for p in self.parameters)
         return _README.format(
             name=self.name,
+            daqp_flags=" ".join(daqp_build.FLAGS),
             upper=self.name.upper(),
             robot=self.controller.robot.name,
             n=self.n,
@@ -341,6 +344,15 @@ def _piece_source(piece: PieceCall) -> str:
     if text is None:
         raise ExportError(f"the C of {piece.compiled.name()} is not known")
     return text
+
+
+def _c_double(value: float) -> str:
+    """A C99 literal of exactly ``value`` (a hexadecimal float, or NAN and INFINITY)."""
+    if np.isnan(value):
+        return "NAN"
+    if np.isinf(value):
+        return "INFINITY" if value > 0 else "-INFINITY"
+    return float(value).hex()
 
 
 def _setter(parameter: Parameter) -> str:
@@ -395,11 +407,13 @@ project({name} C)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
-file(GLOB DAQP_SOURCES ${{CMAKE_CURRENT_SOURCE_DIR}}/daqp/src/*.c)
-add_library({name} SHARED {name}.c {pieces} ${{DAQP_SOURCES}})
+# DAQP as one unit with the flags qpik's own build of it has, so that the answers are qpik's
+set_source_files_properties(daqp/daqp.c PROPERTIES COMPILE_OPTIONS "{daqp_flags}")
+add_library({name} SHARED {name}.c {pieces} daqp/daqp.c)
 target_include_directories({name} PUBLIC ${{CMAKE_CURRENT_SOURCE_DIR}}
                            PRIVATE ${{CMAKE_CURRENT_SOURCE_DIR}}/daqp/include)
-set_target_properties({name} PROPERTIES C_STANDARD 99 C_VISIBILITY_PRESET hidden POSITION_INDEPENDENT_CODE ON)
+set_target_properties({name} PROPERTIES C_STANDARD 99 C_EXTENSIONS ON C_VISIBILITY_PRESET hidden
+                      POSITION_INDEPENDENT_CODE ON)
 target_compile_definitions({name} PRIVATE CASADI_SYMBOL_EXPORT=)
 target_link_libraries({name} PRIVATE m)
 """
@@ -411,7 +425,9 @@ that needs no Python: the compiled problem and rows (`{name}_piece*.c`), qpik's 
 (`{name}.c`), and DAQP (`daqp/`, MIT licence in `daqp/LICENSE`).
 
 Build: `cmake -B build && cmake --build build` (a shared library `lib{name}`), or compile
-every `.c` here and in `daqp/src` with `-Idaqp/include`.
+every `.c` here and `daqp/daqp.c` (all of DAQP as one unit) with `-Idaqp/include`, the
+latter with `{daqp_flags}`: the flags of qpik's own build of DAQP, so that the
+library's commands are `Controller.step`'s.
 
 ```c
 #include "{name}.h"

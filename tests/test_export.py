@@ -1,0 +1,233 @@
+"""qpik.export writes a C library that steps as Controller.step does: built with the system
+compiler, 10,000 steps of the circle and the obstacle demos from C (ctypes) give the same
+command to 1e-12 and the same statuses on faults, a step allocates nothing, and two
+workspaces of different robots stepped in turn give what each gives alone."""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import qpik
+from qpik import constraints as qc
+from qpik import spatial
+from qpik.compiled import compiler
+from qpik.demos.circle import circle
+from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from tests.conftest import requires_compiler
+from tests.exported import FLAGS, Exported, compile_daqp, library_sources, link
+
+pytestmark = requires_compiler
+DT = 0.01
+Scene = Callable[[], tuple[qpik.Controller, Callable[[int], list]]]  # controller, set step k's targets
+
+
+def _circle(robot: qpik.Robot) -> Scene:
+    center = robot.fk(robot.q_neutral)[:3, 3] - np.array([0.1, 0.0, 0.0])
+
+    def build() -> tuple[qpik.Controller, Callable[[int], list]]:
+        track = qpik.tasks.PositionTask(gain=20.0)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+        controller = qpik.Controller(robot, [track, posture], limits)
+
+        def aim(k: int) -> list:
+            track.set_target(*circle(center, 0.1, 4.0, k * DT))
+            return [track]
+
+        return controller, aim
+
+    return build
+
+
+def _obstacle() -> Scene:
+    robot = qpik.robots.panda()
+    down = robot.fk(robot.q_neutral)[:3, :3]
+
+    def build() -> tuple[qpik.Controller, Callable[[int], list]]:
+        pose = spatial.translation(np.array(BOX_CENTRE))
+        box = qpik.collision.Obstacle(qpik.collision.Box(BOX_SIZE), pose=pose, name="box")
+        avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
+        hand = qpik.tasks.FrameTask(orientation_weight=0.1)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), avoid]
+        controller = qpik.Controller(robot, [hand, posture], limits)
+
+        def aim(k: int) -> list:
+            hand.set_target(spatial.transform(down, np.array(TARGETS[k // 500 % len(TARGETS)])))
+            return [hand]
+
+        return controller, aim
+
+    return build
+
+
+def _faults() -> Scene:
+    """An arm driven fast towards its limits that brakes at 1 rad/s² too late."""
+    robot = qpik.robots.ur5e()
+
+    def build() -> tuple[qpik.Controller, Callable[[int], list]]:
+        posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0)
+        limits = [qc.JointPositionLimits(), qc.JointAccelerationLimits(1.0, braking=False)]
+        return qpik.Controller(robot, [posture], limits), lambda k: []
+
+    return build
+
+
+@pytest.fixture(scope="module")
+def daqp(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
+    """An export's folder (the circle's) and DAQP's objects, compiled once."""
+    folder = tmp_path_factory.mktemp("circle")
+    qpik.export(_circle(qpik.robots.ur5e())()[0], folder, name="circle")
+    return folder, compile_daqp(folder, tmp_path_factory.mktemp("daqp"))
+
+
+@pytest.fixture(scope="module")
+def built(daqp: tuple[Path, list[Path]], tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """The library of a scene by name, exported and linked once."""
+    scenes = {"circle": None, "obstacle": _obstacle(), "faults": _faults()}
+    made: dict[str, Path] = {"circle": link(daqp[0], daqp[1])}
+
+    def library(name: str) -> Path:
+        if name not in made:
+            folder = tmp_path_factory.mktemp(name)
+            scene = scenes[name]
+            assert scene is not None
+            qpik.export(scene()[0], folder, name=name)
+            made[name] = link(folder, daqp[1])
+        return made[name]
+
+    return library
+
+
+def _lockstep(scene: Scene, library: Path, name: str, robot: qpik.Robot, steps: int) -> None:
+    controller, aim = scene()
+    reference, aim_reference = scene()
+    exported = Exported(library, name, controller)
+    q = robot.q_neutral.copy()
+    for k in range(steps):
+        for owner in aim(k):
+            exported.copy_parameters(owner)
+        aim_reference(k)
+        assert exported.step(q, DT) == 0, f"step {k}"
+        qd = reference.step(q, DT)
+        np.testing.assert_allclose(exported.qd, qd, rtol=0.0, atol=1e-12, err_msg=f"step {k}")
+        q = robot.integrate(q, qd, DT)
+    exported.release()
+
+
+def test_the_circle_demo_steps_from_c_as_in_python(built: Callable[[str], Path]) -> None:
+    _lockstep(_circle(qpik.robots.ur5e()), built("circle"), "circle", qpik.robots.ur5e(), 10_000)
+
+
+def test_the_obstacle_demo_steps_from_c_as_in_python(built: Callable[[str], Path]) -> None:
+    _lockstep(_obstacle(), built("obstacle"), "obstacle", qpik.robots.panda(), 10_000)
+
+
+def test_faults_give_the_statuses_of_the_errors(built: Callable[[str], Path]) -> None:
+    """Infeasible limits are INFEASIBLE (2) where Python raises InfeasibleError, a NaN q
+    INVALID_INPUT (1) for InvalidInputError; both step on alike afterwards."""
+    robot = qpik.robots.ur5e()
+    controller, _ = _faults()()
+    reference, _ = _faults()()
+    exported = Exported(built("faults"), "faults", controller)
+    q = robot.q_neutral.copy()
+
+    def alike(steps: int) -> None:
+        nonlocal q
+        for _ in range(steps):
+            assert exported.step(q, DT) == 0
+            qd = reference.step(q, DT)
+            np.testing.assert_allclose(exported.qd, qd, rtol=0.0, atol=1e-12)
+            q = robot.integrate(q, qd, DT)
+
+    alike(20)
+    at_limit = robot.q_max - 1e-4
+    with pytest.raises(qpik.InfeasibleError):
+        reference.step(at_limit, DT)
+    assert exported.step(at_limit, DT) == 2
+    nan = q.copy()
+    nan[1] = np.nan
+    with pytest.raises(qpik.InvalidInputError):
+        reference.step(nan, DT)
+    assert exported.step(nan, DT) == 1
+    assert exported.step(q, 0.0) == 1  # dt must be > 0, as Controller.step says
+    alike(20)
+
+
+def test_two_workspaces_of_different_robots_step_in_turn_as_alone(built: Callable[[str], Path]) -> None:
+    ur5e, panda = qpik.robots.ur5e(), qpik.robots.panda()
+    scenes = [
+        (_circle(ur5e), built("circle"), "circle", ur5e),
+        (_obstacle(), built("obstacle"), "obstacle", panda),
+    ]
+    alone: list[list[np.ndarray]] = []
+    for scene, library, name, robot in scenes:  # each alone
+        controller, aim = scene()
+        exported = Exported(library, name, controller)
+        q, run = robot.q_neutral.copy(), []
+        for k in range(300):
+            for owner in aim(k):
+                exported.copy_parameters(owner)
+            assert exported.step(q, DT) == 0
+            run.append(exported.qd.copy())
+            q = robot.integrate(q, exported.qd, DT)
+        alone.append(run)
+        exported.release()
+    pairs = []
+    for scene, library, name, robot in scenes:
+        controller, aim = scene()
+        pairs.append((Exported(library, name, controller), aim, robot, robot.q_neutral.copy()))
+    for k in range(300):  # in turn
+        for i, (exported, aim, robot, q) in enumerate(pairs):
+            for owner in aim(k):
+                exported.copy_parameters(owner)
+            assert exported.step(q, DT) == 0
+            np.testing.assert_array_equal(exported.qd, alone[i][k])
+            q[...] = robot.integrate(q, exported.qd, DT)
+
+
+def test_a_step_allocates_nothing(daqp: tuple[Path, list[Path]], tmp_path: Path) -> None:
+    """malloc, calloc, realloc and free wrapped around 2000 steps of the circle's library
+    (linked statically into a small C main): not one call."""
+    folder, objects = daqp
+    cc = compiler()
+    assert cc is not None
+    harness = Path(__file__).parent / "native" / "count_allocations.c"
+    program = tmp_path / "count"
+    include = [
+        "-I",
+        str(folder),
+        "-I",
+        str(folder / "daqp" / "include"),
+        "-include",
+        str(folder / "circle.h"),
+    ]
+    wrap = "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"
+    sources = [*library_sources(folder), str(harness), *map(str, objects)]
+    subprocess.run(
+        [cc, *FLAGS, *include, "-DNAME=circle", *sources, wrap, "-o", str(program), "-lm"], check=True
+    )
+    q = qpik.robots.ur5e().q_neutral
+    out = subprocess.run(
+        [str(program), "2000", str(q.size), *map(repr, q)], capture_output=True, text=True, check=True
+    )
+    allocations, status = map(int, out.stdout.split())
+    assert status == 0 and allocations == 0
+
+
+def test_what_cannot_export_is_refused_by_name(tmp_path: Path) -> None:
+    robot = qpik.robots.ur5e()
+    posture = qpik.tasks.PostureTask(robot.q_neutral)
+    for controller, words in (
+        (qpik.Controller(robot, [posture], solver="osqp"), "DAQP"),
+        (qpik.Controller(robot, [posture], on_infeasible="relax"), "relax"),
+    ):
+        with pytest.raises(qpik.ExportError, match=words):
+            qpik.export(controller, tmp_path)
+    with pytest.raises(qpik.ExportError, match="identifier"):
+        qpik.export(qpik.Controller(robot, [posture]), tmp_path, name="not a name")
