@@ -1,59 +1,16 @@
-"""Exported controllers built with the system C compiler and driven through ctypes, for the
-export tests: DAQP's objects compiled once per session, each library linked from them."""
+"""An exported controller driven through ctypes, as the export tests step it."""
 
 from __future__ import annotations
 
 import ctypes
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 import qpik
-from qpik.compiled import compiler
-from qpik.solvers import daqp_build
 from qpik.standalone import owner_names
 
-FLAGS = ["-O3", "-std=gnu99", "-fPIC", "-fvisibility=hidden", "-DCASADI_SYMBOL_EXPORT="]
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
-
-
-def compile_daqp(source: Path, out: Path) -> list[Path]:
-    """DAQP's object from an export's ``daqp/`` folder, compiled as qpik compiles it."""
-    cc = compiler()
-    assert cc is not None
-    out.mkdir(parents=True, exist_ok=True)
-    target = out / "daqp.o"
-    include = ["-I", str(source / "daqp" / "include")]
-    unit = str(source / "daqp" / "daqp.c")
-    subprocess.run([cc, "-fPIC", *daqp_build.FLAGS, *include, "-c", unit, "-o", str(target)], check=True)
-    return [target]
-
-
-def library_sources(directory: Path) -> list[str]:
-    """The export's own C files (not DAQP's)."""
-    return [str(p) for p in sorted(directory.glob("*.c"))]
-
-
-def link(directory: Path, daqp: list[Path]) -> Path:
-    """The export in ``directory`` as a shared library."""
-    cc = compiler()
-    assert cc is not None
-    library = directory / "library.so"
-    include = ["-I", str(directory), "-I", str(directory / "daqp" / "include")]
-    command = [
-        cc,
-        *FLAGS,
-        "-shared",
-        *include,
-        *library_sources(directory),
-        *map(str, daqp),
-        "-o",
-        str(library),
-        "-lm",
-    ]
-    subprocess.run(command, check=True)
-    return library
 
 
 class Exported:

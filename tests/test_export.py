@@ -15,11 +15,11 @@ import pytest
 import qpik
 from qpik import constraints as qc
 from qpik import spatial
-from qpik.compiled import compiler
 from qpik.demos.circle import circle
 from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from qpik.standalone import build
 from tests.conftest import requires_compiler
-from tests.exported import FLAGS, Exported, compile_daqp, library_sources, link
+from tests.exported import Exported
 
 pytestmark = requires_compiler
 DT = 0.01
@@ -79,26 +79,24 @@ def _faults() -> Scene:
 
 
 @pytest.fixture(scope="module")
-def daqp(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Path]]:
-    """An export's folder (the circle's) and DAQP's objects, compiled once."""
+def daqp(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """An export's folder (the circle's) and DAQP's object, compiled once."""
     folder = tmp_path_factory.mktemp("circle")
     qpik.export(_circle(qpik.robots.ur5e())()[0], folder, name="circle")
-    return folder, compile_daqp(folder, tmp_path_factory.mktemp("daqp"))
+    return folder, build.daqp_object(folder, tmp_path_factory.mktemp("daqp") / "daqp.o")
 
 
 @pytest.fixture(scope="module")
-def built(daqp: tuple[Path, list[Path]], tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+def built(daqp: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
     """The library of a scene by name, exported and linked once."""
-    scenes = {"circle": None, "obstacle": _obstacle(), "faults": _faults()}
-    made: dict[str, Path] = {"circle": link(daqp[0], daqp[1])}
+    scenes = {"obstacle": _obstacle(), "faults": _faults()}
+    made = {"circle": build.shared(daqp[0], daqp[0] / "library.so", daqp[1])}
 
     def library(name: str) -> Path:
         if name not in made:
             folder = tmp_path_factory.mktemp(name)
-            scene = scenes[name]
-            assert scene is not None
-            qpik.export(scene()[0], folder, name=name)
-            made[name] = link(folder, daqp[1])
+            qpik.export(scenes[name]()[0], folder, name=name)
+            made[name] = build.shared(folder, folder / "library.so", daqp[1])
         return made[name]
 
     return library
@@ -191,32 +189,18 @@ def test_two_workspaces_of_different_robots_step_in_turn_as_alone(built: Callabl
             q[...] = robot.integrate(q, exported.qd, DT)
 
 
-def test_a_step_allocates_nothing(daqp: tuple[Path, list[Path]], tmp_path: Path) -> None:
+def test_a_step_allocates_nothing(daqp: tuple[Path, Path], tmp_path: Path) -> None:
     """malloc, calloc, realloc and free wrapped around 2000 steps of the circle's library
     (linked statically into a small C main): not one call."""
     folder, objects = daqp
-    cc = compiler()
-    assert cc is not None
     harness = Path(__file__).parent / "native" / "count_allocations.c"
-    program = tmp_path / "count"
-    include = [
-        "-I",
-        str(folder),
-        "-I",
-        str(folder / "daqp" / "include"),
-        "-include",
-        str(folder / "circle.h"),
-    ]
-    wrap = "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"
-    sources = [*library_sources(folder), str(harness), *map(str, objects)]
-    subprocess.run(
-        [cc, *FLAGS, *include, "-DNAME=circle", *sources, wrap, "-o", str(program), "-lm"], check=True
-    )
+    wrap = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"]
+    counter = build.program(folder, "circle", harness, tmp_path / "count", objects, wrap)
     q = qpik.robots.ur5e().q_neutral
-    out = subprocess.run(
-        [str(program), "2000", str(q.size), *map(repr, q)], capture_output=True, text=True, check=True
+    arguments = [str(counter), "2000", str(q.size), *map(repr, q)]
+    allocations, status = map(
+        int, subprocess.run(arguments, capture_output=True, text=True, check=True).stdout.split()
     )
-    allocations, status = map(int, out.stdout.split())
     assert status == 0 and allocations == 0
 
 
