@@ -99,6 +99,8 @@ class _Step(ctypes.Structure):
         ("same_command", ctypes.c_double),
         ("keep_above", ctypes.c_int),
         ("flag", ctypes.c_int),
+        ("grow", _pointer),
+        ("grow_context", _pointer),
     ]
 
 

@@ -70,6 +70,10 @@ typedef struct {
   double bound_tol2, same_command;
   int keep_above; /* a lower level's failed solve keeps the answer above it (else a status) */
   int flag;       /* the last DAQP exit flag */
+  /* more packed rows than the QPs hold: grow(grow_context) makes room (a larger capacity
+     and the levels' QPs of that size) and says whether it could; NULL: a status */
+  int (*grow)(void*);
+  void* grow_context;
 } qpik_step;
 
 /* min(max(x, lb), ub) into qd with the same NaN rule as the compiled projection; whether
@@ -275,6 +279,16 @@ static int qpik_solve_levels(qpik_step* s, double* figures) {
   return QPIK_STEP_DONE;
 }
 
+/* after the packer: whether the QPs hold every packed row (making room when they can, and
+   packing again) */
+static int qpik_rows_fit(qpik_step* s) {
+  qpik_piece* packer = &s->pieces[s->pieces_count - 1];
+  if (!(*s->count > *s->capacity)) return 1;
+  if (!s->grow || !s->grow(s->grow_context)) return 0;
+  packer->function(packer->arg, packer->res, packer->iw, packer->w, 0);
+  return 1;
+}
+
 /* the stages again, reading the command in qd_prev, each row's bounds the tighter of the
    old and the new, and the rows packed again */
 static int qpik_restage(qpik_step* s) {
@@ -294,7 +308,7 @@ static int qpik_restage(qpik_step* s) {
   if (last < s->pieces_count) {
     qpik_piece* p = &s->pieces[last];
     p->function(p->arg, p->res, p->iw, p->w, 0);
-    if (*s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+    if (!qpik_rows_fit(s)) return QPIK_STEP_MORE_ROWS;
   }
   return QPIK_STEP_DONE;
 }
@@ -328,7 +342,7 @@ int qpik_step_run(qpik_step* s) {
   }
   if (!isfinite(*s->input_sum)) return QPIK_STEP_NOT_FINITE;
   if (*s->gap > 0.0) return QPIK_STEP_EMPTY_BOX;
-  if (s->count && *s->count > *s->capacity) return QPIK_STEP_MORE_ROWS;
+  if (s->count && !qpik_rows_fit(s)) return QPIK_STEP_MORE_ROWS;
   status = qpik_solve_levels(s, figures);
   if (status == QPIK_STEP_DONE && s->contacts_count && qpik_reads_another_command(s))
     status = qpik_settle(s, figures);

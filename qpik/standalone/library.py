@@ -15,7 +15,9 @@ infeasible top level ``<NAME>_INFEASIBLE`` (:class:`~qpik.InfeasibleError`, as w
 ``on_infeasible="raise"``; the softening of rows in contact is not exported), any other
 failure ``<NAME>_SOLVER_ERROR`` (:class:`~qpik.SolverError`). A change of rank of a
 lower level's frozen rows switches to a DAQP workspace set up for that many rows (one
-per count, at init); the packed rows have their largest count from the start.
+per count, at init), and more active rows than the QPs hold to the next capacity (the
+Python package's packer grows by powers of two; each capacity has its workspaces set up
+at init).
 """
 
 from __future__ import annotations
@@ -157,6 +159,17 @@ class _Plan:
         active = problem.active
         packed = None if active is None else active.packed
         self.rmax = problem.rows if packed is None else packed.outputs["lp"].size
+        # the packed rows' capacities, as qpik.active_rows grows them (each QP size gets its
+        # DAQP workspaces at init), and the one in use now
+        self.capacities, self.group = [self.rmax], 0
+        if packed is not None:
+            first = min(8, self.rmax)
+            self.capacities = [
+                first,
+                *(1 << b for b in range(4, self.rmax.bit_length()) if first < 1 << b < self.rmax),
+            ]
+            self.capacities += [self.rmax] if self.capacities[-1] < self.rmax else []
+            self.group = self.capacities.index(int(packed.inputs[3][0]))
         for level in levels:
             _add_level(memory, level, n)
         self.steps_at = [memory.offset(getattr(step, field)) for field in sizes]
@@ -165,8 +178,6 @@ class _Plan:
         self.data = memory.data()
         self._owned = memory.size  # the export's own buffers follow the copied ones
         self.levels = [self._level(k, level) for k, level in enumerate(levels)]
-        if packed is not None:  # every row packable from the start
-            self.data[memory.offset(packed.inputs[3].ctypes.data)] = self.rmax
         self.data = np.concatenate([self.data, np.zeros(self._owned - memory.size)])
         self.parameters = self._parameters()
         self.piece_sources = {f"{name}_piece{k}.c": _piece_source(piece) for k, piece in enumerate(pieces)}
@@ -231,13 +242,14 @@ class _Plan:
             fields = ", ".join(str(level.get(f, -1)) for f in _LEVEL_FIELDS)
             levels.append(f"{{{fields}, {kept}, {slots}, {count}}}")
             kept += max(level["m"], 1)
-            slots += count
+            slots += count * len(self.capacities)
         defines = {
             "QPIK_NQ": n, "QPIK_DATA": max(self.data.size, 1), "QPIK_ARGS": len(args),
             "QPIK_RESULTS": len(results), "QPIK_IW": max(iw, 1), "QPIK_W": max(w, 1),
             "QPIK_PIECES": len(self.pieces), "QPIK_LEVELS": len(self.levels),
             "QPIK_CONTACTS": len(self.contact_at), "QPIK_KEPT": kept, "QPIK_SLOTS": slots,
             "QPIK_RMAX": self.rmax, "QPIK_ROWS": self.step.rows, "QPIK_STAGES": self.step.stages,
+            "QPIK_GROUPS": len(self.capacities), "QPIK_GROUP": self.group,
             "QPIK_PARAMETERS": len(self.parameters), "QPIK_Q_AT": args[0],
             "QPIK_BOUND_TOL2": repr(BOUND_TOL2), "QPIK_SAME_COMMAND": repr(SAME_COMMAND),
         }  # fmt: skip
@@ -257,6 +269,7 @@ class _Plan:
         lines.append(_table("long", "qpik_res_at", map(str, results)))
         lines.append(_table("long", "qpik_step_at", map(str, self.steps_at)))
         lines.append(_table("long", "qpik_contact_at", map(str, self.contact_at or [-1])))
+        lines.append(_table("long", "qpik_capacities", map(str, self.capacities)))
         lines.append(_table("qpik_level_plan", "qpik_level_plans", levels))
         parameters = [f'{{"{p.owner}", "{p.name}", {p.offset}, {p.size}}}' for p in self.parameters]
         lines.append(_table("qpik_parameter_plan", "qpik_parameters", parameters or ['{"", "", 0, 0}']))

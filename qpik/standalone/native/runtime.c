@@ -34,6 +34,7 @@ struct QPIK_API(workspace) {
   qpik_daqp* calls[QPIK_SLOTS];
   double identity[QPIK_NQ * QPIK_NQ], zeros[QPIK_NQ];
   qpik_step step;
+  long group; /* the packed rows' capacity in use, as an index of qpik_capacities */
   int ready;
 };
 
@@ -44,8 +45,9 @@ static double* qpik_at(QPIK_API(workspace) * ws, long offset) {
 /* A slot's DAQP set up on a well-posed stand-in problem (the identity, unit rows, |x| <= 1),
    then aimed at the level's data, which a step refreshes in full before every solve (as
    the Python package's first solve does after its set-up). DAQP's set-up flag. */
-static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik_level* level, long e) {
-  long n = QPIK_NQ, r = level->r, m = n + r + e, i;
+static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik_level* level, long r,
+                           long e) {
+  long n = QPIK_NQ, m = n + r + e, i;
   qpik_daqp* c = &slot->call;
   int flag;
   c->update = (qpik_update_fn)daqp_update_ldp;
@@ -92,6 +94,8 @@ static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik
   return flag;
 }
 
+static int qpik_grow(void* context);
+
 static void qpik_pointers(QPIK_API(workspace) * ws) {
   long i;
   qpik_step* s = &ws->step;
@@ -135,10 +139,40 @@ static void qpik_pointers(QPIK_API(workspace) * ws) {
   s->bound_tol2 = QPIK_BOUND_TOL2;
   s->same_command = QPIK_SAME_COMMAND;
   s->keep_above = 1;
+  s->grow = qpik_grow;
+  s->grow_context = ws;
+}
+
+/* level k's QPs sized for the capacity group g: its DAQP call (the top level) or its calls
+   for each count of frozen rows, to be picked at the next step */
+static void qpik_aim_levels(QPIK_API(workspace) * ws, long g) {
+  long k;
+  ws->group = g;
+  for (k = 0; k < QPIK_LEVELS; ++k) {
+    const qpik_level_plan* p = &qpik_level_plans[k];
+    qpik_level* level = &ws->levels[k];
+    qpik_daqp** calls = ws->calls + p->slot + g * p->slots;
+    level->r = qpik_capacities[g];
+    level->daqp = k ? NULL : calls[0];
+    level->slots = k ? calls : NULL;
+    level->held_mask = -1.0; /* the next step sizes it */
+  }
+}
+
+/* more rows to pack than the QPs hold: the next capacity that holds them, as the Python
+   package's row packer grows (qpik/active_rows.py); whether there is one */
+static int qpik_grow(void* context) {
+  QPIK_API(workspace)* ws = context;
+  long g = ws->group;
+  while (g < QPIK_GROUPS && qpik_capacities[g] < *ws->step.count) ++g;
+  if (g == QPIK_GROUPS) return 0;
+  *(double*)ws->step.capacity = (double)qpik_capacities[g];
+  qpik_aim_levels(ws, g);
+  return 1;
 }
 
 static int qpik_levels(QPIK_API(workspace) * ws) {
-  long k, j;
+  long k, j, g;
   for (k = 0; k < QPIK_LEVELS; ++k) {
     const qpik_level_plan* p = &qpik_level_plans[k];
     qpik_level* level = &ws->levels[k];
@@ -159,15 +193,16 @@ static int qpik_levels(QPIK_API(workspace) * ws) {
     level->kept = ws->kept + p->kept;
     level->m = p->m;
     level->rows = 0;
-    level->held_mask = -1.0; /* the first step sizes it */
-    for (j = 0; j < p->slots; ++j) {
-      int flag = qpik_slot_setup(ws, &ws->slots[p->slot + j], level, k ? j : 0);
-      ws->calls[p->slot + j] = &ws->slots[p->slot + j].call;
-      if (flag < 0) return flag;
+    for (g = 0; g < QPIK_GROUPS; ++g) {
+      for (j = 0; j < p->slots; ++j) {
+        long at = p->slot + g * p->slots + j;
+        int flag = qpik_slot_setup(ws, &ws->slots[at], level, qpik_capacities[g], k ? j : 0);
+        ws->calls[at] = &ws->slots[at].call;
+        if (flag < 0) return flag;
+      }
     }
-    level->daqp = k ? NULL : ws->calls[p->slot];
-    level->slots = k ? ws->calls + p->slot : NULL;
   }
+  qpik_aim_levels(ws, QPIK_GROUP);
   return 1;
 }
 
