@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from typing import Any
 
 import casadi as ca
@@ -40,6 +41,18 @@ def positive_limits(value: Any, name: str) -> np.ndarray:
 
 
 FLOAT64 = np.dtype(np.float64)
+
+
+def owner_name(value: Any) -> str | None:
+    """None, or a name that can be part of a C identifier (letters, digits and underscores,
+    not starting with a digit): a task's or constraint's, as an export uses it."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", value):
+        raise InvalidInputError(
+            f"name must be letters, digits and underscores (a C identifier), got {value!r}"
+        )
+    return value
 
 
 def vector_fast(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:

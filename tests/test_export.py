@@ -17,7 +17,7 @@ from qpik import constraints as qc
 from qpik import spatial
 from qpik.demos.circle import circle
 from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
-from qpik.standalone import build
+from qpik.standalone import build, owner_names
 from tests.conftest import requires_compiler
 from tests.exported import Exported
 
@@ -215,3 +215,24 @@ def test_what_cannot_export_is_refused_by_name(tmp_path: Path) -> None:
             qpik.export(controller, tmp_path)
     with pytest.raises(qpik.ExportError, match="identifier"):
         qpik.export(qpik.Controller(robot, [posture]), tmp_path, name="not a name")
+
+
+def test_owners_are_named_by_their_name_or_their_class_and_index(tmp_path: Path) -> None:
+    robot = qpik.robots.ur5e()
+    hand = qpik.tasks.FrameTask(name="hand")
+    posture = qpik.tasks.PostureTask(robot.q_neutral, priority=1)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    controller = qpik.Controller(robot, [hand, posture], limits)
+    names = owner_names(controller)
+    assert [names[id(x)] for x in (hand, posture, *limits)] == [
+        "hand",
+        "posture_task_1",
+        "joint_position_limits_0",
+        "joint_velocity_limits_1",
+    ]
+    qpik.export(controller, tmp_path, name="named")
+    header = (tmp_path / "named.h").read_text()
+    assert "named_set_hand_target(named_workspace *ws, const double *value)" in header
+    assert "named_set_posture_task_1_weight" in header
+    with pytest.raises(qpik.InvalidInputError, match="C identifier"):
+        qpik.tasks.FrameTask(name="the hand")

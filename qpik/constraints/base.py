@@ -24,6 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from qpik._checks import owner_name
 from qpik.context import BuildContext, Expr
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import Parametrized
@@ -118,6 +119,10 @@ class Constraint(Parametrized, ABC):
     ``relaxable`` constraint that exclude q̇ = 0 are widened to admit it and the QP is
     solved again (see :class:`~qpik.constraints.CollisionAvoidance`).
 
+    Args:
+        name: what an export (:func:`qpik.export`) calls it; default its class name in snake
+            case and its index in the controller's list (``joint_velocity_limits_1``).
+
     Attributes:
         hard (bool): never relaxed.
         relaxable (bool): rows that exclude q̇ = 0 may be widened when the QP is infeasible.
@@ -125,6 +130,10 @@ class Constraint(Parametrized, ABC):
 
     hard: bool = False
     relaxable: bool = False
+
+    def __init__(self, name: str | None = None) -> None:
+        super().__init__()
+        self.name = owner_name(name)
 
     @abstractmethod
     def build(self, ctx: BuildContext) -> ConstraintRows:

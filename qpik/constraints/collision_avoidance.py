@@ -121,8 +121,9 @@ class CollisionAvoidance(Constraint):
         include: Iterable[tuple[str, str]] = (),
         on_infeasible: Literal["raise", "relax"] = "raise",
         max_pairs: int | None = None,
+        name: str | None = None,
     ) -> None:
-        super().__init__()
+        super().__init__(name)
         self._monitors: weakref.WeakKeyDictionary[Any, PairDistances] = weakref.WeakKeyDictionary()
         self.obstacles = tuple(obstacles)
         for obstacle in self.obstacles:

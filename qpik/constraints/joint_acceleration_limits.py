@@ -51,8 +51,10 @@ class JointAccelerationLimits(Constraint):
 
     fixed_after_build = ("a_max", "braking", "margin")
 
-    def __init__(self, a_max: Any = None, braking: bool = True, margin: float = 0.0) -> None:
-        super().__init__()
+    def __init__(
+        self, a_max: Any = None, braking: bool = True, margin: float = 0.0, name: str | None = None
+    ) -> None:
+        super().__init__(name)
         self.a_max = None if a_max is None else positive_limits(a_max, "a_max")
         self.braking = bool(braking)
         self.margin = non_negative(margin, "margin")

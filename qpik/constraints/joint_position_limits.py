@@ -32,8 +32,8 @@ class JointPositionLimits(Constraint):
 
     hard = True  # never relaxed: no command past a joint limit
 
-    def __init__(self, margin: float = 0.0) -> None:
-        super().__init__()
+    def __init__(self, margin: float = 0.0, name: str | None = None) -> None:
+        super().__init__(name)
         self.margin = non_negative(margin, "margin")
 
     def build(self, ctx: BuildContext) -> ConstraintRows:

@@ -24,8 +24,8 @@ class JointVelocityLimits(Constraint):
 
     fixed_after_build = ("v_max",)
 
-    def __init__(self, v_max: Any = None) -> None:
-        super().__init__()
+    def __init__(self, v_max: Any = None, name: str | None = None) -> None:
+        super().__init__(name)
         self.v_max = None if v_max is None else positive_limits(v_max, "v_max")
 
     def joint_limits(self, ctx: BuildContext) -> dict[str, np.ndarray]:

@@ -48,7 +48,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from qpik._checks import finite_array, integer, joint_vector, positive
+from qpik._checks import finite_array, integer, joint_vector, owner_name, positive
 from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import GainParameter, Parametrized, ScalarParameter, gain_symbol
@@ -120,24 +120,32 @@ class Task(Parametrized, ABC):
         lm_damping: :math:`\mu` ≥ 0, the Levenberg–Marquardt factor: the term adds
             :math:`\lambda\|\dot q\|^2` with :math:`\lambda = \mu\, e^T W e`.
         priority: the priority level, an integer ≥ 0 (0 is the highest).
+        name: what an export (:func:`qpik.export`) calls it; default its class name in snake
+            case and its index in the controller's list (``frame_task_0``).
 
     Raises:
-        InvalidInputError: a negative or non-finite weight, gain or damping, or a priority
-            that is not an integer ≥ 0.
+        InvalidInputError: a negative or non-finite weight, gain or damping, a priority
+            that is not an integer ≥ 0, or a name that is not a C identifier.
     """
 
     gain = GainParameter()
     lm_damping = ScalarParameter()
 
     def __init__(
-        self, weight: Any = 1.0, gain: float | None = None, lm_damping: float = 0.0, priority: int = 0
+        self,
+        weight: Any = 1.0,
+        gain: float | None = None,
+        lm_damping: float = 0.0,
+        priority: int = 0,
+        name: str | None = None,
     ) -> None:
-        self._init_task(weight, priority)
+        self._init_task(weight, priority, name)
         self.parameter("gain", Task.gain.validated(gain, "gain"))
         self.parameter("lm_damping", Task.lm_damping.validated(lm_damping, "lm_damping"))
 
-    def _init_task(self, weight: Any, priority: int) -> None:
+    def _init_task(self, weight: Any, priority: int, name: str | None) -> None:
         Parametrized.__init__(self)
+        self.name = owner_name(name)
         self._priority = integer(priority, "priority")
         self.parameter("weight", _weights(weight, None))
         # per robot: the evaluate function, and the parameter count it was built for
@@ -335,10 +343,12 @@ class RateTask(Task):
     Args:
         weight: w, a scalar ≥ 0 or one value per row of A.
         priority: the priority level, an integer ≥ 0 (0 is the highest).
+        name: what an export (:func:`qpik.export`) calls it; default its class name in snake
+            case and its index in the controller's list (``frame_task_0``).
     """
 
-    def __init__(self, weight: Any = 1.0, priority: int = 0) -> None:
-        self._init_task(weight, priority)
+    def __init__(self, weight: Any = 1.0, priority: int = 0, name: str | None = None) -> None:
+        self._init_task(weight, priority, name)
 
     @property  # type: ignore[override]
     def gain(self) -> float | None:

@@ -20,8 +20,8 @@ class DampingTask(RateTask):
         priority: the priority level, an integer ≥ 0 (0 is the highest).
     """
 
-    def __init__(self, weight: float = 1e-3, priority: int = 0) -> None:
-        super().__init__(weight, priority)
+    def __init__(self, weight: float = 1e-3, priority: int = 0, name: str | None = None) -> None:
+        super().__init__(weight, priority, name)
 
     def rates(self, ctx: BuildContext) -> tuple[ca.SX, ca.SX]:
         n = ctx.q.numel()

@@ -33,8 +33,8 @@ class DriftCorrectionTask(Task):
         priority: the priority level, an integer ≥ 0 (0 is the highest).
     """
 
-    def __init__(self, weight: float, priority: int = 0) -> None:
-        super().__init__(weight, None, 0.0, priority)
+    def __init__(self, weight: float, priority: int = 0, name: str | None = None) -> None:
+        super().__init__(weight, None, 0.0, priority, name)
         self._reference_size: int | None = None
 
     @property  # type: ignore[override]

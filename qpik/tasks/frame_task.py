@@ -46,12 +46,13 @@ class FrameTask(PoseTask):
         lm_damping: float = LM_DAMPING,
         priority: int = 0,
         orientation: str = "rotation_vector",
+        name: str | None = None,
     ) -> None:
         weight = np.r_[
             np.full(3, non_negative(position_weight, "position_weight")),
             np.full(3, non_negative(orientation_weight, "orientation_weight")),
         ]
-        super().__init__(frame, weight, gain, lm_damping, priority, orientation)
+        super().__init__(frame, weight, gain, lm_damping, priority, orientation, name)
 
     @property
     def position_weight(self) -> float:

@@ -52,9 +52,14 @@ class ManipulabilityTask(RateTask):
     gain = ScalarParameter(positive)  # type: ignore[assignment]
 
     def __init__(
-        self, frame: str | None = None, weight: float = 1e-2, gain: float = 1.0, priority: int = 0
+        self,
+        frame: str | None = None,
+        weight: float = 1e-2,
+        gain: float = 1.0,
+        priority: int = 0,
+        name: str | None = None,
     ) -> None:
-        super().__init__(weight, priority)
+        super().__init__(weight, priority, name)
         self.frame = frame
         self.parameter("gain", 0.0)
         self.gain = gain

@@ -35,8 +35,9 @@ class OrientationTask(PoseTask):
         lm_damping: float = LM_DAMPING,
         priority: int = 0,
         orientation: str = "rotation_vector",
+        name: str | None = None,
     ) -> None:
-        super().__init__(frame, weight, gain, lm_damping, priority, orientation)
+        super().__init__(frame, weight, gain, lm_damping, priority, orientation, name)
 
     def set_target(self, T: Any, twist: Any = None) -> None:
         """Set the target orientation.

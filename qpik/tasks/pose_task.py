@@ -77,10 +77,11 @@ class PoseTask(Task):
         lm_damping: float,
         priority: int,
         orientation: str,
+        name: str | None = None,
     ) -> None:
         if orientation not in _KINDS:
             raise InvalidInputError(f"orientation must be one of {_KINDS}, got {orientation!r}")
-        super().__init__(weight, gain, lm_damping, priority)
+        super().__init__(weight, gain, lm_damping, priority, name)
         self.frame = frame
         self.orientation = orientation
         self._ready = False

@@ -33,8 +33,9 @@ class PositionTask(PoseTask):
         gain: float | None = None,
         lm_damping: float = LM_DAMPING,
         priority: int = 0,
+        name: str | None = None,
     ) -> None:
-        super().__init__(frame, weight, gain, lm_damping, priority, "rotation_vector")
+        super().__init__(frame, weight, gain, lm_damping, priority, "rotation_vector", name)
 
     def set_target(self, T: Any, twist: Any = None) -> None:
         """Set the target position.

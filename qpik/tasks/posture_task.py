@@ -39,13 +39,16 @@ class PostureTask(Task):
         priority: int = 0,
         gain: float | None = None,
         lm_damping: float = 0.0,
+        name: str | None = None,
     ) -> None:
         target = finite_array(q_target, "q_target")
         if target.ndim != 1 or target.size == 0:
             raise InvalidInputError(f"q_target must be a 1-D joint vector, got shape {target.shape}")
         self.n = target.size
         w = finite_array(weight, "weight")
-        super().__init__(np.broadcast_to(w, (self.n,)) if w.ndim == 0 else w, gain, lm_damping, priority)
+        super().__init__(
+            np.broadcast_to(w, (self.n,)) if w.ndim == 0 else w, gain, lm_damping, priority, name
+        )
         if self._view("weight").size != self.n:
             raise InvalidInputError(f"weight must be a scalar or have {self.n} values, got shape {w.shape}")
         self.parameter("target", target)
