@@ -284,16 +284,19 @@ class MPCReport:
     executed: np.ndarray = field(default_factory=lambda: np.zeros(3))  # and over executed commands
     closest: float = np.inf  # m, the referee's least margin over min_distance (collision runs)
     relaxed: int = 0
+    softened: int = 0
     fallback: int = 0
     late: int = 0  # steps past their time budget + qpik.mpc.budget.TIME_MARGIN
     times: list[float] = field(default_factory=list)
 
 
 def mpc_build(
-    robot: qpik.Robot, method: str, collision: bool
+    robot: qpik.Robot, method: str, collision: bool, time_budget: float | str | None = "default"
 ) -> tuple[qpik.MPC, qpik.tasks.FrameTask, qc.CollisionAvoidance | None]:
     """An MPC of one combination, its tracking task and (with collision) its collision
-    constraint: a static box just beyond the tool's neutral position, and self-collision."""
+    constraint: a static box just beyond the tool's neutral position, and self-collision.
+    ``time_budget`` is the MPC's (None: none, so that a run does not depend on the
+    machine's speed)."""
     track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.3)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
     limits: list[qc.Constraint] = [
@@ -310,7 +313,15 @@ def mpc_build(
         )
         avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01, on_infeasible="relax")
         limits.append(avoid)
-    mpc = qpik.MPC(robot, [track, posture], limits, horizon=MPC_HORIZON, dt=MPC_DT, method=method)  # type: ignore[arg-type]
+    mpc = qpik.MPC(
+        robot,
+        [track, posture],
+        limits,
+        horizon=MPC_HORIZON,
+        dt=MPC_DT,
+        method=method,  # type: ignore[arg-type]
+        time_budget=time_budget,  # type: ignore[arg-type]
+    )
     return mpc, track, avoid
 
 
@@ -328,11 +339,19 @@ def plan_excess(robot: qpik.Robot, mpc: qpik.MPC, q: np.ndarray, previous: np.nd
     return np.array([position, velocity, acceleration])
 
 
-def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: int = 0) -> MPCReport:
-    """Run ``steps`` hostile MPC steps of one combination."""
+def mpc_soak(
+    robot_name: str,
+    method: str,
+    collision: bool,
+    steps: int,
+    seed: int = 0,
+    time_budget: float | str | None = "default",
+) -> MPCReport:
+    """Run ``steps`` hostile MPC steps of one combination (``time_budget``: see
+    :func:`mpc_build`)."""
     robot = make_robot(robot_name)
     report = MPCReport(robot_name, method, collision)
-    mpc, track, box = mpc_build(robot, method, collision)
+    mpc, track, box = mpc_build(robot, method, collision, time_budget)
     referee = None if box is None else referee_distances(robot, box)
     rng = np.random.default_rng(seed)
     q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
@@ -370,6 +389,7 @@ def mpc_soak(robot_name: str, method: str, collision: bool, steps: int, seed: in
             report.late += report.times[-1] > (mpc.time_budget or np.inf) + TIME_MARGIN
             report.plan = np.maximum(report.plan, plan_excess(robot, mpc, q, previous))
             report.relaxed += mpc.last.relaxed
+            report.softened += mpc.last.softened
             report.fallback += bool(mpc.last.fallback)
             q_next = robot.integrate(q, qd, MPC_DT)
             executed = np.array(

@@ -257,3 +257,23 @@ def test_short_mpc_soak_no_exception_and_no_limit_excess(mpc_reports: list) -> N
         if r.collision and coal is not None:
             assert r.closest >= -1e-4, r
     assert any(r.executed[2] > -1e-9 for r in mpc_reports)  # not vacuous: an acceleration limit bound
+
+
+@pytest.mark.skipif(coal is None, reason="the referee is coal")
+def test_collision_soak_softened_rows_keep_the_margin() -> None:
+    """A pair caught closing faster than it can brake is softened, not planned into: each
+    stage's collision rows read the input before it (the last command at the first stage),
+    so a hard floor asks for half a braking step from there, and a softened step cuts the
+    demands first to what the inputs admit. With the floors read after each stage's own
+    planned input, the Panda's collision soak went 7.4, 14.3 and 25.1 mm inside the margin
+    at seeds 0, 2 and 3, softened step after step. No time budget: a fallback at the budget
+    would make the run depend on the machine's speed."""
+    runs = [("panda", 0), ("panda", 2), ("panda", 3), ("ur5e", 0), ("ur5e", 1)]
+    reports = [
+        soak.mpc_soak(name, "rti", True, steps=150, seed=seed, time_budget=None) for name, seed in runs
+    ]
+    for r in reports:
+        assert r.steps == 150 and not r.exceptions and not r.fallback, r
+        assert r.closest >= -1e-4, r
+    assert sum(r.softened for r in reports[:3]) > 0  # not vacuous: demands were cut
+    assert min(r.closest for r in reports) <= 1e-3  # and the margin was reached

@@ -14,6 +14,12 @@ A row that no input within the bounds (the first input's box, the rates) can bre
 implied and left out; of the others each predicted stage keeps the ``per_stage`` that
 the bounds threaten most (:math:`l - \min_{box} c^T U`), the first stage all of its own.
 When no row is left, the QP is the joint structure alone (see :mod:`qpik.mpc.lq`).
+
+Softening (rows with a hard floor below their demand: a collision pair's way back out),
+as the per-step controller's: first each demand is cut to the most the inputs admit,
+:math:`\max c^T U` over the first input's box widened by :math:`k\,a\Delta t` at stage k
+(the rate-change limits) within the rates, but not below its floor
+(:meth:`HorizonRows.soften_to_reach`); then to the floors alone (:meth:`HorizonRows.soften`).
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ class HorizonRows:
         self._labels = [*terms.labels, *(["a numeric row"] * terms.numeric_C.shape[0])]
         self._used = np.zeros(self.capacity, dtype=bool)  # the rows written by the last write
         self._start = 0
+        self._C = np.zeros((self.capacity, N * self.n))  # the last write's rows (a view of C)
+        self._bounds = (np.zeros((N, self.n)), np.zeros((N, self.n)))  # and its bounds on U
 
     def write(
         self,
@@ -64,6 +72,7 @@ class HorizonRows:
         self._floor[:] = np.nan
         self._used[:] = False
         low, high = lb.reshape(N, n), ub.reshape(N, n)
+        self._C, self._bounds = C_, (low, high)
         Cs, ls, us, floors = terms.rows()
         if terms.numeric:
             terms.fill_numeric(q0, previous)
@@ -181,6 +190,25 @@ class HorizonRows:
             np.concatenate([np.full(c[0].size, c[1]) for c in chosen]),
             np.concatenate([c[2] for c in chosen]),
         )
+
+    def soften_to_reach(self, l: np.ndarray) -> bool:
+        """Cut every demand above its hard floor to the most the inputs admit (module
+        docstring), not below the floor; whether any was cut."""
+        block = l[self._start : self._start + self.capacity]
+        soft = np.flatnonzero(~np.isnan(self._floor) & (block > self._floor))
+        if not soft.size:
+            return False
+        low, high = self._bounds
+        change = self.terms.structure.a * self.terms.dt  # inf where a joint's rate change is free
+        widened = np.arange(self.N)[:, None] * np.where(np.isfinite(change), change, 0.0)
+        free = ~np.isfinite(change)
+        least = np.where(free, low, np.maximum(low, low[0] - widened))
+        most = np.where(free, high, np.minimum(high, high[0] + widened))
+        reach = row_range(self._C[soft], least.reshape(-1), most.reshape(-1))[1]
+        cut = np.maximum(self._floor[soft], np.minimum(block[soft], reach))
+        changed = bool(np.any(cut < block[soft]))
+        block[soft] = cut
+        return changed
 
     def soften(self, l: np.ndarray) -> bool:
         """Cut every demand above its hard floor to the floor; whether there was one."""

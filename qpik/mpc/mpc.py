@@ -43,12 +43,14 @@ With a horizon of one stage, ``"rti"`` is the per-step :class:`~qpik.Controller`
 times :math:`\Delta t^2`.
 
 Infeasibility, in this order, each saying so in ``last.status``: rows whose demand
-exceeds their hard floor (a collision pair's way back out) are cut to the floor
-(``last.softened``); then the predictions are dropped for that step (the rate-change,
-stopping and other rows past the first stage; ``last.relaxed``), which leaves the first
-stage's box and rows, positions and rates: any first input in its box, then rest,
-satisfies them; then the first stage's rows of a constraint that may be relaxed
-(``on_infeasible="relax"``) admit the most the box allows; else
+exceeds their hard floor (a collision pair's way back out) are cut to the most the
+inputs admit (the first input's box, widened by the rate-change limits stage by stage),
+not below the floor, then to the floor (``last.softened``; as the per-step controller
+softens, :mod:`qpik.mpc.horizon_rows`); then the predictions are dropped for that step
+(the rate-change, stopping and other rows past the first stage; ``last.relaxed``), which
+leaves the first stage's box and rows, positions and rates: any first input in its
+box, then rest, satisfies them; then the first stage's rows of a constraint that may be
+relaxed (``on_infeasible="relax"``) admit the most the box allows; else
 :class:`~qpik.InfeasibleError`. The first input always keeps its box: positions, rates,
 accelerations against the last command and braking room (it brakes as hard as the box
 allows, no harder).
@@ -122,7 +124,7 @@ class MPCInfo:
     QP ``iterations`` summed over the step's QPs (or ipopt's), the ``qps`` solved and how
     many of them by the structure-exploiting path (``structured``, :mod:`qpik.mpc.lq`),
     the step's wall ``solve_time`` (s), the plan's ``cost`` (the horizon's objective, the
-    Gauss–Newton model's for rti/sqp), whether demands were cut to their floors
+    Gauss–Newton model's for rti/sqp), whether demands were cut towards their floors
     (``softened``), predictions or rows ``relaxed``, what the step executed when a QP did
     not finish within its time budget (``fallback``), and the norm of each error task's
     error at the current state (``errors``, a copy).
@@ -135,7 +137,7 @@ class MPCInfo:
         solve_time (float): the step's wall time, s.
         cost (float): the plan's cost.
         relaxed (bool): predictions or rows were relaxed.
-        softened (bool): demands were cut to their floors.
+        softened (bool): demands were cut to what the joints admit or to their floors.
         fallback (str): "" when the step's QPs finished; else what it executed
             (one of :data:`~qpik.mpc.FALLBACKS`: the last sqp iterate, the per-step command).
         iteration_limit (int): the last dense QP's iteration limit from the time budget
@@ -506,6 +508,7 @@ class MPC:
         qp, rows = self.condensed.qp, self.rows
         steps: list[tuple[str, Callable[[], bool]]] = [
             ("", lambda: True),
+            ("demands cut to what the joints admit", lambda: rows.soften_to_reach(qp.l)),
             ("demands cut to their floors", lambda: rows.soften(qp.l)),
             ("predictions dropped", self._drop_predictions),
             ("first-stage rows relaxed", lambda: rows.relax_first(qp.C, qp.l, qp.u, qp.lb, qp.ub)),
@@ -587,6 +590,7 @@ class MPC:
         per_step.write(q, first, states, self.stage, float(self.condensed.beta[0]), self.dt)
         steps: list[tuple[str, Callable[[], bool]]] = [
             ("", lambda: True),
+            ("demands cut to what the joints admit", lambda: rows.soften_to_reach(qp.l)),
             ("demands cut to their floors", lambda: rows.soften(qp.l)),
             ("first-stage rows relaxed", lambda: rows.relax_first(qp.C, qp.l, qp.u, qp.lb, qp.ub)),
         ]

@@ -24,10 +24,16 @@ own derivatives, :math:`u_{k,j} \ge p(\bar x_k, \bar u_{k-1}) + \partial_q p\,(x
 + \partial_{\dot q_{prev}} p\,(u_{k-1} - \bar u_{k-1})`, a row on the inputs.
 
 Rows (symbolic, staged: collision distances) are evaluated along the plan,
-:math:`l(\bar x_k, \bar u_{k-1}) \le C(\bar x_k) u_k \le u(\bar x_k, \bar u_{k-1})`; staged rows
-read the stage's own planned input as ``qd_prev`` (the command they are about to
-constrain, which their second-order correction extrapolates, as the controller's second
-pass does). Numeric rows (python-fcl) hold on the first stage only.
+:math:`l(\bar x_k, \bar u_{k-1}) \le C(\bar x_k) u_k \le u(\bar x_k, \bar u_{k-1})`, staged
+rows too: their ``qd_prev`` is the input before the stage, as the contract says, never the
+stage's own. A collision row's hard floor asks at most half a step's braking from
+``qd_prev`` (:mod:`qpik.collision.screening`); read from the stage's own planned input
+:math:`\bar u_k` it would be :math:`r^T\bar u_k + \beta\Delta t/2`, a floor that follows
+the plan instead of bounding it: softened to it, each stage need only retreat half a
+braking step from the last plan, the plan keeps closing in, and the commands it executes
+speed up into the obstacle (the Panda's collision soak, 14 mm inside the margin). From
+:math:`\bar u_{k-1}` it asks each stage to brake from the one before, which a plan can.
+Numeric rows (python-fcl) hold on the first stage only.
 
 :meth:`StageTerms.box` gives the exact bounds of one stage (all constraints
 intersected); :meth:`StageTerms.repair` runs them forward over a plan, keeping each input
@@ -231,7 +237,7 @@ class StageTerms:
 
     def evaluate(self, states: np.ndarray, inputs: np.ndarray, previous: np.ndarray) -> None:
         """Every stage's pieces and rows along the plan: stage k at ``states[k]`` after the
-        input before it (``previous`` at k = 0); staged rows read the stage's own input."""
+        input before it (``previous`` at k = 0)."""
         before = np.empty_like(inputs)
         before[0], before[1:] = previous, inputs[:-1]
         if self._pieces is not None:
@@ -247,7 +253,7 @@ class StageTerms:
                 rows[...] = owner.bind()
             self._symbolic.trigger()
         for staged in self._staged:
-            staged.evaluate(states[: self.N], inputs)
+            staged.evaluate(states[: self.N], before)
 
     def pieces(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The pieces' values (N, m) and derivatives by q and by qd_prev (N, m, n)."""
@@ -294,8 +300,9 @@ class _Staged:
         self._C, self._l, self._u = out["C"], out["l"][:, :, 0], out["u"][:, :, 0]
         self._floor = out["floor"][:, :, 0] if "floor" in out else None
 
-    def evaluate(self, states: np.ndarray, inputs: np.ndarray) -> None:
-        self._q[...], self._qd[...] = states, inputs
+    def evaluate(self, states: np.ndarray, before: np.ndarray) -> None:
+        """The rows at ``states`` (N, n), each after its input in ``before`` (N, n)."""
+        self._q[...], self._qd[...] = states, before
         for rows, owner in zip(self._params, self.owners, strict=True):
             rows[...] = owner.bind()
         self.compiled.trigger()
