@@ -218,6 +218,6 @@ def test_a_scalar_side_holds_on_every_row_it_bounds() -> None:
     T[:3, 3] += [0.3, -0.2, 0.1]
     task.set_target(T)
     controller = qpik.Controller(robot, [task], [FirstTwoJoints()])
-    mpc = qpik.MPC(robot, [task], [FirstTwoJoints()], horizon=3, dt=DT)
+    mpc = qpik.MPC(robot, [task], [FirstTwoJoints()], horizon=3, dt=DT, time_budget=None)
     for qd in (controller.step(robot.q_neutral, DT), mpc.step(robot.q_neutral)):
         assert np.max(np.abs(qd[:2])) == pytest.approx(0.1, abs=1e-6)  # reached, and held

@@ -30,7 +30,7 @@ def test_one_stage_is_the_per_step_controller(solver: str) -> None:
     robot = qpik.robots.ur5e()
     track, tasks = _tasks(robot)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
-    mpc = qpik.MPC(robot, tasks, limits, horizon=1, dt=DT, solver=solver)
+    mpc = qpik.MPC(robot, tasks, limits, horizon=1, dt=DT, solver=solver, time_budget=None)
     controller = qpik.Controller(robot, tasks, limits)
     q = robot.q_neutral.copy()
     for k in range(40):  # far targets: the velocity limits are active at first
@@ -73,7 +73,7 @@ def test_plan_is_the_integrated_inputs() -> None:
     robot = qpik.robots.panda()
     track, tasks = _tasks(robot)
     track.set_target(_offset(robot, robot.q_neutral, (0.1, 0.1, 0.0)))
-    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=12, dt=DT)
+    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=12, dt=DT, time_budget=None)
     q = robot.q_neutral + 0.01
     qd = mpc.step(q)
     plan = mpc.plan
@@ -102,7 +102,7 @@ def test_limits_hold_on_every_stage_of_every_plan_in_a_hostile_run() -> None:
     track, tasks = _tasks(robot)
     a_max = 6.0
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(a_max=a_max)]
-    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT)
+    mpc = qpik.MPC(robot, tasks, limits, horizon=10, dt=DT, time_budget=None)
     q = robot.q_neutral.copy()
     q[1] = robot.q_max[1] + 0.05  # start past a limit
     previous = np.zeros(robot.n)
@@ -137,7 +137,7 @@ def test_reference_targets_per_stage() -> None:
     robot = qpik.robots.ur5e()
     track, tasks = _tasks(robot)
     track.set_target(robot.fk(robot.q_neutral))
-    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=5, dt=DT)
+    mpc = qpik.MPC(robot, tasks, [qc.JointVelocityLimits()], horizon=5, dt=DT, time_budget=None)
     poses = [_offset(robot, robot.q_neutral, (0.01 * k, 0.0, 0.0)) for k in range(1, 6)]
     mpc.set_reference(track, poses)
     mpc.step(robot.q_neutral)

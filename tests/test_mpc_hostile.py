@@ -150,7 +150,7 @@ def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> 
     posture = qpik.tasks.PostureTask(np.r_[q[:5], -7.0], weight=1)
     v, a = np.full(6, 1.0), np.full(6, 4.0)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(1.0), qc.JointAccelerationLimits(4.0)]
-    mpc = qpik.MPC(robot, [posture], limits)
+    mpc = qpik.MPC(robot, [posture], limits, time_budget=None)  # the same answer on any machine
     previous, worst, relaxed = np.zeros(6), np.full(3, -np.inf), 0
     for _ in range(300):
         qd = mpc.step(q)

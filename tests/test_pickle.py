@@ -158,7 +158,9 @@ def test_an_mpc_copy_steps_as_the_original(twin: Copier) -> None:
     start = arm.fk(arm.q_neutral)
     track.set_target(start)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(1.0), qc.JointAccelerationLimits(4.0)]
-    mpc = qpik.MPC(arm, [track, qt.DampingTask(1e-4)], limits, horizon=8, dt=0.01, terminal_weight=3.0)
+    mpc = qpik.MPC(
+        arm, [track, qt.DampingTask(1e-4)], limits, horizon=8, dt=0.01, terminal_weight=3.0, time_budget=None
+    )
     mpc.set_reference(track, [start @ qpik.spatial.translation([0, 0, 0.002 * k]) for k in range(8)])
     q = arm.q_neutral
     for _ in range(5):

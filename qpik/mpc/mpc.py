@@ -186,6 +186,8 @@ class MPC:
         structured: allow the O(N) box-LQ path.
         time_budget: s per step, default dt/2; None for no limit. A dense QP that would
             not finish within it is stopped, and the step falls back (module docstring).
+            A budget in wall time makes the answer depend on how fast the machine runs
+            that step: pass None where runs must repeat exactly (tests, replays).
         qp_iteration_limit: the most iterations of one dense QP, whatever the time
             (None: what the time budget allows).
         warm_start: each dense QP starts from the last one's working set; False starts
