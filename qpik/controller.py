@@ -423,8 +423,8 @@ class Controller:
     def _solve_levels(self) -> np.ndarray:
         """The top level's QP, then each lower one with the levels above frozen at their
         answer (module docstring), the figures of every solve summed into ``last``. With
-        a compiler, a lower level whose minimiser under its frozen rows alone lies strictly
-        inside its bounds and rows takes it without an active-set solve (see
+        a compiler, a lower level whose minimiser under its frozen rows alone satisfies its
+        bounds and rows takes it without an active-set solve (see
         :mod:`qpik.native_step`)."""
         levels, last = self._levels, self._info
         top = levels[0]

@@ -22,7 +22,7 @@ reads them, so :class:`NativeStep` is aimed again after it (:meth:`NativeStep.ai
 
 Below the top level, where the frozen rows are equalities, the level's minimiser under
 them alone is computed first (a Cholesky factor and the range space of the rows); when
-it lies strictly inside every bound and row it is the level's answer, and DAQP, which
+it satisfies every bound and row it is the level's answer, and DAQP, which
 would reach it only after adding the equalities to its working set one by one, is not
 called. The top level is always DAQP's, bit for bit the Python step's.
 
@@ -281,8 +281,8 @@ class NativeStep:
         return int(self._freeze(self._address, k))
 
     def minimiser(self, k: int) -> np.ndarray | None:
-        """Level ``k``'s minimiser under its frozen rows alone, when it lies strictly inside
-        every bound and row (then it is the level's answer), else None."""
+        """Level ``k``'s minimiser under its frozen rows alone, when it satisfies every
+        bound and row (then it is the level's answer), else None."""
         return self._x.copy() if self._minimiser(self._address, k) else None
 
 

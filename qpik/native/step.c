@@ -175,10 +175,10 @@ static void qpik_triangular(long n, const double* L, double* x, int both) {
 }
 
 /* The minimiser x of 1/2 x'Hx + g'x subject to the level's equalities Ax = b alone (by
-   the range space: x = x0 - H^-1 A' lambda, A H^-1 A' lambda = A x0 - b), when it lies
-   strictly inside every bound and row: then it is the QP's minimiser, which an
-   active-set solve would reach only after adding the equalities one by one. Whether it
-   does (0: leave the level to DAQP). */
+   the range space: x = x0 - H^-1 A' lambda, A H^-1 A' lambda = A x0 - b), when it
+   satisfies every bound and row: then it is the QP's minimiser (it minimises over a set
+   that holds the QP's), which an active-set solve would reach only after adding the
+   equalities one by one. Whether it does (0: leave the level to DAQP). */
 static int qpik_inside_minimiser(const qpik_step* s, const qpik_level* level, double* x) {
   const double *A = level->A, *b = level->b;
   long n = s->n, e = level->rows, r = level->r, i, j, k;
@@ -212,11 +212,11 @@ static int qpik_inside_minimiser(const qpik_step* s, const qpik_level* level, do
     for (j = 0; j < n; ++j) x[j] -= Y[j];
   }
   for (j = 0; j < n; ++j)
-    if (!(x[j] > s->lb[j] && x[j] < s->ub[j])) return 0;
+    if (!(x[j] >= s->lb[j] && x[j] <= s->ub[j])) return 0;
   for (i = 0; i < r; ++i) {
     double v = 0.0;
     for (j = 0; j < n; ++j) v += level->C[i * n + j] * x[j];
-    if (!(v > level->l[i] && v < level->u[i])) return 0;
+    if (!(v >= level->l[i] && v <= level->u[i])) return 0;
   }
   return 1;
 }
@@ -236,7 +236,7 @@ static int qpik_reads_another_command(const qpik_step* s) {
 }
 
 /* One level's answer into qd, its DAQP figures added to figures[0..1]: below the top
-   level its minimiser under the frozen rows when that lies inside (there the equalities
+   level its minimiser under the frozen rows when that satisfies the rest (there the equalities
    are what an active-set solve costs; at the top, DAQP keeps the answer bitwise the Python
    step's), else DAQP's, projected. A status. */
 static int qpik_solve_level(qpik_step* s, long k, double* figures) {

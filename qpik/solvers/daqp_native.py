@@ -108,6 +108,8 @@ class _Call(ctypes.Structure):
         ("r", ctypes.c_long),
         ("e", ctypes.c_long),
         ("mask", ctypes.c_int),
+        ("deactivate", ctypes.c_void_p),
+        ("pivot_tol", ctypes.c_void_p),
     ]
 
 
@@ -141,6 +143,7 @@ class _Library:
             function.argtypes, function.restype = [ctypes.c_void_p], None
         self.update = ctypes.cast(daqp_library.daqp_update_ldp, ctypes.c_void_p).value
         self.solve = ctypes.cast(daqp_library.daqp_solve, ctypes.c_void_p).value
+        self.deactivate = ctypes.cast(daqp_library.daqp_deactivate_constraints, ctypes.c_void_p).value
 
 
 _LIBRARY: _Library | None = None
@@ -191,6 +194,10 @@ class NativeDaqp:
             r=r,
             e=e,
             mask=_UPDATE_ALL,
+            deactivate=library.deactivate,
+            pivot_tol=None
+            if self._settings is None
+            else ctypes.addressof(self._settings) + _Settings.pivot_tol.offset,
         )
         self._address = ctypes.addressof(self._call)
         self._run = library.run

@@ -296,7 +296,7 @@ class _Plan:
             f'#include "{name}.h"',
             f"#define QPIK_EXPORTED {upper}_API",
             "#include <math.h>\n#include <stdint.h>\n#include <stdlib.h>",
-            '#include "api.h"\n#include "utils.h"',  # DAQP's
+            '#include "api.h"\n#include "utils.h"\n#include "auxiliary.h"',  # DAQP's
             C_TYPES,
             f'#include "{name}_plan.h"',
             source().replace(C_TYPES, ""),

@@ -6,18 +6,24 @@
 #include <string.h>
 typedef int (*qpik_update_fn)(int, void*, void*);
 typedef void (*qpik_solve_fn)(void*, void*);
+typedef void (*qpik_deactivate_fn)(void*);
 typedef struct {
   qpik_update_fn update; qpik_solve_fn solve; void* work; void* problem; void* result;
   const double *lb, *ub, *C, *l, *u, *A, *b;
   double *lower, *upper, *rows; /* rows: the stack of C and A, or NULL when one is empty */
   const int* exitflag; /* the result's */
   long n, r, e; int mask;
+  qpik_deactivate_fn deactivate; /* DAQP's daqp_deactivate_constraints */
+  double* pivot_tol;             /* the workspace's settings' (NULL: not known) */
 } qpik_daqp;
 
 /* Stack the bounds (simple bounds, then rows with infinite bounds as +-1e30, then the
    equalities) and, with both kinds of rows, the rows; then, when `solve`, refresh DAQP's
-   factorisation and solve. Returns DAQP's update flag when negative, else the solve's
-   exit flag (0 without `solve`). */
+   factorisation and solve; a solve that cycles is solved again from the equalities alone
+   (a cold start) with a coarser pivot tolerance (1e-4 for DAQP's 1e-8), at which rows that
+   nearly repeat others, as collision rows of neighbouring pieces do, are pivoted out
+   instead of cycling, or found infeasible. Returns DAQP's update flag when negative, else
+   the solve's exit flag (0 without `solve`). */
 int qpik_daqp_run(qpik_daqp* s, int solve) {
   long n = s->n, r = s->r, e = s->e, i;
   memcpy(s->lower, s->lb, n * sizeof(double));
@@ -35,6 +41,15 @@ int qpik_daqp_run(qpik_daqp* s, int solve) {
     int flag = s->update(s->mask, s->work, s->problem);
     if (flag < 0) return flag;
     s->solve(s->result, s->work);
+    if (*s->exitflag == -2 && s->deactivate) { /* DAQP_EXIT_CYCLE */
+      double pivot = s->pivot_tol ? *s->pivot_tol : 0.0;
+      if (s->pivot_tol) *s->pivot_tol = 1e-4;
+      s->deactivate(s->work);
+      flag = s->update(s->mask, s->work, s->problem);
+      if (flag >= 0) s->solve(s->result, s->work);
+      if (s->pivot_tol) *s->pivot_tol = pivot;
+      if (flag < 0) return flag;
+    }
     return *s->exitflag;
   }
   return 0;

@@ -52,6 +52,7 @@ static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik
   int flag;
   c->update = (qpik_update_fn)daqp_update_ldp;
   c->solve = (qpik_solve_fn)daqp_solve;
+  c->deactivate = (qpik_deactivate_fn)daqp_deactivate_constraints;
   c->work = &slot->work;
   c->problem = &slot->problem;
   c->result = &slot->result;
@@ -89,6 +90,7 @@ static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik
   slot->problem.sense = slot->sense;
   allocate_daqp_settings(&slot->work);
   flag = setup_daqp_main(&slot->problem, &slot->work, NULL, 0);
+  c->pivot_tol = slot->work.settings ? &slot->work.settings->pivot_tol : NULL;
   slot->problem.H = (double*)level->H;
   slot->problem.f = (double*)level->g;
   return flag;
