@@ -78,6 +78,32 @@ def _faults() -> Scene:
     return build
 
 
+def _levels() -> Scene:
+    """Three strict levels (a frame task, the posture, damping) under joint limits with
+    braking at 5 rad/s², the target jumping every 100 steps within reach (at a change of
+    rank of the frozen rows Python re-solves the step from a fresh workspace, and the two
+    part by rounding, 1e-14 at once)."""
+    robot = qpik.robots.panda()
+    rng = np.random.default_rng(5)
+    start = robot.fk(robot.q_neutral)
+    targets = [start @ spatial.translation(rng.normal(0.0, 0.05, 3)) for _ in range(30)]
+
+    def build() -> tuple[qpik.Controller, Callable[[int], list]]:
+        hand = qpik.tasks.FrameTask(orientation_weight=0.5)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2, priority=1)
+        damping = qpik.tasks.DampingTask(weight=1e-3, priority=2)
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(5.0)]
+        controller = qpik.Controller(robot, [hand, posture, damping], limits)
+
+        def aim(k: int) -> list:
+            hand.set_target(targets[k // 100 % len(targets)])
+            return [hand]
+
+        return controller, aim
+
+    return build
+
+
 @pytest.fixture(scope="module")
 def daqp(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """An export's folder (the circle's) and DAQP's object, compiled once."""
@@ -89,7 +115,7 @@ def daqp(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 @pytest.fixture(scope="module")
 def built(daqp: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
     """The library of a scene by name, exported and linked once."""
-    scenes = {"obstacle": _obstacle(), "faults": _faults()}
+    scenes = {"obstacle": _obstacle(), "faults": _faults(), "levels": _levels()}
     made = {"circle": build.shared(daqp[0], daqp[0] / "library.so", daqp[1])}
 
     def library(name: str) -> Path:
@@ -124,6 +150,10 @@ def test_the_circle_demo_steps_from_c_as_in_python(built: Callable[[str], Path])
 
 def test_the_obstacle_demo_steps_from_c_as_in_python(built: Callable[[str], Path]) -> None:
     _lockstep(_obstacle(), built("obstacle"), "obstacle", qpik.robots.panda(), 10_000)
+
+
+def test_three_levels_under_braking_limits_step_from_c_as_in_python(built: Callable[[str], Path]) -> None:
+    _lockstep(_levels(), built("levels"), "levels", qpik.robots.panda(), 3000)
 
 
 def test_faults_give_the_statuses_of_the_errors(built: Callable[[str], Path]) -> None:

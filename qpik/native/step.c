@@ -123,6 +123,8 @@ static long qpik_freeze(const qpik_step* s, qpik_level* level) {
     level->held_mask = *level->mask;
     level->rows = r;
     level->daqp = level->slots[r];
+    /* from its equalities alone, as the Python step's fresh workspace for a new size */
+    if (level->daqp->deactivate) level->daqp->deactivate(level->daqp->work);
   }
   if (n == level->rows) return 0;
   if (level->A != level->Z) {

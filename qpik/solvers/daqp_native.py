@@ -212,11 +212,25 @@ class NativeDaqp:
         self.qp: QP | None = None
         self._arrays: tuple[np.ndarray, ...] = ()
         self.aim(qp)
-        self._run(self._address, 0)  # the data stacked, for DAQP to factorise
-        setup_time = ctypes.c_double()
-        self.setup_flag = int(
-            library.setup(ctypes.byref(self._problem), self._work, ctypes.byref(setup_time), 0)
-        )
+        self.setup_flag = self._set_up(library.setup, n, r, e)
+
+    def _set_up(self, setup: Callable[..., int], n: int, r: int, e: int) -> int:
+        """DAQP set up on a stand-in problem of these sizes (H = I, unit rows, bounds ±1 and
+        equalities at 0), which every solve replaces in full (an update of everything), so
+        that a workspace starts alike whatever the data at its set-up, and as an exported
+        library's (``qpik/standalone/native/runtime.c``, the same stand-in); DAQP's flag."""
+        identity, zeros = np.eye(n), np.zeros(n)
+        rows = np.zeros((max(r + e, 1), n))
+        rows[np.arange(r + e), np.arange(r + e) % n] = 1.0
+        self._lower[: n + r], self._upper[: n + r] = -1.0, 1.0
+        self._lower[n + r :] = self._upper[n + r :] = 0.0
+        problem = self._problem
+        aimed = problem.H, problem.f, problem.A
+        problem.H, problem.f = identity.ctypes.data, zeros.ctypes.data
+        problem.A = rows.ctypes.data if r + e else None
+        flag = setup(ctypes.byref(problem), self._work, ctypes.byref(ctypes.c_double()), 0)
+        problem.H, problem.f, problem.A = aimed
+        return int(flag)
 
     def aim(self, qp: QP) -> None:
         """Read this QP's arrays from now on (a QP of the same sizes)."""

@@ -42,9 +42,11 @@ static double* qpik_at(QPIK_API(workspace) * ws, long offset) {
   return offset < 0 ? NULL : ws->data + offset;
 }
 
-/* A slot's DAQP set up on a well-posed stand-in problem (the identity, unit rows, |x| <= 1),
-   then aimed at the level's data, which a step refreshes in full before every solve (as
-   the Python package's first solve does after its set-up). DAQP's set-up flag. */
+/* A slot's DAQP set up on a well-posed stand-in problem (the identity, unit rows, bounds
+   +-1, equalities at 0), then aimed at the level's data, which a step refreshes in full
+   before every solve: the Python package sets its workspaces up on the same stand-in
+   (qpik/solvers/daqp_native.py, NativeDaqp._set_up), so that both start alike. DAQP's
+   set-up flag. */
 static int qpik_slot_setup(QPIK_API(workspace) * ws, qpik_slot* slot, const qpik_level* level, long r,
                            long e) {
   long n = QPIK_NQ, m = n + r + e, i;
@@ -156,6 +158,7 @@ static void qpik_aim_levels(QPIK_API(workspace) * ws, long g) {
     qpik_daqp** calls = ws->calls + p->slot + g * p->slots;
     level->r = qpik_capacities[g];
     level->daqp = k ? NULL : calls[0];
+    if (!k && calls[0]->deactivate) calls[0]->deactivate(calls[0]->work); /* a cold start, as Python's */
     level->slots = k ? calls : NULL;
     level->held_mask = -1.0; /* the next step sizes it */
   }
