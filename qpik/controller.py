@@ -43,7 +43,7 @@ from qpik.active_rows import row_range
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
-from qpik.native_step import BOUND_TOL2, DONE, SAME_COMMAND, NativeStep
+from qpik.native_step import BOUND_TOL2, DONE, RANK, SAME_COMMAND, NativeStep
 from qpik.problem import Level, Problem
 from qpik.robot import Robot
 from qpik.solvers import make_solver
@@ -332,27 +332,32 @@ class Controller:
         if self._native_ready:
             assert native is not None
             q = self._write_inputs(q, dt)
-            if native.run() == DONE:
+            status = native.run()
+            if status == DONE:
                 self._native_last = True
                 return native.qd.copy()
             self._native_ready = False
-            self.problem.trigger()  # the same inputs: what Python's step reads
-            self._check_finite(q)
+            resume = int(native.report[3]) if status == RANK else 0  # the levels above stand
+            if not resume:
+                self.problem.trigger()  # the same inputs: what Python's step reads
+                self._check_finite(q)
         else:
+            resume = 0
             self._evaluate(q, dt)
         self._native_last = False
-        qd = self._python_step()
+        qd = self._python_step(resume)
         self._native_ready = native is not None and native.aim()
         return qd
 
-    def _python_step(self) -> np.ndarray:
+    def _python_step(self, resume: int = 0) -> np.ndarray:
         """Solve the evaluated problem (softening or relaxing it when it is infeasible) and
-        remember the command."""
+        remember the command; from level ``resume`` when the native step solved the ones
+        above (see :meth:`_solve_levels`)."""
         relaxed = self.problem.gap.item() > 0.0  # the bounds leave some joint no rate
         if relaxed:
             self._relax_bounds()
         try:
-            qd = self._solve_levels()
+            qd = self._solve_levels(resume)
             if self._contacts and self._projection.rows_read_another_command():
                 qd = self._settle_rows(qd)
             softened = False
@@ -420,26 +425,32 @@ class Controller:
             raise
         return qd
 
-    def _solve_levels(self) -> np.ndarray:
+    def _solve_levels(self, resume: int = 0) -> np.ndarray:
         """The top level's QP, then each lower one with the levels above frozen at their
-        answer (module docstring), the figures of every solve summed into ``last``. With
-        a compiler, a lower level whose minimiser under its frozen rows alone satisfies its
-        bounds and rows takes it without an active-set solve (see
-        :mod:`qpik.native_step`)."""
-        levels, last = self._levels, self._info
+        answer (module docstring), the figures of every solve summed into ``last``; from
+        level ``resume`` on (> 0) when the native step solved the ones above it and stopped
+        at a change of rank there (their answer and figures are its). With a compiler, a
+        lower level whose minimiser under its frozen rows alone satisfies its bounds and
+        rows takes it without an active-set solve (see :mod:`qpik.native_step`)."""
+        levels, last, kernel = self._levels, self._info, self._native
         top = levels[0]
-        qd = self._solve_level(top)
         last.levels = self._level_count
-        if last.levels == 1:  # `last` reads the backend's status
-            return qd
-        assert top.solver is not None
-        last.status, last.iterations, last.solve_time = (
-            top.solver.status,
-            top.solver.iterations,
-            top.solver.solve_time,
-        )
-        kernel = self._native
-        for k in range(1, len(levels)):
+        if resume:
+            assert kernel is not None
+            self._overshoot(kernel.qd)  # the projection the contact test reads, as after a solve
+            qd = self._inside.copy()
+            last.status, last.iterations, last.solve_time = "optimal", int(kernel.report[0]), kernel.report[1]
+        else:
+            qd = self._solve_level(top)
+            if last.levels == 1:  # `last` reads the backend's status
+                return qd
+            assert top.solver is not None
+            last.status, last.iterations, last.solve_time = (
+                top.solver.status,
+                top.solver.iterations,
+                top.solver.solve_time,
+            )
+        for k in range(max(resume, 1), len(levels)):
             level = levels[k]
             if _freeze_levels_above(level, qd, kernel, k) == 0:
                 last.status = f"{last.status}; level {k} has no freedom left"

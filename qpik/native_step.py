@@ -56,6 +56,7 @@ from qpik.solvers.base import QP, QPSolver
 BOUND_TOL2 = 1e-12  # squared largest backend overshoot of a bound (1e-6) that is projected back
 SAME_COMMAND = 1e-4  # rad (or m) per step: commands closer than this leave rows in contact as they are
 DONE = 0
+RANK = 4  # a lower level's frozen rows changed rank: ``report[3]`` says which, the levels above stand
 STATUS = {
     1: "a non-finite input",
     2: "an empty box",
@@ -175,7 +176,9 @@ class NativeStep:
     :data:`DONE`, the command then in ``qd`` and ``problem.qd_prev`` and ``report``
     holding the iterations, DAQP's solve time in s and the first level left no freedom
     (0: none), or another status (:data:`STATUS`), after which nothing of the step's
-    outcome was written. :meth:`freeze` and :meth:`minimiser` are a lower level's
+    outcome was written; after :data:`RANK` with ``report[3] = k > 0`` the levels above
+    ``k`` were solved (their answer in ``qd``, their figures in ``report``), and a Python
+    step may go on from level ``k``. :meth:`freeze` and :meth:`minimiser` are a lower level's
     arithmetic for the Python step, the same C as the native step's."""
 
     def __init__(self, problem: Problem, driver: ca.Function, library: ctypes.CDLL) -> None:
@@ -189,7 +192,7 @@ class NativeStep:
         self._models: list[daqp_native.NativeDaqp | None] = [None] * len(problem.levels)  # kept alive
         self._qps: list[QP | None] = [None] * len(problem.levels)  # each level's QP, as aimed at
         self.qd, self._x = np.zeros(n), np.zeros(n)
-        self.report = np.zeros(3)
+        self.report = np.zeros(4)
         self._work = np.zeros(3 * n * n + 2 * n)
         active = problem.active
         packed = None if active is None else active.packed

@@ -80,13 +80,13 @@ def _faults() -> Scene:
 
 def _levels() -> Scene:
     """Three strict levels (a frame task, the posture, damping) under joint limits with
-    braking at 5 rad/s², the target jumping every 100 steps within reach (at a change of
-    rank of the frozen rows Python re-solves the step from a fresh workspace, and the two
-    part by rounding, 1e-14 at once)."""
+    braking at 5 rad/s², the target jumping every 100 steps, some out of reach (the frozen
+    rows change rank there: the library's workspace for the new count of rows and
+    Python's fresh one start alike)."""
     robot = qpik.robots.panda()
     rng = np.random.default_rng(5)
     start = robot.fk(robot.q_neutral)
-    targets = [start @ spatial.translation(rng.normal(0.0, 0.05, 3)) for _ in range(30)]
+    targets = [start @ spatial.translation(rng.normal(0.0, 0.15, 3)) for _ in range(30)]
 
     def build() -> tuple[qpik.Controller, Callable[[int], list]]:
         hand = qpik.tasks.FrameTask(orientation_weight=0.5)

@@ -62,7 +62,9 @@ typedef struct {
   const double *count, *capacity; /* the packer's, or NULL */
   const double* const* contacts;  /* each stage's pairs in contact */
   double *dt, *qd_prev, *qd, *x;  /* qd: the answer being built; x: a level's minimiser */
-  double* report;                 /* iterations, solve time (s), a level with no freedom (0: none) */
+  /* iterations, solve time (s), a level with no freedom (0: none), and the level a change of
+     rank stopped the first solve at (0: none; the levels above it stand in qd) */
+  double* report;
   double* work;                   /* 3 n^2 + 2 n for qpik_inside_minimiser */
   double *l, *u;                  /* all the general rows' bounds (rows of them), which stages rewrite */
   double *before_l, *before_u, *last; /* rows, rows and n values of scratch */
@@ -266,13 +268,13 @@ static int qpik_solve_levels(qpik_step* s, double* figures) {
     int status;
     if (k) {
       long free = qpik_freeze(s, &s->levels[k]);
-      if (free < 0) return QPIK_STEP_RANK;
-      if (free == 0) {
+      if (free < 0) status = QPIK_STEP_RANK;
+      else if (free == 0) {
         s->report[2] = (double)k;
         break;
-      }
-    }
-    status = qpik_solve_level(s, k, figures);
+      } else status = qpik_solve_level(s, k, figures);
+    } else status = qpik_solve_level(s, k, figures);
+    if (status == QPIK_STEP_RANK) s->report[3] = (double)k;
     if (status != QPIK_STEP_DONE) {
       if (k && s->keep_above) break; /* a lower level's QP is feasible by construction */
       return status;
@@ -345,9 +347,17 @@ int qpik_step_run(qpik_step* s) {
   if (!isfinite(*s->input_sum)) return QPIK_STEP_NOT_FINITE;
   if (*s->gap > 0.0) return QPIK_STEP_EMPTY_BOX;
   if (s->count && !qpik_rows_fit(s)) return QPIK_STEP_MORE_ROWS;
+  s->report[3] = 0.0;
   status = qpik_solve_levels(s, figures);
-  if (status == QPIK_STEP_DONE && s->contacts_count && qpik_reads_another_command(s))
+  if (status == QPIK_STEP_RANK) { /* the levels above it stand: the caller goes on from there */
+    s->report[0] = figures[0];
+    s->report[1] = figures[1];
+    return status;
+  }
+  if (status == QPIK_STEP_DONE && s->contacts_count && qpik_reads_another_command(s)) {
     status = qpik_settle(s, figures);
+    s->report[3] = 0.0; /* (a settling pass is done again whole) */
+  }
   if (status != QPIK_STEP_DONE) return status;
   for (j = 0; j < s->n; ++j) s->qd_prev[j] = s->qd[j];
   s->report[0] = figures[0];

@@ -149,7 +149,7 @@ class _Plan:
             _add_piece(memory, piece)
         sizes = {
             "lb": n, "ub": n, "gap": 1, "input_sum": 1, "count": 1, "capacity": 1, "dt": 1,
-            "qd_prev": n, "qd": n, "x": n, "report": 3, "work": 3 * n * n + 2 * n,
+            "qd_prev": n, "qd": n, "x": n, "report": 4, "work": 3 * n * n + 2 * n,
             "l": step.rows, "u": step.rows, "before_l": step.rows, "before_u": step.rows, "last": n,
         }  # fmt: skip
         for field, count in sizes.items():
