@@ -37,8 +37,9 @@ class Parametrized:
     Its parameters are live: a write reaches every compiled problem at its next step.
     The public attributes a subclass lists in ``fixed_after_build`` are read when a
     problem is built (a frame's name, a limit baked into the rows): once one is, writing
-    them raises :class:`~qpik.InvalidInputError` saying how to change them, so that no
-    setting is silently ignored."""
+    them raises :class:`~qpik.InvalidInputError` saying how to change them, and so does
+    writing a public attribute the object does not have (a constructor's argument kept
+    under another name, a typo), so that no setting is silently ignored."""
 
     fixed_after_build: tuple[str, ...] = ()
     advancing = False  # whether advance() has work at the next step (kept current by an owner)
@@ -50,12 +51,21 @@ class Parametrized:
         self._bound = False
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in type(self).fixed_after_build and self.__dict__.get("_bound", False):
-            raise InvalidInputError(
-                f"{type(self).__name__}.{name} is read when a controller or MPC is built, and this "
-                f"{type(self).__name__} is in one: make a new one with the {name} you want and "
-                "build again (weights, gains, targets and other parameters are live)"
-            )
+        if self.__dict__.get("_bound", False):
+            kind = type(self).__name__
+            if name in type(self).fixed_after_build:
+                raise InvalidInputError(
+                    f"{kind}.{name} is read when a controller or MPC is built, and this {kind} is "
+                    f"in one: make a new one with the {name} you want and build again (weights, "
+                    "gains, targets and other parameters are live)"
+                )
+            if not name.startswith("_") and not hasattr(self, name):
+                # a constructor's argument that is no attribute (on_infeasible), or a typo:
+                # nothing would read it
+                raise InvalidInputError(
+                    f"{kind} has no attribute {name!r} to set: nothing in a built controller or "
+                    f"MPC would read it (a constructor argument is given when making a {kind})"
+                )
         super().__setattr__(name, value)
 
     def parameter(self, name: str, value: Any) -> np.ndarray:

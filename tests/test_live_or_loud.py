@@ -92,3 +92,18 @@ def test_a_live_velocity_limit_is_a_new_constraint() -> None:
     controller.remove_constraint(limits)
     controller.add_constraint(qc.JointVelocityLimits(0.1))
     assert np.abs(controller.step(ROBOT.q_neutral, 0.01)).max() == pytest.approx(0.1)
+
+
+def test_a_write_to_an_attribute_nothing_reads_is_refused_after_the_build() -> None:
+    """A constructor's argument kept under another name (``on_infeasible`` is stored as
+    ``relaxable``) or a misspelt weight: before the build it is the caller's business,
+    after it nothing would read it, so the write raises instead of being ignored."""
+    robot = qpik.robots.panda()
+    avoid = qc.CollisionAvoidance([], self_collision=True)
+    track = qt.FrameTask()
+    qpik.Controller(robot, [track], [qc.JointPositionLimits(), avoid])
+    for owner, name in ((avoid, "on_infeasible"), (track, "postion_weight"), (track, "Weight")):
+        with pytest.raises(qpik.InvalidInputError, match=f"no attribute '{name}'"):
+            setattr(owner, name, 1.0)
+    track.position_weight = 2.0  # a live setting still is
+    assert track.position_weight == 2.0
