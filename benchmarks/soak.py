@@ -28,6 +28,7 @@ velocity and acceleration limits, and the mean µs per step. All backends of one
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 import time
 from collections import Counter
@@ -45,6 +46,10 @@ from qpik.mpc.budget import TIME_MARGIN
 DT = 0.004
 ROBOTS = ("ur5e", "panda", "iiwa14", "puma560", "planar_2link", "planar_chain")
 BACKENDS = ("daqp", "proxsuite", "osqp", "qpsolvers:quadprog", "qpsolvers:clarabel")
+COLLISION_BACKENDS = ("daqp", "proxsuite")  # the collision soak's default: DAQP and one other
+# the collision soak's scenes: the ball still, drifting moved by set_pose alone (its twist
+# estimated), drifting with its twist given, and no obstacle (the robot's own pairs only)
+SCENES = ("static", "drifting", "with twist", "self only")
 HIERARCHIES = ("weighted", "2 levels", "3 levels")
 MODES = ("reachable", "at limits", "unreachable", "far", "held", "jumping")
 
@@ -232,7 +237,8 @@ def main() -> None:
         mpc_main(args.robots, args.steps if args.steps != 100_000 else 2000, args.jobs)
         return
     if args.collision:
-        collision_main(args.robots, args.steps if args.steps != 100_000 else 20_000, args.jobs)
+        backends = args.backends if args.backends != list(BACKENDS) else list(COLLISION_BACKENDS)
+        collision_main(args.robots, args.steps if args.steps != 100_000 else 20_000, args.jobs, backends)
         return
     print(f"Soak: {args.steps} steps per combination, dt = {DT * 1e3:g} ms\n")
     print(
@@ -465,13 +471,15 @@ def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
 
 # -- the collision soak ---------------------------------------------------------------------------
 #
-#     python benchmarks/soak.py --collision [--steps N] [--robots ...]
+#     python benchmarks/soak.py --collision [--steps N] [--robots ...] [--backends ...]
 #
 # Every robot × {without, with acceleration limits} × {a static ball, a ball drifting at up to
-# 0.2 m/s moved by set_pose alone (its twist estimated)} runs N steps (dt = 4 ms; default N
-# 20,000) of the hostile schedule above with CollisionAvoidance against a box and the ball
-# and self-collision (min_distance 10 mm; on_infeasible="relax" with acceleration limits,
-# where a fast arm can be past braking for several pairs at once; "raise" without). Per
+# 0.2 m/s moved by set_pose alone (its twist estimated), the same with its twist given, no
+# obstacle} × {weighted, posture at priority 1} × {daqp, proxsuite} runs N steps (dt = 4 ms;
+# default N 20,000) of the hostile schedule above with CollisionAvoidance against a box and the
+# ball (but for the last scene) and self-collision (min_distance 10 mm; on_infeasible="relax"
+# with acceleration limits, where a fast arm can be past braking for several pairs at once;
+# "raise" without). Per
 # combination: exceptions by type (raw: not a qpik error), exceptions followed by another
 # failing step, softened and relaxed steps, coal's least margin over each pair's own
 # minimum distance (mm; negative inside it), how much deeper than at the start any pair
@@ -486,7 +494,9 @@ class CollisionReport(Counts):
 
     robot: str
     accel: bool
-    drifting: bool
+    scene: str
+    hierarchy: str = "weighted"
+    backend: str = "daqp"
     softened: int = 0
     relaxed: int = 0
     closest: float = np.inf  # m: the referee's least margin over the pairs' own minimum
@@ -496,11 +506,18 @@ class CollisionReport(Counts):
 
 
 def collision_soak(
-    robot_name: str, accel: bool, drifting: bool, steps: int, seed: int = 0
+    robot_name: str,
+    accel: bool,
+    scene: str,
+    steps: int,
+    hierarchy: str = "weighted",
+    backend: str = "daqp",
+    seed: int = 0,
 ) -> CollisionReport:
-    """Run ``steps`` hostile steps of one collision combination."""
+    """Run ``steps`` hostile steps of one collision combination; ``scene`` is one of
+    :data:`SCENES`."""
     robot = make_robot(robot_name)
-    report = CollisionReport(robot_name, accel, drifting)
+    report = CollisionReport(robot_name, accel, scene, hierarchy, backend)
     tool = robot.fk(robot.q_neutral)[:3, 3]
     reach = max(float(np.linalg.norm(tool)), 0.2)
     box = qpik.collision.Obstacle(
@@ -511,9 +528,11 @@ def collision_soak(
         qpik.collision.Sphere(0.08), pose=qpik.spatial.translation(centre), name="ball"
     )
     relax = "relax" if accel else "raise"
-    avoid = qc.CollisionAvoidance([box, ball], self_collision=True, min_distance=0.01, on_infeasible=relax)
-    controller, tracking = build(robot, "weighted", accel)
+    obstacles = [] if scene == "self only" else [box, ball]
+    avoid = qc.CollisionAvoidance(obstacles, self_collision=True, min_distance=0.01, on_infeasible=relax)
+    controller, tracking = build(robot, hierarchy, accel)
     controller.add_constraint(avoid)
+    controller.solver = backend
     margins = referee_margins(robot, avoid)
     rng = np.random.default_rng(seed)
     q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
@@ -525,9 +544,12 @@ def collision_soak(
         if T is not None:
             for task in tracking:
                 task.set_target(T)
-        if drifting:  # at most 0.2 m/s, never outrunning the arm
-            drift = 0.15 * reach * np.array([np.sin(0.9 * k * DT), np.cos(1.3 * k * DT) - 1.0, 0.0])
-            ball.set_pose(qpik.spatial.translation(centre + drift))
+        if scene in ("drifting", "with twist"):  # at most 0.2 m/s, never outrunning the arm
+            t = k * DT
+            drift = 0.15 * reach * np.array([np.sin(0.9 * t), np.cos(1.3 * t) - 1.0, 0.0])
+            speed = 0.15 * reach * np.array([0.9 * np.cos(0.9 * t), -1.3 * np.sin(1.3 * t), 0.0])
+            twist = np.r_[speed, 0.0, 0.0, 0.0] if scene == "with twist" else None
+            ball.set_pose(qpik.spatial.translation(centre + drift), twist=twist)
         if k % 10 == 0:  # the arm and the ball at the same instant (the referee costs far more than a step)
             margin = margins(q)
             report.closest = min(report.closest, float(margin.min()))
@@ -558,28 +580,30 @@ def _collision_row(r: CollisionReport) -> str:
     mean = r.seconds / max(r.steps, 1) * 1e6
     accel = f"{max(r.acceleration, 0.0):.1e}" if r.accel else "—"
     return (
-        f"| {r.robot:<12} | {'yes' if r.accel else 'no':<5} | {'drifting' if r.drifting else 'static':<8} | "
+        f"| {r.robot:<12} | {'yes' if r.accel else 'no':<5} | {r.scene:<10} | {r.hierarchy:<8} | "
+        f"{r.backend:<9} | "
         f"{r.steps:>7} | {exceptions:<28} | {r.raw:>3} | {r.unrecovered:>11} | {r.softened:>8} | "
         f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.deeper * 1e3:>9.3f} | {r.silent * 1e3:>9.3f} | "
         f"{accel:>8} | {mean:>7.1f} |"
     )
 
 
-def collision_main(robots: list[str], steps: int, jobs: int) -> None:
+def collision_main(robots: list[str], steps: int, jobs: int, backends: list[str]) -> None:
     print(f"Collision soak: {steps} steps per combination, dt = {DT * 1e3:g} ms, min_distance 10 mm")
     print("margin: coal's least distance over each pair's own minimum, every 10th step (mm);")
     print("deeper: how much further in than it started any pair went (mm); silent: the most")
     print("in 10 steps none of which was softened or relaxed (mm); a excess: rad/s²\n")
     print(
-        "| robot        | accel | ball     |   steps | exceptions                   | raw | unrecovered "
-        "| softened | relaxed | margin mm | deeper mm | silent mm | a excess | µs/step |"
+        "| robot        | accel | scene      | levels   | backend   |   steps | exceptions                   "
+        "| raw | unrecovered | softened | relaxed | margin mm | deeper mm | silent mm | a excess | µs/step |"
     )
-    print("|" + "|".join("-" * w for w in (14, 7, 10, 9, 30, 5, 13, 10, 9, 11, 11, 11, 10, 9)) + "|")
-    combos = [
-        (name, accel, drifting) for name in robots for accel in (False, True) for drifting in (False, True)
-    ]
+    widths = (14, 7, 12, 10, 11, 9, 30, 5, 13, 10, 9, 11, 11, 11, 10, 9)
+    print("|" + "|".join("-" * w for w in widths) + "|")
+    combos = list(
+        itertools.product(robots, (False, True), SCENES, [steps], ("weighted", "2 levels"), backends)
+    )
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for report in pool.map(collision_soak, *zip(*combos, strict=True), [steps] * len(combos)):
+        for report in pool.map(collision_soak, *zip(*combos, strict=True)):
             print(_collision_row(report), flush=True)
 
 

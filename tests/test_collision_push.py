@@ -181,7 +181,7 @@ def test_the_soak_that_found_it(name: str) -> None:
     exception, no pair more than 0.5 mm deeper than it
     started (the UR5e's wrist pair link3–link6, caught at full speed, goes 0.2 mm, said),
     none deeper at all over ten steps that said nothing, the acceleration limits held."""
-    report = soak.collision_soak(name, True, True, 1900)
+    report = soak.collision_soak(name, True, "drifting", 1900)
     assert not report.exceptions
     assert report.deeper <= 5e-4, f"{report.deeper * 1e3:.3f} mm deeper"
     assert report.silent <= TOLERANCE
