@@ -241,13 +241,15 @@ def test_a_custom_constraint_that_works_in_a_controller_holds_on_every_stage() -
 
 @pytest.fixture(scope="module")
 def mpc_reports() -> list:
+    """The short soak without a time budget, so that it repeats on any machine (what the
+    budget's fallbacks do is counted, not timed, by the tests above)."""
     combos = [
         (name, method, collision)
         for name in ("ur5e", "panda", "planar_2link")
         for method in ("rti", "sqp")
         for collision in (False, True)
     ]
-    return [soak.mpc_soak(*combo, steps=150, seed=2) for combo in combos]
+    return [soak.mpc_soak(*combo, steps=150, seed=2, time_budget=None) for combo in combos]
 
 
 def test_short_mpc_soak_no_exception_and_no_limit_excess(mpc_reports: list) -> None:
