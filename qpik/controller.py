@@ -346,8 +346,8 @@ class Controller:
             self._evaluate(q, dt)
         self._native_last = False
         qd = self._python_step(resume)
-        # re-aimed only where it will run (freeze and minimiser re-aim a resized level themselves)
-        self._native_ready = native is not None and native.whole and native.aim()
+        # re-aimed only where it can run (freeze and minimiser re-aim a resized level themselves)
+        self._native_ready = native is not None and native.aim()
         return qd
 
     def _python_step(self, resume: int = 0) -> np.ndarray:

@@ -250,10 +250,13 @@ class NativeStep:
     def aim(self) -> bool:
         """Read the levels' QPs and DAQP workspaces as they are now (after a Python step);
         whether :meth:`run` may be called (a lower level without a workspace, once it has
-        freedom, leaves its step to Python)."""
+        freedom, leaves its step to Python). Another backend than DAQP at the top level:
+        nothing to read, and False."""
+        if not self.whole or _native_model(self._problem.levels[0].solver) is None:
+            return False
         for k in range(len(self._problem.levels)):
             self.aim_level(k)
-        return self.whole and self._models[0] is not None
+        return self._models[0] is not None
 
     def aim_level(self, k: int) -> None:
         """Read level ``k``'s QP and DAQP workspace as they are now."""
