@@ -457,6 +457,12 @@ free(ws);
 constraints), `SOLVER_ERROR`. On an error `qd` is left as it was and the last command
 the library remembers is unchanged.
 
+What the library does not do that `Controller.step` does: it does not estimate a moving
+obstacle's twist from its poses (set the obstacle's `twist` with its `pose`, or its rows
+see it standing still), and it does not soften collision rows that the joints cannot
+meet in one step (it returns `INFEASIBLE` where Python softens them). A library exported
+from a controller that has stepped starts from that controller's last command.
+
 Parameters (the flat layout of `owner.parameters[name]` in Python):
 
 | owner | parameter | values |
