@@ -18,6 +18,7 @@ cache (default ``$XDG_CACHE_HOME/qpik`` or ``~/.cache/qpik``); ``CC`` picks the 
 from __future__ import annotations
 
 import copy
+import ctypes
 import functools
 import hashlib
 import os
@@ -72,6 +73,18 @@ def shared_library(name: str, source: str, flags: Sequence[str] = ()) -> Path | 
             return found
         data = _compile(compiler_path, options, name, source)
         return None if data is None else cache.store(filename, data)
+
+
+def loaded_library(name: str, source: str, flags: Sequence[str] = ("-O3",)) -> ctypes.CDLL | None:
+    """:func:`shared_library` loaded with ctypes; None without a compiler, a build, or a
+    library the loader accepts."""
+    library = shared_library(name, source, flags)
+    if library is None:
+        return None
+    try:
+        return ctypes.CDLL(str(library))
+    except OSError:
+        return None
 
 
 def _compiler_for_a_build() -> str | None:

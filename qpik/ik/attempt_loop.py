@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import RIGID_TOL
-from qpik.compiled import compiler, generated_source, native_source, shared_library
+from qpik.compiled import compiler, generated_source, loaded_library, native_source
 
 
 class Workspace:
@@ -74,13 +74,10 @@ def native_loop(function: ca.Function, workspace: Workspace) -> ctypes._CFuncPtr
     }
     defines = "".join(f"#define {key} {value}\n" for key, value in sizes.items())
     source = generated_source(function) + defines + native_source("qpik.ik", "attempt_loop.c")
-    library = shared_library(f"{function.name()}_loop", source)
+    library = loaded_library(f"{function.name()}_loop", source, ())
     if library is None:
         return None
-    try:
-        attempt = ctypes.CDLL(str(library)).qpik_ik_attempt
-    except OSError:
-        return None
+    attempt = library.qpik_ik_attempt
     attempt.restype = ctypes.c_long
     attempt.argtypes = (ctypes.c_void_p,)
     return attempt

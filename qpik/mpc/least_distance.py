@@ -29,7 +29,7 @@ import functools
 
 import numpy as np
 
-from qpik.compiled import native_source, shared_library
+from qpik.compiled import loaded_library, native_source
 from qpik.exceptions import SolverError
 from qpik.mpc.condensed import CondensedQP
 from qpik.solvers.base import QP, QPSolver
@@ -39,12 +39,8 @@ _FAR = 1e30  # DAQP's infinity: y's own bounds, which do not exist
 
 @functools.cache
 def _library() -> ctypes.CDLL | None:
-    library = shared_library("qpik_ldp", native_source("qpik.mpc", "least_distance.c"), ("-O3",))
-    if library is None:
-        return None
-    try:
-        loaded = ctypes.CDLL(str(library))
-    except OSError:
+    loaded = loaded_library("qpik_ldp", native_source("qpik.mpc", "least_distance.c"))
+    if loaded is None:
         return None
     loaded.qpik_ldp_factor.restype = ctypes.c_int
     loaded.qpik_ldp_factor.argtypes = (ctypes.c_int,) + (ctypes.c_void_p,) * 3

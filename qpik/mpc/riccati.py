@@ -35,17 +35,13 @@ import functools
 
 import numpy as np
 
-from qpik.compiled import native_source, shared_library
+from qpik.compiled import loaded_library, native_source
 
 
 @functools.cache
 def _library() -> ctypes.CDLL | None:
-    library = shared_library("qpik_box_lq", native_source("qpik.mpc", "riccati.c"), ("-O3",))
-    if library is None:
-        return None
-    try:
-        loaded = ctypes.CDLL(str(library))
-    except OSError:
+    loaded = loaded_library("qpik_box_lq", native_source("qpik.mpc", "riccati.c"))
+    if loaded is None:
         return None
     loaded.qpik_box_lq.restype = ctypes.c_long
     integer, real, pointer = ctypes.c_int, ctypes.c_double, ctypes.c_void_p
