@@ -137,7 +137,7 @@ class Controller:
             raise InvalidInputError(f"on_infeasible must be 'raise' or 'relax', got {on_infeasible!r}")
         self.robot = robot
         self.on_infeasible = on_infeasible
-        self.regularization = positive(regularization, "regularization")
+        self._regularization = positive(regularization, "regularization")
         self._tasks = list(tasks)
         self._constraints = list(constraints)
         self._solver_name = solver
@@ -218,6 +218,17 @@ class Controller:
             level.solver = solver
         self._solver_name = name
         self._native_ready = False  # until a step has set up the new workspaces
+
+    @property
+    def regularization(self) -> float:
+        """ε, the weight of ε‖q̇‖² in every level's QP; writing another builds the problem
+        again (the last command is kept), so that it holds from the next step."""
+        return self._regularization
+
+    @regularization.setter
+    def regularization(self, value: float) -> None:
+        self._regularization = positive(value, "regularization")
+        self._rebuild()
 
     @property
     def last(self) -> StepInfo:

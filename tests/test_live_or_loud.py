@@ -107,3 +107,26 @@ def test_a_write_to_an_attribute_nothing_reads_is_refused_after_the_build() -> N
             setattr(owner, name, 1.0)
     track.position_weight = 2.0  # a live setting still is
     assert track.position_weight == 2.0
+
+
+def test_a_controllers_regularization_written_after_the_build_holds_from_the_next_step() -> None:
+    """It was read once, when the problem was built: a later write read back but changed
+    nothing. Now the next step equals that of a controller built with the new value."""
+    robot = qpik.robots.panda()
+
+    def controller(regularization: float) -> qpik.Controller:
+        track = qt.FrameTask()
+        target = robot.fk(robot.q_neutral)
+        target[:3, 3] += [0.3, 0.1, -0.1]
+        track.set_target(target)
+        return qpik.Controller(robot, [track], [qc.JointVelocityLimits()], regularization=regularization)
+
+    written, built = controller(1e-9), controller(1.0)
+    q = robot.q_neutral + 0.1
+    before = written.step(q, 0.01)
+    written.reset()
+    written.regularization = 1.0
+    np.testing.assert_allclose(written.step(q, 0.01), built.step(q, 0.01), atol=1e-12)
+    assert np.linalg.norm(before - written.step(q, 0.01)) > 1e-3  # the write did change the step
+    with pytest.raises(qpik.InvalidInputError, match="regularization"):
+        written.regularization = -1.0
