@@ -13,13 +13,22 @@ import numpy as np
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.exceptions import InvalidInputError
 
+_NUMBERS = frozenset("iufO")  # numpy dtype kinds that may hold real numbers (O: checked below)
+
 
 def float_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 array, raising if it is not numeric."""
+    """``value`` as a float64 array, raising if it is not real numbers: a string, a bool, a
+    complex number (whose imaginary part a cast would drop) or a masked array (whose mask
+    a cast would drop) is refused."""
+    if isinstance(value, np.ma.MaskedArray):
+        raise InvalidInputError(f"{name} is a masked array: fill it (np.ma.filled) before passing it")
     try:
-        return np.asarray(value, dtype=np.float64)
+        array = np.asarray(value)
+        if array.dtype.kind not in _NUMBERS:
+            raise TypeError(f"dtype {array.dtype}")
+        return np.asarray(array, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric, got {value!r}") from exc
+        raise InvalidInputError(f"{name} must be numeric (real numbers), got {value!r}") from exc
 
 
 def finite_array(value: Any, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -77,7 +86,9 @@ def joint_vector(value: Any, n: int, name: str = "q") -> np.ndarray:
 
 
 def finite_scalar(value: Any, name: str) -> float:
-    """A finite float."""
+    """A finite float (not a bool, and not a string that reads as one)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
     try:
         number = float(value)
     except (TypeError, ValueError) as exc:

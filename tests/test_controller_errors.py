@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -187,3 +189,24 @@ def test_limits_of_the_wrong_kind_or_length_are_named() -> None:
         [qc.JointVelocityLimits(np.linspace(0.1, 0.6, 6))],
     )
     np.testing.assert_allclose(controller.step(robot.q_neutral, 0.01), np.linspace(0.1, 0.6, 6))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda q: q + 0j,  # a cast would drop the imaginary part
+        lambda q: np.ones(q.size, bool),
+        lambda q: [str(x) for x in q],
+        lambda q: np.ma.masked_array(q, mask=np.eye(1, q.size, dtype=bool)[0]),  # a cast drops the mask
+    ],
+)
+def test_a_q_that_is_not_real_numbers_is_a_named_error(bad: Any) -> None:
+    robot = qpik.robots.ur5e()
+    track = qpik.tasks.FrameTask()
+    track.set_target(robot.fk(robot.q_neutral))
+    controller = qpik.Controller(robot, [track])
+    with pytest.raises(qpik.InvalidInputError, match="q "):
+        controller.step(bad(robot.q_neutral), 0.01)
+    for dt in ("0.01", True):
+        with pytest.raises(qpik.InvalidInputError, match="dt must be a number"):
+            controller.step(robot.q_neutral, dt)
