@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from qpik.compiled import CompiledFunction, dense_function
-from qpik.exceptions import InvalidInputError
+from qpik.exceptions import ConcurrentUseError, InvalidInputError
 
 _NUMBERS = frozenset("iufO")  # numpy dtype kinds that may hold real numbers (O: checked below)
 
@@ -186,3 +186,19 @@ def rigid_transforms(values: Any, name: str, count: int, tol: float = RIGID_TOL)
 def _transforms_checker(count: int) -> CompiledFunction:
     """:func:`_transform_checker`'s function evaluated on ``count`` transforms per call."""
     return CompiledFunction(_transform_checker().function, repeat=count)
+
+
+def take_turn(token: list[bool], what: str) -> None:
+    """Take an object's one step token (``token.pop()`` is atomic, so two steps never
+    overlap; the caller gives it back with ``token.append(True)`` when its step ends), or
+    raise :class:`~qpik.ConcurrentUseError` at once when another thread holds it. ``what``
+    names the object ("a controller", "an MPC")."""
+    try:
+        token.pop()
+    except IndexError:
+        kind = what.split()[-1]
+        raise ConcurrentUseError(
+            f"{kind}.step was called while another thread's step on this {kind} was running; "
+            f"{what} steps for one thread at a time: give each thread its own, or hold a lock "
+            "around step"
+        ) from None

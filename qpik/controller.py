@@ -38,11 +38,11 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from qpik._checks import joint_vector, positive, vector_fast
+from qpik._checks import joint_vector, positive, take_turn, vector_fast
 from qpik.active_rows import row_range
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
-from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
+from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
 from qpik.native_step import BOUND_TOL2, DONE, RANK, SAME_COMMAND, NativeStep
 from qpik.problem import Level, Problem
 from qpik.robot import Robot
@@ -322,19 +322,11 @@ class Controller:
             SolverError: the backend failed.
             ConcurrentUseError: another thread's step on this controller is running.
         """
-        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
-        try:
-            idle.pop()
-        except IndexError:
-            raise ConcurrentUseError(
-                "Controller.step was called while another thread's step on this controller was "
-                "running; a controller steps for one thread at a time: give each thread its own, "
-                "or hold a lock around step"
-            ) from None
+        take_turn(self._idle, "a Controller")
         try:
             return self._step(q, dt)
         finally:
-            idle.append(True)
+            self._idle.append(True)
 
     def _step(self, q: Any, dt: float) -> np.ndarray:
         """The step in one native call (:mod:`qpik.native_step`) when it is ready and handles

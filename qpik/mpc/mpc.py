@@ -78,9 +78,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from qpik._checks import integer, joint_vector, positive, vector_fast
+from qpik._checks import integer, joint_vector, positive, take_turn, vector_fast
 from qpik.constraints.base import Constraint
-from qpik.exceptions import ConcurrentUseError, InfeasibleError, InvalidInputError, SolverError
+from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
 from qpik.mpc.budget import TimeBudget
 from qpik.mpc.condensed import CondensedQP
 from qpik.mpc.fallback import FALLBACKS, PerStepQP
@@ -360,18 +360,11 @@ class MPC:
             SolverError: the backend failed.
             ConcurrentUseError: another thread's step on this MPC is running.
         """
-        idle = self._idle  # one token: taking it is atomic, so two steps never overlap
-        try:
-            idle.pop()
-        except IndexError:
-            raise ConcurrentUseError(
-                "MPC.step was called while another thread's step on this MPC was running; an MPC "
-                "steps for one thread at a time: give each thread its own, or hold a lock around step"
-            ) from None
+        take_turn(self._idle, "an MPC")
         try:
             return self._step(q)
         finally:
-            idle.append(True)
+            self._idle.append(True)
 
     def _step(self, q: Any) -> np.ndarray:
         q = vector_fast(q, self._shape, "q")
