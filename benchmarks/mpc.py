@@ -203,38 +203,54 @@ class Hostile:
     error: float
 
 
-def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hostile:
+def jumping(**options: object) -> tuple[qpik.MPC, Callable[[int, np.ndarray], np.ndarray]]:
     """Issue 20's run 1 on the Panda (N = 20, dt = 10 ms, position, velocity and acceleration
-    limits): a new target every 100 steps, half the pose of a random in-limit q, half the
+    limits): the MPC (``options`` go to it) and ``aim(k, q)``, which sets step k's target and
+    returns it: a new one every 100 steps, half the pose of a random in-limit q, half the
     current pose moved by normal(0, 1.5 m) per axis (seed 11), every other one previewed
-    from the current pose to the goal; ``options`` go to the MPC."""
+    from the current pose to the goal."""
     robot = qpik.robots.panda()
     track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
     limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
-    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, solver=solver, **options)  # type: ignore[arg-type]
-    budget = math.inf if mpc.time_budget is None else mpc.time_budget + TIME_MARGIN
+    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, **options)  # type: ignore[arg-type]
     rng = np.random.default_rng(11)
+    target = robot.fk(robot.q_neutral)
+
+    def aim(k: int, q: np.ndarray) -> np.ndarray:
+        nonlocal target
+        if k % 100:
+            return target
+        if rng.random() < 0.5:
+            target = robot.fk(rng.uniform(robot.q_min, robot.q_max))
+        else:
+            target = robot.fk(q)
+            target[:3, 3] += rng.normal(0, 1.5, 3)
+        track.set_target(target)
+        if k // 100 % 2:
+            start, poses = robot.fk(q), []
+            for i in range(1, 21):
+                pose = target.copy()
+                pose[:3, 3] = start[:3, 3] + (target[:3, 3] - start[:3, 3]) * i / 20
+                poses.append(pose)
+            mpc.set_reference(track, poses)
+        else:
+            mpc.clear_reference(track)
+        return target
+
+    return mpc, aim
+
+
+def hostile(steps: int = 1000, solver: str = "daqp", **options: object) -> Hostile:
+    """:func:`jumping`'s run with ``solver``, timed: ``options`` go to the MPC."""
+    mpc, aim = jumping(solver=solver, **options)
+    robot = mpc.robot
+    budget = math.inf if mpc.time_budget is None else mpc.time_budget + TIME_MARGIN
     q, previous, times, cpu, worst = robot.q_neutral.copy(), np.zeros(robot.n), [], [], -np.inf
     fallbacks = late = iterations = 0
     error = 0.0
     for k in range(steps):
-        if k % 100 == 0:
-            if rng.random() < 0.5:
-                T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
-            else:
-                T = robot.fk(q)
-                T[:3, 3] += rng.normal(0, 1.5, 3)
-            track.set_target(T)
-            if k // 100 % 2:
-                start, poses = robot.fk(q), []
-                for i in range(1, 21):
-                    pose = T.copy()
-                    pose[:3, 3] = start[:3, 3] + (T[:3, 3] - start[:3, 3]) * i / 20
-                    poses.append(pose)
-                mpc.set_reference(track, poses)
-            else:
-                mpc.clear_reference(track)
+        T = aim(k, q)
         begin, begin_cpu = time.perf_counter(), time.thread_time()
         qd = mpc.step(q)
         took = time.perf_counter() - begin

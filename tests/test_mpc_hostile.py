@@ -26,6 +26,11 @@ assert _SPEC is not None and _SPEC.loader is not None
 soak = importlib.util.module_from_spec(_SPEC)
 sys.modules["qpik_soak_mpc"] = soak
 _SPEC.loader.exec_module(soak)
+_BENCH = importlib.util.spec_from_file_location("qpik_bench_mpc", _PATH.with_name("mpc.py"))
+assert _BENCH is not None and _BENCH.loader is not None
+bench = importlib.util.module_from_spec(_BENCH)
+sys.modules["qpik_bench_mpc"] = bench
+_BENCH.loader.exec_module(bench)
 
 
 def _excess(mpc: qpik.MPC, q: np.ndarray, previous: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -41,33 +46,13 @@ def _excess(mpc: qpik.MPC, q: np.ndarray, previous: np.ndarray, v: np.ndarray, a
 def _panda_jumping(
     steps: int, **options: object
 ) -> Iterator[tuple[qpik.MPC, np.ndarray, np.ndarray, np.ndarray]]:
-    """Reproduction 1's run, step by step: (mpc, q, previous command, command). A new target
-    every 100 steps (half a random in-limit pose, half the current pose moved by
-    normal(0, 1.5 m)), every other one previewed to the goal; ``options`` go to the MPC."""
-    robot = qpik.robots.panda()
-    track = qpik.tasks.FrameTask("tool", position_weight=1, orientation_weight=0.5)
-    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
-    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits()]
-    mpc = qpik.MPC(robot, [track, posture], limits, horizon=20, dt=DT, **options)  # type: ignore[arg-type]
-    rng = np.random.default_rng(11)
+    """Reproduction 1's run (``benchmarks/mpc.py``'s ``jumping``), step by step: (mpc, q,
+    previous command, command); ``options`` go to the MPC."""
+    mpc, aim = bench.jumping(**options)
+    robot = mpc.robot
     q, previous = robot.q_neutral.copy(), np.zeros(robot.n)
     for k in range(steps):
-        if k % 100 == 0:
-            if rng.random() < 0.5:
-                T = robot.fk(rng.uniform(robot.q_min, robot.q_max))
-            else:
-                T = robot.fk(q)
-                T[:3, 3] += rng.normal(0, 1.5, 3)
-            track.set_target(T)
-            if k // 100 % 2:
-                start, poses = robot.fk(q), []
-                for i in range(1, 21):
-                    pose = T.copy()
-                    pose[:3, 3] = start[:3, 3] + (T[:3, 3] - start[:3, 3]) * i / 20
-                    poses.append(pose)
-                mpc.set_reference(track, poses)
-            else:
-                mpc.clear_reference(track)
+        aim(k, q)
         qd = mpc.step(q)
         yield mpc, q, previous, qd
         previous, q = qd, robot.integrate(q, qd, DT)
