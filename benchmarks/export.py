@@ -26,8 +26,7 @@ import numpy as np
 
 import qpik
 from qpik import constraints as qc
-from qpik import spatial
-from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from qpik.demos import obstacle as demo
 from qpik.standalone import build, owner_names
 
 DT = 0.01
@@ -50,19 +49,10 @@ def circle_scene(robot: qpik.Robot, hierarchy: bool) -> Scene:
 
 
 def obstacle_scene() -> Scene:
-    robot = qpik.robots.panda()
-    box = qpik.collision.Obstacle(
-        qpik.collision.Box(BOX_SIZE), pose=spatial.translation(np.array(BOX_CENTRE))
-    )
-    avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
-    hand = qpik.tasks.FrameTask(orientation_weight=0.1)
-    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
-    controller = qpik.Controller(
-        robot, [hand, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits(), avoid]
-    )
-    down = robot.fk(robot.q_neutral)[:3, :3]
-    poses = [spatial.transform(down, np.array(target)).reshape(-1) for target in TARGETS]
-    return controller, hand, np.repeat(np.array(poses), 300, axis=0)  # 3 s at each
+    """The obstacle demo's controller (qpik.demos.obstacle) and its targets, 3 s at each."""
+    scene = demo.obstacle_scene()
+    poses = [scene.target(index).reshape(-1) for index in range(len(demo.TARGETS))]
+    return scene.controller, scene.hand, np.repeat(np.array(poses), 300, axis=0)
 
 
 def time_exported(scene: Scene, steps: int, folder: Path) -> tuple[float, float, float]:

@@ -16,7 +16,7 @@ import qpik
 from qpik import constraints as qc
 from qpik import spatial
 from qpik.demos.circle import circle
-from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from qpik.demos.obstacle import TARGETS, obstacle_scene
 from qpik.standalone import build, owner_names
 from tests.conftest import requires_compiler
 from tests.exported import Exported
@@ -45,23 +45,14 @@ def _circle(robot: qpik.Robot) -> Scene:
 
 
 def _obstacle() -> Scene:
-    robot = qpik.robots.panda()
-    down = robot.fk(robot.q_neutral)[:3, :3]
-
     def build() -> tuple[qpik.Controller, Callable[[int], list]]:
-        pose = spatial.translation(np.array(BOX_CENTRE))
-        box = qpik.collision.Obstacle(qpik.collision.Box(BOX_SIZE), pose=pose, name="box")
-        avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
-        hand = qpik.tasks.FrameTask(orientation_weight=0.1)
-        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
-        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), avoid]
-        controller = qpik.Controller(robot, [hand, posture], limits)
+        scene = obstacle_scene()
 
         def aim(k: int) -> list:
-            hand.set_target(spatial.transform(down, np.array(TARGETS[k // 500 % len(TARGETS)])))
-            return [hand]
+            scene.hand.set_target(scene.target(k // 500 % len(TARGETS)))
+            return [scene.hand]
 
-        return controller, aim
+        return scene.controller, aim
 
     return build
 

@@ -13,7 +13,7 @@ import qpik
 from qpik import constraints as qc
 from qpik import spatial
 from qpik.demos.circle import circle
-from qpik.demos.obstacle import BOX_CENTRE, BOX_SIZE, TARGETS
+from qpik.demos.obstacle import TARGETS, obstacle_scene
 from tests.conftest import requires_compiler
 
 pytestmark = requires_compiler
@@ -72,23 +72,14 @@ def test_the_circle_demo_steps_natively_as_in_python(name: str, monkeypatch: pyt
 
 def test_the_obstacle_demo_steps_natively_as_in_python(monkeypatch: pytest.MonkeyPatch) -> None:
     robot = qpik.robots.panda()
-    down = robot.fk(robot.q_neutral)[:3, :3]
 
     def build() -> tuple[qpik.Controller, Callable[[int], None]]:
-        box = qpik.collision.Obstacle(
-            qpik.collision.Box(BOX_SIZE), pose=spatial.translation(np.array(BOX_CENTRE))
-        )
-        avoid = qc.CollisionAvoidance([box], self_collision=True, min_distance=0.01)
-        hand = qpik.tasks.FrameTask(orientation_weight=0.1)
-        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
-        controller = qpik.Controller(
-            robot, [hand, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits(), avoid]
-        )
+        scene = obstacle_scene()
 
         def aim(k: int) -> None:
-            hand.set_target(spatial.transform(down, np.array(TARGETS[k // 250 % len(TARGETS)])))
+            scene.hand.set_target(scene.target(k // 250 % len(TARGETS)))
 
-        return controller, aim
+        return scene.controller, aim
 
     native, python = _twins(build, monkeypatch)
     steps = 250 * len(TARGETS)

@@ -35,6 +35,33 @@ BOX_SIZE = (0.12, 0.6, 0.2)  # a low wall in front of the arm
 TARGETS = ((0.75, 0.0, 0.3), (0.75, 0.25, 0.3), (0.35, 0.4, 0.2), (0.75, -0.25, 0.25))  # m, 3 s each
 
 
+@dataclass(frozen=True)
+class ObstacleScene:
+    """The scene's parts, as :func:`obstacle_scene` builds them."""
+
+    robot: Robot
+    controller: Controller
+    hand: FrameTask  # its target: the hand pointing down at a point of TARGETS
+    box: Obstacle
+    avoid: CollisionAvoidance
+    down: np.ndarray  # 3×3: the hand's orientation at the targets (as at q_neutral)
+
+    def target(self, index: int) -> np.ndarray:
+        """The pose of ``TARGETS[index]``, 4×4."""
+        return spatial.transform(self.down, np.array(TARGETS[index]))
+
+
+def obstacle_scene(min_distance: float = 0.01) -> ObstacleScene:
+    """The Panda, the box, and the controller that reaches past it (module docstring)."""
+    robot = panda()
+    box = Obstacle(Box(BOX_SIZE), pose=spatial.translation(np.array(BOX_CENTRE)), name="box")
+    avoid = CollisionAvoidance([box], self_collision=True, min_distance=min_distance)
+    hand = FrameTask(orientation_weight=0.1)
+    posture = PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
+    controller = Controller(robot, [hand, posture], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    return ObstacleScene(robot, controller, hand, box, avoid, robot.fk(robot.q_neutral)[:3, :3])
+
+
 @dataclass
 class ObstacleRun:
     """Time series of one run (one row per step)."""
@@ -52,19 +79,14 @@ class ObstacleRun:
 
 def run_obstacle(steps_per_target: int = 300, dt: float = 0.01, min_distance: float = 0.01) -> ObstacleRun:
     """Run the scene: each target of :data:`TARGETS` for ``steps_per_target`` steps."""
-    robot = panda()
-    box = Obstacle(Box(BOX_SIZE), pose=spatial.translation(np.array(BOX_CENTRE)), name="box")
-    avoid = CollisionAvoidance([box], self_collision=True, min_distance=min_distance)
-    hand = FrameTask(orientation_weight=0.1)
-    posture = PostureTask(robot.q_neutral, weight=1.0, gain=2.0, priority=1)
-    controller = Controller(robot, [hand, posture], [JointPositionLimits(), JointVelocityLimits(), avoid])
+    scene = obstacle_scene(min_distance)
+    robot, controller, box = scene.robot, scene.controller, scene.box
     on_box = PairDistances(robot, [box], self_collision=False)
     on_self = PairDistances(robot, (), self_collision=True, min_distance=min_distance)
-    down = robot.fk(robot.q_neutral)[:3, :3]
     q = robot.q_neutral.copy()
     rows: list[tuple[float, float, float, float]] = []
-    for target in TARGETS:
-        hand.set_target(spatial.transform(down, np.array(target)))
+    for index, target in enumerate(TARGETS):
+        scene.hand.set_target(scene.target(index))
         for _ in range(steps_per_target):
             start = time.perf_counter()
             qd = controller.step(q, dt)
@@ -82,7 +104,7 @@ def run_obstacle(steps_per_target: int = 300, dt: float = 0.01, min_distance: fl
         data[:, 1],
         data[:, 2],
         data[:, 3],
-        len(avoid.pairs(robot)),
+        len(scene.avoid.pairs(robot)),
         np.array(reachable),
     )
 
