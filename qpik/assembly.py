@@ -11,14 +11,16 @@ are their :math:`A^T W A` and :math:`A^T W r`) and :meth:`SymbolicInputs.rows` t
 constraints' bounds and rows, checked; :func:`combined_bounds` intersects the bounds
 (:math:`lb = \max_c lb_c`, :math:`ub = \min_c ub_c`, an interval emptied by less than
 1e-10 by rounding taken as the point :math:`lb_j`) and :func:`general_rows` stacks the
-rows :math:`l \le C\dot q \le u`.
+rows :math:`l \le C\dot q \le u`. :func:`row_blocks` says where each constraint's rows sit
+among them and :func:`row_labels` names them, for both; :class:`StepHooks` runs the
+per-step state of tasks and constraints before each solve, for both.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
@@ -121,6 +123,74 @@ def advancers(items: Sequence[Parametrized]) -> list[Parametrized]:
     (:meth:`~qpik.parameters.Parametrized.advance`: an obstacle's estimated twist)."""
     found = {id(o): o for item in items for o in (item, *item.parts())}
     return [o for o in found.values() if type(o).advance is not Parametrized.advance]
+
+
+@dataclass(frozen=True)
+class RowBlock:
+    """Where one constraint's rows of one kind sit among the general rows: ``symbolic``
+    (written by the compiled function), ``staged`` (by the constraint's own compiled
+    stage) or ``numeric`` (in numpy, after the staged ones); ``rows`` is the block's slice
+    of the general rows :func:`general_rows` stacks with placeholders."""
+
+    constraint: Constraint
+    source: ConstraintRows
+    kind: Literal["symbolic", "staged", "numeric"]
+    rows: slice
+
+
+def row_blocks(built: Built) -> list[RowBlock]:
+    """Every constraint's blocks of general rows, in the order :func:`general_rows` stacks
+    them (a constraint's staged rows before its numeric ones)."""
+    blocks, start = [], 0
+    for constraint, rows in built:
+        if rows.placeholders:
+            parts = [("staged", rows.stage), ("numeric", rows.numeric)]
+            for kind, part in parts:
+                if part is not None:
+                    blocks.append(RowBlock(constraint, rows, kind, slice(start, start + part.count)))  # type: ignore[arg-type]
+                    start += part.count
+        elif rows.count:
+            blocks.append(RowBlock(constraint, rows, "symbolic", slice(start, start + rows.count)))
+            start += rows.count
+    return blocks
+
+
+def row_labels(built: Built) -> tuple[list[str], np.ndarray]:
+    """A name for every general row (its constraint's, with the row's own label where it
+    gives one) and the mask of the rows of relaxable constraints, in general-row order."""
+    labels: list[str] = []
+    relaxable: list[bool] = []
+    for constraint, rows in built:
+        count = rows.count
+        if not count:
+            continue
+        named = rows.labels if rows.labels is not None else [""] * count
+        if len(named) != count:
+            raise InvalidInputError(f"{constraint!r} gave {len(named)} labels for {count} rows")
+        labels += [f"{constraint!r}" + (f": {name}" if name else "") for name in named]
+        relaxable += [constraint.relaxable] * count
+    return labels, np.array(relaxable, dtype=bool)
+
+
+class StepHooks:
+    """The per-step state of tasks and constraints, run before each solve by a controller
+    and an MPC alike: every owner of ``items`` with state to carry (:func:`advancers`)
+    advanced by the step's dt while it is ``advancing``, then every constraint with
+    numeric data (``has_update``) updated at ``q``. ``updating`` is true when
+    :meth:`run` has a constraint to update (which reads a checked ``q``)."""
+
+    def __init__(self, items: Sequence[Parametrized], constraints: Sequence[Constraint]) -> None:
+        self.advancers = advancers(items)
+        self.constraints = [c for c in constraints if c.has_update]
+        self.updating = bool(self.constraints)
+
+    def run(self, q: np.ndarray, dt: float) -> None:
+        """Advance, then update at ``q`` (an array of the robot's n joint positions)."""
+        for owner in self.advancers:
+            if owner.advancing:
+                owner.advance(dt)
+        for constraint in self.constraints:
+            constraint.update(q)
 
 
 def _tightest(limits: Iterable[dict[str, np.ndarray]]) -> dict[str, tuple[float, ...]]:

@@ -395,13 +395,10 @@ class Controller:
             self._unready = [t for t in self._unready if not t.ready]
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
-        for owner in problem.advancers:
-            if owner.advancing:
-                owner.advance(dt)
-        if problem.constraints_to_update:
+        hooks = problem.hooks
+        if hooks.updating:
             joint_vector(q, self.robot.n)  # numeric constraints get a checked q
-            for constraint in problem.constraints_to_update:
-                constraint.update(q)
+        hooks.run(q, dt)
         problem.q[...] = q
         return q
 

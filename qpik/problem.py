@@ -67,16 +67,18 @@ from qpik.active_rows import SPARSE, ActiveRows
 from qpik.assembly import (
     Bounds,
     Built,
+    RowBlock,
+    StepHooks,
     SymbolicInputs,
-    advancers,
     check_items,
     combined_bounds,
     general_rows,
+    row_blocks,
+    row_labels,
 )
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint, NumericRows
 from qpik.context import Expr
-from qpik.exceptions import InvalidInputError
 from qpik.robot import Robot
 from qpik.solvers.base import QP, QPSolver
 from qpik.tasks.base import Task, TaskObjective
@@ -140,7 +142,7 @@ class Problem:
         self.row_owners = [c for c, rows in built if rows.count]
         general = general_rows(built, robot.n)
         self.rows = general[0].shape[0]
-        self.row_labels, self.relaxable = _row_labels(built)
+        self.row_labels, self.relaxable = row_labels(built)
         self.error_tasks = [t for t in self.tasks if objectives[id(t)].error is not None]
         self.error_part_names = [(t, name) for t in self.error_tasks for name in t.error_parts()]
         for item in (*self.tasks, *self.constraints):  # built: their fixed settings are read now
@@ -159,7 +161,11 @@ class Problem:
         # row's l is hard throughout), for the controller's softening; the stages write it
         self.floor = np.full(self.rows, np.nan)
         self.stages = self._bind_stages(built)
-        self.numeric = _numeric_blocks(built)
+        self.numeric: list[tuple[NumericRows, slice]] = [
+            (b.source.numeric, b.rows)
+            for b in row_blocks(built)
+            if b.kind == "numeric" and b.source.numeric is not None
+        ]
         self.numeric_contact = np.zeros(1)  # 1.0 while the numpy rows read qd_prev (pairs in contact)
         # each stage's count of pairs in contact, and the numpy rows' flag: while one is
         # nonzero, those rows read qd_prev, so a new command has them evaluated again
@@ -181,8 +187,7 @@ class Problem:
         # the staged and numeric rows, the active rows packed)
         after_call = self.stages or self.numeric or self.active
         self.trigger = self._trigger_all if after_call else self.function.trigger
-        self.constraints_to_update = [c for c in self.constraints if c.has_update]
-        self.advancers = advancers((*self.tasks, *self.constraints))
+        self.hooks = StepHooks((*self.tasks, *self.constraints), self.constraints)
 
     def _compile(
         self,
@@ -196,10 +201,11 @@ class Problem:
         """The problem's one compiled function, its parameter inputs bound to the owners'
         arrays."""
         outputs = self._outputs(objectives, bounds, general, regularization, inputs.parameters)
-        for k, (_, rows) in enumerate(built):  # what split stages read from this function
-            if rows.stage is not None and rows.stage.split is not None:
-                owned = [inputs.symbol(o) for o in rows.stage.owners]
-                outputs[f"prelude{k}"] = rows.stage.split[0].call([inputs.q, *owned])[0]
+        for block in row_blocks(built):  # what split stages read from this function
+            staged = block.source.stage
+            if block.kind == "staged" and staged is not None and staged.split is not None:
+                owned = [inputs.symbol(o) for o in staged.owners]
+                outputs[_prelude(block)] = staged.split[0].call([inputs.q, *owned])[0]
         arguments = [inputs.q, inputs.dt, inputs.qd_prev, *inputs.parameters]
         function = dense_function(f"qp_{self.robot.name}", arguments, outputs)
         arrays = [o.bind() for o in inputs.owners]
@@ -209,28 +215,27 @@ class Problem:
         """Compile each constraint's staged rows, writing over its block of C, l and u (and
         of ``floor``)."""
         out = self.function.outputs
-        stages, start = [], 0
-        for k, (_, rows) in enumerate(built):
-            staged = rows.stage
-            if staged is not None:
-                block = slice(start, start + staged.count)
-                arrays: list[np.ndarray | None] = [o.bind() for o in staged.owners]
-                bound = {"C": out["C"][block], "l": out["l"][block], "u": out["u"][block]}
-                bound["floor"] = self.floor[block]
-                function = staged.function
-                targets = [bound.get(function.name_out(i)) for i in range(function.n_out())]
-                if staged.split is not None:
-                    function = staged.split[1]
-                    arrays.append(out[f"prelude{k}"].reshape(-1))
-                stage = CompiledFunction(
-                    function,
-                    jit=self.robot.jit,
-                    inputs=[self.q, self.dt, self.qd_prev, *arrays],
-                    outputs=targets,
-                    native=staged.native,
-                )
-                stages.append(stage)
-            start += rows.count
+        stages = []
+        for block in row_blocks(built):
+            staged = block.source.stage
+            if block.kind != "staged" or staged is None:
+                continue
+            rows = block.rows
+            arrays: list[np.ndarray | None] = [o.bind() for o in staged.owners]
+            bound = {"C": out["C"][rows], "l": out["l"][rows], "u": out["u"][rows], "floor": self.floor[rows]}
+            function = staged.function
+            targets = [bound.get(function.name_out(i)) for i in range(function.n_out())]
+            if staged.split is not None:
+                function = staged.split[1]
+                arrays.append(out[_prelude(block)].reshape(-1))
+            stage = CompiledFunction(
+                function,
+                jit=self.robot.jit,
+                inputs=[self.q, self.dt, self.qd_prev, *arrays],
+                outputs=targets,
+                native=staged.native,
+            )
+            stages.append(stage)
         return stages
 
     def select_rows(self) -> None:
@@ -377,21 +382,9 @@ class Problem:
         return self.function.mode
 
 
-def _row_labels(built: Built) -> tuple[list[str], np.ndarray]:
-    """A name for every general row (the constraint's, or its own label) and the mask of
-    the rows of relaxable constraints."""
-    labels: list[str] = []
-    relaxable: list[bool] = []
-    for constraint, rows in built:
-        count = rows.count
-        if not count:
-            continue
-        named = rows.labels if rows.labels is not None else [""] * count
-        if len(named) != count:
-            raise InvalidInputError(f"{constraint!r} gave {len(named)} labels for {count} rows")
-        labels += [f"{constraint!r}" + (f": {name}" if name else "") for name in named]
-        relaxable += [constraint.relaxable] * count
-    return labels, np.array(relaxable, dtype=bool)
+def _prelude(block: RowBlock) -> str:
+    """The name of the output a split stage's second half reads (its first half's result)."""
+    return f"prelude{block.rows.start}"
 
 
 def _active_rows(out: dict[str, np.ndarray], count: int, n: int, built: Built) -> ActiveRows | None:
@@ -404,18 +397,6 @@ def _active_rows(out: dict[str, np.ndarray], count: int, n: int, built: Built) -
     limited = np.concatenate([np.full(rows.count, rows.limit is not None) for _, rows in built])
     limits = [rows.limit for _, rows in built if rows.limit is not None]
     return ActiveRows(out["C"], out["l"][:, 0], out["u"][:, 0], limited, sum(limits) if limits else None)
-
-
-def _numeric_blocks(built: Built) -> list[tuple[NumericRows, slice]]:
-    """Each constraint's numpy rows and their block of the general rows (after its staged
-    rows)."""
-    blocks, start = [], 0
-    for _, rows in built:
-        if rows.numeric is not None:
-            at = start + (0 if rows.stage is None else rows.stage.count)
-            blocks.append((rows.numeric, slice(at, at + rows.numeric.count)))
-        start += rows.count
-    return blocks
 
 
 def _level_terms(

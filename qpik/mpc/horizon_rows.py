@@ -39,9 +39,7 @@ class HorizonRows:
         self.first = terms.row_count + terms.numeric_C.shape[0]
         self.capacity = self.first + (N - 1) * per_stage
         self._floor = np.full(self.capacity, np.nan)
-        self._relaxable = np.zeros(self.first, dtype=bool)
-        self._relaxable[: terms.row_count] = terms.relaxable
-        self._labels = [*terms.labels, *(["a numeric row"] * terms.numeric_C.shape[0])]
+        self._relaxable, self._labels = terms.relaxable, terms.labels
         self._used = np.zeros(self.capacity, dtype=bool)  # the rows written by the last write
         self._start = 0
         self._C = np.zeros((self.capacity, N * self.n))  # the last write's rows (a view of C)

@@ -48,11 +48,22 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from qpik.assembly import SymbolicInputs, advancers, column, combined_bounds, general_rows
+from qpik.assembly import (
+    Built,
+    StepHooks,
+    SymbolicInputs,
+    column,
+    combined_bounds,
+    general_rows,
+    row_blocks,
+    row_labels,
+)
 from qpik.compiled import CompiledFunction, dense_function
-from qpik.constraints.base import Constraint, ConstraintRows, NumericRows
+from qpik.constraints.base import Constraint, NumericRows, StagedRows
 from qpik.parameters import Parametrized
 from qpik.robot import Robot
+
+_ORDER = ("symbolic", "staged", "numeric")  # the kinds of rows in a stage, in order
 
 
 @dataclass
@@ -102,42 +113,43 @@ class StageTerms:
         self._bounds_function(built, arguments, n)
         self._pieces_function(found.pieces, arguments, q, previous, N, robot)
         self._rows_function(built, arguments, N, robot)
-        self._staged = _staged(built, N, dt, robot)
+        self.hooks = StepHooks(self.constraints, self.constraints)
+        self._blocks(built, robot)
+
+    def _blocks(self, built: Built, robot: Robot) -> None:
+        """The staged rows mapped over the stages, the first stage's numeric rows, and every
+        row's name and relaxable flag in this stage's order (symbolic, staged, numeric)."""
+        n, N, dt = self.n, self.N, self.dt
+        blocks = row_blocks(built)
+        self._staged = [
+            _Staged(b.source.stage, N, dt, robot)
+            for b in blocks
+            if b.kind == "staged" and b.source.stage is not None
+        ]
         self.numeric: list[tuple[NumericRows, int]] = []
         start = 0
-        for _, rows in built:
-            if rows.numeric is not None:
-                self.numeric.append((rows.numeric, start))
-                start += rows.numeric.count
+        for b in blocks:
+            if b.kind == "numeric" and b.source.numeric is not None:
+                self.numeric.append((b.source.numeric, start))
+                start += b.source.numeric.count
         self.numeric_C, self.numeric_l, self.numeric_u = (
             np.zeros((start, n)),
             np.zeros(start),
             np.zeros(start),
         )
-        self.advancers = advancers(self.constraints)
-        self.updating = [c for c in self.constraints if c.has_update]
-        self.relaxable = np.array(
-            [
-                c.relaxable
-                for c, rows in built
-                if rows.C is not None and not rows.placeholders
-                for _ in range(rows.count)
-            ]
-            + [c.relaxable for c, rows in built if rows.stage is not None for _ in range(rows.stage.count)],
-            dtype=bool,
-        )
-        self.labels = [
-            f"{c!r}"
-            for c, rows in built
-            if rows.C is not None and not rows.placeholders
-            for _ in range(rows.count)
-        ] + [f"{c!r}" for c, rows in built if rows.stage is not None for _ in range(rows.stage.count)]
+        # the problem's names and relaxable mask, in this stage's order: the symbolic rows,
+        # the staged ones, then the numeric ones (the first stage's)
+        labels, relaxable = row_labels(built)
+        order = np.concatenate(
+            [np.arange(b.rows.start, b.rows.stop) for kind in _ORDER for b in blocks if b.kind == kind]
+            + [np.zeros(0, dtype=np.intp)]
+        ).astype(np.intp)
+        self.labels = [labels[i] for i in order]
+        self.relaxable = relaxable[order] if order.size else np.zeros(0, dtype=bool)
 
     # -- build ---------------------------------------------------------------------------------
 
-    def _bounds_function(
-        self, built: list[tuple[Constraint, ConstraintRows]], arguments: list, n: int
-    ) -> None:
+    def _bounds_function(self, built: Built, arguments: list, n: int) -> None:
         bounds = combined_bounds(built, n)  # as the per-step problem intersects them
         lb, ub = bounds.lb, bounds.ub
         outputs = {"lb": lb, "ub": ub, "each_lb": bounds.each_lb, "each_ub": bounds.each_ub}
@@ -184,9 +196,7 @@ class StageTerms:
         )
         self._pieces.inputs[1][...] = self.dt
 
-    def _rows_function(
-        self, built: list[tuple[Constraint, ConstraintRows]], arguments: list, N: int, robot: Robot
-    ) -> None:
+    def _rows_function(self, built: Built, arguments: list, N: int, robot: Robot) -> None:
         C, l, u = general_rows(built, self.n, placeholders=False)  # the symbolic rows alone
         self.symbolic_rows = int(C.shape[0])
         if not self.symbolic_rows:
@@ -206,11 +216,7 @@ class StageTerms:
 
     def prepare(self, q: np.ndarray) -> None:
         """The per-step hooks (obstacles advanced, numeric data written)."""
-        for owner in self.advancers:
-            if owner.advancing:
-                owner.advance(self.dt)
-        for c in self.updating:
-            c.update(q)
+        self.hooks.run(q, self.dt)
 
     def box(
         self, q: np.ndarray, previous: np.ndarray
@@ -289,11 +295,10 @@ class StageTerms:
 class _Staged:
     """One constraint's staged rows mapped over the stages."""
 
-    def __init__(self, rows: ConstraintRows, N: int, dt: float, robot: Robot) -> None:
-        assert rows.stage is not None
-        self.owners = rows.stage.owners
-        self.count = rows.stage.count
-        self.compiled = CompiledFunction(rows.stage.function, jit=robot.jit, repeat=N)
+    def __init__(self, stage: StagedRows, N: int, dt: float, robot: Robot) -> None:
+        self.owners = stage.owners
+        self.count = stage.count
+        self.compiled = CompiledFunction(stage.function, jit=robot.jit, repeat=N)
         self._q, dt_in, self._qd, *self._params = self.compiled.inputs
         dt_in[...] = dt
         out = self.compiled.outputs
@@ -312,10 +317,6 @@ class _Staged:
         return self._C, self._l, self._u, floor
 
 
-def _staged(built: list[tuple[Constraint, ConstraintRows]], N: int, dt: float, robot: Robot) -> list[_Staged]:
-    return [_Staged(rows, N, dt, robot) for _, rows in built if rows.stage is not None]
-
-
 def _split(e: ca.SX, conjunction: int) -> list[ca.SX]:
     """The operands of an expression's nested outer ``conjunction`` (fmax or fmin)."""
     if e.is_op(conjunction):
@@ -324,7 +325,7 @@ def _split(e: ca.SX, conjunction: int) -> list[ca.SX]:
 
 
 def _recognise(
-    built: list[tuple[Constraint, ConstraintRows]],
+    built: Built,
     n: int,
     q: ca.SX,
     step: ca.SX,

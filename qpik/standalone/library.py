@@ -127,8 +127,8 @@ def _check(controller: Controller) -> None:
         raise ExportError(f"only the DAQP backend exports, not {controller.solver!r}")
     if controller.on_infeasible != "raise":
         raise ExportError("on_infeasible='relax' does not export: the library reports an infeasible step")
-    if problem.constraints_to_update or problem.numeric:
-        owners = [c for c in problem.constraints if c.has_update] or problem.row_owners
+    if problem.hooks.updating or problem.numeric:
+        owners = problem.hooks.constraints or problem.row_owners
         raise ExportError(f"rows computed by Python (numpy or python-fcl) do not export: {owners}")
     if not controller.native:
         raise ExportError("the step does not run natively here (no C compiler, or QPIK_NATIVE_STEP=0)")
