@@ -171,23 +171,26 @@ class Problem:
         # nonzero, those rows read qd_prev, so a new command has them evaluated again
         self.contacts = [s.outputs["contact"] for s in self.stages if "contact" in s.outputs]
         self.contacts += [self.numeric_contact] if self.numeric else []
+        self._wire_triggers()
+        self.hooks = StepHooks((*self.tasks, *self.constraints), self.constraints)
+
+    def _wire_triggers(self) -> None:
+        """What :meth:`trigger` runs: the compiled function, the staged rows, the numeric
+        rows and the packing of the active rows, in that order, and ``pieces``, the compiled
+        calls alone when nothing runs between them (what the one native step calls,
+        :mod:`qpik.native_step`; None with numpy rows)."""
         self._triggers = [self.function.trigger, *(stage.trigger for stage in self.stages)]
         # the compiled packing runs with the other compiled calls, unless numpy rows follow them
         self._packed_in_loop: ActiveRows | None = None
         if self.active is not None and self.active.pack is not None and not self.numeric:
             self._packed_in_loop = self.active
             self._triggers.append(self.active.pack)
-        # the compiled calls of `trigger`, in order, when nothing else runs between them (no
-        # numpy rows): what the one native step calls (qpik.native_step)
         self.pieces: list[CompiledFunction] | None = None
         if not self.numeric and (self.active is None or self._packed_in_loop is not None):
             packed = [] if self._packed_in_loop is None else [self._packed_in_loop.packed]
             self.pieces = [self.function, *self.stages, *(p for p in packed if p is not None)]
-        # `trigger`: everything the QPs read, evaluated at the inputs (the compiled function,
-        # the staged and numeric rows, the active rows packed)
         after_call = self.stages or self.numeric or self.active
         self.trigger = self._trigger_all if after_call else self.function.trigger
-        self.hooks = StepHooks((*self.tasks, *self.constraints), self.constraints)
 
     def _compile(
         self,

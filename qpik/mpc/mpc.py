@@ -221,6 +221,21 @@ class MPC:
         self._idle = [True]  # the step's token (see step)
         self.robot, self.horizon, self.method = robot, horizon, method
         self.dt = positive(dt, "dt")
+        self._settings(max_iterations, tolerance, time_budget, qp_iteration_limit, warm_start)
+        self._build(solver, terminal_weight, regularization, rows_per_stage, structured)
+        self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
+        self.last = MPCInfo()
+        self.reset()
+
+    def _settings(
+        self,
+        max_iterations: int,
+        tolerance: float,
+        time_budget: float | Literal["default"] | None,
+        qp_iteration_limit: int | None,
+        warm_start: bool,
+    ) -> None:
+        """The solve's settings, checked (the class docstring says what each means)."""
         self.max_iterations = int(positive(max_iterations, "max_iterations"))
         self.tolerance = positive(tolerance, "tolerance")
         self.time_budget = (
@@ -233,13 +248,26 @@ class MPC:
         )
         self.warm_start = bool(warm_start)
         self._budget = TimeBudget()
+
+    def _build(
+        self,
+        solver: str,
+        terminal_weight: float,
+        regularization: float,
+        rows_per_stage: int,
+        structured: bool,
+    ) -> None:
+        """The horizon's pieces: the stage terms of the constraints and the stage model of
+        the tasks (both from :mod:`qpik.assembly`), the horizon's extra rows, the condensed
+        QP and its backend, the per-step fallback, the unconstrained LQ and the NLP."""
+        robot, horizon = self.robot, self.horizon
         self.terms = StageTerms(robot, self.constraints, self.dt, horizon)
         structure = self.terms.structure
         self.stage = StageModel(
             robot, self.tasks, self.dt, horizon + 1, positive(regularization, "regularization")
         )
         self.rows = HorizonRows(self.terms, horizon, rows_per_stage)
-        if method == "nlp" and (self.terms.row_count or self.terms.numeric):
+        if self.method == "nlp" and (self.terms.row_count or self.terms.numeric):
             raise InvalidInputError(
                 "method='nlp' takes constraints of joint limits alone (rows such as CollisionAvoidance's "
                 "need 'rti' or 'sqp')"
@@ -261,10 +289,7 @@ class MPC:
         self._per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
         self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
-        self._nlp = HorizonNLP(self.stage, self.condensed) if method == "nlp" else None
-        self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
-        self.last = MPCInfo()
-        self.reset()
+        self._nlp = HorizonNLP(self.stage, self.condensed) if self.method == "nlp" else None
 
     @staticmethod
     def _check(robot: Robot, horizon: int, method: str, rows_per_stage: int) -> None:

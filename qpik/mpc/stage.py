@@ -25,6 +25,7 @@ cached on disk), it is mapped over the N + 1 stages.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import casadi as ca
 
@@ -65,23 +66,8 @@ class StageModel:
             (PRIORITY_RATIO ** levels.index(t.priority), objective)
             for t, objective in zip(tasks, symbolic.objectives(tasks), strict=True)
         ]
-        M, R = ca.SX.zeros(n, n), ca.SX.zeros(n, n)
-        v, r = ca.SX.zeros(n), ca.SX.zeros(n)
-        cost, input_cost, damping = ca.SX(0.0), ca.SX(0.0), ca.SX(regularization)
-        errors = []
-        for s, term in terms:
-            if term.error is None:  # a rate task: its rows apply to the stage's input
-                AtWA, AtWb = term.normal_terms(term.b)
-                R += s * AtWA
-                r += s * AtWb
-                input_cost += 0.5 * s * ca.dot(term.weight * (term.A @ u - term.b), term.A @ u - term.b)
-            else:
-                AtWA, AtWe = term.normal_terms(term.error)
-                M += s * AtWA
-                v += s * AtWe
-                cost += 0.5 * s * ca.dot(term.weight * term.error, term.error)
-                errors.append(ca.norm_2(term.error))
-        input_cost += 0.5 * damping * ca.dot(u, u)
+        sums = _StageSums.of(terms, n, u, regularization)
+        M, v, cost, damping = sums.M, sums.v, sums.cost, sums.damping
         scale = ca.SX.sym("scale")
         inputs = [q, step, qd_prev, scale, *symbolic.parameters]
         outputs = {
@@ -89,13 +75,13 @@ class StageModel:
             "v": v,
             "cost": cost,
             "damping": damping,
-            "R": R,
-            "r": r,
-            "errors": ca.vertcat(*errors) if errors else ca.SX.zeros(1),
+            "R": sums.R,
+            "r": sums.r,
+            "errors": ca.vertcat(*sums.errors) if sums.errors else ca.SX.zeros(1),
             # the same terms on the states, for the LQ form (qpik.mpc.lq)
             "Qx": scale * M,
             "qx": -scale * (M @ q + v),
-            "D": R + damping * ca.SX.eye(n),
+            "D": sums.R + damping * ca.SX.eye(n),
             "offset": cost + ca.dot(0.5 * (M @ q) + v, q),
         }
         self.error_tasks = [t for t in tasks if not isinstance(t, RateTask)]
@@ -113,9 +99,56 @@ class StageModel:
             out["offset"][:, 0, 0],
         )
         self.trigger = self.compiled.trigger
-        self.symbolic = ca.Function("stage_cost", [q, u, step, qd_prev, *inputs[4:]], [cost, input_cost])
+        self.symbolic = ca.Function("stage_cost", [q, u, step, qd_prev, *inputs[4:]], [cost, sums.input_cost])
 
     def fill_parameters(self) -> None:
         """Every stage reads each owner's live parameter values."""
         for owner, rows in zip(self.owners, self.params, strict=True):
             rows[...] = owner.bind()
+
+
+@dataclass
+class _StageSums:
+    """The sums of the module docstring over a stage's weighted task terms: the state
+    terms ``M``, ``v``, ``cost`` and each error's norm (``errors``), the rate tasks' ``R``,
+    ``r``, the input cost (with the regularisation on u) and the input damping."""
+
+    M: ca.SX
+    v: ca.SX
+    cost: ca.SX
+    errors: list[ca.SX]
+    R: ca.SX
+    r: ca.SX
+    input_cost: ca.SX
+    damping: ca.SX
+
+    @classmethod
+    def of(
+        cls, terms: list[tuple[float, TaskObjective]], n: int, u: ca.SX, regularization: float
+    ) -> _StageSums:
+        """The sums over ``terms`` (each with its level's scale s) at the stage's input u."""
+        sums = cls(
+            ca.SX.zeros(n, n),
+            ca.SX.zeros(n),
+            ca.SX(0.0),
+            [],
+            ca.SX.zeros(n, n),
+            ca.SX.zeros(n),
+            ca.SX(0.0),
+            ca.SX(regularization),
+        )
+        for s, term in terms:
+            if term.error is None:  # a rate task: its rows apply to the stage's input
+                AtWA, AtWb = term.normal_terms(term.b)
+                sums.R += s * AtWA
+                sums.r += s * AtWb
+                residual = term.A @ u - term.b
+                sums.input_cost += 0.5 * s * ca.dot(term.weight * residual, residual)
+            else:
+                AtWA, AtWe = term.normal_terms(term.error)
+                sums.M += s * AtWA
+                sums.v += s * AtWe
+                sums.cost += 0.5 * s * ca.dot(term.weight * term.error, term.error)
+                sums.errors.append(ca.norm_2(term.error))
+        sums.input_cost += 0.5 * sums.damping * ca.dot(u, u)
+        return sums
