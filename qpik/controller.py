@@ -217,7 +217,7 @@ class Controller:
         for level, solver in zip(self.problem.levels, solvers, strict=True):
             level.solver = solver
         self._solver_name = name
-        self._native_ready = False  # until a step has set up the new workspaces
+        self._native_ready = self._fast_ready = False  # until a step has set up the new workspaces
 
     @property
     def regularization(self) -> float:
@@ -234,7 +234,8 @@ class Controller:
     def last(self) -> StepInfo:
         """What happened in the last step, as a copy that later steps leave alone."""
         info = replace(self._info, errors=self._info.errors.copy(), parts=self._info.parts.copy())
-        if self._native_last and self._native is not None:
+        if self.last_native:
+            assert self._native is not None
             self._native_figures(info, self._native.report)
         elif info.levels == 1:  # one level: its backend's figures, read here rather than every step
             solver = self.problem.levels[0].solver
@@ -255,7 +256,7 @@ class Controller:
     @property
     def last_native(self) -> bool:
         """Whether the last step ran as one native call."""
-        return self._native_last
+        return self._native is not None and bool(self._native.outcome[0])
 
     def _native_figures(self, info: StepInfo, report: np.ndarray) -> None:
         """``last`` of a native step (:mod:`qpik.native_step`): every level solved was
@@ -296,9 +297,14 @@ class Controller:
         self._overshoot, self._inside = projection.overshoot, projection.inside  # of each level solved
         self._contacts = bool(self.problem.contacts)  # rows that may read another command
         self._levels, self._level_count = self.problem.levels, len(self.problem.levels)
-        # the whole step in one native call, once a Python step has set up DAQP's workspaces
-        self._native = NativeStep.of(self.problem)
-        self._native_ready = self._native_last = False
+        # the whole step in one native call, once a Python step has set up DAQP's workspaces;
+        # called from Python as an extension function (checks in C) when nothing per step
+        # is Python's (the hooks: obstacles to advance, numeric constraints to update)
+        self._native = native = NativeStep.of(self.problem)
+        hooks = self.problem.hooks
+        python_call = None if native is None or hooks.advancers or hooks.updating else native.python_call
+        self._fast, self._fast_block = python_call, 0 if native is None else native.python_block
+        self._native_ready = self._fast_ready = False
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -322,6 +328,10 @@ class Controller:
             SolverError: the backend failed.
             ConcurrentUseError: another thread's step on this controller is running.
         """
+        if self._fast_ready:  # the checks and the step in C, when q and dt are of the usual kind
+            qd = self._fast(self._fast_block, self._idle, q, dt)  # type: ignore[misc]
+            if qd is not None:
+                return qd
         take_turn(self._idle, "a Controller")
         try:
             return self._step(q, dt)
@@ -330,16 +340,18 @@ class Controller:
 
     def _step(self, q: Any, dt: float) -> np.ndarray:
         """The step in one native call (:mod:`qpik.native_step`) when it is ready and handles
-        this one, else in Python (:meth:`_python_step`), which then readies the native call."""
+        this one, else in Python (:meth:`_python_step`), which then readies the native call;
+        after the extension function's call (:meth:`step`), it goes on from its status."""
         native = self._native
         if self._native_ready:
             assert native is not None
-            q = self._write_inputs(q, dt)
-            status = native.run()
-            if status == DONE:
-                self._native_last = True
-                return native.qd.copy()
-            self._native_ready = False
+            status = int(native.outcome[1]) if self._fast_ready else 0  # 0: it read nothing
+            if not status:
+                q = self._write_inputs(q, dt)
+                status = native.run()
+                if status == DONE:
+                    return native.qd.copy()
+            self._native_ready = self._fast_ready = False
             resume = int(native.report[3]) if status == RANK else 0  # the levels above stand
             if not resume:
                 self.problem.trigger()  # the same inputs: what Python's step reads
@@ -347,10 +359,12 @@ class Controller:
         else:
             resume = 0
             self._evaluate(q, dt)
-        self._native_last = False
+        if native is not None:
+            native.outcome[0] = 0.0  # (the last step was not native)
         qd = self._python_step(resume)
         # re-aimed only where it can run (freeze and minimiser re-aim a resized level themselves)
         self._native_ready = native is not None and native.aim()
+        self._fast_ready = self._native_ready and self._fast is not None
         return qd
 
     def _python_step(self, resume: int = 0) -> np.ndarray:

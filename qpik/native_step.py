@@ -26,6 +26,14 @@ it satisfies every bound and row it is the level's answer, and DAQP, which
 would reach it only after adding the equalities to its working set one by one, is not
 called. The top level is always DAQP's, bit for bit the Python step's.
 
+From Python the step is called as a function of a CPython extension
+(``native/python_step.c``, the step compiled with it into one library, :func:`_python_call`),
+which also does the input checks that need no Python (q a float64 array of n values, dt
+the last one, no other step under way) and returns the answer's new array: a ctypes call or
+a CasADi buffer's trigger, and the Python around them, cost more, most of all when other
+work between the steps has left them out of the caches. Without Python's headers the step
+is called through a CasADi buffer (:meth:`NativeStep.run`).
+
 Environment: ``QPIK_NATIVE_STEP=0`` keeps every step in Python (as without a compiler).
 """
 
@@ -33,8 +41,13 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import importlib.machinery
+import importlib.util
 import os
-from collections.abc import Sequence
+import sys
+import sysconfig
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -128,6 +141,48 @@ def _driver() -> tuple[ca.Function, ctypes.CDLL] | None:
     loaded.qpik_level_freeze.argtypes = loaded.qpik_level_minimiser.argtypes = [_pointer, ctypes.c_long]
     loaded.qpik_level_freeze.restype, loaded.qpik_level_minimiser.restype = ctypes.c_long, ctypes.c_int
     return function, loaded
+
+
+class _PythonBlock(ctypes.Structure):
+    """What ``native/python_step.c`` reads besides its arguments (its qpik_python_block)."""
+
+    _fields_ = [
+        ("step", _pointer),
+        ("q", _pointer),
+        ("answer", ctypes.py_object),
+        ("ndarray", ctypes.py_object),
+        ("outcome", _pointer),
+    ]
+
+
+PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | None"]
+
+
+@functools.cache
+def _python_call() -> PythonCall | None:
+    """The step as a function of a CPython extension (``native/python_step.c``, compiled with
+    the step into one library, cached), or None: no compiler, no Python headers, or a Python
+    without the GIL (the call relies on holding it)."""
+    include = sysconfig.get_paths().get("include")
+    gil = getattr(sys, "_is_gil_enabled", lambda: True)()
+    if not gil or include is None or not Path(include, "Python.h").is_file():
+        return None
+    code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n" + source()
+    code += native_source("qpik", "python_step.c")
+    abi = str(sysconfig.get_config_var("EXT_SUFFIX"))
+    library = shared_library("qpik_python_step", code, (f"-I{include}", f'-DQPIK_ABI_TAG="{abi}"'))
+    if library is None:
+        return None
+    loader = importlib.machinery.ExtensionFileLoader("qpik_python_step", str(library))
+    spec = importlib.util.spec_from_loader("qpik_python_step", loader)
+    if spec is None:
+        return None
+    try:
+        module = importlib.util.module_from_spec(spec)
+        loader.exec_module(module)
+    except ImportError:
+        return None
+    return module.step  # type: ignore[no-any-return]
 
 
 @functools.cache
@@ -238,6 +293,14 @@ class NativeStep:
         self._status = self._call.outputs["status"].reshape(-1)
         self._freeze, self._minimiser = library.qpik_level_freeze, library.qpik_level_minimiser
         self._address = address
+        # 1 after a step that ran natively to the end, else 0; the status of python_call's
+        # step (0: it read nothing)
+        self.outcome = np.zeros(2)
+        self.python_call = _python_call() if self.whole else None
+        self._block = _PythonBlock(
+            address, problem.q.ctypes.data, self.qd, np.ndarray, self.outcome.ctypes.data
+        )
+        self.python_block = ctypes.addressof(self._block)
         for k in range(len(problem.levels)):
             self.aim_level(k)
 
@@ -276,7 +339,9 @@ class NativeStep:
     def run(self) -> int:
         """One step (see the class); its status."""
         self._run()
-        return int(self._status[0])
+        status = int(self._status[0])
+        self.outcome[0] = status == DONE
+        return status
 
     def freeze(self, k: int, qd: np.ndarray) -> int:
         """Write level ``k``'s frozen rows at the answer ``qd`` of the levels above (its QP

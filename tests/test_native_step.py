@@ -135,3 +135,42 @@ def test_faults_raise_the_same_named_errors(monkeypatch: pytest.MonkeyPatch) -> 
     assert _raised(native[0], nan) == _raised(python[0], nan)
     assert "InvalidInputError" in _raised(python[0], nan)
     _lockstep(native, python, robot, robot.q_neutral.copy(), 20)
+
+
+def test_the_extension_call_takes_usual_input_and_leaves_the_rest_to_python() -> None:
+    """Controller.step calls the step as an extension function (checks in C) with a float64
+    array and the last dt, and leaves other input (a list, a view with strides, another
+    dtype or byte order, a NaN, a new or a numpy dt) to the Python checks before the native
+    step: the same answers, bit for bit, as a twin that never takes the extension call, and
+    the same named errors."""
+    robot = qpik.robots.ur5e()
+    build = _circle(robot)
+    (fast, aim_fast), (slow, aim_slow) = build(), build()
+    if fast._fast is None:
+        pytest.skip("no Python headers to build the extension call with")
+    slow._fast = None
+    call, answered = fast._fast, [0]
+
+    def counted(*args: object) -> np.ndarray | None:
+        qd = call(*args)
+        answered[0] += qd is not None
+        return qd
+
+    fast._fast = counted
+    q, wide = robot.q_neutral.copy(), np.zeros((robot.n, 2))
+    for k in range(200):
+        aim_fast(k)
+        aim_slow(k)
+        wide[:, 0] = q
+        given = [q, q.tolist(), q.astype(">f8"), wide[:, 0], q.astype(np.longdouble)][k % 5] if k < 100 else q
+        dt = DT if k < 100 else [DT, np.float64(DT), 0.5 * DT, 0.5 * DT][k % 4]
+        qd = fast.step(given, dt)
+        assert np.array_equal(qd, slow.step(given, dt)), k
+        assert (fast.last_native and slow.last_native) or k == 0
+        q = robot.integrate(q, qd, DT)
+    # the usual ones, an array at the last dt: 19 of the first 100 steps, 26 of the others
+    assert answered[0] == 19 + 26
+    nan = q.copy()
+    nan[1] = np.nan
+    assert _raised(fast, nan) == _raised(slow, nan)
+    assert fast.step(q, DT) is not fast.step(q, DT)  # a new array each step
