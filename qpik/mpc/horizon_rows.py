@@ -29,6 +29,8 @@ import numpy as np
 from qpik.active_rows import row_range
 from qpik.mpc.terms import StageTerms
 
+_NONE = np.zeros(0, dtype=int)  # no rows chosen
+
 
 class HorizonRows:
     """The extra rows of a horizon of ``N`` stages (module docstring), written into a
@@ -157,6 +159,8 @@ class HorizonRows:
         threat = np.where(lower, bound - (own_low - spread), (own_high + spread) - bound)
         threat = np.where(np.isfinite(bound), threat, -np.inf)
         slots, stage, m = self._assign(threat)
+        if not slots.size:
+            return
         # the piece of stage k: u_k - dt·∂q p·Σ_{i<k} u_i - ∂qd_prev p·u_{k-1} (its slots are zero)
         rows = np.zeros((slots.size, N, n))
         before = np.arange(N)[None, :] < stage[:, None]
@@ -170,24 +174,23 @@ class HorizonRows:
     def _assign(self, threat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(slots, stages k ≥ 1, indices) of the threatened candidates (threat: (N-1,
         candidates) for stages 1..N-1), the worst of each stage first, into the free rows of
-        its stage's share; the rest are left out."""
-        chosen: list[tuple[np.ndarray, int, np.ndarray]] = []
-        for s, row in enumerate(threat):
-            candidates = np.flatnonzero(row > 1e-12)
-            if not candidates.size:
-                continue
-            base = self.first + s * self.per_stage
-            free = base + np.flatnonzero(~self._used[base : base + self.per_stage])
-            best = candidates[np.argsort(-row[candidates], kind="stable")][: free.size]
-            self._used[free[: best.size]] = True
-            chosen.append((free[: best.size], s + 1, best))
-        if not chosen:
-            return np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-        return (
-            np.concatenate([c[0] for c in chosen]),
-            np.concatenate([np.full(c[0].size, c[1]) for c in chosen]),
-            np.concatenate([c[2] for c in chosen]),
-        )
+        its stage's share; the rest are left out. Array operations over every stage at once:
+        far from every limit no candidate is threatened and this is one comparison."""
+        hot = threat > 1e-12
+        if not hot.any():
+            return _NONE, _NONE, _NONE
+        stage, index = np.nonzero(hot)
+        order = np.lexsort((-threat[stage, index], stage))  # by stage, the worst first (stable)
+        stage, index = stage[order], index[order]
+        rank = np.arange(stage.size) - np.searchsorted(stage, stage)  # place within its stage
+        free = ~self._used[self.first :].reshape(-1, self.per_stage)
+        # each stage's free rows in order, then its taken ones
+        places = np.argsort(~free, axis=1, kind="stable")
+        fits = rank < np.count_nonzero(free, axis=1)[stage]
+        stage, index, rank = stage[fits], index[fits], rank[fits]
+        slots = self.first + stage * self.per_stage + places[stage, rank]
+        self._used[slots] = True
+        return slots, stage + 1, index
 
     def soften_to_reach(self, l: np.ndarray) -> bool:
         """Cut every demand above its hard floor to the most the inputs admit (module
