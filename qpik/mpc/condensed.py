@@ -56,40 +56,15 @@ class CondensedQP:
         size = N * n
         self.beta = np.ones(N)
         self.beta[-1] = terminal_weight
-        # H as one gather from the running sums T (N, n, n): H[i·n + a, j·n + b] = T[max(i, j), a, b]
-        block = np.maximum.outer(np.arange(N), np.arange(N))
-        a, b = np.arange(n)[:, None], np.arange(n)[None, :]
-        self._gather = (
-            block[:, None, :, None] * n * n + a[None, :, None, :] * n + b[None, None, :, :]
-        ).reshape(-1)
-        at = np.arange(N)[:, None, None] * n  # each block's first row and column
-        self._diagonal = ((at + a) * size + at + b).reshape(-1)
+        self._gather, self._diagonal = _hessian_indices(n, N)
         self._sums = np.empty((N, n, n))
         positioned = np.flatnonzero(np.isfinite(limits.lo) | np.isfinite(limits.hi))
         braked = np.flatnonzero(np.isfinite(limits.a))
         stopping = np.intersect1d(np.intersect1d(positioned, braked), np.flatnonzero(np.isfinite(limits.v)))
-        rows: list[np.ndarray] = []
-        for k in range(2, N + 1):  # positions after k inputs (the first: the first input's box)
-            for j in positioned:
-                row = np.zeros(size)
-                row[j : k * n : n] = dt
-                rows.append(row)
-        self._positions = len(rows)
-        for k in range(1, N):  # rate changes between inputs k-1 and k
-            for j in braked:
-                row = np.zeros(size)
-                row[k * n + j], row[(k - 1) * n + j] = 1.0, -1.0
-                rows.append(row)
-        self._changes = len(rows)
-        for j in stopping:
-            row = np.zeros(size)
-            row[j::n] = dt
-            row[(N - 1) * n + j] += limits.v[j] / limits.a[j]
-            rows.append(row)
-        self._fixed = len(rows)
-        rows += [np.zeros(size)] * extra_rows  # written by others, after these
-        C = np.array(rows) if rows else np.zeros((0, size))
         self._positioned, self._stopping, self._braked = positioned, stopping, braked
+        C, self._positions, self._changes = self._joint_rows()
+        self._fixed = C.shape[0]
+        C = np.vstack([C, np.zeros((extra_rows, size))])  # rows written by others, after these
         self.qp = QP(
             H=np.zeros((size, size)),
             g=np.zeros(size),
@@ -103,6 +78,31 @@ class CondensedQP:
         )
         self.qp.l[self._fixed :], self.qp.u[self._fixed :] = -np.inf, np.inf
         self._change_step = np.tile(limits.a[braked] * dt, N - 1)
+
+    def _joint_rows(self) -> tuple[np.ndarray, int, int]:
+        """The joint structure's rows on U (module docstring), in this order: positions
+        after k = 2..N inputs, rate changes between inputs k-1 and k, stopping room; and
+        where the rate changes and the stopping rows begin."""
+        N, n, dt, limits = self.N, self.n, self.dt, self.limits
+        rows: list[np.ndarray] = []
+        for k in range(2, N + 1):  # (the state after one input: the first input's box)
+            for j in self._positioned:
+                row = np.zeros(N * n)
+                row[j : k * n : n] = dt
+                rows.append(row)
+        positions = len(rows)
+        for k in range(1, N):
+            for j in self._braked:
+                row = np.zeros(N * n)
+                row[k * n + j], row[(k - 1) * n + j] = 1.0, -1.0
+                rows.append(row)
+        changes = len(rows)
+        for j in self._stopping:
+            row = np.zeros(N * n)
+            row[j::n] = dt
+            row[(N - 1) * n + j] += limits.v[j] / limits.a[j]
+            rows.append(row)
+        return (np.array(rows) if rows else np.zeros((0, N * n))), positions, changes
 
     def update(
         self, q0: np.ndarray, first: tuple[np.ndarray, np.ndarray], plan: np.ndarray, stage: StageModel
@@ -208,3 +208,14 @@ class CondensedQP:
         Ru = np.matmul(stage.R[:N], inputs[:, :, None])[:, :, 0] + stage.damping[:N, None] * inputs
         rates = float(np.sum(inputs * (0.5 * Ru - stage.r[:N])))
         return float(self.beta @ state) + dt**2 * rates
+
+
+def _hessian_indices(n: int, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where H's entries come from and where its diagonal blocks lie: H as one gather from
+    the running sums T (N, n, n), H[i·n + a, j·n + b] = T[max(i, j), a, b] (flat indices
+    into T), and the flat indices of H's diagonal blocks, block by block."""
+    block = np.maximum.outer(np.arange(N), np.arange(N))
+    a, b = np.arange(n)[:, None], np.arange(n)[None, :]
+    gather = (block[:, None, :, None] * n * n + a[None, :, None, :] * n + b[None, None, :, :]).reshape(-1)
+    at = np.arange(N)[:, None, None] * n  # each block's first row and column
+    return gather, ((at + a) * N * n + at + b).reshape(-1)
