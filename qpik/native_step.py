@@ -293,8 +293,8 @@ class NativeStep:
         self._status = self._call.outputs["status"].reshape(-1)
         self._freeze, self._minimiser = library.qpik_level_freeze, library.qpik_level_minimiser
         self._address = address
-        # 1 after a step that ran natively to the end, else 0; the status of python_call's
-        # step (0: it read nothing)
+        # 1 after a step that ran natively to the end, else 0; the last run's status (0 too
+        # when python_call read nothing)
         self.outcome = np.zeros(2)
         self.python_call = _python_call() if self.whole else None
         self._block = _PythonBlock(
@@ -340,7 +340,7 @@ class NativeStep:
         """One step (see the class); its status."""
         self._run()
         status = int(self._status[0])
-        self.outcome[0] = status == DONE
+        self.outcome[0], self.outcome[1] = status == DONE, status
         return status
 
     def freeze(self, k: int, qd: np.ndarray) -> int:

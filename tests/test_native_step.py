@@ -14,6 +14,7 @@ from qpik import constraints as qc
 from qpik import spatial
 from qpik.demos.circle import circle
 from qpik.demos.obstacle import TARGETS, obstacle_scene
+from qpik.native_step import RANK, STATUS
 from tests.conftest import requires_compiler
 
 pytestmark = requires_compiler
@@ -174,3 +175,44 @@ def test_the_extension_call_takes_usual_input_and_leaves_the_rest_to_python() ->
     nan[1] = np.nan
     assert _raised(fast, nan) == _raised(slow, nan)
     assert fast.step(q, DT) is not fast.step(q, DT)  # a new array each step
+
+
+def test_steps_left_to_python_midway_go_on_as_a_python_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Three strict levels with collision avoidance, the target jumping out of reach: a native
+    step that stops at a change of rank of the frozen rows (the Python step goes on from
+    that level) or at a solve other than optimal (the Python step solves it again from the
+    top: softening, relaxing) leaves the controller stepping as one that never stepped
+    natively, to 1e-12, through those steps and the ones after."""
+    robot = qpik.robots.panda()
+    rng = np.random.default_rng(6)
+    start = robot.fk(robot.q_neutral)
+    targets = [start @ spatial.translation(rng.normal(0.0, 0.25, 3)) for _ in range(20)]
+
+    def build() -> tuple[qpik.Controller, Callable[[int], None]]:
+        scene = obstacle_scene()
+        damping = qpik.tasks.DampingTask(weight=1e-3, priority=2)
+        limits = [qc.JointPositionLimits(), qc.JointVelocityLimits(), qc.JointAccelerationLimits(5.0)]
+        hand = qpik.tasks.FrameTask(orientation_weight=0.5)
+        posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2, priority=1)
+        controller = qpik.Controller(robot, [hand, posture, damping], [*limits, scene.avoid])
+
+        def aim(k: int) -> None:
+            hand.set_target(targets[k // 100])
+
+        return controller, aim
+
+    (fast, aim_fast), (slow, aim_slow) = _twins(build, monkeypatch)
+    statuses: dict[tuple[int, int], int] = {}
+    q = robot.q_neutral.copy()
+    for k in range(2000):
+        aim_fast(k)
+        aim_slow(k)
+        qd = fast.step(q, DT)
+        np.testing.assert_allclose(qd, slow.step(q, DT), rtol=0.0, atol=1e-12, err_msg=f"step {k}")
+        assert fast.last.status == slow.last.status
+        assert fast._native is not None
+        key = (int(fast._native.outcome[1]), int(fast._native.report[3]))
+        statuses[key] = statuses.get(key, 0) + 1
+        q = robot.integrate(q, qd, DT)
+    solve = next(code for code, what in STATUS.items() if what == "a solve other than optimal")
+    assert statuses.get((RANK, 2), 0) >= 1 and statuses.get((solve, 0), 0) >= 5, statuses

@@ -9,7 +9,7 @@
    it from the caches.
 
    qpik_python_step(block, token, q, dt) returns the new array of the answer when the step
-   ran natively to the end (outcome[0] = 1), else None with outcome[1] = 0 when nothing was
+   ran natively to the end (outcome = 1, 0), else None with outcome[1] = 0 when nothing was
    read (q or dt not of the fast kind, or the token taken: the Python step checks them and
    says what is wrong), or the step's status (q written, the problem evaluated) for the
    Python step to go on from. The unit begins with Python.h (native_step._python_module). */
@@ -61,6 +61,7 @@ static PyObject* qpik_python_step(PyObject* module, PyObject* const* args, Py_ss
   status = qpik_step_run(block->step);
   if (status != QPIK_STEP_DONE) return qpik_python_outcome(block, status);
   block->outcome[0] = 1.0;
+  block->outcome[1] = QPIK_STEP_DONE;
   return PyObject_CallMethodNoArgs(block->answer, qpik_copy_name);
 }
 
