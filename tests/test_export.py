@@ -5,6 +5,7 @@ workspaces of different robots stepped in turn give what each gives alone."""
 
 from __future__ import annotations
 
+import ctypes
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -147,6 +148,24 @@ def test_three_levels_under_braking_limits_step_from_c_as_in_python(built: Calla
     _lockstep(_levels(), built("levels"), "levels", qpik.robots.panda(), 3000)
 
 
+def test_a_library_exported_after_steps_starts_as_a_fresh_controller(
+    daqp: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """Exported from a controller that has stepped (its last command and its packer's grown
+    capacity are its own state, not the parts'), the library starts as a new controller of
+    the same parts does: the acceleration limits from rest."""
+    robot = qpik.robots.panda()
+    stepped, aim = _levels()()
+    q = robot.q_neutral.copy()
+    for k in range(150):
+        aim(k)
+        q = robot.integrate(q, stepped.step(q, DT), DT)
+    assert np.any(stepped.problem.qd_prev != 0.0)
+    qpik.export(stepped, tmp_path, name="stepped")
+    library = build.shared(tmp_path, tmp_path / "library.so", daqp[1])
+    _lockstep(_levels(), library, "stepped", robot, 300)
+
+
 def test_faults_give_the_statuses_of_the_errors(built: Callable[[str], Path]) -> None:
     """Infeasible limits are INFEASIBLE (2) where Python raises InfeasibleError, a NaN q
     INVALID_INPUT (1) for InvalidInputError; both step on alike afterwards."""
@@ -208,6 +227,31 @@ def test_two_workspaces_of_different_robots_step_in_turn_as_alone(built: Callabl
             assert exported.step(q, DT) == 0
             np.testing.assert_array_equal(exported.qd, alone[i][k])
             q[...] = robot.integrate(q, exported.qd, DT)
+
+
+def test_init_checked_refuses_a_block_too_small(built: Callable[[str], Path]) -> None:
+    """NAME_init_checked(ws, size) writes nothing into a block smaller than the workspace and
+    says INVALID_INPUT; into one large enough it is NAME_init, within the workspace."""
+    library = ctypes.CDLL(str(built("circle")))
+    library.circle_workspace_size.restype = ctypes.c_size_t
+    library.circle_init_checked.argtypes = [ctypes.c_void_p, ctypes.c_size_t]
+    size = library.circle_workspace_size()
+    block = ctypes.create_string_buffer(b"\xab" * (size + 64), size + 64)
+    assert library.circle_init_checked(block, size - 1) == 1
+    assert block.raw == b"\xab" * (size + 64)
+    assert library.circle_init_checked(None, size) == 1
+    assert library.circle_init_checked(block, size) == 0
+    assert block.raw[size:] == b"\xab" * 64
+    library.circle_release(block)
+
+
+def test_the_header_says_what_the_library_does_not_do(built: Callable[[str], Path]) -> None:
+    """An obstacle's pose setter says that the library estimates no twist; the step, that
+    rows Python would soften are INFEASIBLE."""
+    header = (built("obstacle").parent / "obstacle.h").read_text()
+    pose = header.index("collision_avoidance_2_box.parameters['pose']")
+    assert "does not estimate the obstacle's twist" in header[pose : header.index("*/", pose)]
+    assert "softens or relaxes collision rows" in header
 
 
 def test_a_step_allocates_nothing(daqp: tuple[Path, Path], tmp_path: Path) -> None:

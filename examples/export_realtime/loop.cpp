@@ -35,8 +35,9 @@ int main(int argc, char** argv) {
                               -1.5707963267948966, 0.0};
   double centre[3] = {0.0, 0.0, 0.0}, qd[UR5E_CIRCLE_NQ];
   for (int i = 0; i < 3 && 2 + i < argc; ++i) centre[i] = std::atof(argv[2 + i]);
-  ur5e_circle_workspace* ws = static_cast<ur5e_circle_workspace*>(std::malloc(ur5e_circle_workspace_size()));
-  if (!ws || ur5e_circle_init(ws) != UR5E_CIRCLE_OK) return 1;
+  const std::size_t size = ur5e_circle_workspace_size();
+  ur5e_circle_workspace* ws = static_cast<ur5e_circle_workspace*>(std::malloc(size));
+  if (!ws || ur5e_circle_init_checked(ws, size) != UR5E_CIRCLE_OK) return 1;
   std::vector<double> latency;
   latency.reserve(cycles);
   timespec next;

@@ -7,7 +7,9 @@ its MIT licence), compiled as qpik compiles it for the native step
 (:mod:`qpik.solvers.daqp_build`), so that both give the same answers, and a library that
 builds with no network and no DAQP installed. Its workspace is one
 struct the caller owns; :mod:`qpik.standalone.memory` lays every buffer of the step in
-it, and its initial data is the controller's as exported (parameters, settings).
+it, and its initial data is that of a new controller of the same parts (:func:`_fresh`:
+the parameters as they are, no last command), whatever the exported one has stepped
+through.
 
 What the step leaves to Python here is a status there: a NaN or inf input is
 ``<NAME>_INVALID_INPUT`` (:class:`~qpik.InvalidInputError`), an empty box or an
@@ -30,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from qpik.collision.obstacle import Obstacle
 from qpik.compiled import C_TYPES, library_of, native_source, source_of
 from qpik.controller import Controller
 from qpik.exceptions import ExportError
@@ -51,6 +54,7 @@ class Parameter:
     name: str
     offset: int
     size: int
+    note: str = ""  # what the header says besides its size
 
 
 def owner_names(controller: Controller) -> dict[int, str]:
@@ -105,7 +109,7 @@ def export(controller: Controller, directory: str | Path, name: str | None = Non
     _check(controller)
     target = Path(directory)
     target.mkdir(parents=True, exist_ok=True)
-    plan = _Plan(controller, name)
+    plan = _Plan(_fresh(controller), name)
     for piece, text in plan.piece_sources.items():
         (target / piece).write_text(text)
     (target / f"{name}_plan.h").write_text(plan.header())
@@ -132,6 +136,22 @@ def _check(controller: Controller) -> None:
         raise ExportError(f"rows computed by Python (numpy or python-fcl) do not export: {owners}")
     if not controller.native:
         raise ExportError("the step does not run natively here (no C compiler, or QPIK_NATIVE_STEP=0)")
+
+
+def _fresh(controller: Controller) -> Controller:
+    """A controller of the same parts (robot, tasks, constraints, settings) that has not
+    stepped: what ``NAME_init`` starts from, as a new controller would (no last command,
+    the row packer's first capacity, every DAQP workspace fresh), whatever the exported
+    one has stepped through. Its parameters are the parts' own (targets, weights, poses),
+    as they are now."""
+    return Controller(
+        controller.robot,
+        controller.tasks,
+        controller.constraints,
+        controller.solver,
+        controller.on_infeasible,
+        controller.regularization,
+    )
 
 
 class _Plan:
@@ -216,9 +236,9 @@ class _Plan:
                 seen.add((owner_name, parameter))
                 if not view.flags.c_contiguous:
                     raise ExportError(f"{owner_name}.{parameter} is not one contiguous block")
-                found.append(
-                    Parameter(owner_name, parameter, self.memory.offset(view.ctypes.data), view.size)
-                )
+                offset = self.memory.offset(view.ctypes.data)
+                note = _OBSTACLE_POSE if isinstance(owner, Obstacle) and parameter == "pose" else ""
+                found.append(Parameter(owner_name, parameter, offset, view.size, note))
         return found
 
     # -- the files ----------------------------------------------------------------------------
@@ -280,7 +300,7 @@ class _Plan:
         """``NAME.h``: the pinned ABI."""
         name, upper = self.name, self.name.upper()
         setters = "\n".join(
-            f"/* {p.owner}.parameters[{p.name!r}]: {p.size} values */\n"
+            f"/* {p.owner}.parameters[{p.name!r}]: {p.size} values{p.note} */\n"
             f"{upper}_API int {name}_set_{_setter(p)}({name}_workspace *ws, const double *value);"
             for p in self.parameters
         )
@@ -325,6 +345,10 @@ class _Plan:
         )
 
 
+_OBSTACLE_POSE = (
+    "; the library does not estimate the obstacle's twist from\n   successive poses as "
+    "Obstacle.set_pose does: set its twist with each pose, or its rows see it standing still"
+)
 _LEVEL_FIELDS: tuple[str, ...] = ("H", "g", "C", "l", "u", "r", "Z", "independent", "mask", "held")
 _LEVEL_FIELDS += ("compiled_g", "A", "b", "held_g", "m")
 _SIGNATURE = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
@@ -401,12 +425,17 @@ extern "C" {{
 typedef struct {name}_workspace {name}_workspace;
 {upper}_API size_t {name}_workspace_size(void);
 {upper}_API int {name}_init({name}_workspace *ws);
+/* {name}_init, after checking that the caller's block of `size` bytes holds a workspace:
+   {upper}_INVALID_INPUT (nothing written) when it is smaller than {name}_workspace_size() */
+{upper}_API int {name}_init_checked({name}_workspace *ws, size_t size);
 {upper}_API void {name}_release({name}_workspace *ws);
 /* owner: a task's or constraint's name; the values in the flat layout of
    owner.parameters[parameter] in Python; size: how many */
 {upper}_API int {name}_set_parameter({name}_workspace *ws, const char *owner, const char *parameter,
                                    const double *value, int size);
-/* q: {n} joint positions; dt > 0 in s; qd: {n} joint rates written on {upper}_OK */
+/* q: {n} joint positions; dt > 0 in s; qd: {n} joint rates written on {upper}_OK.
+   Where Controller.step softens or relaxes collision rows that the joints cannot meet in
+   one step, this returns {upper}_INFEASIBLE (see README.md) */
 {upper}_API int {name}_step({name}_workspace *ws, const double *q, double dt, double *qd);
 {setters}
 #ifdef __cplusplus
@@ -444,8 +473,10 @@ library's commands are `Controller.step`'s.
 
 ```c
 #include "{name}.h"
-{name}_workspace *ws = malloc({name}_workspace_size());
-{name}_init(ws);                        /* sets DAQP up: the one allocation */
+size_t size = {name}_workspace_size();
+{name}_workspace *ws = malloc(size);
+{name}_init_checked(ws, size);          /* sets DAQP up, the one allocation ({name}_init(ws)
+                                           without the size check) */
 {name}_set_parameter(ws, "frame_task_0", "target", pose, 16);  /* or a typed setter */
 int status = {name}_step(ws, q, 0.001, qd);  /* no allocation, no global state */
 {name}_release(ws);
@@ -460,8 +491,10 @@ the library remembers is unchanged.
 What the library does not do that `Controller.step` does: it does not estimate a moving
 obstacle's twist from its poses (set the obstacle's `twist` with its `pose`, or its rows
 see it standing still), and it does not soften collision rows that the joints cannot
-meet in one step (it returns `INFEASIBLE` where Python softens them). A library exported
-from a controller that has stepped starts from that controller's last command.
+meet in one step (it returns `INFEASIBLE` where Python softens them). `{name}_init`
+starts as a new controller of the same parts would, with the parameters as exported: no
+last command (acceleration limits start from rest), whatever the exported controller had
+stepped through.
 
 Parameters (the flat layout of `owner.parameters[name]` in Python):
 

@@ -228,6 +228,11 @@ QPIK_EXPORTED int QPIK_API(init)(QPIK_API(workspace) * ws) {
   return QPIK_OK_STATUS;
 }
 
+QPIK_EXPORTED int QPIK_API(init_checked)(QPIK_API(workspace) * ws, size_t size) {
+  if (!ws || size < sizeof(*ws)) return QPIK_INVALID_INPUT_STATUS;
+  return QPIK_API(init)(ws);
+}
+
 QPIK_EXPORTED void QPIK_API(release)(QPIK_API(workspace) * ws) {
   long i;
   if (!ws) return;
