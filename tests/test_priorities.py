@@ -57,8 +57,8 @@ def test_equal_priorities_trade_off_as_the_weights_say() -> None:
     posture = qpik.tasks.PostureTask(q_ref, weight=0.3)
     controller = qpik.Controller(robot, [track, posture])  # no constraints: closed form exists
     qd = controller.step(q, DT)
-    # closed form: (Σ (Aᵀ W A + μ eᵀWe I) + ε I) q̇ = Σ Aᵀ W b, the frame task's default
-    # Levenberg–Marquardt damping μ eᵀWe included
+    # closed form: (Σ (Aᵀ W A + λ I) + ε I) q̇ = Σ Aᵀ W b, the frame task's default
+    # Levenberg–Marquardt damping λ = μ ℓ ‖W^½ e‖ included
     H = controller.regularization * np.eye(robot.n)
     rhs = np.zeros(robot.n)
     assert track.evaluate(robot, q, DT).damping > 0.0

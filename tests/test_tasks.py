@@ -83,14 +83,16 @@ def test_gain_none_means_one_over_dt() -> None:
     np.testing.assert_allclose(task.evaluate(robot, q, dt=0.02).b, [0.02, 0.0, 0.0], atol=1e-12)
 
 
-def test_lm_damping_is_proportional_to_the_weighted_squared_error() -> None:
+def test_lm_damping_is_proportional_to_the_weighted_error() -> None:
     robot = qpik.robots.ur5e()
     q = robot.q_neutral
     task = qpik.tasks.FrameTask(position_weight=2.0, orientation_weight=0.0, lm_damping=0.5)
     T = robot.fk(q)
     T[:3, 3] += [0.3, 0.0, 0.4]
     task.set_target(T)
-    assert task.evaluate(robot, q).damping == pytest.approx(0.5 * 2.0 * 0.25)
+    # λ = μ ℓ ‖W^½ e‖: ‖e‖ = 0.5 m on rows of weight 2
+    expected = 0.5 * qpik.tasks.base.LM_LEVER * np.sqrt(2.0 * 0.25)
+    assert task.evaluate(robot, q).damping == pytest.approx(expected)
 
 
 def test_manipulability_gradient_matches_finite_differences() -> None:

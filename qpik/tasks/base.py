@@ -6,14 +6,15 @@ makes of it the least-squares term of the per-step QP
 
 .. math:: \| W^{1/2} (A\,\dot q - b) \|^2 + \lambda \|\dot q\|^2,
    \qquad A = -\frac{\partial e}{\partial q},\quad b = \dot x_{ff} + \gamma\, e,
-   \quad \lambda = \mu\, e^T W e
+   \quad \lambda = \mu\,\ell\,\|W^{1/2} e\|
 
 for every task alike: :math:`W` = ``weight`` (one value, or one per error row),
 :math:`\gamma` = ``gain`` in 1/s (the notes' drift-correction gain, §4.4.2; ``None``
 means :math:`1/\Delta t`, removing the whole error in one step), :math:`\mu` =
 ``lm_damping`` (Levenberg–Marquardt: keeps rates small while the error is large,
-e.g. when the target is out of reach) and :math:`\dot x_{ff}` the optional
-feed-forward rate of the error (:meth:`Task.feedforward`, default 0).
+e.g. when the target is out of reach; :math:`\ell` = :data:`LM_LEVER`) and
+:math:`\dot x_{ff}` the optional feed-forward rate of the error
+(:meth:`Task.feedforward`, default 0).
 
 :math:`A` comes from CasADi's automatic differentiation unless the task gives an
 exact one in :meth:`Task.jacobian` (``FrameTask`` does: it is a few times cheaper).
@@ -53,6 +54,25 @@ from qpik.context import BuildContext
 from qpik.exceptions import InvalidInputError
 from qpik.parameters import GainParameter, Parametrized, ScalarParameter, gain_symbol
 from qpik.robot import Robot
+
+LM_LEVER = 0.85
+r""":math:`\ell` in m, the lever arm of the Levenberg–Marquardt damping
+:math:`\lambda = \mu\,\ell\,\|W^{1/2}e\|`. The Gauss–Newton model of a step leaves out
+the curvature of the residual, :math:`\sum_i W_i e_i \nabla^2 e_i`, of size
+:math:`\|e\|` times the distance from the joints to the hand; where the error cannot
+be removed (a target out of reach, the arm stretched towards it, the Jacobian's
+smallest singular value near 0) that term is the whole curvature along the stretched
+direction, and a step damped by less than about half of it overshoots and flips sign
+at the next one. A damping linear in the error matches it at every distance: the
+earlier :math:`\mu\, e^TWe` was too small while a target had just left the reach
+(a target drifting outward at 5 cm/s set the UR5e, the Panda and the iiwa14 chattering
+between their velocity limits, 90–400 sign changes a second) and, at 3 m, larger than
+needed by the distance in metres, which slowed the last approach (the UR5e, 3 m
+straight up, still moved at 0.02 rad/s 3 s after getting as close as it can; now at
+5e-4). On the built-in arms and the UR5 and Panda URDFs of example-robot-data the
+drifting target chatters again below :math:`\ell \approx 0.7` (the Panda with its
+posture at priority 1); near a target, where :math:`\|e\|` is small, the damping costs
+little."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +138,8 @@ class Task(Parametrized, ABC):
             the task is built); it multiplies the squared residual (m/s or rad/s per row).
         gain: :math:`\gamma` in 1/s, or ``None`` for 1/dt (remove the whole error in one step).
         lm_damping: :math:`\mu` ≥ 0, the Levenberg–Marquardt factor: the term adds
-            :math:`\lambda\|\dot q\|^2` with :math:`\lambda = \mu\, e^T W e`.
+            :math:`\lambda\|\dot q\|^2` with :math:`\lambda = \mu\,\ell\,\|W^{1/2} e\|`
+            (:data:`LM_LEVER`).
         priority: the priority level, an integer ≥ 0 (0 is the highest).
         name: what an export (:func:`qpik.export`) calls it; default its class name in snake
             case and its index in the controller's list (``frame_task_0``).
@@ -256,7 +277,8 @@ class Task(Parametrized, ABC):
             )
         b = self.feedforward(ctx, e) + gain_symbol(ctx.params["gain"], ctx.dt) * e
         W = self.weights(ctx, m)
-        return TaskObjective(A, _column(self, b, "b", m), W, ctx.params["lm_damping"] * ca.dot(W * e, e), e)
+        damping = ctx.params["lm_damping"] * LM_LEVER * ca.sqrt(ca.dot(W * e, e))
+        return TaskObjective(A, _column(self, b, "b", m), W, damping, e)
 
     def stage_target(self, value: Any) -> tuple[str, np.ndarray]:
         """For a preview (:meth:`qpik.MPC.set_reference`): the name of the parameter that holds

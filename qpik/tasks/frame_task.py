@@ -15,13 +15,14 @@ class FrameTask(PoseTask):
     Error :math:`e = [p_d - p;\ e_R]` (six rows, world frame; :mod:`qpik.tasks.pose_task`
     gives it and its exact :math:`A = -\partial e/\partial q`), so the QP term is
 
-    .. math:: \| W^{1/2}(A\dot q - \dot x_{ff} - \gamma e)\|^2 + \mu\,(e^T W e)\,\|\dot q\|^2
+    .. math:: \| W^{1/2}(A\dot q - \dot x_{ff} - \gamma e)\|^2 + \mu\,\ell\,\|W^{1/2}e\|\,\|\dot q\|^2
 
     with ``position_weight`` on the three position rows and ``orientation_weight`` on the
     three orientation rows of W (a pink/mink ``cost`` c is a weight c²), gain
     :math:`\gamma` in 1/s (``None`` = 1/dt) and ``lm_damping`` :math:`\mu` (default
-    :data:`~qpik.tasks.pose_task.LM_DAMPING`), which brings the arm to rest when the
-    target is out of reach.
+    :data:`~qpik.tasks.pose_task.LM_DAMPING`; :math:`\ell` =
+    :data:`~qpik.tasks.base.LM_LEVER`), which brings the arm to rest when the target is
+    out of reach.
 
     Args:
         frame: the frame to move (default the robot's tip).

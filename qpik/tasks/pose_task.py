@@ -35,11 +35,10 @@ LM_DAMPING = 1.0
 r"""The default ``lm_damping`` :math:`\mu` of the pose tasks. With none, a target out of
 reach left the arm chattering at its velocity limits, every joint flipping sign every
 step (the least-squares step along a stretched arm's singular direction is unbounded);
-with :math:`\mu = 1` the damping :math:`\mu\,e^TWe` (Sugihara's error-dependent choice)
-brings it to rest at the closest pose it can reach, and near a target, where
-:math:`e^TWe` is tiny, it costs nothing (a 0.3–0.8 m step is reached in the same time on
-the Panda and the UR5e). Pass ``lm_damping=0`` for the undamped notes' QP, or to match
-a peer library's default."""
+with :math:`\mu = 1` the damping :math:`\mu\,\ell\,\|W^{1/2}e\|` (see
+:data:`~qpik.tasks.base.LM_LEVER`) brings it to rest at the closest pose it can reach,
+and near a target, where :math:`\|e\|` is small, it costs little. Pass
+``lm_damping=0`` for the undamped notes' QP, or to match a peer library's default."""
 
 
 class PoseTask(Task):
