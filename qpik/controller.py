@@ -218,6 +218,8 @@ class Controller:
             level.solver = solver
         self._solver_name = name
         self._native_ready = self._fast_ready = False  # until a step has set up the new workspaces
+        native = getattr(self, "_native", None)  # (None while the problem is built)
+        self._aims = native is not None and native.may_run(solvers[0])
 
     @property
     def regularization(self) -> float:
@@ -302,9 +304,11 @@ class Controller:
         # is Python's (the hooks: obstacles to advance, numeric constraints to update)
         self._native = native = NativeStep.of(self.problem)
         hooks = self.problem.hooks
-        python_call = None if native is None or hooks.advancers or hooks.updating else native.python_call
+        self._hooks = hooks if hooks.advancers or hooks.constraints else None  # (None: nothing to run)
+        python_call = None if native is None or self._hooks is not None else native.python_call
         self._fast, self._fast_block = python_call, 0 if native is None else native.python_block
         self._native_ready = self._fast_ready = False
+        self._aims = native is not None and native.may_run(self.problem.levels[0].solver)
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -332,7 +336,10 @@ class Controller:
             qd = self._fast(self._fast_block, self._idle, q, dt)  # type: ignore[misc]
             if qd is not None:
                 return qd
-        take_turn(self._idle, "a Controller")
+        try:
+            self._idle.pop()
+        except IndexError:  # another thread's step holds the token: raises (or takes it, ended)
+            take_turn(self._idle, "a Controller")
         try:
             return self._step(q, dt)
         finally:
@@ -342,7 +349,7 @@ class Controller:
         """The step in one native call (:mod:`qpik.native_step`) when it is ready and handles
         this one, else in Python (:meth:`_python_step`), which then readies the native call;
         after the extension function's call (:meth:`step`), it goes on from its status."""
-        native = self._native
+        native, resume = self._native, 0
         if self._native_ready:
             assert native is not None
             status = int(native.outcome[1]) if self._fast_ready else 0  # 0: it read nothing
@@ -353,18 +360,20 @@ class Controller:
                     return native.qd.copy()
             self._native_ready = self._fast_ready = False
             resume = int(native.report[3]) if status == RANK else 0  # the levels above stand
-            if not resume:
-                self.problem.trigger()  # the same inputs: what Python's step reads
-                self._check_finite(q)
         else:
-            resume = 0
-            self._evaluate(q, dt)
+            q = self._write_inputs(q, dt)
+        if not resume:  # (after a native step: the same inputs, what Python's step reads)
+            problem = self.problem
+            problem.trigger()
+            if not math.isfinite(problem.input_sum.item()):
+                self._name_non_finite_input(q)
         if native is not None:
             native.outcome[0] = 0.0  # (the last step was not native)
         qd = self._python_step(resume)
-        # re-aimed only where it can run (freeze and minimiser re-aim a resized level themselves)
-        self._native_ready = native is not None and native.aim()
-        self._fast_ready = self._native_ready and self._fast is not None
+        if self._aims:  # re-aimed only where it can run (freeze and minimiser re-aim a level)
+            assert native is not None
+            self._native_ready = native.aim()
+            self._fast_ready = self._native_ready and self._fast is not None
         return qd
 
     def _python_step(self, resume: int = 0) -> np.ndarray:
@@ -389,13 +398,6 @@ class Controller:
         self._info.relaxed, self._info.softened = relaxed, softened
         return qd
 
-    def _evaluate(self, q: Any, dt: float) -> None:
-        """Write the step's inputs and run the compiled problem; a task without a target, or
-        a NaN or an inf in ``q`` or in a parameter, is a named error."""
-        q = self._write_inputs(q, dt)
-        self.problem.trigger()
-        self._check_finite(q)
-
     def _write_inputs(self, q: Any, dt: float) -> np.ndarray:
         """Write the step's inputs (``q``, ``dt``, the per-step state of tasks and
         constraints) and return ``q`` as an array (not yet checked to be finite); a task
@@ -409,18 +411,18 @@ class Controller:
             self._unready = [t for t in self._unready if not t.ready]
             if self._unready:
                 raise InvalidInputError(f"{self._unready[0]!r} has no target yet: set it before step()")
-        hooks = problem.hooks
-        if hooks.updating:
-            joint_vector(q, self.robot.n)  # numeric constraints get a checked q
-        hooks.run(q, dt)
+        hooks = self._hooks
+        if hooks is not None:
+            if hooks.updating:
+                joint_vector(q, self.robot.n)  # numeric constraints get a checked q
+            hooks.run(q, dt)
         problem.q[...] = q
         return q
 
-    def _check_finite(self, q: np.ndarray) -> None:
-        """Raise the named error when ``q`` or a parameter holds a NaN or an inf."""
-        if not math.isfinite(self.problem.input_sum.item()):
-            joint_vector(q, self.robot.n)
-            self._name_non_finite_parameter()
+    def _name_non_finite_input(self, q: np.ndarray) -> None:
+        """Raise the named error for the NaN or inf that ``q`` or a parameter holds."""
+        joint_vector(q, self.robot.n)
+        self._name_non_finite_parameter()
 
     def _settle_rows(self, qd: np.ndarray) -> np.ndarray:
         """After a solve whose answer ``qd`` differs from the last command that rows with a

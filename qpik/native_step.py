@@ -310,6 +310,11 @@ class NativeStep:
         driver = _driver()
         return None if driver is None else cls(problem, *driver)
 
+    def may_run(self, top: QPSolver | None) -> bool:
+        """Whether steps may run natively with ``top`` the top level's backend (a DAQP backend
+        that drives DAQP natively): else :meth:`aim` need never be called."""
+        return self.whole and getattr(top, "name", None) == "daqp" and getattr(top, "native", False) is True
+
     def aim(self) -> bool:
         """Read the levels' QPs and DAQP workspaces as they are now (after a Python step);
         whether :meth:`run` may be called (a lower level without a workspace, once it has
