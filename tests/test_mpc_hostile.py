@@ -20,6 +20,7 @@ from qpik.mpc.least_distance import LeastDistanceQP
 from tests.referee import coal, least_allowed, pair_distances
 
 DT = 0.01
+_NEEDS_PIQP = pytest.mark.skipif(importlib.util.find_spec("piqp") is None, reason="the stage form needs piqp")
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "soak.py"
 _SPEC = importlib.util.spec_from_file_location("qpik_soak_mpc", _PATH)
 assert _SPEC is not None and _SPEC.loader is not None
@@ -58,11 +59,12 @@ def _panda_jumping(
         previous, q = qd, robot.integrate(q, qd, DT)
 
 
-def test_panda_jumping_targets_keep_every_limit_on_every_stage() -> None:
+@pytest.mark.parametrize("form", ["condensed", pytest.param("stage", marks=_NEEDS_PIQP)])
+def test_panda_jumping_targets_keep_every_limit_on_every_stage(form: str) -> None:
     """Reproduction 1: no limit excess on any stage of any plan (every QP to its end: the
-    fallback's own test is below)."""
+    fallback's own test is below), with either form of the constrained QP."""
     worst, dense, steepest = np.full(3, -np.inf), 0, 0.0
-    for mpc, q, previous, qd in _panda_jumping(600, time_budget=None):
+    for mpc, q, previous, qd in _panda_jumping(600, time_budget=None, qp_form=form):
         robot = mpc.robot
         worst = np.maximum(worst, _excess(mpc, q, previous, robot.v_max, robot.a_max))
         dense += mpc.last.qps - mpc.last.structured
@@ -150,8 +152,13 @@ def test_ur5e_braking_before_a_position_limit_keeps_its_acceleration_limit() -> 
 @pytest.mark.skipif(coal is None, reason="needs coal, the referee")
 @pytest.mark.parametrize(
     "method, options",
-    [("rti", {}), ("sqp", {}), ("rti", {"time_budget": None, "qp_iteration_limit": 4})],
-    ids=["rti", "sqp", "rti-falling-back"],
+    [
+        ("rti", {}),
+        ("sqp", {}),
+        ("rti", {"time_budget": None, "qp_iteration_limit": 4}),
+        pytest.param("rti", {"time_budget": None, "qp_form": "stage"}, marks=_NEEDS_PIQP),
+    ],
+    ids=["rti", "sqp", "rti-falling-back", "rti-stage-form"],
 )
 def test_ur5e_under_a_box_keeps_clear_of_it_and_of_itself(method: str, options: dict) -> None:
     """Reproduction 3: the tool sent under a box, self-collision on; the executed distances

@@ -64,7 +64,9 @@ every limit, and ``last.fallback`` and ``last.status`` say so. What cannot be in
 (a QP's setup) may overrun the budget, by :data:`~qpik.mpc.budget.TIME_MARGIN` at most
 when the estimates hold; ``benchmarks/mpc.py`` measures the step times. For DAQP the dense
 QP is handed over as a least-distance problem (:mod:`qpik.mpc.least_distance`), which
-cuts the setup.
+cuts the setup. With ``qp_form="stage"`` the constrained QP is the sparse stage form
+solved by PIQP's interior point method (:mod:`qpik.mpc.stage_form`), which the budget
+stops by its iterations alone.
 """
 
 from __future__ import annotations
@@ -89,6 +91,7 @@ from qpik.mpc.least_distance import LeastDistanceQP
 from qpik.mpc.lq import HorizonLQ
 from qpik.mpc.nlp import HorizonNLP
 from qpik.mpc.stage import StageModel
+from qpik.mpc.stage_form import StageFormQP
 from qpik.mpc.terms import StageTerms
 from qpik.problem import check_items
 from qpik.robot import Robot
@@ -192,6 +195,11 @@ class MPC:
             (None: what the time budget allows).
         warm_start: each dense QP starts from the last one's working set; False starts
             every one from an empty set (to measure what the warm start saves).
+        qp_form: the constrained QP's form: ``"condensed"`` onto the inputs, solved by
+            ``solver``, or ``"stage"``, the sparse stage form solved by PIQP, an interior
+            point method (:mod:`qpik.mpc.stage_form`; needs the piqp package), whose step
+            times vary less under hostile targets; ``solver`` then solves the per-step
+            fallback alone.
     """
 
     def __init__(
@@ -212,6 +220,7 @@ class MPC:
         time_budget: float | Literal["default"] | None = "default",
         qp_iteration_limit: int | None = None,
         warm_start: bool = True,
+        qp_form: str = "condensed",
     ) -> None:
         self._check(robot, horizon, method, rows_per_stage)
         self.tasks, self.constraints = list(tasks), list(constraints)
@@ -222,7 +231,7 @@ class MPC:
         self.robot, self.horizon, self.method = robot, horizon, method
         self.dt = positive(dt, "dt")
         self._settings(max_iterations, tolerance, time_budget, qp_iteration_limit, warm_start)
-        self._build(solver, terminal_weight, regularization, rows_per_stage, structured)
+        self._build(solver, terminal_weight, regularization, rows_per_stage, structured, qp_form)
         self._references: dict[int, tuple[Task, int, slice, Reference]] = {}
         self.last = MPCInfo()
         self.reset()
@@ -256,10 +265,12 @@ class MPC:
         regularization: float,
         rows_per_stage: int,
         structured: bool,
+        qp_form: str = "condensed",
     ) -> None:
         """The horizon's pieces: the stage terms of the constraints and the stage model of
         the tasks (both from :mod:`qpik.assembly`), the horizon's extra rows, the condensed
-        QP and its backend, the per-step fallback, the unconstrained LQ and the NLP."""
+        QP and its backend (or the stage form), the per-step fallback, the unconstrained LQ
+        and the NLP."""
         robot, horizon = self.robot, self.horizon
         self.terms = StageTerms(robot, self.constraints, self.dt, horizon)
         structure = self.terms.structure
@@ -283,13 +294,14 @@ class MPC:
         self.solver: QPSolver = make_solver(solver)
         self._least_distance = (
             LeastDistanceQP.of(self.condensed, self.rows.first)
-            if self.solver.name in _LEAST_DISTANCE
+            if self.solver.name in _LEAST_DISTANCE and qp_form == "condensed"
             else None
         )
         self._per_step = PerStepQP(robot.n, self.rows.first, make_solver(solver))
         self.lq = HorizonLQ(robot.n, horizon, self.dt, structure) if structured else None
         self.stage.scale[1:, 0] = self.condensed.beta / self.dt**2
         self._nlp = HorizonNLP(self.stage, self.condensed) if self.method == "nlp" else None
+        self._stage_form = StageFormQP.of(qp_form, self.condensed, self.rows, self.stage)
 
     @staticmethod
     def _check(robot: Robot, horizon: int, method: str, rows_per_stage: int) -> None:
@@ -570,7 +582,8 @@ class MPC:
     def _solve_qp(self) -> np.ndarray:
         """The dense QP within what is left of the time budget (:mod:`qpik.mpc.budget`);
         raises :class:`_OutOfTimeError` when it does not finish there."""
-        solver, last, qp, budget = self.solver, self.last, self.condensed.qp, self._budget
+        last, qp, budget = self.last, self.condensed.qp, self._budget
+        solver: QPSolver | StageFormQP = self.solver if self._stage_form is None else self._stage_form
         limits = budget.limits()
         if limits is None:
             raise _OutOfTimeError("no time left in the budget for the dense QP")
@@ -581,11 +594,13 @@ class MPC:
         begin = time.perf_counter()
         form = self._least_distance
         try:
-            if form is None:
-                U = solver.solve(qp)
+            if self._stage_form is not None:
+                U = self._stage_form.solve()
+            elif form is None:
+                U = self.solver.solve(qp)
             else:
-                solver.use_rows(form.write())
-                U = form.inputs(solver.solve(form.qp))
+                self.solver.use_rows(form.write())
+                U = form.inputs(self.solver.solve(form.qp))
         except LimitReachedError as stopped:
             last.iterations += solver.iterations
             budget.record(time.perf_counter() - begin, solver.solve_time, solver.iterations)
