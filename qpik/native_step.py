@@ -24,7 +24,10 @@ Below the top level, where the frozen rows are equalities, the level's minimiser
 them alone is computed first (a Cholesky factor and the range space of the rows); when
 it satisfies every bound and row it is the level's answer, and DAQP, which
 would reach it only after adding the equalities to its working set one by one, is not
-called. The top level is always DAQP's, bit for bit the Python step's.
+called. When the frozen rows leave one direction free (a 7-joint arm under a 6-row frame
+task), the level's QP is a one-dimensional one on the segment of that line the bounds and
+rows admit, and its minimiser is taken in closed form (``qpik_line_minimiser``), whatever
+binds. The top level is always DAQP's, bit for bit the Python step's.
 
 From Python the step is called as a function of a CPython extension
 (``native/python_step.c``, the step compiled with it into one library, :func:`_python_call`),

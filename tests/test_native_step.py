@@ -215,4 +215,37 @@ def test_steps_left_to_python_midway_go_on_as_a_python_step(monkeypatch: pytest.
         statuses[key] = statuses.get(key, 0) + 1
         q = robot.integrate(q, qd, DT)
     solve = next(code for code, what in STATUS.items() if what == "a solve other than optimal")
-    assert statuses.get((RANK, 2), 0) >= 1 and statuses.get((solve, 0), 0) >= 5, statuses
+    resumed = sum(count for (status, level), count in statuses.items() if status == RANK and level > 0)
+    assert resumed >= 1 and statuses.get((solve, 0), 0) >= 5, statuses
+
+
+def test_a_level_left_one_direction_takes_the_minimiser_on_its_segment() -> None:
+    """The Panda's posture below its hand (six frozen rows of seven joints: one direction
+    free), pulled past the joint limits so that the velocity bounds bind: the level's
+    answer from the closed form on the free segment (native/step.c, qpik_line_minimiser)
+    is the level's QP's minimiser as quadprog (a dense active-set solver) finds it."""
+    import qpsolvers
+
+    robot = qpik.robots.panda()
+    hand = qpik.tasks.FrameTask()
+    posture = qpik.tasks.PostureTask(robot.q_max + 1.0, weight=1.0, gain=50.0, priority=1)
+    controller = qpik.Controller(robot, [hand, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()])
+    hand.set_target(robot.fk(robot.q_neutral))
+    q, binding = robot.q_neutral.copy(), 0
+    for _ in range(40):
+        qd = controller.step(q, DT)
+        level = controller.problem.levels[1]
+        qp = level.qp
+        assert qp.A.shape[0] == robot.n - 1
+        rows = np.isfinite(qp.l) | np.isfinite(qp.u)
+        G = np.vstack([qp.C[rows], -qp.C[rows]]) if rows.any() else None
+        h = np.concatenate([qp.u[rows], -qp.l[rows]]) if rows.any() else None
+        finite = np.isfinite(h) if h is not None else None
+        reference = qpsolvers.solve_qp(
+            qp.H, qp.g, None if G is None else G[finite], None if h is None else h[finite],
+            qp.A, qp.b, controller.problem.lb, controller.problem.ub, solver="quadprog",
+        )  # fmt: skip
+        np.testing.assert_allclose(qd, reference, rtol=0.0, atol=1e-9)
+        binding += bool(np.any(np.isclose(np.abs(qd), controller.problem.ub, rtol=0.0, atol=1e-12)))
+        q = robot.integrate(q, qd, DT)
+    assert controller.last_native and binding >= 10

@@ -178,6 +178,79 @@ static void qpik_triangular(long n, const double* L, double* x, int both) {
   }
 }
 
+/* The interval of t for which p + t v satisfies lo <= a'(p + t v) <= hi, narrowed into
+   [*low, *high]; a row that v leaves (nearly) unchanged, |a'v| <= 1e-12 |a|, does not
+   narrow it (p, the answer above, satisfies it already) */
+static void qpik_narrow(const double* a, long stride, long n, const double* p, const double* v, double lo,
+                        double hi, double* low, double* high) {
+  double av = 0.0, ap = 0.0, aa = 0.0, t1, t2;
+  long j;
+  for (j = 0; j < n; ++j) {
+    av += a[j * stride] * v[j];
+    ap += a[j * stride] * p[j];
+    aa += a[j * stride] * a[j * stride];
+  }
+  if (!(fabs(av) > 1e-12 * sqrt(aa))) return;
+  t1 = (lo - ap) / av;
+  t2 = (hi - ap) / av;
+  if (av < 0.0) {
+    double t = t1;
+    t1 = t2;
+    t2 = t;
+  }
+  if (t1 > *low) *low = t1;
+  if (t2 < *high) *high = t2;
+}
+
+/* The QP of a level whose frozen rows (n - 1 of them, orthonormal: a basis of the levels
+   above's rows) leave one direction free: its feasible set is the segment p + t v of the
+   line through the answer above p (A p = b) along the unit null vector v of A, t in the
+   interval the bounds and rows admit (qpik_narrow), and its minimiser
+   t = clamp(-v'(Hp + g) / v'Hv) on it, in closed form where an active-set solve would add
+   n - 1 equalities and the binding rows one by one. Whether the segment is not empty
+   (0: leave the level to DAQP). */
+static int qpik_line_minimiser(const qpik_step* s, const qpik_level* level, double* x) {
+  const double *A = level->A, *H = level->H, *p = s->qd;
+  long n = s->n, e = level->rows, i, j, pick = 0, pass;
+  double *v = s->work, *Hv = v + n, best = 2.0, low = -INFINITY, high = INFINITY, vHv = 0.0, slope = 0.0, t;
+  for (j = 0; j < n; ++j) { /* the unit vector farthest from the rows' span */
+    double in = 0.0;
+    for (i = 0; i < e; ++i) in += A[i * n + j] * A[i * n + j];
+    if (in < best) best = in, pick = j;
+  }
+  for (j = 0; j < n; ++j) v[j] = j == pick ? 1.0 : 0.0;
+  for (pass = 0; pass < 2; ++pass) /* Gram-Schmidt against the rows, twice */
+    for (i = 0; i < e; ++i) {
+      double d = 0.0;
+      for (j = 0; j < n; ++j) d += A[i * n + j] * v[j];
+      for (j = 0; j < n; ++j) v[j] -= d * A[i * n + j];
+    }
+  for (j = 0, t = 0.0; j < n; ++j) t += v[j] * v[j];
+  if (!(t > 0.25)) return 0; /* (the rows are not orthonormal) */
+  for (j = 0, t = sqrt(t); j < n; ++j) v[j] /= t;
+  for (i = 0; i < n; ++i) {
+    double hv = 0.0;
+    for (j = 0; j < n; ++j) hv += H[i * n + j] * v[j];
+    Hv[i] = hv;
+  }
+  for (j = 0; j < n; ++j) {
+    vHv += v[j] * Hv[j];
+    slope += Hv[j] * p[j] + v[j] * level->g[j]; /* v'(Hp + g), H symmetric */
+  }
+  if (!(vHv > 0.0)) return 0;
+  for (j = 0; j < n; ++j) {
+    double unit = 1.0;
+    qpik_narrow(&unit, 0, 1, p + j, v + j, s->lb[j], s->ub[j], &low, &high);
+  }
+  for (i = 0; i < level->r; ++i)
+    qpik_narrow(level->C + i * n, 1, n, p, v, level->l[i], level->u[i], &low, &high);
+  if (!(low <= high)) return 0;
+  t = -slope / vHv;
+  t = t < low ? low : (t > high ? high : t);
+  for (j = 0; j < n; ++j) x[j] = p[j] + t * v[j];
+  return 1;
+}
+
 /* The minimiser x of 1/2 x'Hx + g'x subject to the level's equalities Ax = b alone (by
    the range space: x = x0 - H^-1 A' lambda, A H^-1 A' lambda = A x0 - b), when it
    satisfies every bound and row: then it is the QP's minimiser (it minimises over a set
@@ -187,6 +260,7 @@ static int qpik_inside_minimiser(const qpik_step* s, const qpik_level* level, do
   const double *A = level->A, *b = level->b;
   long n = s->n, e = level->rows, r = level->r, i, j, k;
   double *L = s->work, *Y = L + n * n, *S = Y + n * n, *t = S + n * n;
+  if (e == n - 1) return qpik_line_minimiser(s, level, x);
   if (!qpik_cholesky(n, level->H, L)) return 0;
   for (j = 0; j < n; ++j) x[j] = -level->g[j];
   qpik_triangular(n, L, x, 1);
