@@ -9,8 +9,10 @@ its commands (dt = 10 ms). Scenes: the UR5e and the Panda tracking a circle with
 task and a posture (step_time.py's set-up), weighted and with the posture at priority 1,
 and the Panda of the obstacle demo (a frame task, the posture at priority 1, joint limits
 and collision avoidance with a box and itself: 51 pairs). The table gives the median, p99
-and worst step and worst / median; next to it, the same controller's ``Controller.step``
-from Python (its one native call), median, in the same run.
+and worst step and worst / median; then the worst / median of a fixed chain of arithmetic
+of about a step's length timed after every step by the same loop (what the machine adds
+on its own: preemption by other processes, interrupts), and the same controller's
+``Controller.step`` from Python (its one native call), median.
 """
 
 from __future__ import annotations
@@ -55,8 +57,9 @@ def obstacle_scene() -> Scene:
     return scene.controller, scene.hand, np.repeat(np.array(poses), 300, axis=0)
 
 
-def time_exported(scene: Scene, steps: int, folder: Path) -> tuple[float, float, float]:
-    """Median, p99 and worst µs of the exported step, timed from C."""
+def time_exported(scene: Scene, steps: int, folder: Path) -> tuple[float, float, float, float]:
+    """Median, p99 and worst µs of the exported step, timed from C, and the worst / median
+    of the arithmetic timed beside it."""
     controller, track, targets = scene
     qpik.export(controller, folder, name="bench")
     program = build.program(folder, "bench", LOOP, folder / "loop")
@@ -69,7 +72,8 @@ def time_exported(scene: Scene, steps: int, folder: Path) -> tuple[float, float,
     if int(out[3]) != 0:
         raise RuntimeError(f"the exported step returned status {out[3]}")
     median, p99, worst = map(float, out[:3])
-    return median, p99, worst
+    arithmetic = float(out[6]) / float(out[4])
+    return median, p99, worst, arithmetic
 
 
 def time_python(scene: Scene, steps: int) -> float:
@@ -97,15 +101,18 @@ def main() -> None:
         ("panda, obstacle (51 pairs)", obstacle_scene),
     ]
     print(f"µs per step over {args.steps} steps, exported step timed from C; Python's Controller.step beside")
-    print(f"| {'scene':<27} | {'median':>7} | {'p99':>7} | {'worst':>7} | worst/median | Python median |")
-    print("|" + "|".join("-" * w for w in (29, 9, 9, 9, 14, 15)) + "|")
+    print(
+        f"| {'scene':<27} | {'median':>7} | {'p99':>7} | {'worst':>7} | worst/median "
+        "| arithmetic's worst/median | Python median |"
+    )
+    print("|" + "|".join("-" * w for w in (29, 9, 9, 9, 14, 27, 15)) + "|")
     with tempfile.TemporaryDirectory(prefix="qpik-export-") as tmp:
         for k, (label, make) in enumerate(scenes):
-            median, p99, worst = time_exported(make(), args.steps, Path(tmp, str(k)))
+            median, p99, worst, arithmetic = time_exported(make(), args.steps, Path(tmp, str(k)))
             python = time_python(make(), args.steps)
             print(
                 f"| {label:<27} | {median:>7.2f} | {p99:>7.2f} | {worst:>7.1f} | {worst / median:>11.1f}× "
-                f"| {python:>13.2f} |"
+                f"| {arithmetic:>24.1f}× | {python:>13.2f} |"
             )
 
 
