@@ -2,6 +2,7 @@
 directly with ``casadi.Opti`` + ipopt and for fatrop.
 
     python benchmarks/mpc.py [--steps N] [--hostile-steps N] [--hostile-solvers daqp ...] [--no-circle]
+                             [--stage-form]
 
 Scenario: the UR5e's tool follows a moving circle (radius 0.1 m, 2 rad/s in a vertical
 plane; full pose, position weight 1, orientation weight 0.25, damping 1e-4) with joint
@@ -11,6 +12,11 @@ other on one machine (medians and p90 of the wall time of a step, and the larges
 tool position error after the first 0.5 s). ``Opti`` is what a user writes without
 qpik: states and inputs as variables, the dynamics as equality constraints, warm-started
 from the last solution, ipopt with its default tolerance (qpik's nlp asks for 1e-12).
+
+The hostile table (issue 20's run 1, :func:`jumping`) gives each row's wall and CPU step
+times, fallbacks and limit excess; ``--stage-form`` adds the sparse stage form solved by
+PIQP (``qp_form="stage"``) beside the condensed DAQP path. A loaded machine stretches the
+wall times (the CPU columns are the step's own thread's time); compare rows of one run.
 """
 
 from __future__ import annotations
@@ -306,6 +312,44 @@ def circle_table(steps: int) -> None:
             print(f"{other} / qpik rti, N=20: {results[other] / rti:.1f}×")
 
 
+def hostile_table(steps: int, solvers: list[str], stage_form: bool) -> None:
+    """The hostile run's rows: without a budget, each backend at the default budget, DAQP at
+    1.5 ms and with cold QPs, and (``stage_form``) the sparse stage form solved by PIQP
+    (``qp_form="stage"``) without a budget and at the default one."""
+    budget = f"{DT / 2 * 1e3:g} ms"
+    print(
+        f"\nHostile (issue 20, run 1): Panda, N=20, {steps} steps, jumping and previewed "
+        f"targets; late: steps past their budget + {TIME_MARGIN * 1e3:g} ms (wall time); CPU: the step's own"
+    )
+    header = ["median ms", "p99 ms", "max ms", "CPU median ms", "CPU p99 ms", "CPU max ms"]
+    header += ["fallbacks", "late", "QP iter/step", "error m", "a excess"]
+    print("| row | " + " | ".join(header) + " |")
+    print("|---|" + "---|" * len(header))
+    variants: list[tuple[str, str, dict[str, object]]] = [("daqp, no budget", "daqp", {"time_budget": None})]
+    if stage_form:
+        variants += [("piqp stage form, no budget", "daqp", {"time_budget": None, "qp_form": "stage"})]
+        variants += [(f"piqp stage form, budget {budget}", "daqp", {"qp_form": "stage"})]
+    variants += [(f"{solver}, budget {budget}", solver, {}) for solver in solvers]
+    variants += [("daqp, budget 1.5 ms", "daqp", {"time_budget": 1.5e-3})]
+    variants += [("daqp, no budget, cold QPs", "daqp", {"time_budget": None, "warm_start": False})]
+    for name, solver, options in variants:
+        r = hostile(steps, solver, **options)  # type: ignore[arg-type]
+        t, cpu = r.times, r.cpu
+        cells = [
+            np.median(t),
+            np.percentile(t, 99),
+            t.max(),
+            np.median(cpu),
+            np.percentile(cpu, 99),
+            cpu.max(),
+        ]
+        print(
+            f"| {name} | "
+            + " | ".join(f"{x:.3f}" for x in cells)
+            + f" | {r.fallbacks} | {r.late} | {r.iterations:.1f} | {r.error:.4f} | {max(r.excess, 0.0):.1e} |"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=300)
@@ -317,41 +361,15 @@ def main() -> None:
         help="backends of the hostile row (daqp qpoases proxsuite)",
     )
     parser.add_argument("--no-circle", action="store_true", help="the hostile rows alone")
+    parser.add_argument(
+        "--stage-form",
+        action="store_true",
+        help="a hostile row with PIQP on the sparse stage form (needs piqp)",
+    )
     args = parser.parse_args()
     if not args.no_circle:
         circle_table(args.steps)
-    budget = f"{DT / 2 * 1e3:g} ms"
-    print(
-        f"\nHostile (issue 20, run 1): Panda, N=20, {args.hostile_steps} steps, jumping and previewed "
-        f"targets; late: steps past their budget + {TIME_MARGIN * 1e3:g} ms (wall time); CPU: the step's own"
-    )
-    header = [
-        "median ms",
-        "p99 ms",
-        "max ms",
-        "CPU p99 ms",
-        "CPU max ms",
-        "fallbacks",
-        "late",
-        "QP iter/step",
-        "error m",
-        "a excess",
-    ]
-    print("| row | " + " | ".join(header) + " |")
-    print("|---|" + "---|" * len(header))
-    variants: list[tuple[str, str, dict[str, object]]] = [("daqp, no budget", "daqp", {"time_budget": None})]
-    variants += [(f"{solver}, budget {budget}", solver, {}) for solver in args.hostile_solvers]
-    variants += [("daqp, budget 1.5 ms", "daqp", {"time_budget": 1.5e-3})]
-    variants += [("daqp, no budget, cold QPs", "daqp", {"time_budget": None, "warm_start": False})]
-    for name, solver, options in variants:
-        r = hostile(args.hostile_steps, solver, **options)
-        t = r.times
-        cells = [np.median(t), np.percentile(t, 99), t.max(), np.percentile(r.cpu, 99), r.cpu.max()]
-        print(
-            f"| {name} | "
-            + " | ".join(f"{x:.3f}" for x in cells)
-            + f" | {r.fallbacks} | {r.late} | {r.iterations:.1f} | {r.error:.4f} | {max(r.excess, 0.0):.1e} |"
-        )
+    hostile_table(args.hostile_steps, args.hostile_solvers, args.stage_form)
 
 
 if __name__ == "__main__":
