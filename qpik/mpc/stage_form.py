@@ -3,7 +3,7 @@ r"""The horizon's QP in its sparse stage form, solved by PIQP (an interior point
 The condensed QP (:mod:`qpik.mpc.condensed`) eliminates the states and hands a dense
 problem to an active-set method, whose iterations grow with the constraints that change
 at once (a target that jumps turns over hundreds of them). Here the states stay:
-variables :math:`v = (u_0, \dots, u_{N-1}, q_1, \dots, q_N)`, and
+variables :math:`v = (u_0, q_1, u_1, q_2, \dots, u_{N-1}, q_N)`, and
 
 .. math::
    \min_v\ \sum_{k=0}^{N-1} \tfrac12 u_k^T D_k u_k - r_k^T u_k
@@ -20,7 +20,9 @@ every other row of the condensed QP on the stage it belongs to: a row of stage k
 (\beta + \Delta t\gamma)^T u_{k-1} + \Delta t\,\gamma^T\sum_{i<k-1} u_i`, which is
 :math:`\gamma^T q_k + \beta^T u_{k-1} + D^T u_k - \gamma^T q_0` (the rate changes, the
 stopping room, a bound piece, a collision row of a predicted stage, a first-stage row).
-Only the rows in use (a finite bound) go to PIQP, set up afresh each solve.
+Only the rows in use (a finite bound) go to PIQP, set up afresh each solve; with the
+variables in stage order its KKT system is block-banded, which PIQP's multistage solver
+factors stage by stage.
 
 An interior point method takes a number of iterations that hardly depends on how many
 constraints are active (``benchmarks/mpc.py --stage-form``), each one factorisation of
@@ -88,7 +90,8 @@ class StageFormQP:
         self._layout()
         p = condensed.limits
         self._joints = np.flatnonzero(np.isfinite(p.lo) | np.isfinite(p.hi))
-        self._position_at = N * n + (np.arange(1, N)[:, None] * n + self._joints).reshape(-1)  # q_2..q_N
+        self._position_at = ((2 * np.arange(2, N + 1) - 1)[:, None] * n + self._joints).reshape(-1)  # q_2..
+        self._inputs_at = (2 * np.arange(N)[:, None] * n + np.arange(n)).reshape(-1)
         self._b = np.zeros(N * n)
         self._lower, self._upper = np.full(self.size, -np.inf), np.full(self.size, np.inf)
 
@@ -103,17 +106,20 @@ class StageFormQP:
 
     def _layout(self) -> None:
         """Where P's upper blocks lie, the dynamics (a constant matrix) and the columns of
-        each row's entries: u_k, and from stage 1 on u_{k-1} and q_k."""
+        each row's entries: u_k, and from stage 1 on u_{k-1} and q_k. The variables run
+        stage by stage, (u_0, q_1, u_1, q_2, ...), so that the KKT system is banded."""
         sparse, n, N, dt = self.sparse, self.n, self.N, self.dt
         a, b = np.triu_indices(n)
         at = np.arange(2 * N)[:, None] * n
         self._triu, self._P_at = (a, b), ((at + a).reshape(-1), (at + b).reshape(-1))
-        eye = sparse.identity(n, format="csr")
-        shift = sparse.diags([np.ones(N), -np.ones(N - 1)], [0, -1], format="csr")
-        self._A = sparse.hstack([-dt * sparse.identity(N * n), sparse.kron(shift, eye)]).tocsc()
+        # the dynamics, row k n + j: q_{k+1} - q_k - dt u_k = 0 (q_0 on the right)
+        k, j = np.divmod(np.arange(N * n), n)
+        rows = np.r_[k * n + j, k * n + j, (k * n + j)[k >= 1]]
+        columns = np.r_[2 * k * n + j, (2 * k + 1) * n + j, ((2 * k - 1) * n + j)[k >= 1]]
+        values = np.r_[np.full(N * n, -dt), np.ones(N * n), -np.ones(int(np.sum(k >= 1)))]
+        self._A = sparse.csc_matrix((values, (rows, columns)), shape=(N * n, self.size))
         k = self._stage_of
-        before = np.maximum(k - 1, 0) * n
-        blocks = [k * n, before, N * n + before]  # u_k, u_{k-1}, q_k (q_1 sits at N n)
+        blocks = [2 * k * n, 2 * np.maximum(k - 1, 0) * n, (2 * k - 1) * n]  # u_k, u_{k-1}, q_k
         self._columns = np.concatenate([b[:, None] + np.arange(n) for b in blocks], axis=1)  # (rows, 3n)
         self._entries = np.repeat(np.stack([k >= 0, k >= 1, k >= 1], axis=1), n, axis=1)
 
@@ -169,11 +175,11 @@ class StageFormQP:
         N, n, qp, stage = self.N, self.n, self.condensed.qp, self.stage
         q0 = stage.q[0]
         a, b = self._triu
-        costs = np.concatenate([stage.D[:N], stage.Qx[1 : N + 1]])[:, a, b].reshape(-1)
+        costs = np.stack([stage.D[:N], stage.Qx[1 : N + 1]], axis=1)[:, :, a, b].reshape(-1)
         P = self.sparse.csc_matrix((costs, self._P_at), shape=(self.size, self.size))
-        c = np.concatenate([-stage.r[:N].reshape(-1), stage.qx[1 : N + 1].reshape(-1)])
+        c = np.stack([-stage.r[:N], stage.qx[1 : N + 1]], axis=1).reshape(-1)
         self._b[:n] = q0
-        self._lower[: N * n], self._upper[: N * n] = qp.lb, qp.ub
+        self._lower[self._inputs_at], self._upper[self._inputs_at] = qp.lb, qp.ub
         positions = self.condensed.position_rows
         here = np.tile(q0[self._joints], N - 1)
         self._lower[self._position_at] = qp.l[positions] + here
@@ -181,12 +187,16 @@ class StageFormQP:
         G, low, high = self._rows(q0)
         # a fresh setup each solve, with the rows in use alone: measured faster than
         # updating one of fixed pattern whose unused rows stay (hostile run, CPU median
-        # 5.0 against 6.3 ms, 6.3 against 7.7 ms in two alternated runs of 300 steps)
+        # 5.0 against 6.3 ms, 6.3 against 7.7 ms in two alternated runs of 300 steps);
+        # PIQP's multistage KKT solver, on the variables in stage order, against its
+        # general sparse LDL^T: CPU median 3.27 against 4.42 ms, p99 4.43 against 7.12
+        # (and 3.50 against 4.75, 5.24 against 6.85 in a second run), the same iterations
         solver = self.piqp.SparseSolver()
         settings = solver.settings
         settings.verbose, settings.compute_timings = False, True
         settings.eps_abs, settings.eps_rel = _TOLERANCE, 0.0
         settings.max_iter = self._iterations or _MAX_ITERATIONS
+        settings.kkt_solver = self.piqp.KKTSolver.sparse_multistage
         solver.setup(P, c, self._A, self._b, G, low, high, self._lower, self._upper)
         return self._result(solver, solver.solve())
 
@@ -200,4 +210,4 @@ class StageFormQP:
             raise LimitReachedError(f"piqp: {self.status}")
         if status != piqp.PIQP_SOLVED:
             raise SolverError(f"piqp: {self.status}")
-        return np.array(solver.result.x[: self.N * self.n])
+        return np.array(solver.result.x[self._inputs_at])
