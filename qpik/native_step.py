@@ -149,13 +149,7 @@ def _driver() -> tuple[ca.Function, ctypes.CDLL] | None:
 class _PythonBlock(ctypes.Structure):
     """What ``native/python_step.c`` reads besides its arguments (its qpik_python_block)."""
 
-    _fields_ = [
-        ("step", _pointer),
-        ("q", _pointer),
-        ("answer", ctypes.py_object),
-        ("ndarray", ctypes.py_object),
-        ("outcome", _pointer),
-    ]
+    _fields_ = [("step", _pointer), ("q", _pointer), ("outcome", _pointer)]
 
 
 PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | None"]
@@ -164,16 +158,19 @@ PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | None"]
 @functools.cache
 def _python_call() -> PythonCall | None:
     """The step as a function of a CPython extension (``native/python_step.c``, compiled with
-    the step into one library, cached), or None: no compiler, no Python headers, or a Python
-    without the GIL (the call relies on holding it)."""
-    include = sysconfig.get_paths().get("include")
+    the step into one library against this Python's and numpy's headers, cached), or None:
+    no compiler, no headers, or a Python without the GIL (the call relies on holding it)."""
+    include, numpy_include = sysconfig.get_paths().get("include"), np.get_include()
     gil = getattr(sys, "_is_gil_enabled", lambda: True)()
-    if not gil or include is None or not Path(include, "Python.h").is_file():
+    headers = include is not None and Path(include, "Python.h").is_file()
+    if not gil or not headers or not Path(numpy_include, "numpy", "arrayobject.h").is_file():
         return None
-    code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n" + source()
-    code += native_source("qpik", "python_step.c")
-    abi = str(sysconfig.get_config_var("EXT_SUFFIX"))
-    library = shared_library("qpik_python_step", code, (f"-I{include}", f'-DQPIK_ABI_TAG="{abi}"'))
+    code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
+    code += "#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION\n#include <numpy/arrayobject.h>\n"
+    code += source() + native_source("qpik", "python_step.c")
+    tag = f"{sysconfig.get_config_var('EXT_SUFFIX')} numpy {np.__version__}"
+    flags = (f"-I{include}", f"-I{numpy_include}", f'-DQPIK_ABI_TAG="{tag}"')
+    library = shared_library("qpik_python_step", code, flags)
     if library is None:
         return None
     loader = importlib.machinery.ExtensionFileLoader("qpik_python_step", str(library))
@@ -300,9 +297,7 @@ class NativeStep:
         # when python_call read nothing)
         self.outcome = np.zeros(2)
         self.python_call = _python_call() if self.whole else None
-        self._block = _PythonBlock(
-            address, problem.q.ctypes.data, self.qd, np.ndarray, self.outcome.ctypes.data
-        )
+        self._block = _PythonBlock(address, problem.q.ctypes.data, self.outcome.ctypes.data)
         self.python_block = ctypes.addressof(self._block)
         for k in range(len(problem.levels)):
             self.aim_level(k)

@@ -1,29 +1,27 @@
 /* Controller.step's native step called from Python as a CPython extension function (see
-   qpik/native_step.py, PythonStep): the input checks that need no Python (q an exact
-   float64 ndarray of n values, C-contiguous, in native byte order; dt the float the
-   problem last took; no other thread in the middle of a step), q written into the
+   qpik/native_step.py, _python_call): the input checks that need no Python (q an exact
+   float64 ndarray of n values, C-contiguous, aligned, in native byte order; dt the float
+   the problem last took; no other thread in the middle of a step), q written into the
    problem, the step run (qpik_step_run, above this file in the unit) and the answer
    returned as a new array, in one call that holds the GIL throughout (no other step can
    interleave with it). A ctypes call or a CasADi buffer's trigger costs more, and the
    Python between them more still, most of all when other work between steps has evicted
-   it from the caches.
+   it from the caches; numpy's C API reads q and makes the answer's array without a
+   method call.
 
-   qpik_python_step(block, token, q, dt) returns the new array of the answer when the step
-   ran natively to the end (outcome = 1, 0), else None with outcome[1] = 0 when nothing was
+   step(block, token, q, dt) returns the new array of the answer when the step ran
+   natively to the end (outcome = 1, 0), else None with outcome[1] = 0 when nothing was
    read (q or dt not of the fast kind, or the token taken: the Python step checks them and
    says what is wrong), or the step's status (q written, the problem evaluated) for the
-   Python step to go on from. The unit begins with Python.h (native_step._python_module). */
+   Python step to go on from. The unit begins with Python.h and numpy's arrayobject.h
+   (native_step._python_call). */
 
-/* what the call reads besides its arguments (laid out by native_step.PythonStep._Block) */
+/* what the call reads besides its arguments (laid out by native_step._PythonBlock) */
 typedef struct {
   qpik_step* step;
-  double* q;          /* the problem's q input */
-  PyObject* answer;   /* the numpy array the step writes its answer into (kept alive by Python) */
-  PyObject* ndarray;  /* numpy.ndarray */
-  double* outcome;    /* 1 after a step that ran natively to the end, else 0; the status */
+  double* q;       /* the problem's q input */
+  double* outcome; /* 1 after a step that ran natively to the end, else 0; the status */
 } qpik_python_block;
-
-static PyObject* qpik_copy_name;
 
 static PyObject* qpik_python_outcome(qpik_python_block* block, int status) {
   block->outcome[0] = 0.0;
@@ -31,38 +29,40 @@ static PyObject* qpik_python_outcome(qpik_python_block* block, int status) {
   Py_RETURN_NONE;
 }
 
+/* whether q is an array the step reads as it is: exactly an ndarray of n float64, C-contiguous,
+   aligned, in native byte order */
+static int qpik_usual_q(PyObject* q, npy_intp n) {
+  PyArrayObject* array = (PyArrayObject*)q;
+  return PyArray_CheckExact(q) && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == n &&
+         PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISCARRAY_RO(array) && PyArray_ISNOTSWAPPED(array);
+}
+
 static PyObject* qpik_python_step(PyObject* module, PyObject* const* args, Py_ssize_t nargs) {
   qpik_python_block* block;
-  Py_buffer view;
-  double dt;
+  PyObject* answer;
+  npy_intp n;
   int status;
   (void)module;
   if (nargs != 4) {
-    PyErr_SetString(PyExc_TypeError, "qpik_python_step takes (block, token, q, dt)");
+    PyErr_SetString(PyExc_TypeError, "step takes (block, token, q, dt)");
     return NULL;
   }
   block = (qpik_python_block*)PyLong_AsVoidPtr(args[0]);
   if (!block) return NULL;
+  n = block->step->n;
   if (!PyList_CheckExact(args[1]) || PyList_GET_SIZE(args[1]) != 1) return qpik_python_outcome(block, 0);
-  if ((PyObject*)Py_TYPE(args[2]) != block->ndarray || !PyFloat_CheckExact(args[3]))
-    return qpik_python_outcome(block, 0);
-  dt = PyFloat_AS_DOUBLE(args[3]);
-  if (dt != block->step->dt[0]) return qpik_python_outcome(block, 0); /* (a new dt is checked in Python) */
-  if (PyObject_GetBuffer(args[2], &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT)) {
-    PyErr_Clear();
-    return qpik_python_outcome(block, 0);
-  }
-  if (view.ndim != 1 || view.len != block->step->n * 8 || !view.format || strcmp(view.format, "d")) {
-    PyBuffer_Release(&view);
-    return qpik_python_outcome(block, 0);
-  }
-  memcpy(block->q, view.buf, (size_t)view.len);
-  PyBuffer_Release(&view);
+  if (!qpik_usual_q(args[2], n) || !PyFloat_CheckExact(args[3])) return qpik_python_outcome(block, 0);
+  /* a new dt is checked in Python */
+  if (PyFloat_AS_DOUBLE(args[3]) != block->step->dt[0]) return qpik_python_outcome(block, 0);
+  memcpy(block->q, PyArray_DATA((PyArrayObject*)args[2]), (size_t)n * sizeof(double));
   status = qpik_step_run(block->step);
   if (status != QPIK_STEP_DONE) return qpik_python_outcome(block, status);
+  answer = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
+  if (!answer) return NULL;
+  memcpy(PyArray_DATA((PyArrayObject*)answer), block->step->qd, (size_t)n * sizeof(double));
   block->outcome[0] = 1.0;
   block->outcome[1] = QPIK_STEP_DONE;
-  return PyObject_CallMethodNoArgs(block->answer, qpik_copy_name);
+  return answer;
 }
 
 static PyMethodDef qpik_python_methods[] = {
@@ -74,7 +74,6 @@ static struct PyModuleDef qpik_python_module = {PyModuleDef_HEAD_INIT, "qpik_pyt
                                                 qpik_python_methods};
 
 PyMODINIT_FUNC PyInit_qpik_python_step(void) {
-  qpik_copy_name = PyUnicode_InternFromString("copy");
-  if (!qpik_copy_name) return NULL;
+  import_array();
   return PyModule_Create(&qpik_python_module);
 }
