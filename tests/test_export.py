@@ -229,6 +229,42 @@ def test_two_workspaces_of_different_robots_step_in_turn_as_alone(built: Callabl
             q[...] = robot.integrate(q, exported.qd, DT)
 
 
+def test_a_new_obstacle_pose_without_its_twist_is_refused(built: Callable[[str], Path]) -> None:
+    """The library estimates no twist from poses (Controller.step does): a step after an
+    obstacle's pose changed without a twist written after it is INVALID_INPUT and changes
+    nothing; with the twist written (zeros for a jump), or the same pose written again, it
+    steps."""
+    controller, aim = _obstacle()()
+    exported = Exported(built("obstacle"), "obstacle", controller)
+    box = next(owner for owner in controller.problem.owners if isinstance(owner, qpik.collision.Obstacle))
+    robot = controller.robot
+    q = robot.q_neutral.copy()
+    for owner in aim(0):
+        exported.copy_parameters(owner)
+    assert exported.step(q, DT) == 0
+    first = exported.qd.copy()
+    exported.copy_parameters(box)  # the same pose: no move
+    assert exported.step(q, DT) == 0
+    pose = box.pose
+    pose[0, 3] += 0.05
+    box.set_pose(pose)
+    exported.copy_parameters(box)  # pose, then twist
+    assert exported.step(q, DT) == 0
+    pose[0, 3] += 0.05
+
+    def write(parameter: str, value: np.ndarray) -> int:
+        flat = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+        pointer = flat.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        owner = b"collision_avoidance_2_box"
+        return int(exported._set(exported.workspace, owner, parameter.encode(), pointer, flat.size))
+
+    assert write("pose", pose) == 0
+    exported.qd[:] = np.nan
+    assert exported.step(q, DT) == 1 and np.all(np.isnan(exported.qd))
+    assert write("twist", np.zeros(6)) == 0
+    assert exported.step(q, DT) == 0 and np.all(np.isfinite(exported.qd)) and first.shape == exported.qd.shape
+
+
 def test_init_checked_refuses_a_block_too_small(built: Callable[[str], Path]) -> None:
     """NAME_init_checked(ws, size) writes nothing into a block smaller than the workspace and
     says INVALID_INPUT; into one large enough it is NAME_init, within the workspace."""

@@ -200,6 +200,7 @@ class _Plan:
         self.levels = [self._level(k, level) for k, level in enumerate(levels)]
         self.data = np.concatenate([self.data, np.zeros(self._owned - memory.size)])
         self.parameters = self._parameters()
+        self.obstacles = self._obstacles()
         self.piece_sources = {f"{name}_piece{k}.c": _piece_source(piece) for k, piece in enumerate(pieces)}
 
     def _own(self, count: int) -> int:
@@ -241,6 +242,17 @@ class _Plan:
                 found.append(Parameter(owner_name, parameter, offset, view.size, note))
         return found
 
+    def _obstacles(self) -> list[tuple[int, int]]:
+        """Where each obstacle's pose and twist lie in the workspace's data."""
+        return [
+            (
+                self.memory.offset(owner.parameters["pose"].ctypes.data),
+                self.memory.offset(owner.parameters["twist"].ctypes.data),
+            )
+            for owner in self.controller.problem.owners
+            if isinstance(owner, Obstacle)
+        ]
+
     # -- the files ----------------------------------------------------------------------------
 
     def header(self) -> str:
@@ -271,6 +283,7 @@ class _Plan:
             "QPIK_RMAX": self.rmax, "QPIK_ROWS": self.step.rows, "QPIK_STAGES": self.step.stages,
             "QPIK_GROUPS": len(self.capacities), "QPIK_GROUP": self.group,
             "QPIK_PARAMETERS": len(self.parameters), "QPIK_Q_AT": args[0],
+            "QPIK_OBSTACLES": len(self.obstacles),
             "QPIK_BOUND_TOL2": repr(BOUND_TOL2), "QPIK_SAME_COMMAND": repr(SAME_COMMAND),
         }  # fmt: skip
         lines = [f"/* {name}: the plan of an exported qpik controller (generated; see README.md) */"]
@@ -282,6 +295,7 @@ class _Plan:
             "typedef struct { qpik_piece_fn function; long arg, res, iw, w; } qpik_piece_plan;",
             "typedef struct { long " + ", ".join(_LEVEL_FIELDS) + ", kept, slot, slots; } qpik_level_plan;",
             "typedef struct { const char *owner, *name; long offset; int size; } qpik_parameter_plan;",
+            "typedef struct { long pose, twist; } qpik_obstacle_plan;",
         ]
         lines += [f"int {library_of(p.compiled)[1]}{_SIGNATURE};" for p in self.pieces]  # type: ignore[index]
         lines.append(_table("qpik_piece_plan", "qpik_piece_plans", plans))
@@ -293,6 +307,8 @@ class _Plan:
         lines.append(_table("qpik_level_plan", "qpik_level_plans", levels))
         parameters = [f'{{"{p.owner}", "{p.name}", {p.offset}, {p.size}}}' for p in self.parameters]
         lines.append(_table("qpik_parameter_plan", "qpik_parameters", parameters or ['{"", "", 0, 0}']))
+        obstacles = [f"{{{pose}, {twist}}}" for pose, twist in self.obstacles]
+        lines.append(_table("qpik_obstacle_plan", "qpik_obstacle_plans", obstacles or ["{-1, -1}"]))
         lines.append(_table("double", "qpik_initial", map(_c_double, self.data)))
         return "\n".join(lines) + "\n"
 
@@ -347,7 +363,8 @@ class _Plan:
 
 _OBSTACLE_POSE = (
     "; the library does not estimate the obstacle's twist from\n   successive poses as "
-    "Obstacle.set_pose does: set its twist with each pose, or its rows see it standing still"
+    "Obstacle.set_pose does: write its twist after each new pose (zeros for a\n   jump); "
+    "a step after a new pose without one returns INVALID_INPUT"
 )
 _LEVEL_FIELDS: tuple[str, ...] = ("H", "g", "C", "l", "u", "r", "Z", "independent", "mask", "held")
 _LEVEL_FIELDS += ("compiled_g", "A", "b", "held_g", "m")
@@ -489,12 +506,13 @@ constraints), `SOLVER_ERROR`. On an error `qd` is left as it was and the last co
 the library remembers is unchanged.
 
 What the library does not do that `Controller.step` does: it does not estimate a moving
-obstacle's twist from its poses (set the obstacle's `twist` with its `pose`, or its rows
-see it standing still), and it does not soften collision rows that the joints cannot
-meet in one step (it returns `INFEASIBLE` where Python softens them). `{name}_init`
-starts as a new controller of the same parts would, with the parameters as exported: no
-last command (acceleration limits start from rest), whatever the exported controller had
-stepped through.
+obstacle's twist from its poses, so it refuses to guess: write an obstacle's `twist`
+after each new `pose` (zeros for a jump); a step after a pose that changed without a
+twist written after it returns `INVALID_INPUT` and changes nothing. It does not soften
+collision rows that the joints cannot meet in one step (it returns `INFEASIBLE` where
+Python softens them). `{name}_init` starts as a new controller of the same parts would,
+with the parameters as exported: no last command (acceleration limits start from rest),
+whatever the exported controller had stepped through.
 
 Parameters (the flat layout of `owner.parameters[name]` in Python):
 

@@ -35,8 +35,26 @@ struct QPIK_API(workspace) {
   double identity[QPIK_NQ * QPIK_NQ], zeros[QPIK_NQ];
   qpik_step step;
   long group; /* the packed rows' capacity in use, as an index of qpik_capacities */
+  /* each obstacle's pose when its twist was last written (or at init), and whether its pose
+     has changed since: the library estimates no twist, so a step then refuses */
+  double obstacle_poses[QPIK_OBSTACLES + 1][16];
+  int obstacle_moved[QPIK_OBSTACLES + 1];
   int ready;
 };
+
+/* after a write at `offset`: an obstacle's pose that changed, or its twist (its pose known) */
+static void qpik_obstacle_written(QPIK_API(workspace) * ws, long offset) {
+  long i;
+  for (i = 0; i < QPIK_OBSTACLES; ++i) {
+    const qpik_obstacle_plan* p = &qpik_obstacle_plans[i];
+    if (offset == p->pose)
+      ws->obstacle_moved[i] |= memcmp(ws->obstacle_poses[i], ws->data + p->pose, sizeof(ws->obstacle_poses[i])) != 0;
+    if (offset == p->twist || offset == -1) {
+      memcpy(ws->obstacle_poses[i], ws->data + p->pose, sizeof(ws->obstacle_poses[i]));
+      ws->obstacle_moved[i] = 0;
+    }
+  }
+}
 
 static double* qpik_at(QPIK_API(workspace) * ws, long offset) {
   return offset < 0 ? NULL : ws->data + offset;
@@ -220,6 +238,7 @@ QPIK_EXPORTED int QPIK_API(init)(QPIK_API(workspace) * ws) {
   memcpy(ws->data, qpik_initial, sizeof(qpik_initial));
   for (i = 0; i < QPIK_NQ; ++i) ws->identity[i * QPIK_NQ + i] = 1.0;
   qpik_pointers(ws);
+  qpik_obstacle_written(ws, -1); /* (every obstacle's pose as exported) */
   if (qpik_levels(ws) < 0) {
     QPIK_API(release)(ws);
     return QPIK_SOLVER_ERROR_STATUS;
@@ -254,6 +273,7 @@ QPIK_EXPORTED int QPIK_API(set_parameter)(QPIK_API(workspace) * ws, const char* 
     for (j = 0; j < size; ++j)
       if (!isfinite(value[j])) return QPIK_INVALID_INPUT_STATUS;
     memcpy(ws->data + p->offset, value, (size_t)size * sizeof(double));
+    qpik_obstacle_written(ws, p->offset);
     return QPIK_OK_STATUS;
   }
   return QPIK_UNKNOWN_PARAMETER_STATUS;
@@ -262,7 +282,10 @@ QPIK_EXPORTED int QPIK_API(set_parameter)(QPIK_API(workspace) * ws, const char* 
 QPIK_EXPORTED int QPIK_API(step)(QPIK_API(workspace) * ws, const double* q, double dt, double* qd) {
   qpik_step* s;
   int status;
+  long i;
   if (!ws || !ws->ready || !q || !qd || !(dt > 0.0) || !isfinite(dt)) return QPIK_INVALID_INPUT_STATUS;
+  for (i = 0; i < QPIK_OBSTACLES; ++i)
+    if (ws->obstacle_moved[i]) return QPIK_INVALID_INPUT_STATUS; /* a new pose, no twist after it */
   s = &ws->step;
   memcpy(ws->data + QPIK_Q_AT, q, QPIK_NQ * sizeof(double));
   s->dt[0] = dt;
