@@ -482,7 +482,8 @@ def mpc_main(robots: list[str], steps: int, jobs: int) -> None:
 # "raise" without). Per
 # combination: exceptions by type (raw: not a qpik error), exceptions followed by another
 # failing step, softened and relaxed steps, coal's least margin over each pair's own
-# minimum distance (mm; negative inside it), how much deeper than at the start any pair
+# minimum distance (mm; negative inside it) and over the pairs with an obstacle alone (how near
+# the arm came to them), how much deeper than at the start any pair
 # went (a pair that starts inside may stay), the most any pair went deeper in ten steps
 # none of which said it was softened or relaxed ("silent"), the worst excess of a command
 # over the acceleration limits (rad/s², accel runs) and the mean µs per step.
@@ -500,6 +501,7 @@ class CollisionReport(Counts):
     softened: int = 0
     relaxed: int = 0
     closest: float = np.inf  # m: the referee's least margin over the pairs' own minimum
+    obstacle: float = np.inf  # m: the same over the pairs with an obstacle alone (how near it came)
     deeper: float = 0.0  # m: the most any pair went deeper than it started (0 for one outside)
     silent: float = 0.0  # m: the most any pair went deeper in 10 steps that said nothing
     acceleration: float = -np.inf  # rad/s²: the worst excess of a command over the limits
@@ -534,6 +536,7 @@ def collision_soak(
     controller.add_constraint(avoid)
     controller.solver = backend
     margins = referee_margins(robot, avoid)
+    with_obstacle = np.array([isinstance(p.b, qpik.collision.Obstacle) for p in avoid.pairs(robot)], bool)
     rng = np.random.default_rng(seed)
     q = np.clip(robot.q_neutral + rng.normal(0, 0.05, robot.n), *_bounded(robot))
     inside = np.minimum(margins(q), 0.0)  # a pair that starts inside may stay, not go deeper
@@ -553,6 +556,7 @@ def collision_soak(
         if k % 10 == 0:  # the arm and the ball at the same instant (the referee costs far more than a step)
             margin = margins(q)
             report.closest = min(report.closest, float(margin.min()))
+            report.obstacle = min(report.obstacle, float(margin.min(where=with_obstacle, initial=np.inf)))
             report.deeper = max(report.deeper, float(np.max(inside - margin)))
             now = np.maximum(inside - margin, 0.0)
             if not said:
@@ -583,7 +587,8 @@ def _collision_row(r: CollisionReport) -> str:
         f"| {r.robot:<12} | {'yes' if r.accel else 'no':<5} | {r.scene:<10} | {r.hierarchy:<8} | "
         f"{r.backend:<9} | "
         f"{r.steps:>7} | {exceptions:<28} | {r.raw:>3} | {r.unrecovered:>11} | {r.softened:>8} | "
-        f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.deeper * 1e3:>9.3f} | {r.silent * 1e3:>9.3f} | "
+        f"{r.relaxed:>7} | {r.closest * 1e3:>9.2f} | {r.obstacle * 1e3:>9.2f} | "
+        f"{r.deeper * 1e3:>9.3f} | {r.silent * 1e3:>9.3f} | "
         f"{accel:>8} | {mean:>7.1f} |"
     )
 
@@ -591,13 +596,15 @@ def _collision_row(r: CollisionReport) -> str:
 def collision_main(robots: list[str], steps: int, jobs: int, backends: list[str]) -> None:
     print(f"Collision soak: {steps} steps per combination, dt = {DT * 1e3:g} ms, min_distance 10 mm")
     print("margin: coal's least distance over each pair's own minimum, every 10th step (mm);")
+    print("obstacle: the same over the pairs with an obstacle (mm; how near the arm came);")
     print("deeper: how much further in than it started any pair went (mm); silent: the most")
     print("in 10 steps none of which was softened or relaxed (mm); a excess: rad/s²\n")
     print(
         "| robot        | accel | scene      | levels   | backend   |   steps | exceptions                   "
-        "| raw | unrecovered | softened | relaxed | margin mm | deeper mm | silent mm | a excess | µs/step |"
+        "| raw | unrecovered | softened | relaxed | margin mm | obstacle  | deeper mm | silent mm "
+        "| a excess | µs/step |"
     )
-    widths = (14, 7, 12, 10, 11, 9, 30, 5, 13, 10, 9, 11, 11, 11, 10, 9)
+    widths = (14, 7, 12, 10, 11, 9, 30, 5, 13, 10, 9, 11, 11, 11, 11, 10, 9)
     print("|" + "|".join("-" * w for w in widths) + "|")
     combos = list(
         itertools.product(robots, (False, True), SCENES, [steps], ("weighted", "2 levels"), backends)

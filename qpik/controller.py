@@ -15,8 +15,11 @@ interval is empty, ``on_infeasible="raise"`` (default) raises
 :class:`~qpik.InfeasibleError` naming the constraints and the joint, while
 ``on_infeasible="relax"`` intersects the bounds of the hard constraints first
 (:class:`~qpik.constraints.JointPositionLimits`: a joint is never commanded past
-its limits), then the others in the order they were given, and skips, for that
-joint, every bound that would empty the interval. A returned q̇ always satisfies
+its limits), then the others in the order they were given, and where a bound would
+empty a joint's interval, keeps the rate of the interval nearest to it, or where a
+constraint's own bounds conflict, the rate nearest to the last command (a joint that
+cannot brake in time before its limit brakes as hard as the position limit needs, and
+otherwise as its acceleration limit allows, no harder). A returned q̇ always satisfies
 the bounds it was solved with: a backend's tolerance-sized overshoot is projected
 back onto them.
 
@@ -40,6 +43,7 @@ import numpy as np
 
 from qpik._checks import joint_vector, positive, take_turn, vector_fast
 from qpik.active_rows import row_range
+from qpik.collision.shortfall import Shortfall
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
@@ -114,8 +118,9 @@ class Controller:
         solver: the QP backend, ``"daqp"``, ``"proxsuite"``, ``"osqp"``, ``"qpoases"``,
             ``"qpsolvers:<name>"`` or a registered one (:mod:`qpik.solvers`).
         on_infeasible: ``"raise"`` (:class:`~qpik.InfeasibleError` when no q̇ satisfies
-            every constraint) or ``"relax"`` (skip the bounds that empty a joint's interval,
-            position limits first; widen the rows of relaxable constraints to admit q̇ = 0).
+            every constraint) or ``"relax"`` (where bounds empty a joint's interval, keep the
+            rate nearest to each, position limits first; widen the rows of relaxable
+            constraints to admit the command nearest to meeting them).
         regularization: ε > 0, the weight of ε‖q̇‖² added to every level's QP.
 
     Raises:
@@ -296,6 +301,7 @@ class Controller:
             part_names=tuple(self.problem.error_part_names),
         )
         self._projection = projection = _BoundsProjection(self.problem)
+        self._shortfall = Shortfall()  # what a relaxed step admits
         self._overshoot, self._inside = projection.overshoot, projection.inside  # of each level solved
         self._contacts = bool(self.problem.contacts)  # rows that may read another command
         self._levels, self._level_count = self.problem.levels, len(self.problem.levels)
@@ -590,11 +596,11 @@ class Controller:
 
     def _relax_rows(self, exc: InfeasibleError) -> np.ndarray:
         r"""After an infeasible QP: widen the rows of relaxable constraints to admit the
-        command closest to standing still that the bounds allow,
-        :math:`\dot q^\circ = \min(\max(0, lb), ub)` (0 itself unless the arm is braking at
-        an acceleration limit), so that the arm stops closing in as hard as it can, and
-        solve again; raise :class:`~qpik.InfeasibleError` naming the rows that demand motion
-        when no row is relaxable or it still fails."""
+        command that comes closest to meeting them within the bounds, nearest to standing
+        still among those (:mod:`qpik.collision.shortfall`: a pair no command keeps from
+        approaching brakes as hard as the joints allow; standing still where that fails),
+        and solve again; raise :class:`~qpik.InfeasibleError` naming the rows that demand
+        motion when no row is relaxable or it still fails."""
         problem = self.problem
         qp = problem.levels[0].qp
         l, u = qp.l, qp.u
@@ -604,13 +610,16 @@ class Controller:
         names = [problem.row_labels[rows[i]] for i in np.flatnonzero(demanding)]
         widen = problem.relaxable[rows]
         if widen.any():
-            still = qp.C[:k] @ np.minimum(np.maximum(0.0, problem.lb), problem.ub)
-            np.minimum(l[:k], still, out=l[:k], where=widen)
-            np.maximum(u[:k], still, out=u[:k], where=widen)
-            try:
-                return self._solve_levels()
-            except InfeasibleError:
-                pass
+            relaxable = np.zeros(l.size, dtype=bool)
+            relaxable[:k] = widen
+            for point in (self._shortfall.closest, _standing_still):
+                try:  # the closest command, else (the rows too degenerate for it) standing still
+                    admitted = qp.C[:k] @ point(qp, relaxable, problem.lb, problem.ub)
+                    np.minimum(l[:k], admitted, out=l[:k], where=widen)
+                    np.maximum(u[:k], admitted, out=u[:k], where=widen)
+                    return self._solve_levels()
+                except InfeasibleError:
+                    pass
         suspects = [*problem.row_owners, *problem.bound_owners]
         detail = f"; rows that demand motion: {', '.join(names)}" if names else ""
         raise InfeasibleError(
@@ -637,10 +646,12 @@ class Controller:
         lb = np.full(self.robot.n, -np.inf)
         ub = np.full(self.robot.n, np.inf)
         hard_first = sorted(range(LB.shape[1]), key=lambda column: not problem.bound_owners[column].hard)
-        for column in hard_first:
-            keep = np.maximum(lb, LB[:, column]) <= np.minimum(ub, UB[:, column])
-            lb = np.where(keep, np.maximum(lb, LB[:, column]), lb)
-            ub = np.where(keep, np.minimum(ub, UB[:, column]), ub)
+        for column in hard_first:  # the part of each bound in the interval, or its nearest rate
+            low, high = np.clip(LB[:, column], lb, ub), np.clip(UB[:, column], lb, ub)
+            # a constraint whose own bounds conflict (acceleration limits braking too late
+            # for a position limit): the rate nearest to the last command
+            torn, gentle = low > high, np.clip(problem.qd_prev, lb, ub)
+            lb, ub = np.where(torn, gentle, low), np.where(torn, gentle, high)
         problem.lb[...], problem.ub[...] = lb, ub
 
     def __repr__(self) -> str:
@@ -672,6 +683,11 @@ def _restored(made_of: tuple[Any, ...], qd_prev: np.ndarray) -> Controller:
     controller = Controller(*made_of)
     controller.problem.qd_prev[...] = qd_prev
     return controller
+
+
+def _standing_still(qp: Any, relaxable: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """The rate nearest 0 within ``lb ≤ q̇ ≤ ub`` (``qp`` and ``relaxable`` unread)."""
+    return np.minimum(np.maximum(0.0, lb), ub)
 
 
 def _without(items: list[Any], item: object) -> list[Any]:

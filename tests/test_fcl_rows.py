@@ -51,7 +51,7 @@ def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs(braking: bool) -> None
     for _ in range(300):
         q = robot.q_neutral + 0.25 * rng.standard_normal(robot.n)
         # (slower under acceleration limits, whose braking room then still leaves pairs out)
-        qd = (0.1 if braking else 0.5) * rng.standard_normal(robot.n)
+        qd = (0.05 if braking else 0.5) * rng.standard_normal(robot.n)
         if monitor.values(q).min() <= 0.0 or monitor.values(q + 0.01 * qd).min() <= 0.0:
             continue
         stage.inputs[0][...], stage.inputs[1][...], stage.inputs[2][...] = q, 0.01, qd

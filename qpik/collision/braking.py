@@ -3,27 +3,28 @@ r"""How far beyond the influence distance pairs must be watched for the arm to b
 A pair's rows hold its distance only where they exist, within the influence distance.
 With joint acceleration limits, an arm that enters that zone fast cannot slow down at
 once to what the rows allow, and the QP has no answer. The rows let a pair close at
-most as fast as it can still brake at :math:`\beta' = \beta/4`, with :math:`\beta =
-\sum_j |r_j| a_j` its braking deceleration (r its row, :math:`\dot d = r^T\dot q + n^T
-v_b`; :func:`~qpik.constraints.collision_avoidance._rate`): from a closing speed c,
-braking at β' in steps of Δt stops within :math:`g` of the minimum distance where
+most as fast as it can still brake at :math:`\beta' = \kappa\beta` (κ = :data:`SHARE`),
+with :math:`\beta = \sum_j |r_j| a_j` its braking deceleration (r its row, :math:`\dot d =
+r^T\dot q + n^T v_b`; :func:`~qpik.constraints.collision_avoidance._rate`): from a closing
+speed c, braking at β' in steps of Δt stops within :math:`g` of the minimum distance where
 :math:`\sqrt{2\beta' g} - \beta'\Delta t/2 \ge c`, i.e. from
 
 .. math:: g \ \ge\ \frac{c^2}{2\beta'} + \frac{c\,\Delta t}{2} + \frac{\beta'\Delta t^2}{8}
 
 (the last term, under 0.1 mm for any arm, the influence distance holds). The closing
 speed has two parts, :math:`c = s + w`: the arm's own, :math:`s = -r^T\dot q \le S`, and
-a moving obstacle's approach along the normal, :math:`w = -n^T v_b \le W`. Then
+a moving obstacle's approach along the normal, :math:`w = -n^T v_b \le W`. Then, with
+:math:`m = 1/(2\kappa)`,
 
-.. math:: \frac{c^2}{2\beta'} = \frac{2 s^2}{\beta} + \frac{4 s w}{\beta} + \frac{2 w^2}{\beta}
-          \ \le\ 2\tau s + 4\tau w + 2 T_v w,
+.. math:: \frac{c^2}{2\beta'} = m\,\frac{s^2 + 2 s w + w^2}{\beta}
+          \ \le\ m\,\tau s + 2m\,\tau w + m\,T_v w,
           \qquad \tau = \max_j \frac{|\dot q_j|}{a_j},\quad T_v = \max_j \frac{v_j}{a_j}
 
 by the mediant inequality twice: :math:`s/\beta \le \sum_j |r_j||\dot q_j| / \sum_j |r_j|
 a_j \le \tau`, and, for a pair the arm can retreat from at all (:math:`w \le \sum_j
 |r_j| v_j`, the fastest it can open within the velocity limits v), :math:`w/\beta \le
 T_v`. :math:`w/\beta'` is the time the arm needs to reach the retreat speed w, at
-most :math:`4T_v`; :math:`w^2/(2\beta')` the distance the pair closes meanwhile. Any two
+most :math:`2m T_v`; :math:`w^2/(2\beta')` the distance the pair closes meanwhile. Any two
 points of the robot separate or close at most at :math:`S = 2\sum_j \ell_j |\dot q_j|`,
 with :math:`\ell_j` the largest distance of a robot shape from joint j's axis (its
 lever; 1 for a prismatic joint), and a point of an obstacle moves at most at
@@ -31,9 +32,9 @@ lever; 1 for a prismatic joint), and a point of an obstacle moves at most at
 whose rotation is not counted). So a pair of the robot's own shapes is watched out to
 the influence distance plus
 
-.. math:: S\,(2\tau + \Delta t)
+.. math:: S\,(m\tau + \Delta t)
 
-and a pair with obstacle k out to that plus :math:`W_k\,(4\tau + 2T_v + \Delta t)`, the
+and a pair with obstacle k out to that plus :math:`W_k\,(2m\tau + m T_v + \Delta t)`, the
 obstacle's travel over the arm's reaction time, computed at every step from the last
 command and the obstacles' twists (:func:`room_function`): nothing extra at rest beside
 a static obstacle, the room braking needs when fast. Without velocity limits
@@ -53,6 +54,9 @@ from qpik.collision.extent import bounding_radius
 from qpik.collision.geometry import LinkGeometry
 
 SAMPLES = 64  # random configurations (fixed seed, within the joint limits) for the levers
+# κ: the share of a pair's braking deceleration β its rows plan to brake with (why an
+# eighth: qpik.constraints.collision_avoidance._rate)
+SHARE = 0.125
 
 
 @dataclass(frozen=True)
@@ -122,12 +126,13 @@ def room_function(
     a = ca.DM(rates.accelerations)
     speed = 2.0 * ca.dot(ca.DM(levers(robot, shapes)), ca.fabs(qd))
     stopping = ca.mmax(ca.fabs(qd) / a)
-    own = speed * (2.0 * stopping + dt)
+    m = 0.5 / SHARE
+    own = speed * (m * stopping + dt)
     pairs = zip(rates.velocities, rates.accelerations, strict=True)
     retreat = max(v / a_j for v, a_j in pairs) if rates.retreating else 0.0
     rooms = [own]
     for obstacle, x in zip(obstacles, data, strict=True):
         radius = bounding_radius(obstacle.shape)
         approach = ca.norm_2(x[16:19]) + (ca.norm_2(x[19:22]) * radius if np.isfinite(radius) else 0.0)
-        rooms.append(own + approach * (4.0 * stopping + 2.0 * retreat + dt))
+        rooms.append(own + approach * (2.0 * m * stopping + m * retreat + dt))
     return ca.Function(f"{name}_room", [qd, dt, *data], [ca.vertcat(*rooms)])

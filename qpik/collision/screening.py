@@ -227,7 +227,7 @@ def _piece_row(kind: str, n: int, obstacle: bool, law: RateLaw, rates: JointRate
     admits in a step, so that other rows keep room), with velocity limits at most
     :math:`\tfrac12\sum_j |r_j| v_j`, each plus the obstacle's own motion. The law's floor
     stays below both wherever its braking was followed (followed, it changes by at most
-    :math:`\beta'\Delta t = \beta\Delta t/4` a step along the braking curve and
+    :math:`\beta'\Delta t = \kappa\beta\Delta t` a step along the braking curve and
     :math:`\gamma^2 g\,\Delta t < 2\beta'\Delta t` along the damper's); they bind only
     where a pair was caught faster than it can brake (a linearisation's error, an
     obstacle that starts or speeds up, one faster than half the fastest retreat), and

@@ -11,7 +11,7 @@ import casadi as ca
 import numpy as np
 
 from qpik._checks import integer, non_negative
-from qpik.collision.braking import JointRates
+from qpik.collision.braking import SHARE, JointRates
 from qpik.collision.dispatch import native_rows
 from qpik.collision.distance import piece_names
 from qpik.collision.fcl_rows import FclRows
@@ -246,15 +246,22 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: b
     Above :math:`d_s` both are the velocity damper :math:`-\gamma (d - d_s)` and, where the
     piece's braking deceleration β is finite (joint acceleration limits in the problem),
     also :math:`-\max\big(0, \sqrt{2\beta' g} - \beta'\Delta t/2\big)` with
-    :math:`g = d - d_s` and :math:`\beta' = \beta/4`: the fastest approach from which
+    :math:`g = d - d_s` and :math:`\beta' = \kappa\beta`
+    (κ = :data:`~qpik.collision.braking.SHARE`, an eighth): the fastest approach from which
     braking at β' in steps of Δt stops at :math:`d_s`, the bound
     :class:`~qpik.constraints.JointAccelerationLimits` puts on a joint's rate towards its
-    limit, applied to the distance. A quarter of β: the damper's own speed limit
+    limit, applied to the distance. An eighth of β: the damper's own speed limit
     :math:`\gamma g` must be followable too (tracking it down takes the deceleration
-    :math:`\gamma^2 g`, below β/2 wherever :math:`\gamma g` is the smaller of the two), and
+    :math:`\gamma^2 g`, below 2β' wherever :math:`\gamma g` is the smaller of the two);
     the rows of several pairs in range share the joints' deceleration, which each β
-    counts whole; measured (``benchmarks/soak.py --collision``, 3,000 hostile steps at
-    full speed): with β/2 the UR5e went 14 mm into a static box, with β/4 it holds.
+    counts whole; and a joint braking before its position limit
+    (:class:`~qpik.constraints.JointAccelerationLimits`' braking bound, at its full
+    :math:`a_j`) takes its share of β whichever way that moves the pair. Measured
+    (``benchmarks/soak.py --collision``, 3,000 hostile steps at full speed): with β/2 the
+    UR5e went 14 mm into a static box; with β/4 the weighted set-up held, but with the
+    posture at priority 1 the UR5e went 13.3 mm in (its shoulder braking at its position
+    limit drove the wrist into the box, which no command could then keep out) and the
+    Panda 51.9 mm into a drifting ball; with β/8 every row holds.
 
     :math:`\dot d = r^T\dot q - w` is the rate relative to the obstacle (w its approach
     along the normal, from its twist), so against an obstacle closing in at w the floor
@@ -281,7 +288,8 @@ def _rate(distance: ca.SX, params: ca.SX, dt: ca.SX, braking: ca.SX, obstacle: b
     may not come closer."""
     gamma = ca.fmin(params[2], 1.0 / dt)
     gap = distance - params[0]
-    stop = ca.fmax(0.0, ca.sqrt(0.5 * braking * ca.fmax(gap, 0.0)) - 0.125 * braking * dt)
+    share = SHARE * braking  # β'
+    stop = ca.fmax(0.0, ca.sqrt(2.0 * share * ca.fmax(gap, 0.0)) - 0.5 * share * dt)
     outside = ca.fmax(-gamma * gap, ca.if_else(braking < NO_LIMIT, -stop, -ca.inf))
     back = -gamma * gap if obstacle else ca.if_else(gap > -RECOVERY, -gamma * gap, 0.0)
     return ca.if_else(gap >= 0, outside, 0.0), ca.if_else(gap >= 0, outside, back)

@@ -10,9 +10,27 @@ from qpik.solvers.base import QP, BackendError, QPSolver
 _OUT = proxsuite.proxqp.QPSolverOutput
 
 
+OBJECTIVE = 100.0  # a verdict of infeasible is checked with the objective this far below its largest entry
+PRIMAL_INFEASIBLE = 1e-6  # ProxQP's infeasibility threshold in that check (its default 1e-4)
+MAX_ITER = 1000  # ProxQP's outer iterations (its default 10,000)
+
+
 class ProxsuiteSolver(QPSolver):
-    """proxsuite dense backend: ``init`` once, then ``update`` + ``solve`` every step;
-    the equality rows go in as ProxQP's equalities, the bounds as its box."""
+    r"""proxsuite dense backend: ``init`` once, then ``update`` + ``solve`` every step;
+    the equality rows go in as ProxQP's equalities, the bounds as its box.
+
+    A verdict of primal infeasibility is checked by one more cold solve with the objective
+    divided by :math:`s = 100\max(1, \|H\|_\infty, \|g\|_\infty)` (:data:`OBJECTIVE`),
+    which leaves the minimiser as it is and keeps ProxQP's multipliers small against its
+    penalties, and a finer threshold (:data:`PRIMAL_INFEASIBLE`). A target far out of
+    reach gives a gradient of thousands against a Hessian near 1, and with it ProxQP took
+    the growth of its multipliers for a certificate of infeasibility on QPs with room to
+    spare (UR5e collision soak under acceleration limits: 398 ``PRIMAL_INFEASIBLE`` in
+    3,000 steps, each QP solved by DAQP with 26 mm/s of room on every row; one of them
+    kept a single row and the box and still was, at s = 1 × the largest entry; 10 × solved
+    it, 100 × keeps a margin, its answer 2e-11 from DAQP's). Every solve scaled so would
+    lose accuracy where H is nearly singular (a task of weight 0: 5e-4 rad/s off), so only
+    the check is. ProxQP stops at :data:`MAX_ITER` iterations (a step's QP takes 10-30)."""
 
     name = "proxsuite"
 
@@ -32,6 +50,9 @@ class ProxsuiteSolver(QPSolver):
             # row switched on), ProxQP can report infeasible or stall where a cold start
             # solves: one cold start before giving up
             solver = self._setup(qp)
+        if solver.results.info.status == _OUT.PROXQP_PRIMAL_INFEASIBLE:  # checked (class docstring)
+            largest = max(1.0, float(np.abs(qp.H).max(initial=0.0)), float(np.abs(qp.g).max(initial=0.0)))
+            solver = self._setup(qp, OBJECTIVE * largest)
         info = solver.results.info
         self.status = str(info.status).rsplit(".", 1)[-1]
         self.iterations = int(info.iter)
@@ -47,15 +68,22 @@ class ProxsuiteSolver(QPSolver):
         C, l, u = (qp.C, qp.l, qp.u) if r else (None, None, None)
         return A, b, C, l, u
 
-    def _setup(self, qp: QP) -> proxsuite.proxqp.dense.QP:
+    def _setup(self, qp: QP, scale: float = 1.0) -> proxsuite.proxqp.dense.QP:
+        """A cold workspace solved, its objective divided by ``scale`` (above 1: with the
+        finer infeasibility threshold of the check, see the class docstring)."""
         n, r, e = qp.sizes
         A, b, C, l, u = self._data(qp)
         solver = proxsuite.proxqp.dense.QP(n, e, r, True)
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
+        solver.settings.max_iter = MAX_ITER
+        default = solver.settings.eps_primal_inf
+        if scale > 1.0:
+            solver.settings.eps_primal_inf = PRIMAL_INFEASIBLE
         solver.settings.verbose = False
-        solver.init(qp.H, qp.g, A, b, C, l, u, qp.lb, qp.ub)
+        solver.init(qp.H / scale, qp.g / scale, A, b, C, l, u, qp.lb, qp.ub)
         solver.solve()
+        solver.settings.eps_primal_inf = default  # the next steps' solves: ProxQP's own
         # switched on only after a first solve: proxsuite 0.8 crashes warm-starting
         # from a workspace that has never been solved when there are rows
         solver.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
