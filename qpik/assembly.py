@@ -188,7 +188,7 @@ class StepHooks:
         """Advance, then update at ``q`` (an array of the robot's n joint positions)."""
         for owner in self.advancers:
             if owner.advancing:
-                owner.advance(dt)
+                owner.advance(dt, self)
         for constraint in self.constraints:
             constraint.update(q)
 

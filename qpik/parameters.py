@@ -126,10 +126,11 @@ class Parametrized:
         """How many numbers the flat parameter array holds."""
         return int(self._values.size)
 
-    def advance(self, dt: float) -> None:
+    def advance(self, dt: float, reader: Any = None) -> None:
         """Called at the start of each step of ``dt`` s by a controller or MPC using this
         owner while :attr:`advancing` is true (default: nothing): state the parameters
-        follow from step to step (an obstacle's estimated twist)."""
+        follow from step to step (an obstacle's estimated twist). ``reader`` is the
+        caller's step hooks, one per controller or MPC, for state kept per reader."""
 
     def parts(self) -> tuple[Parametrized, ...]:
         """Other parameter owners this one builds with (a collision constraint's obstacles):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import numpy as np
@@ -19,11 +20,12 @@ class Obstacle(Parametrized):
     are parameters: :meth:`set_pose` reaches every compiled problem using the obstacle.
 
     An obstacle moved by :meth:`set_pose` without a twist gets one estimated from its
-    poses: at each controller step after a move, the displacement since the previous
-    move divided by the steps' time between them (:meth:`advance`), so that the
-    collision rows see it coming; it falls back to zero once the obstacle has not moved
-    for twice that time. (The steps are those of every controller using the obstacle:
-    one shared by several controllers at once should be given its twist.)
+    poses: at the first controller step after a move, the displacement since the previous
+    move divided by the time that controller stepped between them (:meth:`advance`), so
+    that the collision rows see it coming; it falls back to zero once the obstacle has
+    not moved for twice that time. Each controller or MPC using the obstacle keeps its own
+    clock, so that one obstacle shared by several (two arms beside one ball) gets the same
+    estimate as when it has one.
 
     Args:
         shape: the obstacle's shape (:mod:`qpik.collision.shapes`, m), in its own frame.
@@ -49,7 +51,10 @@ class Obstacle(Parametrized):
         self.parameter("twist", np.zeros(6))
         self._seen: np.ndarray | None = None  # the pose of the last move an estimate started from
         self._moved_without_twist = False  # since the last step
-        self._elapsed = 0.0  # s of controller steps since the pose _seen
+        self._moves = 0  # moves estimated so far
+        # per reader (a controller's or an MPC's step hooks): the move its clock counts from,
+        # and the s it stepped since
+        self._elapsed: weakref.WeakKeyDictionary[Any, tuple[int, float]] = weakref.WeakKeyDictionary()
         self._interval = np.inf  # s between the last two moves
         self.advancing = False  # a twist being estimated: advance() has work
         self.set_pose(np.eye(4) if pose is None else pose, twist)
@@ -81,31 +86,41 @@ class Obstacle(Parametrized):
         self._view("pose")[...] = pose.reshape(-1)
         if velocity is not None:  # given: no estimate until a move without one
             self._view("twist")[...] = velocity
-            self._seen, self._elapsed, self._interval = pose, 0.0, np.inf
+            self._seen, self._interval = pose, np.inf
+            self._moves += 1
         self._moved_without_twist = velocity is None
         self.advancing = self.advancing or self._moved_without_twist
 
-    def advance(self, dt: float) -> None:
-        """One controller step of ``dt`` s has begun: after a :meth:`set_pose` without a
-        twist, write the twist of the move since the previous one (world frame, about the
-        pose's origin); a twist not renewed for twice the time between moves becomes 0.
+    def advance(self, dt: float, reader: Any = None) -> None:
+        """One step of ``dt`` s of ``reader`` (the controller's or MPC's step hooks; None
+        for one anonymous clock) has begun: after a :meth:`set_pose` without a twist,
+        write the twist of the move since the previous one, over the time this reader
+        stepped between them (world frame, about the pose's origin), and start every
+        reader's clock from this move; a twist not renewed for twice the time between
+        moves becomes 0.
 
         Args:
             dt: the step, s.
+            reader: whose clock the step counts on (weakly referenced).
         """
-        self._elapsed += dt
+        clock = self if reader is None else reader
+        start, elapsed = self._elapsed.get(clock, (self._moves, 0.0))
+        # a reader's first step after another's estimate is the step of that move: 0 s since
+        elapsed = elapsed + dt if start == self._moves else 0.0
         if self._moved_without_twist:
             pose = self.pose
             if self._seen is not None:
-                span, seen, twist = self._elapsed, self._seen, self._view("twist")
+                span, seen, twist = elapsed or dt, self._seen, self._view("twist")
                 twist[:3] = (pose[:3, 3] - seen[:3, 3]) / span
                 turned = not np.array_equal(pose[:3, :3], seen[:3, :3])  # (a log costs far more)
                 twist[3:] = so3_log(pose[:3, :3] @ seen[:3, :3].T) / span if turned else 0.0
                 self._interval = span
-            self._seen, self._moved_without_twist, self._elapsed = pose, False, 0.0
-        elif self._elapsed > 2.0 * self._interval:
+            self._seen, self._moved_without_twist = pose, False
+            self._moves, elapsed = self._moves + 1, 0.0  # every reader's clock starts again
+        elif elapsed > 2.0 * self._interval:
             self._view("twist")[...] = 0.0
             self._interval, self.advancing = np.inf, False
+        self._elapsed[clock] = (self._moves, elapsed)
 
     def __repr__(self) -> str:
         return f"Obstacle({self.shape!r}, name={self.name!r})"
