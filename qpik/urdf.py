@@ -14,7 +14,14 @@ position limits), ``prismatic`` and ``fixed``. ``floating`` and ``planar`` joint
 are rejected with :class:`~qpik.InvalidInputError`, as are ``<mimic>`` joints on the
 selected chain (coupled joints), and every malformed file:
 a joint naming a missing link, a link with two parents, a cycle, or a tip that is
-not on a chain from the base. A missing or zero ``velocity`` limit means "no limit".
+not on a chain from the base.
+
+A missing ``velocity`` limit, or ``velocity="0"``, means "not given": that joint's
+``v_max`` is ``inf`` (:class:`~qpik.constraints.JointVelocityLimits` then bounds it
+only where given one, ``JointVelocityLimits(v_max=...)``). URDF makes the attribute
+mandatory on revolute and prismatic joints, and files without a figure for it write 0
+(example-robot-data's ``double_pendulum_continuous.urdf``); a limit of 0 would declare a
+joint that may never move. (Pinocchio reads the same 0 as a limit of 0.)
 """
 
 from __future__ import annotations
@@ -186,6 +193,8 @@ def _joint(element: ET.Element, links: set[str]) -> _UrdfJoint:
 
 
 def _limits(element: ET.Element, kind: str, where: str) -> tuple[float, float, float]:
+    """The joint's (lower, upper, velocity) limits; a velocity of 0 or none is ``inf``
+    (not given: see the module docstring), a negative or NaN one an error."""
     node = element.find("limit")
     velocity = math.inf
     if node is not None and node.get("velocity") is not None:
