@@ -205,7 +205,7 @@ def test_collision_distances_hold_over_the_horizon() -> None:
         for _ in range(200):
             q = robot.integrate(q, mpc.step(q), DT)
             on_plan = min(on_box.values(x).min() for x in mpc.plan.q[1:])
-            touched += on_box.values(q).min() < 0.03
+            touched += on_box.values(q).min() < avoid.influence_distance  # the box's rows in play
             closest = min(closest, on_box.values(q).min(), on_self.values(q).min())
             assert on_plan >= 0.01 - 2e-3  # the plan's own states, linearised: within 2 mm
     assert closest >= 0.01 - 1e-4
