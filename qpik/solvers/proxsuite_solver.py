@@ -12,7 +12,8 @@ _OUT = proxsuite.proxqp.QPSolverOutput
 
 OBJECTIVE = 100.0  # a verdict of infeasible is checked with the objective this far below its largest entry
 PRIMAL_INFEASIBLE = 1e-6  # ProxQP's infeasibility threshold in that check (its default 1e-4)
-MAX_ITER = 1000  # ProxQP's outer iterations (its default 10,000)
+MAX_ITER = 200  # ProxQP's outer iterations (its default 10,000, 1.4 s on an infeasible QP at 1,000)
+CHECK_ITER = 100  # and in the check, which solved the QPs it is for in 10-30
 
 
 class ProxsuiteSolver(QPSolver):
@@ -30,7 +31,10 @@ class ProxsuiteSolver(QPSolver):
     kept a single row and the box and still was, at s = 1 × the largest entry; 10 × solved
     it, 100 × keeps a margin, its answer 2e-11 from DAQP's). Every solve scaled so would
     lose accuracy where H is nearly singular (a task of weight 0: 5e-4 rad/s off), so only
-    the check is. ProxQP stops at :data:`MAX_ITER` iterations (a step's QP takes 10-30)."""
+    the check is. ProxQP stops at :data:`MAX_ITER` iterations (a step's QP takes 10-30,
+    the iiwa14 soak's three levels up to 190), the check at :data:`CHECK_ITER` (where the
+    QP is infeasible indeed, it may find no certificate at the finer threshold; the
+    referee then says so)."""
 
     name = "proxsuite"
 
@@ -76,7 +80,7 @@ class ProxsuiteSolver(QPSolver):
         solver = proxsuite.proxqp.dense.QP(n, e, r, True)
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
-        solver.settings.max_iter = MAX_ITER
+        solver.settings.max_iter = MAX_ITER if scale == 1.0 else CHECK_ITER
         default = solver.settings.eps_primal_inf
         if scale > 1.0:
             solver.settings.eps_primal_inf = PRIMAL_INFEASIBLE
@@ -84,6 +88,7 @@ class ProxsuiteSolver(QPSolver):
         solver.init(qp.H / scale, qp.g / scale, A, b, C, l, u, qp.lb, qp.ub)
         solver.solve()
         solver.settings.eps_primal_inf = default  # the next steps' solves: ProxQP's own
+        solver.settings.max_iter = MAX_ITER
         # switched on only after a first solve: proxsuite 0.8 crashes warm-starting
         # from a workspace that has never been solved when there are rows
         solver.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
