@@ -5,10 +5,11 @@ A dense QP's time is a setup, which cannot be interrupted (the least-distance fo
 :class:`TimeBudget` keeps running estimates of both, measured on this machine from the
 MPC's own solves, and gives the next QP what is left of the budget: an iteration limit
 (what the estimates say fits) and DAQP's own clock as a backstop (it looks at it every
-32 iterations). Once the budget is spent, no QP starts. A QP stopped by either limit has
-no solution (DAQP is a dual method: its iterates are not feasible before the last), so
-the step falls back (:mod:`qpik.mpc.fallback`); DAQP's working set carries over, so the
-next step's QP goes on from where this one stopped.
+32 iterations; PIQP, which solves the stage form, :mod:`qpik.mpc.stage_form`, has no
+clock and gets the iteration limit alone). Once the budget is spent, no QP starts. A QP
+stopped by either limit has no solution (DAQP is a dual method: its iterates are not
+feasible before the last), so the step falls back (:mod:`qpik.mpc.fallback`); DAQP's
+working set carries over, so the next step's QP goes on from where this one stopped.
 """
 
 from __future__ import annotations
