@@ -90,6 +90,8 @@ def test_a_fault_in_a_lower_level_keeps_the_higher_levels_rates(registered_backe
     controller, robot = _panda_controller("faulty-lower", hierarchy=True)
     alone, _ = _panda_controller("daqp")
     alone.remove_task(alone.tasks[1])
+    for hand in (controller.tasks[0], alone.tasks[0]):  # the hand's position alone: the posture
+        hand.orientation_weight = 0.0  # below it has four directions, solved by its backend
     q = robot.q_neutral.copy()
     for _ in range(5):
         qd = controller.step(q, DT)
