@@ -47,7 +47,7 @@ from qpik.collision.shortfall import Shortfall
 from qpik.compiled import CompiledFunction, dense_function
 from qpik.constraints.base import Constraint
 from qpik.exceptions import InfeasibleError, InvalidInputError, SolverError
-from qpik.native_step import BOUND_TOL2, DONE, RANK, SAME_COMMAND, NativeStep
+from qpik.native_step import BOUND_TOL2, DONE, RANK, SAME_COMMAND, NativeStep, drives_daqp
 from qpik.problem import Level, Problem
 from qpik.robot import Robot
 from qpik.solvers import make_solver
@@ -223,8 +223,7 @@ class Controller:
             level.solver = solver
         self._solver_name = name
         self._native_ready = self._fast_ready = False  # until a step has set up the new workspaces
-        native = getattr(self, "_native", None)  # (None while the problem is built)
-        self._aims = native is not None and native.may_run(solvers[0])
+        self._aim_native(getattr(self, "_native", None), solvers[0])  # (None while it is built)
 
     @property
     def regularization(self) -> float:
@@ -244,7 +243,7 @@ class Controller:
         if self.last_native:
             assert self._native is not None
             self._native_figures(info, self._native.report)
-        elif info.levels == 1:  # one level: its backend's figures, read here rather than every step
+        elif info.levels == 1 and self._top_solved:  # its backend's figures, read here, not every step
             solver = self.problem.levels[0].solver
             assert solver is not None
             info.status, info.iterations, info.solve_time = (
@@ -274,10 +273,11 @@ class Controller:
         info.status = "optimal"
         if report[2]:
             info.status += f"; level {int(report[2])} has no freedom left"
-        if info.levels == 1:
+        if info.levels == 1:  # the backend's figures, when it solved (not the minimiser alone)
             solver = self.problem.levels[0].solver
             assert solver is not None
-            info.iterations, info.solve_time = solver.iterations, solver.solve_time
+            ran = report[0] > 0.0 or report[1] > 0.0
+            info.iterations, info.solve_time = (solver.iterations, solver.solve_time) if ran else (0, 0.0)
         else:
             info.iterations, info.solve_time = int(report[0]), float(report[1])
 
@@ -314,7 +314,15 @@ class Controller:
         python_call = None if native is None or self._hooks is not None else native.python_call
         self._fast, self._fast_block = python_call, 0 if native is None else native.python_block
         self._native_ready = self._fast_ready = False
-        self._aims = native is not None and native.may_run(self.problem.levels[0].solver)
+        self._aim_native(native, self.problem.levels[0].solver)
+        self._top_solved = True  # the last top level's answer was its backend's
+
+    def _aim_native(self, native: NativeStep | None, top: Any) -> None:
+        """Where the native step may run with ``top`` the top level's backend (``_aims``),
+        and whether the Python step takes the top level's minimiser from its C first
+        (``_top_kernel``: a DAQP top level, so that both steps agree bit for bit)."""
+        self._aims = native is not None and native.may_run(top)
+        self._top_kernel = native if native is not None and drives_daqp(top) else None
 
     # -- the step -----------------------------------------------------------------------------
 
@@ -464,15 +472,16 @@ class Controller:
             qd = self._inside.copy()
             last.status, last.iterations, last.solve_time = "optimal", int(kernel.report[0]), kernel.report[1]
         else:
-            qd = self._solve_level(top)
+            qd = self._solve_top(top)
             if last.levels == 1:  # `last` reads the backend's status
                 return qd
-            assert top.solver is not None
-            last.status, last.iterations, last.solve_time = (
-                top.solver.status,
-                top.solver.iterations,
-                top.solver.solve_time,
-            )
+            if self._top_solved:
+                assert top.solver is not None
+                last.status, last.iterations, last.solve_time = (
+                    top.solver.status,
+                    top.solver.iterations,
+                    top.solver.solve_time,
+                )
         for k in range(max(resume, 1), len(levels)):
             level = levels[k]
             if _freeze_levels_above(level, qd, kernel, k) == 0:
@@ -496,6 +505,20 @@ class Controller:
             last.iterations += level.solver.iterations
             last.solve_time += level.solver.solve_time
         return qd
+
+    def _solve_top(self, top: Level) -> np.ndarray:
+        """The top level's answer: with a compiler and DAQP, its unconstrained minimiser when
+        that satisfies every bound and row (the native step's C, :meth:`NativeStep.minimiser`),
+        else its backend's (``_top_solved`` says which, for ``last``)."""
+        kernel = self._top_kernel
+        inside = None if kernel is None else kernel.minimiser(0)
+        self._top_solved = inside is None
+        if inside is None:
+            return self._solve_level(top)
+        self._overshoot(inside)  # projected (onto itself) as an answer is
+        last = self._info
+        last.status, last.iterations, last.solve_time = "optimal", 0, 0.0
+        return self._inside.copy()
 
     def _solve_level(self, level: Level) -> np.ndarray:
         """The level's QP solved, checked to be finite and at most a backend tolerance outside

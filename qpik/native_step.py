@@ -20,14 +20,17 @@ than the answer are evaluated again at it and the levels solved again, as the Py
 step does. The Python step leaves the workspaces (sizes, rows) as the next native step
 reads them, so :class:`NativeStep` is aimed again after it (:meth:`NativeStep.aim`).
 
-Below the top level, where the frozen rows are equalities, the level's minimiser under
-them alone is computed first (a Cholesky factor and the range space of the rows); when
-it satisfies every bound and row it is the level's answer, and DAQP, which
-would reach it only after adding the equalities to its working set one by one, is not
-called. When the frozen rows leave one direction free (a 7-joint arm under a 6-row frame
-task), the level's QP is a one-dimensional one on the segment of that line the bounds and
-rows admit, and its minimiser is taken in closed form (``qpik_line_minimiser``), whatever
-binds. The top level is always DAQP's, bit for bit the Python step's.
+Each level's minimiser under its equalities alone is computed first (at the top level,
+which has none, the unconstrained minimiser; below it, under the frozen rows: a Cholesky
+factor and the range space of the rows); when it satisfies every bound and row it is the
+level's answer, and DAQP, which would reach it only after adding the equalities to its
+working set one by one and finding nothing else binds, is not called (its working set
+then carries over to the next solve that needs it). When the frozen rows leave one
+direction free (a 7-joint arm under a 6-row frame task), the level's QP is a
+one-dimensional one on the segment of that line the bounds and rows admit, and its
+minimiser is taken in closed form (``qpik_line_minimiser``), whatever binds. The Python
+step takes the same C first (:meth:`NativeStep.minimiser`), so that both agree bit for
+bit.
 
 From Python the step is called as a function of a CPython extension
 (``native/python_step.c``, the step compiled with it into one library, :func:`_python_call`),
@@ -309,20 +312,19 @@ class NativeStep:
         return None if driver is None else cls(problem, *driver)
 
     def may_run(self, top: QPSolver | None) -> bool:
-        """Whether steps may run natively with ``top`` the top level's backend (a DAQP backend
-        that drives DAQP natively): else :meth:`aim` need never be called."""
-        return self.whole and getattr(top, "name", None) == "daqp" and getattr(top, "native", False) is True
+        """Whether steps may run natively with ``top`` the top level's backend (see
+        :func:`drives_daqp`): else :meth:`aim` need never be called."""
+        return self.whole and drives_daqp(top)
 
     def aim(self) -> bool:
         """Read the levels' QPs and DAQP workspaces as they are now (after a Python step);
-        whether :meth:`run` may be called (a lower level without a workspace, once it has
-        freedom, leaves its step to Python). Another backend than DAQP at the top level:
-        nothing to read, and False."""
-        if not self.whole or _native_model(self._problem.levels[0].solver) is None:
+        whether :meth:`run` may be called (a level without a workspace yet, when its
+        minimiser under its equalities does not answer it, leaves its step to Python)."""
+        if not self.whole:
             return False
         for k in range(len(self._problem.levels)):
             self.aim_level(k)
-        return self._models[0] is not None
+        return True
 
     def aim_level(self, k: int) -> None:
         """Read level ``k``'s QP and DAQP workspace as they are now."""
@@ -355,9 +357,18 @@ class NativeStep:
         return int(self._freeze(self._address, k))
 
     def minimiser(self, k: int) -> np.ndarray | None:
-        """Level ``k``'s minimiser under its frozen rows alone, when it satisfies every
-        bound and row (then it is the level's answer), else None."""
+        """Level ``k``'s minimiser under its equalities alone (the frozen rows; none at the
+        top level), when it satisfies every bound and row (then it is the level's answer),
+        else None; for ``k > 0`` after :meth:`freeze`."""
+        if self._qps[k] is not self._problem.levels[k].qp:  # resized since
+            self.aim_level(k)
         return self._x.copy() if self._minimiser(self._address, k) else None
+
+
+def drives_daqp(solver: QPSolver | None) -> bool:
+    """Whether ``solver`` is a DAQP backend that drives DAQP natively, as the native step
+    does (the Python step then takes the top level's minimiser from the same C first)."""
+    return getattr(solver, "name", None) == "daqp" and getattr(solver, "native", False) is True
 
 
 def _all_compiled(pieces: Sequence[CompiledFunction]) -> bool:

@@ -249,3 +249,28 @@ def test_a_level_left_one_direction_takes_the_minimiser_on_its_segment() -> None
         binding += bool(np.any(np.isclose(np.abs(qd), controller.problem.ub, rtol=0.0, atol=1e-12)))
         q = robot.integrate(q, qd, DT)
     assert controller.last_native and binding >= 10
+
+
+def test_a_top_level_whose_unconstrained_minimiser_is_inside_takes_it() -> None:
+    """The UR5e tracking a circle, its target jumping now and then so that velocity bounds
+    bind: where the unconstrained minimiser meets every bound the step takes it without
+    DAQP (no iterations), elsewhere DAQP solves; either is the QP's minimiser as quadprog
+    finds it."""
+    import qpsolvers
+
+    robot = qpik.robots.ur5e()
+    track = qpik.tasks.FrameTask()
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    controller = qpik.Controller(robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()])
+    start = robot.fk(robot.q_neutral)
+    q, solved = robot.q_neutral.copy(), {True: 0, False: 0}
+    for k in range(120):
+        jump = 0.4 if k % 40 == 0 else 0.0  # far: the bounds bind for a few steps
+        track.set_target(start @ spatial.translation([0.05 * np.sin(0.05 * k) + jump, 0.0, 0.0]))
+        qd = controller.step(q, DT)
+        qp, problem = controller.problem.levels[0].qp, controller.problem
+        reference = qpsolvers.solve_qp(qp.H, qp.g, lb=problem.lb, ub=problem.ub, solver="quadprog")
+        np.testing.assert_allclose(qd, reference, rtol=0.0, atol=1e-9, err_msg=f"step {k}")
+        solved[controller.last.iterations > 0] += 1
+        q = robot.integrate(q, qd, DT)
+    assert controller.last_native and solved[False] > 60 and solved[True] >= 3, solved

@@ -313,18 +313,20 @@ static int qpik_reads_another_command(const qpik_step* s) {
   return change * s->dt[0] > s->same_command;
 }
 
-/* One level's answer into qd, its DAQP figures added to figures[0..1]: below the top
-   level its minimiser under the frozen rows when that satisfies the rest (there the equalities
-   are what an active-set solve costs; at the top, DAQP keeps the answer bitwise the Python
-   step's), else DAQP's, projected. A status. */
+/* One level's answer into qd, its DAQP figures added to figures[0..1]: its minimiser under
+   its equalities alone (the frozen rows below the top level; none at the top: the
+   unconstrained minimiser) when that satisfies the rest, which is then the QP's minimiser
+   and what an active-set solve would reach only after adding the equalities and finding
+   nothing else binds, else DAQP's, projected (the Python step takes the same C first:
+   both step alike). A status. */
 static int qpik_solve_level(qpik_step* s, long k, double* figures) {
   qpik_level* level = &s->levels[k];
   qpik_daqp_result* result;
-  if (k && qpik_inside_minimiser(s, level, s->x)) {
+  if (qpik_inside_minimiser(s, level, s->x)) {
     qpik_project(s, s->x);
     return QPIK_STEP_DONE;
   }
-  if (!level->daqp) return QPIK_STEP_RANK; /* no workspace yet for the level's size */
+  if (!level->daqp) return QPIK_STEP_RANK; /* no workspace yet for the level (its size) */
   s->flag = qpik_daqp_run(level->daqp, 1);
   if (s->flag != 1) return QPIK_STEP_SOLVE;
   result = (qpik_daqp_result*)level->daqp->result;
