@@ -261,7 +261,8 @@ def test_a_top_level_whose_unconstrained_minimiser_is_inside_takes_it() -> None:
     robot = qpik.robots.ur5e()
     track = qpik.tasks.FrameTask()
     posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
-    controller = qpik.Controller(robot, [track, posture], [qc.JointPositionLimits(), qc.JointVelocityLimits()])
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    controller = qpik.Controller(robot, [track, posture], limits)
     start = robot.fk(robot.q_neutral)
     q, solved = robot.q_neutral.copy(), {True: 0, False: 0}
     for k in range(120):
