@@ -553,7 +553,8 @@ def collision_soak(
             speed = 0.15 * reach * np.array([0.9 * np.cos(0.9 * t), -1.3 * np.sin(1.3 * t), 0.0])
             twist = np.r_[speed, 0.0, 0.0, 0.0] if scene == "with twist" else None
             ball.set_pose(qpik.spatial.translation(centre + drift), twist=twist)
-        if k % 10 == 0:  # the arm and the ball at the same instant (the referee costs far more than a step)
+        if k % 10 == 0 and with_obstacle.size:  # the arm and the ball at the same instant (the referee
+            # costs far more than a step); a robot without pairs (a planar arm alone) has none to judge
             margin = margins(q)
             report.closest = min(report.closest, float(margin.min()))
             report.obstacle = min(report.obstacle, float(margin.min(where=with_obstacle, initial=np.inf)))
