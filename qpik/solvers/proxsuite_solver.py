@@ -12,7 +12,7 @@ _OUT = proxsuite.proxqp.QPSolverOutput
 
 OBJECTIVE = 100.0  # a verdict of infeasible is checked with the objective this far below its largest entry
 PRIMAL_INFEASIBLE = 1e-6  # ProxQP's infeasibility threshold in that check (its default 1e-4)
-MAX_ITER = 200  # ProxQP's outer iterations (its default 10,000, 1.4 s on an infeasible QP at 1,000)
+MAX_ITER = 1000  # ProxQP's iterations (its default 10,000)
 CHECK_ITER = 100  # and in the check, which solved the QPs it is for in 10-30
 
 
@@ -32,9 +32,10 @@ class ProxsuiteSolver(QPSolver):
     it, 100 × keeps a margin, its answer 2e-11 from DAQP's). Every solve scaled so would
     lose accuracy where H is nearly singular (a task of weight 0: 5e-4 rad/s off), so only
     the check is. ProxQP stops at :data:`MAX_ITER` iterations (a step's QP takes 10-30,
-    the iiwa14 soak's three levels up to 190), the check at :data:`CHECK_ITER` (where the
-    QP is infeasible indeed, it may find no certificate at the finer threshold; the
-    referee then says so)."""
+    but the Panda collision soak's two levels under acceleration limits had 142 QPs in
+    3,000 steps that took 200-590, and a QP infeasible indeed can run to the end: 1.4 s
+    at 1,000), the check at :data:`CHECK_ITER` (where the QP is infeasible indeed, it may
+    find no certificate at the finer threshold; the referee then says so)."""
 
     name = "proxsuite"
 
