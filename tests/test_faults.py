@@ -101,16 +101,24 @@ def test_a_fault_in_a_lower_level_keeps_the_higher_levels_rates(registered_backe
 
 
 def test_a_failed_daqp_setup_is_reported_and_the_controller_recovers() -> None:
-    # an indefinite cost (a weight written past its check) makes daqp's setup fail
-    controller, robot = _panda_controller("daqp")
-    posture = controller.tasks[1]
+    # an indefinite cost (a weight written past its check) makes daqp's setup fail; the
+    # weight is a rate task's, whose cost has no Levenberg–Marquardt damping (an error
+    # task's damping μ·ℓ·‖W^½e‖ would be NaN, which the step names before any backend runs)
+    robot = qpik.robots.panda()
+    track = qpik.tasks.FrameTask(gain=10.0, lm_damping=0.0)
+    T = robot.fk(robot.q_neutral)
+    T[:3, 3] += [0.3, -0.2, 0.1]
+    track.set_target(T)
+    damping = qpik.tasks.DampingTask(1e-2)
+    limits = [qc.JointPositionLimits(), qc.JointVelocityLimits()]
+    controller = qpik.Controller(robot, [track, damping], limits, solver="daqp")
     q = robot.q_neutral.copy()
     qd = controller.step(q, DT)
-    posture.parameters["weight"][0] = -50.0
+    damping.parameters["weight"][...] = -50.0
     for _ in range(3):  # every attempt reports daqp's own verdict; nothing is left half set up
         with pytest.raises(qpik.SolverError, match="daqp reports"):
             controller.step(q, DT)
-    posture.parameters["weight"][0] = 1e-2
+    damping.parameters["weight"][...] = 1e-2
     np.testing.assert_allclose(controller.step(q, DT), qd, atol=1e-9)
 
 
