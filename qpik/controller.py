@@ -349,7 +349,12 @@ class Controller:
         if self._fast_ready:  # the checks and the step in C, when q and dt are of the usual kind
             qd = self._fast(self._fast_block, self._idle, q, dt)  # type: ignore[misc]
             if qd is not None:
-                return qd
+                if qd.__class__ is not int:
+                    return qd
+                try:  # stopped for Python to go on from, the token already taken for this call
+                    return self._step(q, dt, qd)
+                finally:
+                    self._idle.append(True)
         try:
             self._idle.pop()
         except IndexError:  # another thread's step holds the token: raises (or takes it, ended)
@@ -359,14 +364,15 @@ class Controller:
         finally:
             self._idle.append(True)
 
-    def _step(self, q: Any, dt: float) -> np.ndarray:
+    def _step(self, q: Any, dt: float, handed: int = 0) -> np.ndarray:
         """The step in one native call (:mod:`qpik.native_step`) when it is ready and handles
         this one, else in Python (:meth:`_python_step`), which then readies the native call;
-        after the extension function's call (:meth:`step`), it goes on from its status."""
+        after the extension function's call (:meth:`step`) stopped with the status
+        ``handed`` (q written and the problem evaluated), it goes on from there."""
         native, resume = self._native, 0
         if self._native_ready:
             assert native is not None
-            status = int(native.outcome[1]) if self._fast_ready else 0  # 0: it read nothing
+            status = handed  # 0: nothing read yet
             if not status:
                 q = self._write_inputs(q, dt)
                 status = native.run()

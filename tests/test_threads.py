@@ -198,3 +198,43 @@ def test_a_second_thread_stepping_a_busy_controller_is_told_so(kind: str) -> Non
     assert other == ["[]"], run.stdout
     assert int(wrong) == 0
     assert int(ok) > 0 and int(ok) + int(busy) == (8000 if kind == "controller" else 600)
+
+
+
+def test_a_step_handed_back_to_python_keeps_the_token_until_it_ends() -> None:
+    """The interleaving a thread switch can make, made deterministic (it calls the private
+    extension function and reads the token for that): when the one native call stops for
+    the Python step to go on from (here at a NaN in q, which the Python step then names),
+    the call has already taken the token, so another thread's step is refused and cannot
+    write its q over the problem before the Python step reads it. (Before, the call left
+    the token in place, and a second thread's step between the call and the token's take
+    gave the first thread the second's answer, about once in 3,000 steps.)"""
+    controller, twin = _panda(), _panda()
+    q = controller.robot.q_neutral.copy()
+    for _ in range(3):
+        controller.step(q, 0.01)
+        twin.step(q, 0.01)
+    assert controller._fast_ready  # the extension call runs this controller's steps
+    bad = q.copy()
+    bad[2] = np.nan
+    status = controller._fast(controller._fast_block, controller._idle, bad, 0.01)  # type: ignore[misc]
+    assert status.__class__ is int and status and controller._idle == []  # stopped, token taken
+    with pytest.raises(qpik.ConcurrentUseError):
+        controller.step(q, 0.01)  # another thread's step, refused
+    assert np.array_equal(controller.problem.q, bad, equal_nan=True)  # nothing written over it
+    try:
+        with pytest.raises(qpik.InvalidInputError, match="q"):
+            controller._step(bad, 0.01, status)
+    finally:
+        controller._idle.append(True)
+    np.testing.assert_allclose(controller.step(q, 0.01), twin.step(q, 0.01), rtol=0.0, atol=1e-12)
+
+
+def _panda() -> qpik.Controller:
+    """The Panda's hand reaching 5 cm off its neutral pose, the posture at priority 1."""
+    robot = qpik.robots.panda()
+    track = qpik.tasks.FrameTask()
+    track.set_target(robot.fk(robot.q_neutral + 0.05))
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-2, priority=1)
+    limits = [qpik.constraints.JointPositionLimits(), qpik.constraints.JointVelocityLimits()]
+    return qpik.Controller(robot, [track, posture], limits)

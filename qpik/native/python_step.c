@@ -10,11 +10,13 @@
    method call.
 
    step(block, token, q, dt) returns the new array of the answer when the step ran
-   natively to the end (outcome = 1, 0), else None with outcome[1] = 0 when nothing was
-   read (q or dt not of the fast kind, or the token taken: the Python step checks them and
-   says what is wrong), or the step's status (q written, the problem evaluated) for the
-   Python step to go on from. The unit begins with Python.h and numpy's arrayobject.h
-   (native_step._python_call). */
+   natively to the end (outcome = 1, 0); None, writing nothing, when nothing was read (q or
+   dt not of the fast kind, or the token taken: the Python step checks them and says what is
+   wrong); or, when the step stopped for the Python step to go on from (q written, the
+   problem evaluated), its status as an int, with the token taken from the list for the
+   caller: no other thread's call can then write its own q over the problem before the
+   Python step has read it, and the caller puts the token back when it is done. The unit
+   begins with Python.h and numpy's arrayobject.h (native_step._python_call). */
 
 /* what the call reads besides its arguments (laid out by native_step._PythonBlock) */
 typedef struct {
@@ -23,10 +25,12 @@ typedef struct {
   double* outcome; /* 1 after a step that ran natively to the end, else 0; the status */
 } qpik_python_block;
 
-static PyObject* qpik_python_outcome(qpik_python_block* block, int status) {
+/* a stopped step's status, the token taken for the Python step that goes on from it */
+static PyObject* qpik_python_handed(qpik_python_block* block, PyObject* token, int status) {
   block->outcome[0] = 0.0;
   block->outcome[1] = status;
-  Py_RETURN_NONE;
+  if (PyList_SetSlice(token, 0, 1, NULL) < 0) return NULL;
+  return PyLong_FromLong(status);
 }
 
 /* whether q is an array the step reads as it is: exactly an ndarray of n float64, C-contiguous,
@@ -50,13 +54,13 @@ static PyObject* qpik_python_step(PyObject* module, PyObject* const* args, Py_ss
   block = (qpik_python_block*)PyLong_AsVoidPtr(args[0]);
   if (!block) return NULL;
   n = block->step->n;
-  if (!PyList_CheckExact(args[1]) || PyList_GET_SIZE(args[1]) != 1) return qpik_python_outcome(block, 0);
-  if (!qpik_usual_q(args[2], n) || !PyFloat_CheckExact(args[3])) return qpik_python_outcome(block, 0);
+  if (!PyList_CheckExact(args[1]) || PyList_GET_SIZE(args[1]) != 1) Py_RETURN_NONE;
+  if (!qpik_usual_q(args[2], n) || !PyFloat_CheckExact(args[3])) Py_RETURN_NONE;
   /* a new dt is checked in Python */
-  if (PyFloat_AS_DOUBLE(args[3]) != block->step->dt[0]) return qpik_python_outcome(block, 0);
+  if (PyFloat_AS_DOUBLE(args[3]) != block->step->dt[0]) Py_RETURN_NONE;
   memcpy(block->q, PyArray_DATA((PyArrayObject*)args[2]), (size_t)n * sizeof(double));
   status = qpik_step_run(block->step);
-  if (status != QPIK_STEP_DONE) return qpik_python_outcome(block, status);
+  if (status != QPIK_STEP_DONE) return qpik_python_handed(block, args[1], status);
   answer = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
   if (!answer) return NULL;
   memcpy(PyArray_DATA((PyArrayObject*)answer), block->step->qd, (size_t)n * sizeof(double));
