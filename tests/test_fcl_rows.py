@@ -14,14 +14,18 @@ from qpik.collision.fcl_rows import FclRows, measure
 from qpik.collision.pairs import PairDistances, placed
 from qpik.constraints import CollisionAvoidance, JointAccelerationLimits, JointVelocityLimits
 from qpik.constraints.collision_avoidance import _rate  # the law the compiled rows get: the same for both
+from tests.test_fcl_mesh import blocks
 
 
+@pytest.mark.parametrize("mesh", [False, True])
 @pytest.mark.parametrize("braking", [False, True])
-def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs(braking: bool) -> None:
+def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs(braking: bool, mesh: bool) -> None:
     """On the Panda's capsules against a box and a ball, near and in the contact band: the
     same rows on, the same bounds and rows to fcl's accuracy, the same contact verdict;
     ``braking``: under velocity and acceleration limits with the ball moving, so that the
     braking room, the ball's travel and the floors' caps enter both alike.
+    ``mesh``: fcl measures the box as a non-convex mesh of its triangles (a BVH, whose
+    witness points python-fcl reports in its own conventions: qpik.collision.mesh).
     (Not in penetration: python-fcl's distance is unsigned, 0 with no witness points.)"""
     robot = qpik.robots.panda()
     centre = robot.fk(robot.q_neutral)[:3, 3]
@@ -41,7 +45,11 @@ def test_fcl_rows_are_the_compiled_rows_of_the_same_pairs(braking: bool) -> None
     controller = qpik.Controller(robot, [qpik.tasks.FrameTask()], [*limits, avoid])
     problem, stage = controller.problem, controller.problem.stages[0]
     values = np.array([avoid.min_distance, avoid.influence_distance, avoid.gain])
-    fcl = FclRows(robot, avoid.pairs(robot), lambda: values, _rate, rates)
+    measured = avoid
+    if mesh:
+        triangles = Obstacle(blocks((box.shape.size, (0.0, 0.0, 0.0))), pose=box.pose, name="box")
+        measured = CollisionAvoidance([triangles, ball], self_collision=False)
+    fcl = FclRows(robot, measured.pairs(robot), lambda: values, _rate, rates)
     C, l, u = np.zeros((fcl.count, robot.n)), np.zeros(fcl.count), np.zeros(fcl.count)
     assert fcl.count == stage.outputs["l"].size
     monitor = PairDistances(robot, [box, ball], self_collision=False)

@@ -10,6 +10,15 @@ Mesh distances are numeric, not symbolic: :func:`mesh_distance` asks fcl (in its
 unsigned mode, whose witness points are reliable; two shapes in contact have distance
 0) and the collision constraint builds those pairs' rows from the witness points and
 the compiled Jacobians at every step.
+
+python-fcl (0.7) reports a BVH's witness points in its own conventions, measured
+against coal in ``tests/test_fcl_mesh.py``: with a primitive *first* and a BVH second
+it returns the BVH's point first (the points swapped); a BVH against a sphere gives
+each point in its own object's frame (fcl's sphere–triangle routine), every other pair
+in the world frame. :func:`mesh_distance` therefore always asks with the BVH first and
+maps a sphere pair's points to the world. fcl has no half-space distance (python-fcl
+crashes the process on one): a half-space pair is the lowest point of the other shape
+along the normal (a mesh's lowest vertex; exact for triangles).
 """
 
 from __future__ import annotations
@@ -158,15 +167,82 @@ def fcl_shape(shape: Shape) -> fcl.CollisionGeometry:
     raise InvalidInputError(f"no fcl geometry for {shape!r}")
 
 
-def mesh_distance(
+def _bvh(shape: Shape) -> bool:
+    """Whether fcl holds the shape as a bounding-volume hierarchy of triangles."""
+    return isinstance(shape, Mesh) and not shape.convex
+
+
+def _world(T: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return T[:3, :3] @ p + T[:3, 3]
+
+
+def _fcl_distance(
     shape_a: Shape, T_a: np.ndarray, shape_b: Shape, T_b: np.ndarray
 ) -> tuple[float, np.ndarray, np.ndarray]:
-    """fcl's unsigned distance of two shapes at poses (0 in contact) and its witness points
-    (world frame)."""
+    """fcl's distance and world witness points, a BVH (if any) passed first (see the module)."""
     objects = [
         fcl.CollisionObject(fcl_shape(s), fcl.Transform(T[:3, :3], T[:3, 3]))
         for s, T in ((shape_a, T_a), (shape_b, T_b))
     ]
     result = fcl.DistanceResult()
     d = fcl.distance(*objects, fcl.DistanceRequest(enable_nearest_points=True), result)
-    return max(float(d), 0.0), np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+    p_a, p_b = np.array(result.nearest_points[0]), np.array(result.nearest_points[1])
+    if _bvh(shape_a) and isinstance(shape_b, Sphere):  # each point in its own object's frame
+        p_a, p_b = _world(T_a, p_a), _world(T_b, p_b)
+    return max(float(d), 0.0), p_a, p_b
+
+
+def _lowest_point(shape: Shape, T: np.ndarray, n: np.ndarray) -> np.ndarray:
+    r"""The point of a shape (at world pose T) least along the unit direction n (its
+    support point along −n), world frame: a mesh's lowest vertex, a box's lowest corner,
+    a round shape's segment end less its radius, a cylinder's rim point."""
+    R, c = T[:3, :3], T[:3, 3]
+    down = -(R.T @ n)  # -n in the shape's frame
+    if isinstance(shape, Mesh):
+        return _world(T, shape.vertices[np.argmin(shape.vertices @ -down)])
+    if isinstance(shape, Box):
+        return _world(T, np.where(down >= 0.0, 1.0, -1.0) * shape.half)
+    if isinstance(shape, Sphere):
+        return c + shape.radius * -n
+    if isinstance(shape, (Capsule, Cylinder)):
+        end = np.array([0.0, 0.0, 0.5 * shape.length * (1.0 if down[2] >= 0.0 else -1.0)])
+        if isinstance(shape, Capsule):
+            return _world(T, end) + shape.radius * -n
+        radial = np.array([down[0], down[1], 0.0])
+        norm = np.linalg.norm(radial)
+        return _world(T, end + (shape.radius * radial / norm if norm > 1e-12 else 0.0))
+    raise InvalidInputError(f"no distance between a half-space and {shape!r}")
+
+
+def _half_space_distance(
+    T_h: np.ndarray, shape: Shape, T: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
+    r"""Unsigned distance from a half-space (boundary through :math:`o`, outward unit
+    normal :math:`n`) to a shape: :math:`d = \max(0, n^\top (p - o))` at the shape's lowest
+    point p; witness points :math:`p - n\,n^\top(p - o)` on the half-space's boundary, and p."""
+    n, origin = T_h[:3, 2], T_h[:3, 3]
+    p = _lowest_point(shape, T, n)
+    height = float(n @ (p - origin))
+    return max(height, 0.0), p - height * n, p
+
+
+def mesh_distance(
+    shape_a: Shape, T_a: np.ndarray, shape_b: Shape, T_b: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The unsigned distance of two shapes at world poses T_a, T_b (0 in contact) and the
+    witness point on each, world frame (fcl's, in the module's conventions).
+
+    Raises:
+        InvalidInputError: two half-spaces, or a half-space and a shape without a lowest point.
+    """
+    if isinstance(shape_a, HalfSpace) or isinstance(shape_b, HalfSpace):
+        if isinstance(shape_a, HalfSpace) and isinstance(shape_b, HalfSpace):
+            raise InvalidInputError("no distance between two half-spaces")
+        if isinstance(shape_a, HalfSpace):
+            return _half_space_distance(T_a, shape_b, T_b)
+        d, p_b, p_a = _half_space_distance(T_b, shape_a, T_a)
+        return d, p_a, p_b
+    if _bvh(shape_b) and not _bvh(shape_a):
+        d, p_b, p_a = _fcl_distance(shape_b, T_b, shape_a, T_a)
+        return d, p_a, p_b
+    return _fcl_distance(shape_a, T_a, shape_b, T_b)
