@@ -21,15 +21,20 @@ import copy
 import ctypes
 import functools
 import hashlib
+import importlib.machinery
+import importlib.util
 import os
 import re
 import shutil
 import subprocess
+import sys
+import sysconfig
 import tempfile
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
+from types import ModuleType
 from typing import Literal
 
 import casadi as ca
@@ -85,6 +90,36 @@ def loaded_library(name: str, source: str, flags: Sequence[str] = ("-O3",)) -> c
         return ctypes.CDLL(str(library))
     except OSError:
         return None
+
+
+def python_extension(name: str, source: str) -> ModuleType | None:
+    """C ``source`` that defines the CPython extension module ``name`` (its
+    ``PyInit_<name>``), compiled against this Python's and numpy's headers (both included
+    before ``source``), cached as :func:`shared_library` caches, and imported; None without a
+    compiler, the headers, a build or a loadable module, or in a Python without the GIL
+    (qpik's extension functions rely on holding it)."""
+    include, numpy_include = sysconfig.get_paths().get("include"), np.get_include()
+    gil = getattr(sys, "_is_gil_enabled", lambda: True)()
+    headers = include is not None and Path(include, "Python.h").is_file()
+    if not gil or not headers or not Path(numpy_include, "numpy", "arrayobject.h").is_file():
+        return None
+    code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
+    code += "#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION\n#include <numpy/arrayobject.h>\n"
+    tag = f"{sysconfig.get_config_var('EXT_SUFFIX')} numpy {np.__version__}"
+    flags = (f"-I{include}", f"-I{numpy_include}", f'-DQPIK_ABI_TAG="{tag}"')
+    library = shared_library(name, code + source, flags)
+    if library is None:
+        return None
+    loader = importlib.machinery.ExtensionFileLoader(name, str(library))
+    spec = importlib.util.spec_from_loader(name, loader)
+    if spec is None:
+        return None
+    try:
+        module = importlib.util.module_from_spec(spec)
+        loader.exec_module(module)
+    except ImportError:
+        return None
+    return module
 
 
 def _compiler_for_a_build() -> str | None:

@@ -47,13 +47,8 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import importlib.machinery
-import importlib.util
 import os
-import sys
-import sysconfig
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -66,6 +61,7 @@ from qpik.compiled import (
     external,
     library_of,
     native_source,
+    python_extension,
     shared_library,
 )
 from qpik.problem import Level, Problem
@@ -161,31 +157,10 @@ PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | None"]
 @functools.cache
 def _python_call() -> PythonCall | None:
     """The step as a function of a CPython extension (``native/python_step.c``, compiled with
-    the step into one library against this Python's and numpy's headers, cached), or None:
-    no compiler, no headers, or a Python without the GIL (the call relies on holding it)."""
-    include, numpy_include = sysconfig.get_paths().get("include"), np.get_include()
-    gil = getattr(sys, "_is_gil_enabled", lambda: True)()
-    headers = include is not None and Path(include, "Python.h").is_file()
-    if not gil or not headers or not Path(numpy_include, "numpy", "arrayobject.h").is_file():
-        return None
-    code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
-    code += "#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION\n#include <numpy/arrayobject.h>\n"
-    code += source() + native_source("qpik", "python_step.c")
-    tag = f"{sysconfig.get_config_var('EXT_SUFFIX')} numpy {np.__version__}"
-    flags = (f"-I{include}", f"-I{numpy_include}", f'-DQPIK_ABI_TAG="{tag}"')
-    library = shared_library("qpik_python_step", code, flags)
-    if library is None:
-        return None
-    loader = importlib.machinery.ExtensionFileLoader("qpik_python_step", str(library))
-    spec = importlib.util.spec_from_loader("qpik_python_step", loader)
-    if spec is None:
-        return None
-    try:
-        module = importlib.util.module_from_spec(spec)
-        loader.exec_module(module)
-    except ImportError:
-        return None
-    return module.step  # type: ignore[no-any-return]
+    the step into one library, :func:`qpik.compiled.python_extension`), or None: no
+    compiler, no headers, or a Python without the GIL (the call relies on holding it)."""
+    module = python_extension("qpik_python_step", source() + native_source("qpik", "python_step.c"))
+    return None if module is None else module.step  # type: ignore[no-any-return]
 
 
 @functools.cache

@@ -15,11 +15,12 @@ another's result.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import threading
 import types
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -38,6 +39,7 @@ from qpik.collision.urdf_geometry import (
     missing_message,
     read_geometry,
 )
+from qpik.compiled import native_source, python_extension
 from qpik.dh import Convention, DHRow, dh_chain
 from qpik.exceptions import FrameNotFoundError, InvalidInputError
 from qpik.kinematics import FrameEvaluator
@@ -581,6 +583,11 @@ class Robot:
         Raises:
             InvalidInputError: a wrong shape, a non-finite value or ``dt`` not positive.
         """
+        compiled = _compiled_integrate()
+        if compiled is not None:  # arrays of the usual kind and a finite answer, in one call
+            out = compiled(q, qd, dt, self.n)
+            if out is not None:
+                return out
         q = vector_fast(q, self._shape, "q")
         qd = vector_fast(qd, self._shape, "qd")
         if type(dt) is not float or not 0.0 < dt < math.inf:
@@ -595,6 +602,15 @@ class Robot:
     def __repr__(self) -> str:
         kinds = "".join("R" if j.kind == "revolute" else "P" for j in self.joints)
         return f"Robot({self.name!r}, n={self.n}, joints={kinds}, tip={self.tip!r})"
+
+
+@functools.cache
+def _compiled_integrate() -> Callable[[Any, Any, Any, int], np.ndarray | None] | None:
+    """:meth:`Robot.integrate`'s step as an extension function (``native/integrate.c``:
+    the new array for float64 arrays of the usual kind, a float dt and a finite answer,
+    else None for the Python step), or None without a compiler or Python's headers."""
+    module = python_extension("qpik_integrate", native_source("qpik", "integrate.c"))
+    return None if module is None else module.integrate  # type: ignore[no-any-return]
 
 
 def _check_model(joints: tuple[Joint, ...], steps: tuple[Step, ...]) -> None:
