@@ -163,6 +163,22 @@ def test_integrate_is_an_euler_step(builtin_robot: qpik.Robot) -> None:
     np.testing.assert_allclose(builtin_robot.integrate(q, qd, 0.01), q + 0.01 * qd)
 
 
+def test_integrate_gives_the_same_bits_on_every_path() -> None:
+    """The extension function's step (arrays of the usual kind) and the checked Python
+    path (anything else: lists, float32, strided views, big-endian, a numpy dt) agree bit
+    for bit, and the answer is a new array."""
+    robot = qpik.robots.panda()
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q, qd, dt = rng.normal(size=7), rng.normal(scale=3.0, size=7), float(rng.uniform(1e-4, 0.1))
+        expected = qd * dt + q
+        out = robot.integrate(q, qd, dt)
+        assert np.array_equal(out, expected) and not np.shares_memory(out, q)
+        strided = np.repeat(qd, 2)[::2]
+        for args in ((list(q), qd, dt), (q, strided, dt), (q.astype(">f8"), qd, dt), (q, qd, np.float64(dt))):
+            assert np.array_equal(robot.integrate(*args), expected)
+
+
 def test_fk_returns_copies_not_views() -> None:
     robot = qpik.robots.ur5e()
     T1 = robot.fk(robot.q_neutral)
