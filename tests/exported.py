@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import qpik
+from qpik.parameters import Parametrized
 from qpik.standalone import owner_names
 
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
@@ -29,17 +31,28 @@ class Exported:
         self._names = owner_names(controller)
         self.qd = np.zeros(controller.robot.n)
 
-    def copy_parameters(self, owner: qpik.tasks.Task | qpik.constraints.Constraint) -> None:
+    def write(self, owner: str, parameter: str, value: Any) -> int:
+        """``NAME_set_parameter``'s status for ``value`` (flattened) written to ``owner``'s
+        ``parameter`` (``owner`` by its name in the library)."""
+        flat = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+        pointer = flat.ctypes.data_as(_DOUBLES)
+        return int(self._set(self.workspace, owner.encode(), parameter.encode(), pointer, flat.size))
+
+    def write_typed(self, owner: str, parameter: str, value: Any) -> int:
+        """The status of the typed setter ``NAME_set_<owner>_<parameter>``."""
+        setter = getattr(self._lib, f"{self._name}_set_{owner}_{parameter}")
+        setter.argtypes = [ctypes.c_void_p, _DOUBLES]
+        flat = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
+        return int(setter(self.workspace, flat.ctypes.data_as(_DOUBLES)))
+
+    def name_of(self, owner: Parametrized) -> str:
+        """What the library calls ``owner``."""
+        return self._names[id(owner)]
+
+    def copy_parameters(self, owner: Parametrized) -> None:
         """Set every parameter of ``owner`` to its value in Python."""
         for parameter, view in owner.parameters.items():
-            value = np.ascontiguousarray(view, dtype=np.float64).reshape(-1)
-            status = self._set(
-                self.workspace,
-                self._names[id(owner)].encode(),
-                parameter.encode(),
-                value.ctypes.data_as(_DOUBLES),
-                value.size,
-            )
+            status = self.write(self.name_of(owner), parameter, view)
             assert status == 0, (owner, parameter, status)
 
     def step(self, q: np.ndarray, dt: float) -> int:
@@ -48,6 +61,14 @@ class Exported:
         return int(
             self._step(self.workspace, q.ctypes.data_as(_DOUBLES), dt, self.qd.ctypes.data_as(_DOUBLES))
         )
+
+    def step_alike(self, reference: qpik.Controller, q: np.ndarray, dt: float, what: str = "") -> np.ndarray:
+        """A step of the library and of ``reference`` at ``q``: the library's status OK and
+        its command the controller's to 1e-12. Returns the next q."""
+        assert self.step(q, dt) == 0, what
+        qd = reference.step(q, dt)
+        np.testing.assert_allclose(self.qd, qd, rtol=0.0, atol=1e-12, err_msg=what)
+        return reference.robot.integrate(q, qd, dt)
 
     def release(self) -> None:
         getattr(self._lib, f"{self._name}_release")(self.workspace)

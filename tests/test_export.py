@@ -129,10 +129,7 @@ def _lockstep(scene: Scene, library: Path, name: str, robot: qpik.Robot, steps: 
         for owner in aim(k):
             exported.copy_parameters(owner)
         aim_reference(k)
-        assert exported.step(q, DT) == 0, f"step {k}"
-        qd = reference.step(q, DT)
-        np.testing.assert_allclose(exported.qd, qd, rtol=0.0, atol=1e-12, err_msg=f"step {k}")
-        q = robot.integrate(q, qd, DT)
+        q = exported.step_alike(reference, q, DT, f"step {k}")
     exported.release()
 
 
@@ -178,10 +175,7 @@ def test_faults_give_the_statuses_of_the_errors(built: Callable[[str], Path]) ->
     def alike(steps: int) -> None:
         nonlocal q
         for _ in range(steps):
-            assert exported.step(q, DT) == 0
-            qd = reference.step(q, DT)
-            np.testing.assert_allclose(exported.qd, qd, rtol=0.0, atol=1e-12)
-            q = robot.integrate(q, qd, DT)
+            q = exported.step_alike(reference, q, DT)
 
     alike(20)
     at_limit = robot.q_max - 1e-4
@@ -253,10 +247,7 @@ def test_a_new_obstacle_pose_without_its_twist_is_refused(built: Callable[[str],
     pose[0, 3] += 0.05
 
     def write(parameter: str, value: np.ndarray) -> int:
-        flat = np.ascontiguousarray(value, dtype=np.float64).reshape(-1)
-        pointer = flat.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        owner = b"collision_avoidance_2_box"
-        return int(exported._set(exported.workspace, owner, parameter.encode(), pointer, flat.size))
+        return exported.write("collision_avoidance_2_box", parameter, value)
 
     assert write("pose", pose) == 0
     exported.qd[:] = np.nan
@@ -292,12 +283,16 @@ def test_the_header_says_what_the_library_does_not_do(built: Callable[[str], Pat
 
 def test_a_step_allocates_nothing(daqp: tuple[Path, Path], tmp_path: Path) -> None:
     """malloc, calloc, realloc and free wrapped around 2000 steps of the circle's library
-    (linked statically into a small C main): not one call."""
-    folder, objects = daqp
+    (linked statically into a small C main, exported with its target kept, since the main
+    writes none): not one call."""
+    robot = qpik.robots.ur5e()
+    controller, aim = _circle(robot)()
+    aim(0)
+    qpik.export(controller, tmp_path, name="circle", keep_targets=True)
     harness = Path(__file__).parent / "native" / "count_allocations.c"
     wrap = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"]
-    counter = build.program(folder, "circle", harness, tmp_path / "count", objects, wrap)
-    q = qpik.robots.ur5e().q_neutral
+    counter = build.program(tmp_path, "circle", harness, tmp_path / "count", daqp[1], wrap)
+    q = robot.q_neutral
     arguments = [str(counter), "2000", str(q.size), *map(repr, q)]
     allocations, status = map(
         int, subprocess.run(arguments, capture_output=True, text=True, check=True).stdout.split()

@@ -11,8 +11,11 @@ it, and its initial data is that of a new controller of the same parts (:func:`_
 the parameters as they are, no last command), whatever the exported one has stepped
 through.
 
-What the step leaves to Python here is a status there: a NaN or inf input is
-``<NAME>_INVALID_INPUT`` (:class:`~qpik.InvalidInputError`), an empty box or an
+What the step leaves to Python here is a status there: a NaN or inf input, or a step
+while a task has no target written through the library yet (``keep_targets``), is
+``<NAME>_INVALID_INPUT`` (:class:`~qpik.InvalidInputError`), and so is a value written to
+a parameter that Python refuses where it is written (:mod:`qpik.standalone.checks`: the
+setter then writes nothing); an empty box or an
 infeasible top level ``<NAME>_INFEASIBLE`` (:class:`~qpik.InfeasibleError`, as with
 ``on_infeasible="raise"``; the softening of rows in contact is not exported), any other
 failure ``<NAME>_SOLVER_ERROR`` (:class:`~qpik.SolverError`). A change of rank of a
@@ -32,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from qpik._checks import RIGID_TOL
 from qpik.collision.obstacle import Obstacle
 from qpik.compiled import C_TYPES, library_of, native_source, source_of
 from qpik.controller import Controller
@@ -39,6 +43,7 @@ from qpik.exceptions import ExportError
 from qpik.native_step import BOUND_TOL2, SAME_COMMAND, PieceCall, source
 from qpik.parameters import Parametrized
 from qpik.solvers import daqp_build
+from qpik.standalone import checks
 from qpik.standalone.memory import Memory
 
 STATUS = {"OK": 0, "INVALID_INPUT": 1, "INFEASIBLE": 2, "SOLVER_ERROR": 3, "UNKNOWN_PARAMETER": 4}
@@ -48,13 +53,18 @@ _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 @dataclass
 class Parameter:
     """One parameter of the exported library: its owner's name, its own, where it lies in
-    the workspace's data and how many numbers it holds."""
+    the workspace's data, how many numbers it holds, the rule a value written to it must
+    meet (:func:`qpik.standalone.checks.kind`), and whether it is a target that a step
+    needs written first (``unset``: not given by the export)."""
 
     owner: str
     name: str
     offset: int
     size: int
-    note: str = ""  # what the header says besides its size
+    kind: int = checks.FINITE
+    target: bool = False  # a task's target (checks.target_of)
+    unset: bool = False  # a target NAME_step waits for: written through the library alone
+    note: str = ""  # what the header says besides its size and rule
 
 
 def owner_names(controller: Controller) -> dict[int, str]:
@@ -82,7 +92,9 @@ def _snake(name: str) -> str:
     return re.sub(r"(?<=[a-z0-9])([A-Z])", r"_\1", name).lower()
 
 
-def export(controller: Controller, directory: str | Path, name: str | None = None) -> Path:
+def export(
+    controller: Controller, directory: str | Path, name: str | None = None, keep_targets: bool = False
+) -> Path:
     """Write ``controller`` as a C99 library into ``directory``: ``NAME.h`` (the API),
     ``NAME.c`` (the workspace, its set-up, the parameters and the step), ``NAME_plan.h``
     (where its buffers lie, its initial data), one C file per compiled piece, ``daqp/``
@@ -94,6 +106,15 @@ def export(controller: Controller, directory: str | Path, name: str | None = Non
         directory: where to write (made if missing).
         name: the library's name, a C identifier (default ``qpik_<robot>``); its
             functions are ``NAME_init``, ``NAME_step``, ...
+        keep_targets: whether the targets the tasks have now count as written at
+            ``NAME_init``. By default (False) ``NAME_step`` returns ``INVALID_INPUT`` until
+            every task that needs a target (a pose task, a drift correction's reference) has
+            had one written through the library, whatever it had in Python: the library
+            starts in another program, at a time and pose the export did not see, where a
+            target left from the exporting session would drive the arm somewhere nobody
+            asked for. True: those of the tasks that are ready in Python at the export
+            start written (with the values they have now), as a new ``Controller`` of the
+            same tasks would.
 
     Returns:
         pathlib.Path: the directory.
@@ -101,7 +122,9 @@ def export(controller: Controller, directory: str | Path, name: str | None = Non
     Raises:
         ExportError: the controller has a part that cannot run without Python (numpy or
             python-fcl rows, a backend other than DAQP, ``on_infeasible="relax"``, no C
-            compiler), or ``name`` is not a C identifier.
+            compiler), ``name`` is not a C identifier, a task says when it is ready but
+            not through a target the export knows, or a parameter has a check of its own
+            (:mod:`qpik.standalone.checks`).
     """
     name = name or "qpik_" + re.sub(r"\W", "_", controller.robot.name)
     if not _IDENTIFIER.match(name):
@@ -109,7 +132,7 @@ def export(controller: Controller, directory: str | Path, name: str | None = Non
     _check(controller)
     target = Path(directory)
     target.mkdir(parents=True, exist_ok=True)
-    plan = _Plan(_fresh(controller), name)
+    plan = _Plan(_fresh(controller), name, keep_targets)
     for piece, text in plan.piece_sources.items():
         (target / piece).write_text(text)
     (target / f"{name}_plan.h").write_text(plan.header())
@@ -143,7 +166,7 @@ def _fresh(controller: Controller) -> Controller:
     stepped: what ``NAME_init`` starts from, as a new controller would (no last command,
     the row packer's first capacity, every DAQP workspace fresh), whatever the exported
     one has stepped through. Its parameters are the parts' own (targets, weights, poses),
-    as they are now."""
+    as they are now; whether its targets count as written is ``export``'s ``keep_targets``."""
     return Controller(
         controller.robot,
         controller.tasks,
@@ -157,7 +180,7 @@ def _fresh(controller: Controller) -> Controller:
 class _Plan:
     """Everything an export writes, read from the controller's native step."""
 
-    def __init__(self, controller: Controller, name: str) -> None:
+    def __init__(self, controller: Controller, name: str, keep_targets: bool = False) -> None:
         native = controller._native  # the step the library runs, as laid out in memory
         assert native is not None
         self.name, self.controller, problem = name, controller, controller.problem
@@ -199,7 +222,7 @@ class _Plan:
         self._owned = memory.size  # the export's own buffers follow the copied ones
         self.levels = [self._level(k, level) for k, level in enumerate(levels)]
         self.data = np.concatenate([self.data, np.zeros(self._owned - memory.size)])
-        self.parameters = self._parameters()
+        self.parameters = self._parameters(keep_targets)
         self.obstacles = self._obstacles()
         self.piece_sources = {f"{name}_piece{k}.c": _piece_source(piece) for k, piece in enumerate(pieces)}
 
@@ -226,7 +249,7 @@ class _Plan:
             plan[field] = memory.offset(getattr(level, field))
         return plan
 
-    def _parameters(self) -> list[Parameter]:
+    def _parameters(self, keep_targets: bool) -> list[Parameter]:
         names = owner_names(self.controller)
         found, seen = [], set()
         for owner in self.controller.problem.owners:
@@ -239,7 +262,10 @@ class _Plan:
                     raise ExportError(f"{owner_name}.{parameter} is not one contiguous block")
                 offset = self.memory.offset(view.ctypes.data)
                 note = _OBSTACLE_POSE if isinstance(owner, Obstacle) and parameter == "pose" else ""
-                found.append(Parameter(owner_name, parameter, offset, view.size, note))
+                target = checks.target_of(owner) == parameter
+                unset = target and not (keep_targets and getattr(owner, "ready", False))
+                rule = checks.kind(owner, parameter)
+                found.append(Parameter(owner_name, parameter, offset, view.size, rule, target, unset, note))
         return found
 
     def _obstacles(self) -> list[tuple[int, int]]:
@@ -285,6 +311,7 @@ class _Plan:
             "QPIK_PARAMETERS": len(self.parameters), "QPIK_Q_AT": args[0],
             "QPIK_OBSTACLES": len(self.obstacles),
             "QPIK_BOUND_TOL2": repr(BOUND_TOL2), "QPIK_SAME_COMMAND": repr(SAME_COMMAND),
+            "QPIK_RIGID_TOL2": repr(RIGID_TOL**2),
         }  # fmt: skip
         lines = [f"/* {name}: the plan of an exported qpik controller (generated; see README.md) */"]
         lines += [f"#define {key} {value}" for key, value in defines.items()]
@@ -294,7 +321,8 @@ class _Plan:
             f"typedef int (*qpik_piece_fn){_SIGNATURE};",
             "typedef struct { qpik_piece_fn function; long arg, res, iw, w; } qpik_piece_plan;",
             "typedef struct { long " + ", ".join(_LEVEL_FIELDS) + ", kept, slot, slots; } qpik_level_plan;",
-            "typedef struct { const char *owner, *name; long offset; int size; } qpik_parameter_plan;",
+            "typedef struct { const char *owner, *name; long offset; int size, kind, unset; }"
+            " qpik_parameter_plan;",
             "typedef struct { long pose, twist; } qpik_obstacle_plan;",
         ]
         lines += [f"int {library_of(p.compiled)[1]}{_SIGNATURE};" for p in self.pieces]  # type: ignore[index]
@@ -305,8 +333,11 @@ class _Plan:
         lines.append(_table("long", "qpik_contact_at", map(str, self.contact_at or [-1])))
         lines.append(_table("long", "qpik_capacities", map(str, self.capacities)))
         lines.append(_table("qpik_level_plan", "qpik_level_plans", levels))
-        parameters = [f'{{"{p.owner}", "{p.name}", {p.offset}, {p.size}}}' for p in self.parameters]
-        lines.append(_table("qpik_parameter_plan", "qpik_parameters", parameters or ['{"", "", 0, 0}']))
+        parameters = [
+            f'{{"{p.owner}", "{p.name}", {p.offset}, {p.size}, {p.kind}, {int(p.unset)}}}'
+            for p in self.parameters
+        ]
+        lines.append(_table("qpik_parameter_plan", "qpik_parameters", parameters or ['{"", "", 0, 0, 0, 0}']))
         obstacles = [f"{{{pose}, {twist}}}" for pose, twist in self.obstacles]
         lines.append(_table("qpik_obstacle_plan", "qpik_obstacle_plans", obstacles or ["{-1, -1}"]))
         lines.append(_table("double", "qpik_initial", map(_c_double, self.data)))
@@ -316,7 +347,8 @@ class _Plan:
         """``NAME.h``: the pinned ABI."""
         name, upper = self.name, self.name.upper()
         setters = "\n".join(
-            f"/* {p.owner}.parameters[{p.name!r}]: {p.size} values{p.note} */\n"
+            f"/* {p.owner}.parameters[{p.name!r}]: {p.size} values, {checks.RULES[p.kind]}{_target_note(p)}"
+            f"{p.note} */\n"
             f"{upper}_API int {name}_set_{_setter(p)}({name}_workspace *ws, const double *value);"
             for p in self.parameters
         )
@@ -336,6 +368,7 @@ class _Plan:
             C_TYPES,
             f'#include "{name}_plan.h"',
             source().replace(C_TYPES, ""),
+            native_source("qpik.standalone", "checks.c"),
             native_source("qpik.standalone", "runtime.c"),
         ]
         parts += [
@@ -350,7 +383,10 @@ class _Plan:
         return _CMAKE.format(name=self.name, pieces=pieces, daqp_flags=";".join(daqp_build.FLAGS))
 
     def readme(self) -> str:
-        rows = "\n".join(f"| `{p.owner}` | `{p.name}` | {p.size} |" for p in self.parameters)
+        rows = "\n".join(
+            f"| `{p.owner}` | `{p.name}` | {p.size} | {checks.RULES[p.kind]} | {_first_step(p)} |"
+            for p in self.parameters
+        )
         return _README.format(
             name=self.name,
             daqp_flags=" ".join(daqp_build.FLAGS),
@@ -409,6 +445,21 @@ def _c_double(value: float) -> str:
     return float(value).hex()
 
 
+def _target_note(parameter: Parameter) -> str:
+    if not parameter.target:
+        return ""
+    if parameter.unset:
+        return ";\n   a target: a step returns INVALID_INPUT until one is written"
+    return ";\n   a target, written at init with its value at the export (keep_targets)"
+
+
+def _first_step(parameter: Parameter) -> str:
+    """The README's word on whether a step needs the parameter written first."""
+    if not parameter.target:
+        return ""
+    return "yes" if parameter.unset else "given by the export"
+
+
 def _setter(parameter: Parameter) -> str:
     return re.sub(r"\W", "_", f"{parameter.owner}_{parameter.name}")
 
@@ -447,10 +498,17 @@ typedef struct {name}_workspace {name}_workspace;
 {upper}_API int {name}_init_checked({name}_workspace *ws, size_t size);
 {upper}_API void {name}_release({name}_workspace *ws);
 /* owner: a task's or constraint's name; the values in the flat layout of
-   owner.parameters[parameter] in Python; size: how many */
+   owner.parameters[parameter] in Python; size: how many. {upper}_INVALID_INPUT, nothing
+   written, for a wrong size or a value Python refuses there (each setter below says its
+   rule: NaN and inf everywhere, a negative weight, a pose that is not rigid, ...);
+   {upper}_UNKNOWN_PARAMETER for a name the library does not have */
 {upper}_API int {name}_set_parameter({name}_workspace *ws, const char *owner, const char *parameter,
                                    const double *value, int size);
 /* q: {n} joint positions; dt > 0 in s; qd: {n} joint rates written on {upper}_OK.
+   {upper}_INVALID_INPUT (nothing written, nothing changed) until every target marked
+   below has been written through this library (Controller.step raises "has no target
+   yet"): the targets a task had in Python at the export count only when it was given
+   keep_targets=True (see README.md).
    Where Controller.step softens or relaxes collision rows that the joints cannot meet in
    one step, this returns {upper}_INFEASIBLE (see README.md) */
 {upper}_API int {name}_step({name}_workspace *ws, const double *q, double dt, double *qd);
@@ -501,9 +559,23 @@ free(ws);
 ```
 
 `{name}_step` returns `{upper}_OK` (0) or a status mirroring qpik's errors:
-`INVALID_INPUT` (NaN or inf in q, dt <= 0), `INFEASIBLE` (no joint rate satisfies the
-constraints), `SOLVER_ERROR`. On an error `qd` is left as it was and the last command
-the library remembers is unchanged.
+`INVALID_INPUT` (NaN or inf in q, dt <= 0, a task without a target yet), `INFEASIBLE`
+(no joint rate satisfies the constraints), `SOLVER_ERROR`. On an error `qd` is left as
+it was and the last command the library remembers is unchanged.
+
+Targets: as `Controller.step` raises for a task that has no target yet, `{name}_step`
+returns `INVALID_INPUT` until every parameter marked "yes" below has been written
+through `{name}_set_parameter` or its typed setter. A target the task had in Python
+when it was exported does not count unless the export was given `keep_targets=True`
+(then "given by the export"): the library starts in another program, at a time and a
+pose the export did not see, and a target left over from the exporting session would
+drive the arm towards a pose nobody asked for.
+
+Values: a setter checks what Python checks where the value is written (the rule
+column) and returns `INVALID_INPUT`, writing nothing, for a value Python refuses: NaN or
+inf, a negative weight, lm_damping or distance, a gain below 0 other than -1 (the
+encoding of `None`, 1/dt), a pose whose rotation is not orthonormal with det +1 or
+whose last row is not (0, 0, 0, 1), to the tolerance of `qpik._checks.rigid_transform`.
 
 What the library does not do that `Controller.step` does: it does not estimate a moving
 obstacle's twist from its poses, so it refuses to guess: write an obstacle's `twist`
@@ -516,7 +588,7 @@ whatever the exported controller had stepped through.
 
 Parameters (the flat layout of `owner.parameters[name]` in Python):
 
-| owner | parameter | values |
-|-------|-----------|--------|
+| owner | parameter | values | rule | needed before a step |
+|-------|-----------|--------|------|----------------------|
 {parameters}
 """

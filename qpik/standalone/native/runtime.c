@@ -39,6 +39,10 @@ struct QPIK_API(workspace) {
      has changed since: the library estimates no twist, so a step then refuses */
   double obstacle_poses[QPIK_OBSTACLES + 1][16];
   int obstacle_moved[QPIK_OBSTACLES + 1];
+  /* the targets not yet written (a task without one: Controller.step raises until it has
+     one), and how many: a step refuses while any is */
+  unsigned char unset[QPIK_PARAMETERS + 1];
+  long unset_count;
   int ready;
 };
 
@@ -239,6 +243,10 @@ QPIK_EXPORTED int QPIK_API(init)(QPIK_API(workspace) * ws) {
   for (i = 0; i < QPIK_NQ; ++i) ws->identity[i * QPIK_NQ + i] = 1.0;
   qpik_pointers(ws);
   qpik_obstacle_written(ws, -1); /* (every obstacle's pose as exported) */
+  for (i = 0; i < QPIK_PARAMETERS; ++i) {
+    ws->unset[i] = (unsigned char)qpik_parameters[i].unset;
+    ws->unset_count += qpik_parameters[i].unset;
+  }
   if (qpik_levels(ws) < 0) {
     QPIK_API(release)(ws);
     return QPIK_SOLVER_ERROR_STATUS;
@@ -264,16 +272,16 @@ QPIK_EXPORTED void QPIK_API(release)(QPIK_API(workspace) * ws) {
 
 QPIK_EXPORTED int QPIK_API(set_parameter)(QPIK_API(workspace) * ws, const char* owner, const char* parameter,
                                          const double* value, int size) {
-  long i, j;
+  long i;
   if (!ws || !owner || !parameter || !value) return QPIK_INVALID_INPUT_STATUS;
   for (i = 0; i < QPIK_PARAMETERS; ++i) {
     const qpik_parameter_plan* p = &qpik_parameters[i];
     if (strcmp(p->owner, owner) || strcmp(p->name, parameter)) continue;
-    if (size != p->size) return QPIK_INVALID_INPUT_STATUS;
-    for (j = 0; j < size; ++j)
-      if (!isfinite(value[j])) return QPIK_INVALID_INPUT_STATUS;
+    if (size != p->size || !qpik_valid(p, value)) return QPIK_INVALID_INPUT_STATUS;
     memcpy(ws->data + p->offset, value, (size_t)size * sizeof(double));
     qpik_obstacle_written(ws, p->offset);
+    ws->unset_count -= ws->unset[i];
+    ws->unset[i] = 0;
     return QPIK_OK_STATUS;
   }
   return QPIK_UNKNOWN_PARAMETER_STATUS;
@@ -284,6 +292,7 @@ QPIK_EXPORTED int QPIK_API(step)(QPIK_API(workspace) * ws, const double* q, doub
   int status;
   long i;
   if (!ws || !ws->ready || !q || !qd || !(dt > 0.0) || !isfinite(dt)) return QPIK_INVALID_INPUT_STATUS;
+  if (ws->unset_count) return QPIK_INVALID_INPUT_STATUS; /* a task without a target yet */
   for (i = 0; i < QPIK_OBSTACLES; ++i)
     if (ws->obstacle_moved[i]) return QPIK_INVALID_INPUT_STATUS; /* a new pose, no twist after it */
   s = &ws->step;
