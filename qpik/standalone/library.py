@@ -583,8 +583,9 @@ after each new `pose` (zeros for a jump); a step after a pose that changed witho
 twist written after it returns `INVALID_INPUT` and changes nothing. It does not soften
 collision rows that the joints cannot meet in one step (it returns `INFEASIBLE` where
 Python softens them). `{name}_init` starts as a new controller of the same parts would,
-with the parameters as exported: no last command (acceleration limits start from rest),
-whatever the exported controller had stepped through.
+with the parameters as exported (its targets still to write, unless `keep_targets`: see
+Targets): no last command (acceleration limits start from rest), whatever the exported
+controller had stepped through.
 
 Parameters (the flat layout of `owner.parameters[name]` in Python):
 
