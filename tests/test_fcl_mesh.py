@@ -15,6 +15,7 @@ import pytest
 import qpik
 from qpik.collision import Box, Capsule, Cylinder, HalfSpace, Mesh, Obstacle, Sphere
 from qpik.collision.mesh import mesh_distance
+from qpik.collision.pairs import placed
 from qpik.collision.shapes import Shape
 from qpik.constraints import (
     CollisionAvoidance,
@@ -218,3 +219,62 @@ def test_the_arm_pushed_at_a_mesh_holds_its_distance(on_infeasible: str, acceler
     least, relaxed = _pushed(on_infeasible, acceleration)
     assert 0.0099 <= least < 0.011, least
     assert relaxed == 0
+
+
+def _mpc_at_a_jumping_cube(convex: bool, qp_form: str, steps: int) -> tuple[int, int, float]:
+    """An MPC (rti, N = 10, position, velocity and acceleration limits, on_infeasible
+    "relax") driving the Panda's hand into a 0.16 m cube mesh, which jumps at the arm once
+    it has settled at min_distance (10 mm), to 4 mm of its nearest link: the relaxed steps,
+    those that brought a pair already inside min_distance closer (coal), and the least
+    distance (m)."""
+    robot = qpik.robots.panda()
+    hand = robot.fk(robot.q_neutral)[:3, 3]
+    cube = blocks(((0.16, 0.16, 0.16), (0.0, 0.0, 0.0))) if not convex else Mesh(_CORNERS * 0.16, _FACES)
+    obstacle = Obstacle(cube, pose=translation(hand + np.array([0.3, 0.0, -0.02])), name="cube")
+    avoid = CollisionAvoidance(
+        [obstacle], self_collision=False, min_distance=0.01, influence_distance=0.05, on_infeasible="relax"
+    )
+    track = qpik.tasks.FrameTask(position_weight=1.0, orientation_weight=0.5)
+    limits = [JointPositionLimits(), JointVelocityLimits(), JointAccelerationLimits()]
+    posture = qpik.tasks.PostureTask(robot.q_neutral, weight=1e-3)
+    mpc = qpik.MPC(
+        robot, [track, posture], [*limits, avoid], horizon=10, dt=0.01, time_budget=None, qp_form=qp_form
+    )
+    pairs = avoid.pairs(robot)
+
+    def measured(q: np.ndarray) -> np.ndarray:
+        return np.array(
+            [coal_contact(p.a.shape, placed(robot, p.a, q), cube, obstacle.pose)[0] for p in pairs]
+        )
+
+    target = robot.fk(robot.q_neutral)
+    target[:3, 3] = obstacle.pose[:3, 3]
+    track.set_target(target)
+    q, relaxed, closer, least = robot.q_neutral.copy(), 0, 0, np.inf
+    for k in range(steps):
+        before = measured(q)
+        if k == 149:  # settled at min_distance: the jump, along the nearest pair's normal
+            nearest = min(qpik.collision.distances(robot, q, [obstacle], False), key=lambda r: r.distance)
+            obstacle.set_pose(translation(obstacle.pose[:3, 3] - (before.min() - 0.004) * nearest.normal))
+            before = measured(q)
+        q = robot.integrate(q, mpc.step(q), 0.01)
+        after = measured(q)
+        relaxed += bool(mpc.last.relaxed)
+        closer += bool(mpc.last.relaxed and np.any((before < 0.01) & (after < before - 1e-6)))
+        least = min(least, float(after.min()))
+    return relaxed, closer, least
+
+
+@pytest.mark.parametrize("qp_form", ["condensed", "stage"])
+@pytest.mark.parametrize("convex", [False, True])
+def test_an_mpc_relaxes_when_a_mesh_jumps_at_the_arm(convex: bool, qp_form: str) -> None:
+    """The MPC relaxes its first stage (the python-fcl rows of a non-convex mesh, or the
+    compiled rows of its hull) instead of raising InfeasibleError, and no relaxed step
+    brings a pair inside min_distance closer. Widening each relaxed row to its own reach
+    over the first input's box left rows that no one input met together (the compiled
+    rows raised at the jump), and rows met exactly at a corner of the box, which DAQP
+    then called infeasible (the fcl rows raised on the approach, step 29)."""
+    relaxed, closer, least = _mpc_at_a_jumping_cube(convex, qp_form, 160)
+    assert relaxed > 0
+    assert closer == 0
+    assert least > 0.0035, least

@@ -20,6 +20,12 @@ as the per-step controller's: first each demand is cut to the most the inputs ad
 :math:`\max c^T U` over the first input's box widened by :math:`k\,a\Delta t` at stage k
 (the rate-change limits) within the rates, but not below its floor
 (:meth:`HorizonRows.soften_to_reach`); then to the floors alone (:meth:`HorizonRows.soften`).
+
+Relaxing, as the per-step controller's (:meth:`HorizonRows.relax_first`): the first
+stage's relaxable rows are widened to admit one first input :math:`u_0^\circ` in its box,
+the one that meets them as nearly as the box allows (:mod:`qpik.collision.shortfall`),
+standing still (the box's rate nearest 0) where that fails. Each row widened to its own
+reach over the box would admit some input alone, but the rows together may admit none.
 """
 
 from __future__ import annotations
@@ -27,9 +33,16 @@ from __future__ import annotations
 import numpy as np
 
 from qpik.active_rows import row_range
+from qpik.collision.shortfall import Shortfall
+from qpik.exceptions import InfeasibleError
 from qpik.mpc.terms import StageTerms
+from qpik.solvers.base import QP
 
 _NONE = np.zeros(0, dtype=int)  # no rows chosen
+# a relaxed row admits its command with this room (its units: m/s for a collision row):
+# met exactly at a corner of the box, the rows and bounds active there outnumber the
+# inputs, and DAQP's active set then reports the QP infeasible
+_ROOM = 1e-6
 
 
 class HorizonRows:
@@ -42,6 +55,7 @@ class HorizonRows:
         self.capacity = self.first + (N - 1) * per_stage
         self._floor = np.full(self.capacity, np.nan)
         self._relaxable, self._labels = terms.relaxable, terms.labels
+        self._shortfall = Shortfall()  # the first input a relaxed first stage admits
         self._used = np.zeros(self.capacity, dtype=bool)  # the rows written by the last write
         self._start = 0
         self._C = np.zeros((self.capacity, N * self.n))  # the last write's rows (a view of C)
@@ -226,14 +240,25 @@ class HorizonRows:
     def relax_first(
         self, C: np.ndarray, l: np.ndarray, u: np.ndarray, lb: np.ndarray, ub: np.ndarray
     ) -> bool:
-        """Widen the first stage's rows of relaxable constraints to what the first input's
-        box admits; whether there were any."""
-        n, rows = self.n, slice(self._start, self._start + self.first)
-        least, most = row_range(C[rows, :n], lb[:n], ub[:n])
+        """Widen the first stage's rows of relaxable constraints to admit the first input in
+        its box that comes closest to meeting them, else the box's rate nearest standing
+        still (module docstring); whether there were any."""
         relaxable = self._relaxable
-        l[rows] = np.where(relaxable, np.minimum(l[rows], most), l[rows])
-        u[rows] = np.where(relaxable, np.maximum(u[rows], least), u[rows])
-        return bool(relaxable.any())
+        if not relaxable.any():
+            return False
+        n, rows = self.n, slice(self._start, self._start + self.first)
+        low, high = lb[:n], ub[:n]
+        first = QP(
+            np.eye(n), np.zeros(n), low, high, C[rows, :n], l[rows], u[rows], np.zeros((0, n)), np.zeros(0)
+        )
+        try:
+            command = self._shortfall.closest(first, relaxable, low, high)
+        except InfeasibleError:  # the rows that may not fall short exclude the whole box
+            command = np.minimum(np.maximum(0.0, low), high)
+        admitted = C[rows, :n] @ command
+        l[rows] = np.where(relaxable, np.minimum(l[rows], admitted - _ROOM), l[rows])
+        u[rows] = np.where(relaxable, np.maximum(u[rows], admitted + _ROOM), u[rows])
+        return True
 
     def demanding(self, l: np.ndarray, u: np.ndarray) -> list[str]:
         """The constraints of the first stage's rows that exclude standing still."""
