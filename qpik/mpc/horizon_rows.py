@@ -24,8 +24,9 @@ as the per-step controller's: first each demand is cut to the most the inputs ad
 Relaxing, as the per-step controller's (:meth:`HorizonRows.relax_first`): the first
 stage's relaxable rows are widened to admit one first input :math:`u_0^\circ` in its box,
 the one that meets them as nearly as the box allows (:mod:`qpik.collision.shortfall`),
-standing still (the box's rate nearest 0) where that fails. Each row widened to its own
-reach over the box would admit some input alone, but the rows together may admit none.
+standing still (the box's rate nearest 0) where that fails, with :data:`_ROOM` to spare.
+Each row widened to its own reach over the box would admit some input alone, but the
+rows together may admit none.
 """
 
 from __future__ import annotations
@@ -39,10 +40,11 @@ from qpik.mpc.terms import StageTerms
 from qpik.solvers.base import QP
 
 _NONE = np.zeros(0, dtype=int)  # no rows chosen
-# a relaxed row admits its command with this room (its units: m/s for a collision row):
-# met exactly at a corner of the box, the rows and bounds active there outnumber the
-# inputs, and DAQP's active set then reports the QP infeasible
-_ROOM = 1e-6
+# a relaxed row admits its command with this room (its units: m/s for a collision row,
+# 1 µm a 10 ms step): met exactly at a corner of the box, the rows and bounds active
+# there outnumber the inputs, and DAQP's active set, or PIQP with 1e-6 of room, then
+# reports the QP infeasible
+_ROOM = 1e-4
 
 
 class HorizonRows:
