@@ -12,8 +12,7 @@ _OUT = proxsuite.proxqp.QPSolverOutput
 
 OBJECTIVE = 100.0  # a verdict of infeasible is checked with the objective this far below its largest entry
 PRIMAL_INFEASIBLE = 1e-6  # ProxQP's infeasibility threshold in that check (its default 1e-4)
-MAX_ITER = 1000  # ProxQP's iterations (its default 10,000)
-CHECK_ITER = 100  # and in the check, which solved the QPs it is for in 10-30
+CHECK_ITER = 100  # ProxQP's iterations in that check, which solved the QPs it is for in 10-30
 
 
 class ProxsuiteSolver(QPSolver):
@@ -31,11 +30,10 @@ class ProxsuiteSolver(QPSolver):
     kept a single row and the box and still was, at s = 1 × the largest entry; 10 × solved
     it, 100 × keeps a margin, its answer 2e-11 from DAQP's). Every solve scaled so would
     lose accuracy where H is nearly singular (a task of weight 0: 5e-4 rad/s off), so only
-    the check is. ProxQP stops at :data:`MAX_ITER` iterations (a step's QP takes 10-30,
-    but the Panda collision soak's two levels under acceleration limits had 142 QPs in
-    3,000 steps that took 200-590, and a QP infeasible indeed can run to the end: 1.4 s
-    at 1,000), the check at :data:`CHECK_ITER` (where the QP is infeasible indeed, it may
-    find no certificate at the finer threshold; the referee then says so)."""
+    the check is, and it stops at :data:`CHECK_ITER` iterations (where the QP is
+    infeasible indeed, it may find no certificate at the finer threshold: the referee
+    then says so). Other solves keep ProxQP's own settings (a cap of 200 iterations made
+    142 of the Panda collision soak's QPs under acceleration limits SolverErrors)."""
 
     name = "proxsuite"
 
@@ -81,15 +79,13 @@ class ProxsuiteSolver(QPSolver):
         solver = proxsuite.proxqp.dense.QP(n, e, r, True)
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
-        solver.settings.max_iter = MAX_ITER if scale == 1.0 else CHECK_ITER
-        default = solver.settings.eps_primal_inf
+        defaults = solver.settings.eps_primal_inf, solver.settings.max_iter
         if scale > 1.0:
-            solver.settings.eps_primal_inf = PRIMAL_INFEASIBLE
+            solver.settings.eps_primal_inf, solver.settings.max_iter = PRIMAL_INFEASIBLE, CHECK_ITER
         solver.settings.verbose = False
         solver.init(qp.H / scale, qp.g / scale, A, b, C, l, u, qp.lb, qp.ub)
         solver.solve()
-        solver.settings.eps_primal_inf = default  # the next steps' solves: ProxQP's own
-        solver.settings.max_iter = MAX_ITER
+        solver.settings.eps_primal_inf, solver.settings.max_iter = defaults  # the next solves: ProxQP's own
         # switched on only after a first solve: proxsuite 0.8 crashes warm-starting
         # from a workspace that has never been solved when there are rows
         solver.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
