@@ -134,14 +134,16 @@ def test_witness_points_and_distance_are_coals(first: str, second: str) -> None:
     assert compared > 20
 
 
-@pytest.mark.parametrize("other", ["L", "cylinder", "hull"])
+@pytest.mark.parametrize("other", ["L", "cylinder", "hull", "sphere", "capsule", "box"])
 @pytest.mark.parametrize("half_first", [True, False])
 def test_a_half_space_pair_is_its_lowest_point(other: str, half_first: bool) -> None:
     """A half-space against a non-convex mesh (and, where no compiler is found, a cylinder
-    or a convex mesh: python-fcl's other half-space pairs), which python-fcl cannot measure
-    (it ends the process): coal's distance and points, contact at 0."""
+    or a convex mesh: python-fcl's other half-space pairs; the primitives qpik measures in
+    closed form), which python-fcl cannot measure (it ends the process): coal's distance
+    and points, contact at 0."""
     floor, shape = HalfSpace(), SHAPES[other]
     rng = np.random.default_rng(7)
+    compared = 0
     for _ in range(30):
         T_h = _pose(rng, np.zeros(3))
         T_s = _pose(rng, T_h[:3, 3] + rng.uniform(0.0, 0.4) * T_h[:3, 2])
@@ -154,6 +156,8 @@ def test_a_half_space_pair_is_its_lowest_point(other: str, half_first: bool) -> 
         assert abs(d - d_ref) < 1e-6
         np.testing.assert_allclose(p_a, r_a, atol=1e-6)
         np.testing.assert_allclose(p_b, r_b, atol=1e-6)
+        compared += 1
+    assert compared > 10
     with pytest.raises(qpik.InvalidInputError, match="two half-spaces"):
         mesh_distance(floor, np.eye(4), floor, np.eye(4))
 
