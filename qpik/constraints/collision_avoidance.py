@@ -78,9 +78,11 @@ class CollisionAvoidance(Constraint):
     pushing the arm into its joint limits), or rows that conflict, leave no command: then
     ``on_infeasible`` decides. With ``on_infeasible="raise"`` the
     controller raises :class:`~qpik.InfeasibleError` naming the pairs whose rows demand
-    motion; with ``"relax"`` it widens those rows to admit standing still (the arm stops
-    closing in but is not pushed) and solves again, and says so in
-    ``controller.last.relaxed``. Joint position limits are never relaxed.
+    motion; with ``"relax"`` it widens those rows to admit the command that comes
+    closest to meeting them within the joint bounds (:mod:`qpik.collision.shortfall`: a
+    pair no command keeps from approaching brakes as hard as the joints allow) and solves
+    again, and says so in ``controller.last.relaxed``. Joint position limits are never
+    relaxed.
 
     Args:
         obstacles: the obstacles (:class:`~qpik.collision.Obstacle`, different names);
@@ -95,7 +97,7 @@ class CollisionAvoidance(Constraint):
         exclude: pairs of shape names (the robot's geometry, obstacles) never checked.
         include: pairs of shape names checked even where the defaults leave them out.
         on_infeasible: ``"raise"`` (:class:`~qpik.InfeasibleError`) or ``"relax"`` (widen
-            the demanding rows to admit standing still).
+            the rows to admit the command nearest to meeting them).
         max_pairs: at most this many pairs in range reach the QP (the closest), or None.
 
     Raises:
