@@ -12,6 +12,8 @@ _OUT = proxsuite.proxqp.QPSolverOutput
 
 OBJECTIVE = 100.0  # a verdict of infeasible is checked with the objective this far below its largest entry
 PRIMAL_INFEASIBLE = 1e-6  # ProxQP's infeasibility threshold in that check (its default 1e-4)
+MAX_ITER = 200  # ProxQP's iterations (its default 10,000); a step's QP takes 10-30
+_CHECKED = (_OUT.PROXQP_PRIMAL_INFEASIBLE, _OUT.PROXQP_MAX_ITER_REACHED)
 CHECK_ITER = 100  # ProxQP's iterations in that check, which solved the QPs it is for in 10-30
 
 
@@ -19,7 +21,8 @@ class ProxsuiteSolver(QPSolver):
     r"""proxsuite dense backend: ``init`` once, then ``update`` + ``solve`` every step;
     the equality rows go in as ProxQP's equalities, the bounds as its box.
 
-    A verdict of primal infeasibility is checked by one more cold solve with the objective
+    A verdict of primal infeasibility, or a solve stopped at :data:`MAX_ITER` iterations,
+    is checked by one more cold solve with the objective
     divided by :math:`s = 100\max(1, \|H\|_\infty, \|g\|_\infty)` (:data:`OBJECTIVE`),
     which leaves the minimiser as it is and keeps ProxQP's multipliers small against its
     penalties, and a finer threshold (:data:`PRIMAL_INFEASIBLE`). A target far out of
@@ -32,8 +35,10 @@ class ProxsuiteSolver(QPSolver):
     lose accuracy where H is nearly singular (a task of weight 0: 5e-4 rad/s off), so only
     the check is, and it stops at :data:`CHECK_ITER` iterations (where the QP is
     infeasible indeed, it may find no certificate at the finer threshold: the referee
-    then says so). Other solves keep ProxQP's own settings (a cap of 200 iterations made
-    142 of the Panda collision soak's QPs under acceleration limits SolverErrors)."""
+    then says so). A QP infeasible indeed that ProxQP does not see as such ran to its
+    own cap of 10,000 iterations (14 s); at 200, with the check, the Panda collision
+    soak's two levels under acceleration limits solve every QP at 1.3 ms a step, where
+    ProxQP's own settings took 82 ms, and 200 without the check left 142 SolverErrors."""
 
     name = "proxsuite"
 
@@ -53,7 +58,7 @@ class ProxsuiteSolver(QPSolver):
             # row switched on), ProxQP can report infeasible or stall where a cold start
             # solves: one cold start before giving up
             solver = self._setup(qp)
-        if solver.results.info.status == _OUT.PROXQP_PRIMAL_INFEASIBLE:  # checked (class docstring)
+        if solver.results.info.status in _CHECKED:  # checked (class docstring)
             largest = max(1.0, float(np.abs(qp.H).max(initial=0.0)), float(np.abs(qp.g).max(initial=0.0)))
             solver = self._setup(qp, OBJECTIVE * largest)
         info = solver.results.info
@@ -79,6 +84,7 @@ class ProxsuiteSolver(QPSolver):
         solver = proxsuite.proxqp.dense.QP(n, e, r, True)
         solver.settings.eps_abs = self.eps_abs
         solver.settings.eps_rel = 0.0
+        solver.settings.max_iter = MAX_ITER
         defaults = solver.settings.eps_primal_inf, solver.settings.max_iter
         if scale > 1.0:
             solver.settings.eps_primal_inf, solver.settings.max_iter = PRIMAL_INFEASIBLE, CHECK_ITER
