@@ -227,13 +227,34 @@ class NativeStep:
         self.qd, self._x = np.zeros(n), np.zeros(n)
         self.report = np.zeros(4)
         self._work = np.zeros(3 * n * n + 2 * n)
-        active = problem.active
-        packed = None if active is None else active.packed
         self._contacts = np.array([c.ctypes.data for c in problem.contacts], dtype=np.uintp)
         out = problem.function.outputs
         l, u = (out[key][:, 0] if problem.rows else np.zeros(0) for key in ("l", "u"))
         self._scratch = np.zeros(2 * l.size + n)  # the rows' bounds before a restage, the last command
-        self._struct = _Step(
+        self._struct = self._step_struct(problem, l, u)
+        address = ctypes.addressof(self._struct)
+        if address >= 1 << 53:  # (a double holds it exactly below)
+            raise OSError("the step's struct lies beyond 2^53")
+        self._call = CompiledFunction(driver, inputs=[np.array([float(address)])], native=lambda: driver)
+        self._run = self._call.trigger
+        self._status = self._call.outputs["status"].reshape(-1)
+        self._freeze, self._minimiser = library.qpik_level_freeze, library.qpik_level_minimiser
+        self._address = address
+        # 1 after a step that ran natively to the end, else 0; the last run's status (a
+        # python_call that read nothing writes neither)
+        self.outcome = np.zeros(2)
+        self.python_call = _python_call() if self.whole else None
+        self._block = _PythonBlock(address, problem.q.ctypes.data, self.outcome.ctypes.data)
+        self.python_block = ctypes.addressof(self._block)
+        for k in range(len(problem.levels)):
+            self.aim_level(k)
+
+    def _step_struct(self, problem: Problem, l: np.ndarray, u: np.ndarray) -> _Step:
+        """What the C step reads: the addresses of the problem's buffers and of this
+        object's, the sizes, and the tolerances (``native/step.c``'s qpik_step)."""
+        n, active = problem.robot.n, problem.active
+        packed = None if active is None else active.packed
+        return _Step(
             pieces=ctypes.addressof(self._piece_structs),
             levels=ctypes.addressof(self._levels),
             lb=problem.lb.ctypes.data,
@@ -263,22 +284,6 @@ class NativeStep:
             bound_tol2=BOUND_TOL2,
             same_command=SAME_COMMAND,
         )
-        address = ctypes.addressof(self._struct)
-        if address >= 1 << 53:  # (a double holds it exactly below)
-            raise OSError("the step's struct lies beyond 2^53")
-        self._call = CompiledFunction(driver, inputs=[np.array([float(address)])], native=lambda: driver)
-        self._run = self._call.trigger
-        self._status = self._call.outputs["status"].reshape(-1)
-        self._freeze, self._minimiser = library.qpik_level_freeze, library.qpik_level_minimiser
-        self._address = address
-        # 1 after a step that ran natively to the end, else 0; the last run's status (0 too
-        # when python_call read nothing)
-        self.outcome = np.zeros(2)
-        self.python_call = _python_call() if self.whole else None
-        self._block = _PythonBlock(address, problem.q.ctypes.data, self.outcome.ctypes.data)
-        self.python_block = ctypes.addressof(self._block)
-        for k in range(len(problem.levels)):
-            self.aim_level(k)
 
     @classmethod
     def of(cls, problem: Problem) -> NativeStep | None:

@@ -284,23 +284,8 @@ class _Plan:
     def header(self) -> str:
         """``NAME_plan.h``: sizes, tables and the initial data (read by ``NAME.c`` alone)."""
         name, n = self.name, self.n
-        args: list[int] = []
-        results: list[int] = []
-        iw = w = 0
-        plans = []
-        for piece in self.pieces:
-            plans.append(f"{{{library_of(piece.compiled)[1]}, {len(args)}, {len(results)}, {iw}, {w}}}")  # type: ignore[index]
-            args += [self.memory.offset(int(a)) for a in piece.arg]
-            results += [self.memory.offset(int(a)) for a in piece.res]
-            iw, w = iw + piece.iw.size, w + piece.w.size
-        kept = 0
-        levels, slots = [], 0
-        for k, level in enumerate(self.levels):
-            count = 1 if k == 0 else n + 1
-            fields = ", ".join(str(level.get(f, -1)) for f in _LEVEL_FIELDS)
-            levels.append(f"{{{fields}, {kept}, {slots}, {count}}}")
-            kept += max(level["m"], 1)
-            slots += count * len(self.capacities)
+        plans, args, results, iw, w = self._piece_plans()
+        levels, kept, slots = self._level_plans()
         defines = {
             "QPIK_NQ": n, "QPIK_DATA": max(self.data.size, 1), "QPIK_ARGS": len(args),
             "QPIK_RESULTS": len(results), "QPIK_IW": max(iw, 1), "QPIK_W": max(w, 1),
@@ -342,6 +327,35 @@ class _Plan:
         lines.append(_table("qpik_obstacle_plan", "qpik_obstacle_plans", obstacles or ["{-1, -1}"]))
         lines.append(_table("double", "qpik_initial", map(_c_double, self.data)))
         return "\n".join(lines) + "\n"
+
+    def _piece_plans(self) -> tuple[list[str], list[int], list[int], int, int]:
+        """Each compiled piece's plan (its function, where its arguments, results and work
+        arrays start), the workspace offsets of every argument and result, and the
+        integer and real work sizes in all."""
+        args: list[int] = []
+        results: list[int] = []
+        iw = w = 0
+        plans = []
+        for piece in self.pieces:
+            plans.append(f"{{{library_of(piece.compiled)[1]}, {len(args)}, {len(results)}, {iw}, {w}}}")  # type: ignore[index]
+            args += [self.memory.offset(int(a)) for a in piece.arg]
+            results += [self.memory.offset(int(a)) for a in piece.res]
+            iw, w = iw + piece.iw.size, w + piece.w.size
+        return plans, args, results, iw, w
+
+    def _level_plans(self) -> tuple[list[str], int, int]:
+        """Each level's plan (its fields, where its kept rows and DAQP slots start, how many
+        slots: one for the top level, one per rank 0..n below it), and the kept rows and
+        slots in all."""
+        kept = 0
+        levels, slots = [], 0
+        for k, level in enumerate(self.levels):
+            count = 1 if k == 0 else self.n + 1
+            fields = ", ".join(str(level.get(f, -1)) for f in _LEVEL_FIELDS)
+            levels.append(f"{{{fields}, {kept}, {slots}, {count}}}")
+            kept += max(level["m"], 1)
+            slots += count * len(self.capacities)
+        return levels, kept, slots
 
     def api(self) -> str:
         """``NAME.h``: the pinned ABI."""
