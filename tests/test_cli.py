@@ -10,9 +10,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from qpik.cli import main
+from qpik.demos.circle import _solve_times
 
 _BRANCHING_URDF = """<?xml version="1.0"?>
 <robot name="fork">
@@ -138,13 +140,22 @@ def test_the_mpc_demo_runs_the_steps_asked_for(
 
 
 def test_a_backend_that_cannot_time_its_solve_says_n_a(capsys: pytest.CaptureFixture[str]) -> None:
-    """``--solver qpoases`` reported a 0.0 µs solve time."""
+    """``--solver qpoases`` reported a 0.0 µs solve time. The report tells apart a backend
+    that cannot time its solves, a run in which no step needed a backend (every level's
+    minimiser met its bounds, as on the demo's circle) and timed solves (the private
+    formatter is called for the cases the demo does not reach)."""
     assert main(["demo", "--solver", "qpoases", "--steps", "20", "--plot", ""]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if "backend solve time" in x)
     assert "n/a" in line and "0.0" not in line
     assert main(["demo", "--solver", "daqp", "--steps", "20", "--plot", ""]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if "backend solve time" in x)
-    assert "n/a" not in line and "µs" in line
+    assert "does not time" not in line
+    called = np.array([0, 3, 0, 5])
+    none = _solve_times(np.zeros(4), np.zeros(4))
+    assert "n/a" in none and "no step" in none
+    assert "does not time" in _solve_times(np.zeros(4), called)
+    timed = _solve_times(np.array([0.0, 2e-6, 0.0, 4e-6]), called)
+    assert "3.0 /" in timed and "µs" in timed and "2 of 4 steps" in timed
 
 
 def test_a_missing_tip_is_asked_for_in_the_commands_words(

@@ -38,6 +38,7 @@ class CircleRun:
     manipulability: np.ndarray  # Yoshikawa's, of the position rows the tip can move along
     step_time: np.ndarray  # s, wall time of Controller.step
     solve_time: np.ndarray  # s, as the backend reports it
+    iterations: np.ndarray  # the backends' iterations (0: no level's QP needed a backend)
 
 
 def circle(center: np.ndarray, radius: float, period: float, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -67,7 +68,7 @@ def run_circle(
     )
     moving = list(robot.twist_rows(position_only=True))  # a planar arm's x and y
     rows: dict[str, list[Any]] = {
-        k: [] for k in ("q", "qd", "error", "manipulability", "step_time", "solve_time")
+        k: [] for k in ("q", "qd", "error", "manipulability", "step_time", "solve_time", "iterations")
     }
     for k in range(steps):
         p, v = circle(center, radius, period, k * dt)
@@ -76,6 +77,7 @@ def run_circle(
         qd = controller.step(q, dt)
         rows["step_time"].append(time.perf_counter() - start)
         rows["solve_time"].append(controller.last.solve_time)
+        rows["iterations"].append(controller.last.iterations)
         q = robot.integrate(q, qd, dt)
         T, J = robot.fk_jacobian(q)
         rows["q"].append(q)
@@ -110,15 +112,23 @@ def report(run: CircleRun) -> str:
         f"{run.manipulability.max():.4f}",
         f"  {'step time median / p99':<38}{np.median(run.step_time) * us:>7.1f} / "
         f"{np.percentile(run.step_time, 99) * us:.1f} µs",
-        f"  {'backend solve time median / p99':<38}{_solve_times(run.solve_time)}",
+        f"  {'backend solve time median / p99':<38}{_solve_times(run.solve_time, run.iterations)}",
     ]
     return "\n".join(lines)
 
 
-def _solve_times(seconds: np.ndarray) -> str:
-    """The backend's solve times, median / p99 in µs; "n/a" when it timed none of them (a
-    backend that cannot time its solve reports 0)."""
-    if not np.any(seconds > 0.0):
+def _solve_times(seconds: np.ndarray, iterations: np.ndarray) -> str:
+    """The backend's solve times, median / p99 in µs over the steps that called it; "n/a"
+    when none did (every level's minimiser met its bounds: the step needs no backend) or
+    it timed none of its solves (a backend that cannot time its solve reports 0)."""
+    ran = iterations > 0
+    if not np.any(ran):
+        return f"{'n/a':>7} (no step needed the backend: each level's minimiser met its bounds)"
+    timed = seconds[ran]
+    if not np.any(timed > 0.0):
         return f"{'n/a':>7} (the backend does not time its solves)"
     us = 1e6
-    return f"{np.median(seconds) * us:>7.1f} / {np.percentile(seconds, 99) * us:.1f} µs"
+    return (
+        f"{np.median(timed) * us:>7.1f} / {np.percentile(timed, 99) * us:.1f} µs "
+        f"({np.count_nonzero(ran)} of {ran.size} steps called it)"
+    )
