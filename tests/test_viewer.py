@@ -42,9 +42,12 @@ def test_the_scene_follows_the_controller_and_the_gizmo() -> None:
         q = viewer.follow(step, rate=100.0, duration=1.0)
         assert len(seen) > 20 and np.allclose(seen[-1], goal, atol=1e-6)
         assert np.linalg.norm(robot.fk(q)[:3, 3] - goal[:3, 3]) < 1e-3  # the arm got there
-        for item in robot.geometry:  # every link drawn where fk puts it
+        # every link drawn where fk puts it, to viser's own resolution: a handle keeps its old
+        # pose when the new one is np.allclose to it (rtol 1e-5), so an arm still closing in
+        # by µrad a step is drawn up to ~1e-5 behind
+        for item in robot.geometry:
             np.testing.assert_allclose(
-                viewer.link_poses()[item.name], robot.fk(q, item.frame) @ item.offset, atol=1e-6
+                viewer.link_poses()[item.name], robot.fk(q, item.frame) @ item.offset, atol=5e-5
             )
         score = viewer.show(q)
         J = robot.jacobian(q)
