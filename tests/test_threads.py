@@ -200,7 +200,6 @@ def test_a_second_thread_stepping_a_busy_controller_is_told_so(kind: str) -> Non
     assert int(ok) > 0 and int(ok) + int(busy) == (8000 if kind == "controller" else 600)
 
 
-
 def test_a_step_handed_back_to_python_keeps_the_token_until_it_ends() -> None:
     """The interleaving a thread switch can make, made deterministic (it calls the private
     extension function and reads the token for that): when the one native call stops for
