@@ -63,6 +63,13 @@ def test_a_closed_pipe_ends_the_command_quietly(tmp_path: Path) -> None:
     assert demo.stderr.read() == "" and head[0].startswith("ur5e tracks a circle")
 
 
+def _as_in_a_terminal() -> None:
+    """Ctrl-C's signal as a terminal delivers it: a suite started in the background by a
+    shell without job control (``make test &``) ignores SIGINT, its children inherit that,
+    and Python then installs no KeyboardInterrupt for it at all."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_the_viewer_quietly() -> None:
     pytest.importorskip("viser")
     view = subprocess.Popen(
@@ -70,6 +77,7 @@ def test_ctrl_c_stops_the_viewer_quietly() -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_as_in_a_terminal,
     )
     assert view.stdout is not None and view.stderr is not None
     while not (line := view.stdout.readline()).startswith("qpik view:"):
@@ -85,6 +93,7 @@ def test_ctrl_c_ends_a_demo_quietly() -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_as_in_a_terminal,
     )
     time.sleep(4.0)  # well into the run (importing qpik takes well under a second)
     demo.send_signal(signal.SIGINT)
