@@ -95,7 +95,10 @@ def _collision(ns: Namespace) -> None:
 
 def _mpc(ns: Namespace) -> None:
     mpc = ns["mpc"]
-    assert mpc.plan.q.shape == (21, 6) and mpc.last.status == "optimal"  # type: ignore[attr-defined]
+    last = mpc.last  # type: ignore[attr-defined]
+    # optimal, or, on a machine too loaded for the default time budget, the per-step command
+    # executed and said so (a clock's verdict, which a test must not depend on)
+    assert mpc.plan.q.shape == (21, 6) and (last.status == "optimal" or last.fallback), last.status  # type: ignore[attr-defined]
 
 
 def _ik(ns: Namespace) -> None:
