@@ -349,7 +349,7 @@ class Controller:
         if self._fast_ready:  # the checks and the step in C, when q and dt are of the usual kind
             qd = self._fast(self._fast_block, self._idle, q, dt)  # type: ignore[misc]
             if qd is not None:
-                if qd.__class__ is not int:
+                if not isinstance(qd, int):
                     return qd
                 try:  # stopped for Python to go on from, the token already taken for this call
                     return self._step(q, dt, qd)

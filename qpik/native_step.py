@@ -151,7 +151,7 @@ class _PythonBlock(ctypes.Structure):
     _fields_ = [("step", _pointer), ("q", _pointer), ("outcome", _pointer)]
 
 
-PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | None"]
+PythonCall = Callable[[int, list[bool], Any, Any], "np.ndarray | int | None"]  # see native/python_step.c
 
 
 @functools.cache
