@@ -95,9 +95,10 @@ def loaded_library(name: str, source: str, flags: Sequence[str] = ("-O3",)) -> c
 def python_extension(name: str, source: str) -> ModuleType | None:
     """C ``source`` that defines the CPython extension module ``name`` (its
     ``PyInit_<name>``), compiled against this Python's and numpy's headers (both included
-    before ``source``), cached as :func:`shared_library` caches, and imported; None without a
-    compiler, the headers, a build or a loadable module, or in a Python without the GIL
-    (qpik's extension functions rely on holding it)."""
+    before ``source``, then ``native/usual_array.c``, the array check the extensions share),
+    cached as :func:`shared_library` caches, and imported; None without a compiler, the
+    headers, a build or a loadable module, or in a Python without the GIL (qpik's
+    extension functions rely on holding it)."""
     include, numpy_include = sysconfig.get_paths().get("include"), np.get_include()
     gil = getattr(sys, "_is_gil_enabled", lambda: True)()
     headers = include is not None and Path(include, "Python.h").is_file()
@@ -105,6 +106,7 @@ def python_extension(name: str, source: str) -> ModuleType | None:
         return None
     code = "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n"
     code += "#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION\n#include <numpy/arrayobject.h>\n"
+    code += native_source("qpik", "usual_array.c")  # the array check every extension shares
     tag = f"{sysconfig.get_config_var('EXT_SUFFIX')} numpy {np.__version__}"
     flags = (f"-I{include}", f"-I{numpy_include}", f'-DQPIK_ABI_TAG="{tag}"')
     library = shared_library(name, code + source, flags)

@@ -3,16 +3,9 @@
    ndarrays of n float64, C-contiguous, aligned and in native byte order, dt a float with
    0 < dt < inf and every result finite; else None, and the Python step checks the inputs
    and names what is wrong. One call, no Python between the checks and the arithmetic. The
-   unit begins with Python.h and numpy's arrayobject.h (compiled.python_extension). */
+   unit begins with Python.h, numpy's arrayobject.h and usual_array.c (compiled.python_extension). */
 
 #include <math.h>
-
-/* whether x is an array the step reads as it is */
-static int qpik_usual_vector(PyObject* x, npy_intp n) {
-  PyArrayObject* array = (PyArrayObject*)x;
-  return PyArray_CheckExact(x) && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == n &&
-         PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISCARRAY_RO(array) && PyArray_ISNOTSWAPPED(array);
-}
 
 static PyObject* qpik_integrate(PyObject* module, PyObject* const* args, Py_ssize_t nargs) {
   npy_intp n, i;

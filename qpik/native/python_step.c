@@ -16,7 +16,7 @@
    problem evaluated), its status as an int, with the token taken from the list for the
    caller: no other thread's call can then write its own q over the problem before the
    Python step has read it, and the caller puts the token back when it is done. The unit
-   begins with Python.h and numpy's arrayobject.h (native_step._python_call). */
+   begins with Python.h, numpy's arrayobject.h and usual_array.c (compiled.python_extension). */
 
 /* what the call reads besides its arguments (laid out by native_step._PythonBlock) */
 typedef struct {
@@ -33,14 +33,6 @@ static PyObject* qpik_python_handed(qpik_python_block* block, PyObject* token, i
   return PyLong_FromLong(status);
 }
 
-/* whether q is an array the step reads as it is: exactly an ndarray of n float64, C-contiguous,
-   aligned, in native byte order */
-static int qpik_usual_q(PyObject* q, npy_intp n) {
-  PyArrayObject* array = (PyArrayObject*)q;
-  return PyArray_CheckExact(q) && PyArray_NDIM(array) == 1 && PyArray_DIM(array, 0) == n &&
-         PyArray_TYPE(array) == NPY_DOUBLE && PyArray_ISCARRAY_RO(array) && PyArray_ISNOTSWAPPED(array);
-}
-
 static PyObject* qpik_python_step(PyObject* module, PyObject* const* args, Py_ssize_t nargs) {
   qpik_python_block* block;
   PyObject* answer;
@@ -55,7 +47,7 @@ static PyObject* qpik_python_step(PyObject* module, PyObject* const* args, Py_ss
   if (!block) return NULL;
   n = block->step->n;
   if (!PyList_CheckExact(args[1]) || PyList_GET_SIZE(args[1]) != 1) Py_RETURN_NONE;
-  if (!qpik_usual_q(args[2], n) || !PyFloat_CheckExact(args[3])) Py_RETURN_NONE;
+  if (!qpik_usual_vector(args[2], n) || !PyFloat_CheckExact(args[3])) Py_RETURN_NONE;
   /* a new dt is checked in Python */
   if (PyFloat_AS_DOUBLE(args[3]) != block->step->dt[0]) Py_RETURN_NONE;
   memcpy(block->q, PyArray_DATA((PyArrayObject*)args[2]), (size_t)n * sizeof(double));
